@@ -1,0 +1,8 @@
+"""hydromj: a MuJoCo testbed for an electro-hydraulic 3-DOF manipulator (Applied Sciences 2019, 9(6), 1265)."""
+
+from .params import ConfigError, PlantConfig, load_config
+from .nominal import NominalModel
+from .plant import Plant, Measurements
+
+__all__ = ["ConfigError", "PlantConfig", "load_config", "NominalModel", "Plant", "Measurements"]
+__version__ = "0.1.0"

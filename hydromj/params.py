@@ -1,0 +1,292 @@
+"""Parameters of the plant: the paper's Table 1 as defaults, overridable from TOML.
+
+One source of truth. Every number the plant uses lives in one of the frozen
+dataclasses below; ``load_config`` reads a TOML file over the defaults and
+rejects an unknown key, a value of the wrong type or a value of the wrong sign
+with a :class:`ConfigError` whose message is one line naming the key.
+
+All values are SI: metres, kilograms, seconds, pascals (absolute), volts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, get_type_hints
+
+Vec3 = tuple[float, float, float]
+
+BAR = 1e5  # Pa
+
+
+class ConfigError(ValueError):
+    """A configuration value that cannot be used; the message is one line."""
+
+
+def _check(kind: str):
+    """Field metadata: the sign/range rule a value must satisfy."""
+    return {"check": kind}
+
+
+@dataclass(frozen=True)
+class ArmParams:
+    """Geometry and masses of the arm (Table 1, Appendix A and B).
+
+    The links are point masses at their tips (the paper's Lagrangian); the
+    joint-3 cylinder's own barrel and piston are small extra bodies that the
+    nominal model does not know about.
+    """
+
+    link_masses: Vec3 = field(default=(5.0, 5.0, 5.0), metadata=_check("positive"))
+    l1: float = field(default=0.1, metadata=_check("positive"))
+    l2: float = field(default=0.5, metadata=_check("positive"))
+    l3: float = field(default=0.2, metadata=_check("positive"))
+    gravity: float = field(default=9.81, metadata=_check("positive"))
+    #: Joint-3 linkage (Appendix B, eq A5): x3a = d0 - sqrt(d1^2 + d2^2 + 2 d1 d2 cos th3).
+    d0: float = field(default=0.2453, metadata=_check("positive"))
+    d1: float = field(default=0.2471, metadata=_check("positive"))
+    d2: float = field(default=0.036, metadata=_check("positive"))
+    #: Masses of the cylinder's barrel and of its piston with rod (assumption, not in the paper).
+    barrel_mass: float = field(default=0.3, metadata=_check("positive"))
+    piston_mass: float = field(default=0.1, metadata=_check("positive"))
+
+
+@dataclass(frozen=True)
+class HydraulicParams:
+    """Actuators, valves and oil (Table 1, eqs 5-7 and 48).
+
+    Index j = 0, 1, 2 is the actuator of joint j+1. For the rotary actuators of
+    joints 1 and 2 the "areas" are volumetric displacements in m^3/rad and x_a
+    is the joint angle; for the joint-3 cylinder they are areas in m^2 and x_a
+    is the piston coordinate of eq A5.
+    """
+
+    head_area: Vec3 = field(default=(15e-4, 15e-4, 15e-4), metadata=_check("positive"))
+    rod_area: Vec3 = field(default=(15e-4, 15e-4, 1e-3), metadata=_check("positive"))
+    flow_gain_head: Vec3 = field(default=(2.16e-8, 2.16e-8, 3.5e-8), metadata=_check("positive"))
+    flow_gain_rod: Vec3 = field(default=(2.16e-8, 2.16e-8, 3.5e-8), metadata=_check("positive"))
+    supply_pressure: float = field(default=100 * BAR, metadata=_check("positive"))
+    tank_pressure: float = field(default=3 * BAR, metadata=_check("positive"))
+    bulk_modulus: float = field(default=1.25e9, metadata=_check("positive"))
+    #: Chamber volumes at x_a = 0 (not in the paper; see docs/paper-notes.md):
+    #: a 1e-5 m^3 dead volume plus the swept volume to the chamber's end of stroke
+    #: (+-pi/2 for the rotaries, theta3 in [0, pi] for the cylinder).
+    head_volume0: Vec3 = field(default=(2.37e-3, 2.37e-3, 6.67e-5), metadata=_check("positive"))
+    rod_volume0: Vec3 = field(default=(2.37e-3, 2.37e-3, 4.42e-5), metadata=_check("positive"))
+    #: Internal (cross-port) leakage coefficients of eq 48, m^3/(s Pa).
+    leakage_coeff: Vec3 = field(default=(20e-11, 15e-11, 1.5e-11), metadata=_check("nonneg"))
+    #: Below this absolute pressure the oil cavitates: a chamber's pressure is held at it.
+    cavitation_pressure: float = field(default=0.01 * BAR, metadata=_check("positive"))
+    #: Above this a relief valve would open; the simulator treats it as a divergence.
+    relief_pressure: float = field(default=200 * BAR, metadata=_check("positive"))
+    #: Below this pressure drop an orifice flows laminar (linear in the drop), which
+    #: keeps the flow law's slope finite at zero drop.
+    laminar_pressure: float = field(default=0.5 * BAR, metadata=_check("positive"))
+    #: Servo-valve voltage limit; 0 means unlimited (the default, see the README).
+    valve_limit: float = field(default=0.0, metadata=_check("nonneg"))
+
+
+@dataclass(frozen=True)
+class FrictionParams:
+    """Joint friction of eq 47, tau_f = b_v * qdot + b_c * sign(qdot)."""
+
+    enabled: bool = True
+    viscous: Vec3 = field(default=(4.0, 4.0, 4.0), metadata=_check("nonneg"))
+    coulomb: Vec3 = field(default=(4.0, 4.0, 4.0), metadata=_check("nonneg"))
+
+
+@dataclass(frozen=True)
+class LeakageParams:
+    """Switch for the internal leakage of eq 48 (coefficients in HydraulicParams)."""
+
+    enabled: bool = True
+
+
+@dataclass(frozen=True)
+class PayloadParams:
+    """Payload at the tool, in newtons as the paper gives it.
+
+    ``schedule`` is a list of [time_s, newtons] breakpoints, held piecewise
+    constant from each time on; when it is empty ``newtons`` is used throughout.
+    """
+
+    newtons: float = field(default=0.0, metadata=_check("nonneg"))
+    schedule: tuple[tuple[float, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Time steps of the simulation."""
+
+    physics_dt: float = field(default=1e-4, metadata=_check("positive"))
+    ctrl_dt: float = field(default=1e-2, metadata=_check("positive"))
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Everything the plant needs; ``load_config`` builds one from TOML."""
+
+    arm: ArmParams = ArmParams()
+    hydraulics: HydraulicParams = HydraulicParams()
+    friction: FrictionParams = FrictionParams()
+    leakage: LeakageParams = LeakageParams()
+    payload: PayloadParams = PayloadParams()
+    sim: SimParams = SimParams()
+
+    def replace(self, **sections: Any) -> "PlantConfig":
+        """Copy with whole sections or dotted keys replaced: ``replace(**{"payload.newtons": 20})``."""
+        return apply_overrides(self, sections)
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def _coerce(value: Any, hint: Any, key: str) -> Any:
+    origin = getattr(hint, "__origin__", None)
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: expected true or false, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{key}: expected a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{key}: expected a finite number, got {value!r}")
+        return value
+    if origin is tuple:
+        args = hint.__args__
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key}: expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], f"{key}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{key}: expected {len(args)} values, got {len(value)}")
+        return tuple(_coerce(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    raise ConfigError(f"{key}: unsupported type {hint!r}")  # pragma: no cover - programming error
+
+
+def _validate(obj: Any, prefix: str) -> None:
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        key = f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(value):
+            _validate(value, key + ".")
+            continue
+        rule = f.metadata.get("check")
+        if rule is None:
+            continue
+        values = value if isinstance(value, tuple) else (value,)
+        for v in values:
+            if rule == "positive" and not v > 0:
+                raise ConfigError(f"{key}: must be positive, got {value!r}")
+            if rule == "nonneg" and not v >= 0:
+                raise ConfigError(f"{key}: must not be negative, got {value!r}")
+
+
+def _merge(obj: Any, mapping: dict[str, Any], prefix: str) -> Any:
+    hints = get_type_hints(type(obj))
+    names = {f.name for f in dataclasses.fields(obj)}
+    changes = {}
+    for name, value in mapping.items():
+        key = f"{prefix}{name}"
+        if name not in names:
+            raise ConfigError(f"unknown key '{key}' (known: {', '.join(sorted(names))})")
+        current = getattr(obj, name)
+        if dataclasses.is_dataclass(current):
+            if not isinstance(value, dict):
+                raise ConfigError(f"{key}: expected a table, got {value!r}")
+            changes[name] = _merge(current, value, key + ".")
+        else:
+            changes[name] = _coerce(value, hints[name], key)
+    return dataclasses.replace(obj, **changes)
+
+
+def _check_cross(cfg: PlantConfig) -> None:
+    h = cfg.hydraulics
+    if not h.tank_pressure < h.supply_pressure:
+        raise ConfigError("hydraulics: tank_pressure must be below supply_pressure")
+    if not h.cavitation_pressure < h.tank_pressure:
+        raise ConfigError("hydraulics: cavitation_pressure must be below tank_pressure")
+    if not h.relief_pressure > h.supply_pressure:
+        raise ConfigError("hydraulics: relief_pressure must be above supply_pressure")
+    for i, (t, n) in enumerate(cfg.payload.schedule):
+        if t < 0 or n < 0:
+            raise ConfigError(f"payload.schedule[{i}]: time and newtons must not be negative, got {[t, n]}")
+    times = [t for t, _ in cfg.payload.schedule]
+    if times != sorted(times):
+        raise ConfigError("payload.schedule: times must be increasing")
+    if cfg.sim.ctrl_dt < cfg.sim.physics_dt:
+        raise ConfigError("sim.ctrl_dt must be at least sim.physics_dt")
+    ratio = cfg.sim.ctrl_dt / cfg.sim.physics_dt
+    if abs(ratio - round(ratio)) > 1e-6:
+        raise ConfigError("sim.ctrl_dt must be a whole multiple of sim.physics_dt")
+
+
+def config_from_dict(mapping: dict[str, Any], base: PlantConfig | None = None) -> PlantConfig:
+    """Merge a nested mapping (as read from TOML) over ``base`` (default: Table 1)."""
+    cfg = _merge(base or PlantConfig(), mapping, "")
+    _validate(cfg, "")
+    _check_cross(cfg)
+    return cfg
+
+
+def apply_overrides(cfg: PlantConfig, overrides: dict[str, Any]) -> PlantConfig:
+    """Apply dotted-key overrides such as ``{"hydraulics.bulk_modulus": 1e9}``."""
+    nested: dict[str, Any] = {}
+    for dotted, value in overrides.items():
+        parts = dotted.split(".")
+        node = nested
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        if dataclasses.is_dataclass(value):
+            value = dataclasses.asdict(value)
+        node[parts[-1]] = value
+    return config_from_dict(nested, cfg)
+
+
+def load_config(path: str | Path | None = None) -> PlantConfig:
+    """Table 1 defaults, with the TOML file at ``path`` (if any) read over them.
+
+    The file may also hold tables that are not plant parameters (``[controller]``,
+    ``[run]``): those are ignored here and read by their own owners.
+    """
+    if path is None:
+        return PlantConfig()
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file not found: {path}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    plant_sections = {f.name for f in dataclasses.fields(PlantConfig)}
+    foreign = {"controller", "run"}
+    unknown = set(data) - plant_sections - foreign
+    if unknown:
+        raise ConfigError(
+            f"{path}: unknown section '{sorted(unknown)[0]}' (known: {', '.join(sorted(plant_sections | foreign))})"
+        )
+    try:
+        return config_from_dict({k: v for k, v in data.items() if k in plant_sections})
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def read_toml_section(path: str | Path | None, section: str) -> dict[str, Any]:
+    """The raw table ``section`` of a config file (empty when absent)."""
+    if path is None:
+        return {}
+    data = tomllib.loads(Path(path).read_text())
+    value = data.get(section, {})
+    if not isinstance(value, dict):
+        raise ConfigError(f"{path}: [{section}] must be a table")
+    return value
+
+
+def to_dict(cfg: PlantConfig) -> dict[str, Any]:
+    """A JSON/TOML-friendly nested dict of ``cfg``."""
+    return dataclasses.asdict(cfg)

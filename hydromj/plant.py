@@ -1,0 +1,322 @@
+"""The MuJoCo plant: the arm of models/hydro3dof.xml driven by the hydraulics of hydromj.hydraulics.
+
+A ``Plant`` owns one ``MjModel``/``MjData`` pair. Its ``mjcb_control`` callback
+integrates the six chamber pressures at every physics step from the held valve
+commands and writes the actuator forces. The pressures, the held commands and
+the time of the last pressure update live in ``mjData.userdata``, so
+``mj_getState``/``mj_setState`` with ``mjSTATE_INTEGRATION`` checkpoint and
+restore them along with the mechanics.
+
+MuJoCo's control callback is process-global: only one plant steps at a time.
+``Plant.step`` installs this plant's callback before stepping.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from . import hydraulics
+from .nominal import cylinder_jacobian, cylinder_position, linkage_length
+from .params import PlantConfig
+
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+DEFAULT_MODEL = MODELS_DIR / "scene.xml"
+
+# userdata layout (models/hydro3dof.xml documents the same)
+UD_HEAD = slice(0, 3)
+UD_ROD = slice(3, 6)
+UD_VALVE = slice(6, 9)
+UD_LAST_TIME = 9
+UD_SIZE = 10
+
+JOINTS = ("joint1", "joint2", "joint3")
+#: The MuJoCo joint that carries each actuator's x_a (joint 3's is the slide).
+ACTUATED_JOINTS = ("joint1", "joint2", "cylinder")
+
+
+class ModelError(RuntimeError):
+    """The MJCF model cannot be used for this plant."""
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """What a real rig measures: encoders and the two chamber-pressure sensors of each actuator."""
+
+    time: float
+    joint_positions: np.ndarray
+    joint_velocities: np.ndarray
+    head_pressures: np.ndarray
+    rod_pressures: np.ndarray
+
+
+def load_model(path: str | Path = DEFAULT_MODEL) -> mujoco.MjModel:
+    """Compile the MJCF at ``path`` (compile before any Python callback is installed)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"model file not found: {path}")
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(None)  # compiling with a Python callback installed fails
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        raise ModelError(f"{path}: {str(exc).splitlines()[0]}") from None
+    finally:
+        mujoco.set_mjcb_control(previous)
+    if model.nuserdata < UD_SIZE:
+        raise ModelError(f"{path}: needs <size nuserdata=\"{UD_SIZE}\"/> for the chamber pressures")
+    return model
+
+
+def make_python_callback(model: mujoco.MjModel, cfg: PlantConfig):
+    """The readable reference callback: pure floats, one actuator at a time.
+
+    Order matters. MuJoCo calls the callback inside mj_forward at the start of a
+    step, after velocities are known: the pressures are advanced with the newest
+    velocity and the force is formed from the new pressures, so the subsequent
+    velocity update sees them (symplectic Euler on the pressure-velocity loop).
+    A bare mj_forward (time not advanced) only rewrites the forces.
+    """
+    rows = [tuple(float(v) for v in r) for r in hydraulics.actuator_parameters(cfg.hydraulics, cfg.leakage.enabled)]
+    qadr = [int(model.jnt_qposadr[model.joint(n).id]) for n in ACTUATED_JOINTS]
+    vadr = [int(model.jnt_dofadr[model.joint(n).id]) for n in ACTUATED_JOINTS]
+    dt = float(model.opt.timestep)
+    limit = float(cfg.hydraulics.valve_limit)
+    step = hydraulics.step_chamber_pressures
+
+    def control_callback(m, d):
+        ud = d.userdata
+        ctrl = d.ctrl
+        if d.time > ud[UD_LAST_TIME]:
+            ud[UD_LAST_TIME] = d.time
+            qpos, qvel = d.qpos, d.qvel
+            for j in range(3):
+                u = ud[6 + j]
+                if limit > 0.0:
+                    u = -limit if u < -limit else (limit if u > limit else u)
+                p1, p2 = step(qpos[qadr[j]], qvel[vadr[j]], ud[j], ud[3 + j], u, dt, *rows[j])
+                ud[j] = p1
+                ud[3 + j] = p2
+        for j in range(3):
+            ctrl[j] = rows[j][0] * ud[j] - rows[j][1] * ud[3 + j]
+
+    return control_callback
+
+
+class Plant:
+    """The simulated rig: MuJoCo mechanics plus hydraulic chambers.
+
+    Parameters
+    ----------
+    config:
+        Plant parameters (Table 1 defaults when omitted).
+    model_path:
+        MJCF file; ``models/scene.xml`` (the arm with floor, light and cameras) by default.
+    """
+
+    def __init__(self, config: PlantConfig | None = None, model_path: str | Path = DEFAULT_MODEL):
+        self.config = config or PlantConfig()
+        self.model = load_model(model_path)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        try:
+            self._jq = np.array([m.jnt_qposadr[m.joint(n).id] for n in JOINTS])
+            self._jv = np.array([m.jnt_dofadr[m.joint(n).id] for n in JOINTS])
+            self._barrel_q = m.jnt_qposadr[m.joint("barrel_hinge").id]
+            self._barrel_v = m.jnt_dofadr[m.joint("barrel_hinge").id]
+            self._cyl_q = m.jnt_qposadr[m.joint("cylinder").id]
+            self._cyl_v = m.jnt_dofadr[m.joint("cylinder").id]
+            self._payload_body = m.body("payload").id
+            self._rod_end = m.site("rod_end").id
+            self._rod_anchor = m.site("rod_anchor").id
+            self._actuators = np.array([m.actuator(n).id for n in ("joint1", "joint2", "cylinder")])
+        except KeyError as exc:
+            raise ModelError(f"model lacks a named element the plant needs: {exc}") from None
+        self._apply_config()
+        self.engine = "python"
+        self._callback = make_python_callback(m, self.config)
+        self.reset()
+
+    # ------------------------------------------------------------------ configuration
+
+    def _apply_config(self) -> None:
+        m, cfg = self.model, self.config
+        m.opt.timestep = cfg.sim.physics_dt
+        for j, jid in enumerate(self._jv):
+            m.dof_damping[jid] = cfg.friction.viscous[j] if cfg.friction.enabled else 0.0
+            m.dof_frictionloss[jid] = cfg.friction.coulomb[j] if cfg.friction.enabled else 0.0
+        self._payload_inertia = m.body_inertia[self._payload_body].copy()
+        self.set_payload(cfg.payload.schedule[0][1] if cfg.payload.schedule else cfg.payload.newtons)
+
+    def set_payload(self, newtons: float) -> None:
+        """Put a payload of weight ``newtons`` at the tool (the controllers are not told)."""
+        if not (math.isfinite(newtons) and newtons >= 0):
+            raise ValueError(f"payload must be a finite, non-negative weight in newtons, got {newtons}")
+        self.model.body_mass[self._payload_body] = max(newtons / self.config.arm.gravity, 1e-9)
+        self.payload = float(newtons)
+
+    def payload_at(self, t: float) -> float:
+        """The configured payload (N) at time ``t``."""
+        sched = self.config.payload.schedule
+        if not sched:
+            return self.config.payload.newtons
+        value = sched[0][1]
+        for t_k, n_k in sched:
+            if t >= t_k:
+                value = n_k
+        return value
+
+    # ------------------------------------------------------------------ state
+
+    def linkage_coordinates(self, theta3: float, dtheta3: float = 0.0) -> tuple[float, float, float, float]:
+        """Barrel angle and slide position (and their rates) consistent with theta3."""
+        a = self.config.arm
+        L = linkage_length(theta3, a.d1, a.d2)
+        phi = math.atan2(a.d2 * math.sin(theta3), a.d1 + a.d2 * math.cos(theta3))
+        dphi = (a.d1 * a.d2 * math.cos(theta3) + a.d2 * a.d2) / (L * L)
+        x = cylinder_position(theta3, a.d0, a.d1, a.d2)
+        return phi, x, dphi * dtheta3, cylinder_jacobian(theta3, a.d1, a.d2) * dtheta3
+
+    def set_joint_state(self, q, qd=(0.0, 0.0, 0.0)) -> None:
+        """Place the arm (and the cylinder linkage consistently) at ``q`` with velocity ``qd``."""
+        d = self.data
+        q, qd = np.asarray(q, float), np.asarray(qd, float)
+        d.qpos[self._jq] = q
+        d.qvel[self._jv] = qd
+        phi, x, dphi, dx = self.linkage_coordinates(q[2], qd[2])
+        d.qpos[self._barrel_q], d.qpos[self._cyl_q] = phi, x
+        d.qvel[self._barrel_v], d.qvel[self._cyl_v] = dphi, dx
+
+    def holding_forces(self) -> np.ndarray:
+        """Actuator forces that hold the arm still at its current pose (gravity of every body).
+
+        Solves the static balance of all five MuJoCo dofs, actuator forces plus
+        the rod pin's constraint force against gravity, so the linkage bodies'
+        and the payload's weight are included.
+        """
+        m, d = self.model, self.data
+        saved_qvel = d.qvel.copy()
+        d.qvel[:] = 0.0
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        bias = np.zeros(m.nv)
+        mujoco.mj_rne(m, d, 0, bias)
+        jp1, jp2 = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        mujoco.mj_jacSite(m, d, jp1, None, self._rod_end)
+        mujoco.mj_jacSite(m, d, jp2, None, self._rod_anchor)
+        jeq = jp1 - jp2
+        act = np.zeros((m.nv, 3))
+        for j, jid in enumerate([self._jv[0], self._jv[1], self._cyl_v]):
+            act[jid, j] = 1.0
+        a = np.hstack([act, jeq.T])
+        sol, *_ = np.linalg.lstsq(a, bias, rcond=None)
+        d.qvel[:] = saved_qvel
+        return sol[:3]
+
+    def reset(self, q0=(0.0, 0.3, 0.8), qd0=(0.0, 0.0, 0.0), time: float = 0.0) -> None:
+        """Reset to pose ``q0`` with chamber pressures that hold it (no start-up jolt).
+
+        The pressures are :func:`hydraulics.hold_pressures` of the forces that
+        balance gravity at ``q0`` (payload included); valve commands are zero.
+        """
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.time = time
+        self.set_payload(self.payload_at(time))
+        self.set_joint_state(q0, qd0)
+        p_head, p_rod = hydraulics.hold_pressures(self.holding_forces(), self.config.hydraulics)
+        d.userdata[UD_HEAD] = p_head
+        d.userdata[UD_ROD] = p_rod
+        d.userdata[UD_VALVE] = 0.0
+        d.userdata[UD_LAST_TIME] = time
+        self._install()
+        mujoco.mj_forward(m, d)
+
+    # ------------------------------------------------------------------ stepping
+
+    def _install(self) -> None:
+        mujoco.set_mjcb_control(self._callback)
+
+    def set_valve_commands(self, u) -> None:
+        """Hold valve voltages ``u`` (3,) until the next call."""
+        self.data.userdata[UD_VALVE] = u
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance the physics by ``nstep`` steps of ``physics_dt``."""
+        self._install()
+        mujoco.mj_step(self.model, self.data, nstep)
+
+    # ------------------------------------------------------------------ named accessors
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def joint_positions(self) -> np.ndarray:
+        return self.data.qpos[self._jq].copy()
+
+    @property
+    def joint_velocities(self) -> np.ndarray:
+        return self.data.qvel[self._jv].copy()
+
+    @property
+    def head_pressures(self) -> np.ndarray:
+        return self.data.userdata[UD_HEAD].copy()
+
+    @property
+    def rod_pressures(self) -> np.ndarray:
+        return self.data.userdata[UD_ROD].copy()
+
+    @property
+    def valve_commands(self) -> np.ndarray:
+        return self.data.userdata[UD_VALVE].copy()
+
+    @property
+    def actuator_positions(self) -> np.ndarray:
+        """x_a as MuJoCo has it: joint 1 and 2 angles, the cylinder's slide coordinate."""
+        d = self.data
+        return np.array([d.qpos[self._jq[0]], d.qpos[self._jq[1]], d.qpos[self._cyl_q]])
+
+    @property
+    def actuator_velocities(self) -> np.ndarray:
+        d = self.data
+        return np.array([d.qvel[self._jv[0]], d.qvel[self._jv[1]], d.qvel[self._cyl_v]])
+
+    @property
+    def actuator_forces(self) -> np.ndarray:
+        """A1 P1 - A2 P2 per actuator (N m, N m, N)."""
+        return hydraulics.actuator_forces(self.head_pressures, self.rod_pressures, self.config.hydraulics)
+
+    @property
+    def joint_torques(self) -> np.ndarray:
+        """Torques the actuators put on the joints, tau = J(theta) F (eq 4)."""
+        f = self.actuator_forces
+        q3 = self.data.qpos[self._jq[2]]
+        return np.array([f[0], f[1], cylinder_jacobian(q3, self.config.arm.d1, self.config.arm.d2) * f[2]])
+
+    @property
+    def linkage_gap(self) -> float:
+        """Distance (m) between the rod end and its pin on link 3 (zero for a rigid pin)."""
+        d = self.data
+        return float(np.linalg.norm(d.site_xpos[self._rod_end] - d.site_xpos[self._rod_anchor]))
+
+    def measurements(self) -> Measurements:
+        """The sensor readings a controller may use."""
+        return Measurements(self.time, self.joint_positions, self.joint_velocities,
+                            self.head_pressures, self.rod_pressures)
+
+    def get_state(self) -> np.ndarray:
+        """Full integration state (mechanics, pressures, held commands) for checkpointing."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        return state
+
+    def set_state(self, state: np.ndarray) -> None:
+        mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
