@@ -2,7 +2,8 @@
 
 from .params import ConfigError, PlantConfig, load_config
 from .nominal import NominalModel
-from .plant import Plant, Measurements
+from .measurements import Measurements, Reference
+from .plant import Plant
 
-__all__ = ["ConfigError", "PlantConfig", "load_config", "NominalModel", "Plant", "Measurements"]
+__all__ = ["ConfigError", "PlantConfig", "load_config", "NominalModel", "Plant", "Measurements", "Reference"]
 __version__ = "0.1.0"

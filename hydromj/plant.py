@@ -14,13 +14,13 @@ MuJoCo's control callback is process-global: only one plant steps at a time.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from . import hydraulics
+from .measurements import Measurements
 from .nominal import cylinder_jacobian, cylinder_position, linkage_length
 from .params import PlantConfig
 
@@ -41,17 +41,6 @@ ACTUATED_JOINTS = ("joint1", "joint2", "cylinder")
 
 class ModelError(RuntimeError):
     """The MJCF model cannot be used for this plant."""
-
-
-@dataclass(frozen=True)
-class Measurements:
-    """What a real rig measures: encoders and the two chamber-pressure sensors of each actuator."""
-
-    time: float
-    joint_positions: np.ndarray
-    joint_velocities: np.ndarray
-    head_pressures: np.ndarray
-    rod_pressures: np.ndarray
 
 
 def load_model(path: str | Path = DEFAULT_MODEL) -> mujoco.MjModel:

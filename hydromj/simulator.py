@@ -1,0 +1,240 @@
+"""The simulator wires a controller to the plant and logs the run.
+
+The controller runs every ``ctrl_dt`` (10 ms by default, the rig's rate); the
+physics runs at ``physics_dt`` (1e-4 s) in between, with the valve command held.
+Every control instant is logged. A run whose state turns non-finite or leaves
+its physical range stops with a message naming the time and the joint; what it
+had logged is kept.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .controllers.base import Controller
+from .measurements import Reference
+from .nominal import NominalModel
+from .params import PlantConfig, to_dict
+from .plant import Plant
+from .scenarios import Scenario
+
+RAD2DEG = 180.0 / math.pi
+#: Above this |joint velocity| (rad/s) the run is called diverged; the paper's peak is 0.66.
+VELOCITY_LIMIT = 20.0
+#: Above this linkage-pin gap (m) the constraint has broken down.
+GAP_LIMIT = 1e-3
+SERIES_FILE = "series.npz"
+METRICS_FILE = "metrics.json"
+
+
+@dataclass
+class RunResult:
+    """Time series of one run at the control instants, plus its metadata.
+
+    Arrays have one row per control instant k (time[k] = k*ctrl_dt): the state
+    measured at time[k] and the command computed from it. Units are SI.
+    """
+
+    controller: str
+    scenario: str
+    time: np.ndarray
+    reference: np.ndarray        # q_d (n, 3), rad
+    reference_velocity: np.ndarray
+    position: np.ndarray         # q (n, 3), rad
+    velocity: np.ndarray
+    head_pressure: np.ndarray    # P1 (n, 3), Pa
+    rod_pressure: np.ndarray     # P2 (n, 3), Pa
+    actuator_force: np.ndarray   # A1 P1 - A2 P2 (n, 3): N m, N m, N
+    torque: np.ndarray           # J F (n, 3), N m
+    command: np.ndarray          # valve voltage the controller asked for (n, 3), V
+    payload: np.ndarray          # (n,), N
+    signals: dict[str, np.ndarray] = field(default_factory=dict)  # controller internals
+    status: str = "ok"           # "ok" or "diverged"
+    message: str = ""
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    SERIES = ("time", "reference", "reference_velocity", "position", "velocity", "head_pressure",
+              "rod_pressure", "actuator_force", "torque", "command", "payload")
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error q - q_d (n, 3), rad."""
+        return self.position - self.reference
+
+    def metrics(self) -> dict[str, Any]:
+        """Per-joint RMS error and max |error| after the first second (deg), RMS and peak command (V)."""
+        e = self.error * RAD2DEG
+        late = self.time >= 1.0
+        if not late.any():
+            late = np.ones_like(self.time, dtype=bool)
+        cmd = self.command
+        return {
+            "rms_error_deg": np.sqrt(np.mean(e**2, axis=0)).tolist(),
+            "max_error_after_1s_deg": np.max(np.abs(e[late]), axis=0).tolist(),
+            "rms_command_V": np.sqrt(np.mean(cmd**2, axis=0)).tolist(),
+            "peak_command_V": np.max(np.abs(cmd), axis=0).tolist(),
+            "duration_s": float(self.time[-1]) if len(self.time) else 0.0,
+        }
+
+    # ------------------------------------------------------------------ persistence
+
+    def save(self, folder: str | Path) -> Path:
+        """Write ``series.npz`` (every array; controller signals as ``signal/<name>``) and ``metrics.json``."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        arrays = {k: getattr(self, k) for k in self.SERIES}
+        arrays.update({f"signal/{k}": v for k, v in self.signals.items()})
+        np.savez_compressed(folder / SERIES_FILE, **arrays)
+        doc = {"controller": self.controller, "scenario": self.scenario, "status": self.status,
+               "message": self.message, "metrics": self.metrics(), "meta": self.meta}
+        (folder / METRICS_FILE).write_text(json.dumps(doc, indent=2) + "\n")
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | Path) -> "RunResult":
+        """Read a run saved by :meth:`save`."""
+        folder = Path(folder)
+        doc = json.loads((folder / METRICS_FILE).read_text())
+        with np.load(folder / SERIES_FILE) as z:
+            arrays = {k: z[k] for k in cls.SERIES}
+            signals = {k.split("/", 1)[1]: z[k] for k in z.files if k.startswith("signal/")}
+        return cls(doc["controller"], doc["scenario"], signals=signals, status=doc["status"],
+                   message=doc["message"], meta=doc["meta"], **arrays)
+
+
+class _Log:
+    """Preallocated per-instant arrays."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.k = 0
+        self.arrays = {name: np.full((n,) if name in ("time", "payload") else (n, 3), np.nan)
+                       for name in RunResult.SERIES}
+        self.signals: dict[str, np.ndarray] = {}
+
+    def record(self, **values) -> None:
+        k = self.k
+        for name, v in values.items():
+            self.arrays[name][k] = v
+
+    def record_signals(self, signals: dict[str, np.ndarray]) -> None:
+        for name, v in signals.items():
+            v = np.asarray(v, dtype=float)
+            if name not in self.signals:
+                self.signals[name] = np.full((self.n, *v.shape), np.nan)
+            self.signals[name][self.k] = v
+
+    def trimmed(self) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        k = self.k
+        return ({n: a[:k] for n, a in self.arrays.items()}, {n: a[:k] for n, a in self.signals.items()})
+
+
+def check_state(plant: Plant) -> str:
+    """Empty when the plant's state is physical, else a message naming the joint."""
+    cfg = plant.config.hydraulics
+    q, qd = plant.joint_positions, plant.joint_velocities
+    p1, p2 = plant.head_pressures, plant.rod_pressures
+    t = plant.time
+    for j in range(3):
+        if not all(math.isfinite(v) for v in (q[j], qd[j], p1[j], p2[j])):
+            return f"state became non-finite at t = {t:.4f} s (joint {j + 1})"
+    for j in range(3):
+        if max(p1[j], p2[j]) > cfg.relief_pressure:
+            return (f"chamber pressure {max(p1[j], p2[j]) / 1e5:.1f} bar above the relief limit "
+                    f"{cfg.relief_pressure / 1e5:.0f} bar at t = {t:.4f} s (joint {j + 1})")
+        if abs(qd[j]) > VELOCITY_LIMIT:
+            return f"velocity {qd[j]:.1f} rad/s beyond {VELOCITY_LIMIT} rad/s at t = {t:.4f} s (joint {j + 1})"
+    if plant.linkage_gap > GAP_LIMIT:
+        return f"linkage pin opened {plant.linkage_gap * 1e3:.2f} mm at t = {t:.4f} s (joint 3)"
+    return ""
+
+
+def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | None = None,
+             duration: float | None = None, payload_schedule=None, plant: Plant | None = None,
+             progress: Callable[[int, int], None] | None = None, seed: int = 0) -> RunResult:
+    """Run ``controller`` on ``scenario`` and return the logged result.
+
+    Parameters
+    ----------
+    controller:
+        Built for ``config.sim.ctrl_dt`` (its ``dt`` must equal it).
+    scenario:
+        Reference trajectory and default payload schedule and duration.
+    config:
+        Plant parameters; the scenario's payload schedule is used unless
+        ``payload_schedule`` or a schedule/newtons in ``config.payload`` is given
+        (``payload_schedule`` wins, then config, then the scenario).
+    progress:
+        Called as ``progress(done, total)`` every control instant.
+    seed:
+        Seeds every random source of the run (recorded in the result).
+    """
+    config = config or PlantConfig()
+    if payload_schedule is None:
+        if config.payload.schedule or config.payload.newtons > 0:
+            payload_schedule = config.payload.schedule or ((0.0, config.payload.newtons),)
+        else:
+            payload_schedule = scenario.payload_schedule
+    config = dataclasses.replace(config, payload=dataclasses.replace(
+        config.payload, schedule=tuple(tuple(p) for p in payload_schedule)))
+    duration = scenario.duration if duration is None else float(duration)
+    ctrl_dt = config.sim.ctrl_dt
+    if abs(controller.dt - ctrl_dt) > 1e-12:
+        raise ValueError(f"controller dt {controller.dt} differs from sim.ctrl_dt {ctrl_dt}")
+    substeps = int(round(ctrl_dt / config.sim.physics_dt))
+    n = int(math.floor(duration / ctrl_dt + 1e-9)) + 1
+
+    if plant is None:
+        plant = Plant(config)
+    ref0 = scenario.reference(0.0)
+    plant.reset(ref0.position)  # at rest at the reference's start, pressures holding it
+    controller.reset()
+    log = _Log(n)
+    status, message = "ok", ""
+    payload = plant.payload
+    for k in range(n):
+        t = k * ctrl_dt
+        new_payload = plant.payload_at(t)
+        if new_payload != payload:
+            plant.set_payload(new_payload)
+            payload = new_payload
+        meas = plant.measurements()
+        ref: Reference = scenario.reference(t)
+        u = np.asarray(controller.step(t, ref, meas), dtype=float)
+        log.record(time=t, reference=ref.position, reference_velocity=ref.velocity, position=meas.joint_positions,
+                   velocity=meas.joint_velocities, head_pressure=meas.head_pressures, rod_pressure=meas.rod_pressures,
+                   actuator_force=plant.actuator_forces, torque=plant.joint_torques, command=u, payload=payload)
+        log.record_signals(controller.signals())
+        log.k += 1
+        if progress is not None:
+            progress(k + 1, n)
+        if not np.all(np.isfinite(u)):
+            bad = int(np.flatnonzero(~np.isfinite(u))[0])
+            status, message = "diverged", f"controller returned a non-finite command at t = {t:.4f} s (joint {bad + 1})"
+            break
+        if k == n - 1:
+            break
+        plant.set_valve_commands(u)
+        plant.step(substeps)
+        message = check_state(plant)
+        if message:
+            status = "diverged"
+            break
+    arrays, signals = log.trimmed()
+    meta = {"ctrl_dt": ctrl_dt, "physics_dt": config.sim.physics_dt, "duration": duration, "seed": seed,
+            "preset": getattr(controller, "preset", None), "engine": plant.engine,
+            "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config)}
+    return RunResult(controller.name, scenario.name, signals=signals, status=status, message=message,
+                     meta=meta, **arrays)
+
+
+def nominal_for(config: PlantConfig) -> NominalModel:
+    """The nominal model a controller gets for a plant built from ``config``."""
+    return NominalModel.from_config(config)
