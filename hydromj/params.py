@@ -251,8 +251,8 @@ def apply_overrides(cfg: PlantConfig, overrides: dict[str, Any]) -> PlantConfig:
 def load_config(path: str | Path | None = None) -> PlantConfig:
     """Table 1 defaults, with the TOML file at ``path`` (if any) read over them.
 
-    The file may also hold tables that are not plant parameters (``[controller]``,
-    ``[run]``): those are ignored here and read by their own owners.
+    The file may also hold a ``[controller]`` table (gains per controller), which
+    is read by the CLI, not here.
     """
     if path is None:
         return PlantConfig()
@@ -264,7 +264,7 @@ def load_config(path: str | Path | None = None) -> PlantConfig:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
     plant_sections = {f.name for f in dataclasses.fields(PlantConfig)}
-    foreign = {"controller", "run"}
+    foreign = {"controller"}
     unknown = set(data) - plant_sections - foreign
     if unknown:
         raise ConfigError(

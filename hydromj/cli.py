@@ -1,0 +1,261 @@
+"""Command line of ``scripts/run.py``: run controllers on a scenario, print and save the results.
+
+Bad input (an unknown controller, a negative payload, a broken config file, a
+missing model...) is reported in one line with exit status 2 before anything is
+written. A run that diverges keeps what it logged, says where, and exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from .controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, controller_class
+from .params import ConfigError, PlantConfig, load_config, read_toml_section
+from .plant import DEFAULT_MODEL, ModelError, Plant
+from .scenarios import SCENARIOS, get_scenario, parse_payload_schedule
+from .simulator import RAD2DEG, RunResult, nominal_for, simulate
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+RENDERS = REPO_ROOT / "renders"
+
+
+class UsageError(Exception):
+    """Bad command-line input: printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, not argparse's usage block
+        raise UsageError(message)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
+    return value
+
+
+def _payload(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of newtons") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"must be a finite, non-negative weight in newtons, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="run.py",
+        description="Simulate the 3-DOF electro-hydraulic arm under PID, BSMC or ABSMC and report tracking.",
+        epilog="Examples:\n"
+               "  python scripts/run.py --ctrl abmsc --payload 20\n"
+               "  python scripts/run.py --ctrl all --scenario exp --payload 20 --duration 10\n"
+               "  python scripts/run.py --ctrl bsmc --ctrl-dt 1e-4 --duration 2\n"
+               "  python scripts/run.py --ctrl my_ctrl.py:MyController\n"
+               "Outputs go to --out (default renders/<scenario>_<ctrl>_<payload>_<rate>/):\n"
+               "  series.npz (time series, SI units) and metrics.json (per-joint metrics, metadata).",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--ctrl", default="absmc",
+                   help="pid, bsmc, absmc (or abmsc), all (the three on one scenario), "
+                        "or a user controller as path/file.py:ClassName or module:ClassName (default: absmc)")
+    p.add_argument("--scenario", default="sim", choices=sorted(SCENARIOS),
+                   help="sim: Section 4.1 with a payload schedule; exp: Section 4.2 (default: sim)")
+    load = p.add_mutually_exclusive_group()
+    load.add_argument("--payload", type=_payload, metavar="N",
+                      help="constant payload in newtons, overriding the scenario's schedule")
+    load.add_argument("--payload-schedule", metavar="T:N,...",
+                      help="payload schedule as time_s:newtons pairs, e.g. 0:0,5:20,10:40")
+    p.add_argument("--duration", type=_positive_float, metavar="S", help="simulated seconds (default: 20)")
+    p.add_argument("--ctrl-dt", type=_positive_float, metavar="S",
+                   help="control period in s: 0.01 is the rig's rate (default), 1e-4 the paper's simulation")
+    p.add_argument("--preset", help="controller gain preset (default: chosen for the control rate; "
+                                    "'paper' is Table 2 verbatim)")
+    p.add_argument("--config", metavar="FILE.toml", help="TOML file over the Table 1 defaults "
+                                                         "(plant sections, and [controller.<name>] gains)")
+    p.add_argument("--model", default=str(DEFAULT_MODEL), help=argparse.SUPPRESS)
+    p.add_argument("--out", metavar="DIR", help="run folder (default: a named folder under renders/)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every random source (default: 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+@dataclasses.dataclass
+class RunPlan:
+    """Everything validated, nothing written yet."""
+
+    controllers: list[str]
+    config: PlantConfig
+    scenario_name: str
+    duration: float
+    payload_schedule: tuple | None
+    gains: dict[str, dict]
+    preset: str | None
+    out: Path
+    seed: int
+    model: Path
+
+
+def _default_out(ctrl: str, scenario: str, payload_label: str, ctrl_dt: float) -> Path:
+    safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in Path(ctrl.split(":")[-1]).name)
+    rate = f"{ctrl_dt * 1e3:g}ms"
+    return RENDERS / f"{scenario}_{safe}_{payload_label}_{rate}"
+
+
+def plan_from_args(args: argparse.Namespace) -> RunPlan:
+    """Validate every input; raise UsageError with a one-line message."""
+    try:
+        config = load_config(args.config)
+        controller_tables = read_toml_section(args.config, "controller")
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+    if args.ctrl_dt is not None:
+        try:
+            config = config.replace(**{"sim.ctrl_dt": args.ctrl_dt})
+        except ConfigError as exc:
+            raise UsageError(f"--ctrl-dt: {exc}") from None
+    model = Path(args.model)
+    if not model.is_file():
+        raise UsageError(f"model file not found: {model}")
+    scenario = get_scenario(args.scenario)
+    schedule = None
+    payload_label = "sched" if args.scenario == "sim" else "0N"
+    if args.payload is not None:
+        schedule = ((0.0, args.payload),)
+        payload_label = f"{args.payload:g}N"
+    elif args.payload_schedule:
+        try:
+            schedule = parse_payload_schedule(args.payload_schedule)
+        except ValueError as exc:
+            raise UsageError(f"--payload-schedule: {exc}") from None
+        payload_label = "custom"
+    ctrl = args.ctrl
+    names = list(PAPER_CONTROLLERS) if ctrl == "all" else [canonical_name(ctrl)]
+    gains: dict[str, dict] = {}
+    nominal = nominal_for(config)
+    for name in names:
+        try:
+            cls = controller_class(name)
+        except ControllerLoadError as exc:
+            raise UsageError(str(exc)) from None
+        table = controller_tables.get(cls.name, {})
+        if not isinstance(table, dict):
+            raise UsageError(f"{args.config}: [controller.{cls.name}] must be a table")
+        gains[name] = table
+        preset = args.preset
+        if preset is not None and preset not in cls.PRESETS:
+            if ctrl == "all":
+                preset = None  # a preset named for one controller leaves the others on their default
+            else:
+                raise UsageError(f"{cls.name}: unknown preset '{preset}' (choose from: {', '.join(cls.PRESETS)})")
+        try:
+            cls(nominal, config.sim.ctrl_dt, preset=preset, **table)  # builds cleanly, or says why
+        except (ValueError, TypeError) as exc:
+            raise UsageError(str(exc).splitlines()[0]) from None
+    duration = args.duration if args.duration is not None else scenario.duration
+    out = Path(args.out) if args.out else _default_out(ctrl, args.scenario, payload_label, config.sim.ctrl_dt)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} exists and is not a folder")
+    return RunPlan(names, config, args.scenario, duration, schedule, gains, args.preset, out, args.seed, model)
+
+
+def _progress_bar(label: str, quiet: bool):
+    if quiet:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=None, desc=label, unit="step", file=sys.stderr, mininterval=0.5, leave=False)
+
+    def update(done: int, total: int) -> None:
+        if bar.total is None:
+            bar.total = total
+        if done == total or done % 50 == 0:
+            bar.n = done
+            bar.refresh()
+
+    return update, bar.close
+
+
+def execute(plan: RunPlan, quiet: bool = False) -> dict[str, RunResult]:
+    """Run every controller of the plan; save each run; return the results by controller name."""
+    scenario = get_scenario(plan.scenario_name)
+    nominal = nominal_for(plan.config)
+    results: dict[str, RunResult] = {}
+    plant = Plant(plan.config, plan.model)
+    for name in plan.controllers:
+        cls = controller_class(name)
+        preset = plan.preset if (plan.preset in cls.PRESETS) else None
+        controller = cls(nominal, plan.config.sim.ctrl_dt, preset=preset, **plan.gains[name])
+        update, close = _progress_bar(f"{controller.name} {plan.scenario_name}", quiet)
+        try:
+            result = simulate(controller, scenario, plan.config, duration=plan.duration,
+                              payload_schedule=plan.payload_schedule, plant=plant, progress=update, seed=plan.seed)
+        finally:
+            close()
+        folder = plan.out / controller.name if len(plan.controllers) > 1 else plan.out
+        result.save(folder)
+        results[controller.name] = result
+    if len(plan.controllers) > 1:
+        summary = {n: {"status": r.status, "message": r.message, "metrics": r.metrics()} for n, r in results.items()}
+        (plan.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return results
+
+
+def format_table(results: dict[str, RunResult]) -> str:
+    """Per-joint comparison table in degrees and volts."""
+    head = f"{'controller':<12}{'joint':>6}{'RMS err [deg]':>15}{'max|err| >1s [deg]':>20}{'RMS u [V]':>11}{'peak u [V]':>12}"
+    lines = [head, "-" * len(head)]
+    for name, r in results.items():
+        m = r.metrics()
+        for j in range(3):
+            lines.append(f"{name if j == 0 else '':<12}{j + 1:>6}{m['rms_error_deg'][j]:>15.4f}"
+                         f"{m['max_error_after_1s_deg'][j]:>20.4f}{m['rms_command_V'][j]:>11.3f}"
+                         f"{m['peak_command_V'][j]:>12.3f}")
+    return "\n".join(lines)
+
+
+def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
+    first = next(iter(results.values()))
+    sched = first.meta["payload_schedule"]
+    load = f"{sched[0][1]:g} N" if len(sched) == 1 else "schedule " + "/".join(f"{n:g}" for _, n in sched) + " N"
+    presets = ", ".join(f"{n}={r.meta['preset']}" for n, r in results.items())
+    return (f"scenario {plan.scenario_name}, payload {load}, {plan.duration:g} s, control every "
+            f"{plan.config.sim.ctrl_dt * 1e3:g} ms, engine {first.meta['engine']}, presets {presets}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        plan = plan_from_args(args)
+    except UsageError as exc:
+        print(f"run.py: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        results = execute(plan, quiet=args.quiet)
+    except ModelError as exc:
+        print(f"run.py: error: {exc}", file=sys.stderr)
+        return 2
+    print(describe(plan, results))
+    print(format_table(results))
+    status = 0
+    for name, r in results.items():
+        if r.status != "ok":
+            print(f"{name}: diverged: {r.message} (kept {len(r.time)} logged samples)", file=sys.stderr)
+            status = 1
+    print(f"saved to {plan.out}")
+    return status
+
+
+__all__ = ["main", "build_parser", "format_table", "RAD2DEG"]
