@@ -116,6 +116,19 @@ class PayloadParams:
     newtons: float = field(default=0.0, metadata=_check("nonneg"))
     schedule: tuple[tuple[float, float], ...] = ()
 
+    def at(self, t: float) -> float:
+        """The payload (N) at time ``t``."""
+        return schedule_value(self.schedule, t) if self.schedule else self.newtons
+
+
+def schedule_value(schedule, t: float) -> float:
+    """Value of a piecewise-constant ``[(time, value), ...]`` schedule at ``t`` (first value before it starts)."""
+    value = schedule[0][1]
+    for t_k, v_k in schedule:
+        if t >= t_k:
+            value = v_k
+    return value
+
 
 @dataclass(frozen=True)
 class SimParams:

@@ -139,7 +139,7 @@ class Plant:
             m.dof_damping[jid] = cfg.friction.viscous[j] if cfg.friction.enabled else 0.0
             m.dof_frictionloss[jid] = cfg.friction.coulomb[j] if cfg.friction.enabled else 0.0
         self._payload_inertia = m.body_inertia[self._payload_body].copy()
-        self.set_payload(cfg.payload.schedule[0][1] if cfg.payload.schedule else cfg.payload.newtons)
+        self.set_payload(cfg.payload.at(0.0))
 
     def set_payload(self, newtons: float) -> None:
         """Put a payload of weight ``newtons`` at the tool (the controllers are not told)."""
@@ -147,17 +147,6 @@ class Plant:
             raise ValueError(f"payload must be a finite, non-negative weight in newtons, got {newtons}")
         self.model.body_mass[self._payload_body] = max(newtons / self.config.arm.gravity, 1e-9)
         self.payload = float(newtons)
-
-    def payload_at(self, t: float) -> float:
-        """The configured payload (N) at time ``t``."""
-        sched = self.config.payload.schedule
-        if not sched:
-            return self.config.payload.newtons
-        value = sched[0][1]
-        for t_k, n_k in sched:
-            if t >= t_k:
-                value = n_k
-        return value
 
     # ------------------------------------------------------------------ state
 
@@ -207,16 +196,18 @@ class Plant:
         d.qvel[:] = saved_qvel
         return sol[:3]
 
-    def reset(self, q0=(0.0, 0.3, 0.8), qd0=(0.0, 0.0, 0.0), time: float = 0.0) -> None:
+    def reset(self, q0=(0.0, 0.3, 0.8), qd0=(0.0, 0.0, 0.0), time: float = 0.0,
+              payload: float | None = None) -> None:
         """Reset to pose ``q0`` with chamber pressures that hold it (no start-up jolt).
 
         The pressures are :func:`hydraulics.hold_pressures` of the forces that
-        balance gravity at ``q0`` (payload included); valve commands are zero.
+        balance gravity at ``q0`` with the payload (N; default: the configured
+        payload at ``time``); valve commands are zero.
         """
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.time = time
-        self.set_payload(self.payload_at(time))
+        self.set_payload(self.config.payload.at(time) if payload is None else payload)
         self.set_joint_state(q0, qd0)
         p_head, p_rod = hydraulics.hold_pressures(self.holding_forces(), self.config.hydraulics)
         d.userdata[UD_HEAD] = p_head

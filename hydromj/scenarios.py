@@ -45,13 +45,6 @@ class Scenario:
     duration: float
     payload_schedule: tuple[tuple[float, float], ...]
 
-    def payload_at(self, t: float) -> float:
-        value = self.payload_schedule[0][1]
-        for t_k, n_k in self.payload_schedule:
-            if t >= t_k:
-                value = n_k
-        return value
-
 
 #: Our reading of Figure 3: steps up and down through the 20 N design point.
 SIM_PAYLOAD_SCHEDULE = ((0.0, 20.0), (4.0, 40.0), (8.0, 0.0), (12.0, 30.0), (16.0, 20.0))

@@ -171,6 +171,8 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
         Plant parameters; the scenario's payload schedule is used unless
         ``payload_schedule`` or a schedule/newtons in ``config.payload`` is given
         (``payload_schedule`` wins, then config, then the scenario).
+    plant:
+        A plant to reuse (built from the same ``config``); its payload follows the schedule.
     progress:
         Called as ``progress(done, total)`` every control instant.
     seed:
@@ -194,14 +196,14 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
     if plant is None:
         plant = Plant(config)
     ref0 = scenario.reference(0.0)
-    plant.reset(ref0.position)  # at rest at the reference's start, pressures holding it
+    payload = config.payload.at(0.0)
+    plant.reset(ref0.position, payload=payload)  # at rest at the reference's start, pressures holding it
     controller.reset()
     log = _Log(n)
     status, message = "ok", ""
-    payload = plant.payload
     for k in range(n):
         t = k * ctrl_dt
-        new_payload = plant.payload_at(t)
+        new_payload = config.payload.at(t)
         if new_payload != payload:
             plant.set_payload(new_payload)
             payload = new_payload

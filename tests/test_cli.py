@@ -1,0 +1,160 @@
+"""scripts/run.py: validation (one line, exit 2, nothing written), outputs, user controllers."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydromj import cli
+from hydromj.simulator import RunResult
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run_main(args, capsys):
+    code = cli.main(args)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--ctrl", "nosuch"], "unknown controller 'nosuch'"),
+    (["--payload", "-5"], "non-negative"),
+    (["--payload", "nan"], "non-negative"),
+    (["--payload", "inf"], "non-negative"),
+    (["--duration", "0"], "positive"),
+    (["--duration", "-1"], "positive"),
+    (["--ctrl-dt", "0"], "positive"),
+    (["--ctrl-dt", "1.5e-4"], "whole multiple"),
+    (["--scenario", "moon"], "invalid choice"),
+    (["--ctrl", "pid", "--preset", "nosuch"], "unknown preset"),
+    (["--payload-schedule", "0:1,zz"], "time:newtons"),
+    (["--ctrl", "missing_file.py:Cls"], "not found"),
+    (["--model", "nowhere.xml"], "model file not found"),
+])
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, args, needle):
+    out = tmp_path / "run"
+    code, stdout, stderr = run_main(args + ["--out", str(out), "--quiet"], capsys)
+    assert code == 2
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, stderr
+    assert needle in lines[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("[hydraulics]\nbetta = 1.0\n", "unknown key 'hydraulics.betta'"),
+    ("[hydraulics]\nbulk_modulus = 'stiff'\n", "expected a number"),
+    ("[hydraulics]\nbulk_modulus = -1.0\n", "must be positive"),
+    ("[hydraulics\n", "not valid TOML"),
+    ("[plant]\nx = 1\n", "unknown section 'plant'"),
+    ("[controller.pid]\nkq = [1.0, 2.0, 3.0]\n", "unknown parameter 'kq'"),
+])
+def test_broken_config_is_one_line_exit_2(tmp_path, capsys, text, needle):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text)
+    out = tmp_path / "run"
+    code, _, stderr = run_main(["--ctrl", "pid", "--config", str(cfg), "--out", str(out), "--quiet"], capsys)
+    assert code == 2
+    assert len(stderr.strip().splitlines()) == 1
+    assert needle in stderr
+    assert not out.exists()
+
+
+def test_run_saves_series_and_metrics_and_prints_table(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, stdout, _ = run_main(["--ctrl", "pid", "--payload", "20", "--duration", "0.5", "--out", str(out),
+                                "--quiet"], capsys)
+    assert code == 0
+    assert "RMS err [deg]" in stdout and "pid" in stdout
+    result = RunResult.load(out)
+    assert result.controller == "pid"
+    assert len(result.time) == 51
+    assert np.all(result.payload == 20.0)
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["meta"]["config"]["hydraulics"]["bulk_modulus"] == 1.25e9
+    # the printed RMS error of joint 1 is the saved one
+    assert f"{doc['metrics']['rms_error_deg'][0]:.4f}" in stdout
+
+
+def test_config_file_reaches_the_plant_and_controller(tmp_path, capsys):
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text("[hydraulics]\nbulk_modulus = 1.0e9\n[controller.pid]\nkp = [10.0, 10.0, 10.0]\n")
+    out = tmp_path / "run"
+    code, _, _ = run_main(["--ctrl", "pid", "--config", str(cfg), "--duration", "0.2", "--out", str(out),
+                           "--quiet"], capsys)
+    assert code == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["meta"]["config"]["hydraulics"]["bulk_modulus"] == 1.0e9
+    r = RunResult.load(out)
+    e0 = r.reference[0] - r.position[0]
+    de0 = r.reference_velocity[0] - r.velocity[0]
+    kd = np.array([0.4, 0.2, 0.1])  # the preset's, not overridden
+    assert np.allclose(r.command[0], 10.0 * e0 + kd * de0)  # the integral is zero at the first instant
+    e1 = r.reference[1] - r.position[1]
+    assert not np.allclose(r.command[1], 60.0 * e1 + kd * (r.reference_velocity[1] - r.velocity[1]))
+
+
+USER_CONTROLLER = '''
+import numpy as np
+from hydromj.controllers import Controller
+
+class Hold(Controller):
+    name = "hold"
+    def step(self, t, reference, measurements):
+        return np.zeros(3)
+
+class Wild(Controller):
+    name = "wild"
+    def step(self, t, reference, measurements):
+        return np.array([0.0, 0.0, 1e4])
+'''
+
+
+def test_user_controller_from_file(tmp_path, capsys):
+    path = tmp_path / "mine.py"
+    path.write_text(USER_CONTROLLER)
+    out = tmp_path / "run"
+    code, stdout, _ = run_main(["--ctrl", f"{path}:Hold", "--duration", "0.2", "--out", str(out), "--quiet"], capsys)
+    assert code == 0
+    assert RunResult.load(out).controller == "hold"
+    assert np.all(RunResult.load(out).command == 0.0)
+
+
+def test_user_class_that_is_not_a_controller(tmp_path, capsys):
+    path = tmp_path / "mine.py"
+    path.write_text("class NotOne:\n    pass\n")
+    code, _, stderr = run_main(["--ctrl", f"{path}:NotOne", "--out", str(tmp_path / "x"), "--quiet"], capsys)
+    assert code == 2 and "not a subclass" in stderr
+
+
+def test_divergence_keeps_log_names_time_and_joint(tmp_path, capsys):
+    path = tmp_path / "mine.py"
+    path.write_text(USER_CONTROLLER)
+    out = tmp_path / "run"
+    code, _, stderr = run_main(["--ctrl", f"{path}:Wild", "--duration", "2", "--out", str(out), "--quiet"], capsys)
+    assert code == 1
+    assert "joint 3" in stderr and "t = " in stderr
+    r = RunResult.load(out)
+    assert r.status == "diverged" and "joint 3" in r.message
+    assert 0 < len(r.time) < 201
+
+
+def test_script_help_and_exit_status():
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "run.py"), "--help"], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0
+    for flag in ("--ctrl", "--payload", "--scenario", "--duration", "--ctrl-dt", "--preset", "--config", "--out",
+                 "--seed"):
+        assert flag in proc.stdout
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "run.py"), "--payload", "-1"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_default_out_folder_name():
+    assert cli._default_out("abmsc", "sim", "20N", 0.01).name == "sim_abmsc_20N_10ms"
+    assert cli._default_out("x/y/mine.py:Cls", "exp", "0N", 1e-4).name == "exp_Cls_0N_0.1ms"

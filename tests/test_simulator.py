@@ -1,0 +1,91 @@
+"""The simulator: rates, payload schedule, logging, persistence, determinism, divergence."""
+
+import numpy as np
+import pytest
+
+from hydromj.controllers import Controller, make_controller
+from hydromj.params import PlantConfig
+from hydromj.scenarios import get_scenario
+from hydromj.simulator import RunResult, nominal_for, simulate
+
+
+def pid_run(duration=0.5, **kwargs):
+    cfg = PlantConfig()
+    ctrl = make_controller("pid", nominal_for(cfg), cfg.sim.ctrl_dt)
+    return simulate(ctrl, get_scenario("sim"), cfg, duration=duration, **kwargs)
+
+
+def test_logs_one_row_per_control_instant():
+    r = pid_run(0.5)
+    assert r.status == "ok"
+    assert len(r.time) == 51
+    assert np.allclose(np.diff(r.time), 0.01)
+    for name in RunResult.SERIES:
+        assert len(getattr(r, name)) == 51
+        assert np.all(np.isfinite(getattr(r, name)))
+    # the reference is the scenario's, and the run starts on it at rest
+    assert np.allclose(r.reference[0], get_scenario("sim").reference(0.0).position)
+    assert np.allclose(r.position[0], r.reference[0]) and np.allclose(r.velocity[0], 0.0)
+
+
+def test_payload_schedule_is_applied_at_its_times():
+    r = pid_run(0.5, payload_schedule=((0.0, 0.0), (0.2, 30.0)))
+    assert np.all(r.payload[r.time < 0.2 - 1e-9] == 0.0)
+    assert np.all(r.payload[r.time >= 0.2 - 1e-9] == 30.0)
+
+
+def test_same_inputs_same_results_bit_for_bit():
+    a, b = pid_run(0.3), pid_run(0.3)
+    for name in RunResult.SERIES:
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_save_load_roundtrip(tmp_path):
+    r = pid_run(0.2)
+    r.save(tmp_path)
+    back = RunResult.load(tmp_path)
+    for name in RunResult.SERIES:
+        assert np.array_equal(getattr(r, name), getattr(back, name))
+    assert back.signals.keys() == r.signals.keys()
+    assert back.metrics() == r.metrics()
+    assert back.meta["ctrl_dt"] == 0.01
+
+
+def test_metrics_on_a_known_error():
+    t = np.arange(0, 2.001, 0.01)
+    n = len(t)
+    pos = np.zeros((n, 3))
+    ref = np.zeros((n, 3))
+    ref[:, 0] = np.deg2rad(2.0)          # constant 2 deg error on joint 1
+    ref[t < 1.0, 1] = np.deg2rad(5.0)    # 5 deg on joint 2 only in the first second
+    cmd = np.tile([3.0, -4.0, 0.0], (n, 1))
+    z = np.zeros((n, 3))
+    r = RunResult("x", "sim", t, ref, z, pos, z, z, z, z, z, cmd, np.zeros(n))
+    m = r.metrics()
+    assert m["rms_error_deg"][0] == pytest.approx(2.0)
+    assert m["max_error_after_1s_deg"][1] == pytest.approx(0.0)
+    assert m["max_error_after_1s_deg"][0] == pytest.approx(2.0)
+    assert m["rms_command_V"] == pytest.approx([3.0, 4.0, 0.0])
+    assert m["peak_command_V"] == pytest.approx([3.0, 4.0, 0.0])
+
+
+class NaNController(Controller):
+    name = "nan"
+
+    def step(self, t, reference, measurements):
+        return np.array([0.0, np.nan if t >= 0.05 else 0.0, 0.0])
+
+
+def test_non_finite_command_stops_with_time_and_joint():
+    cfg = PlantConfig()
+    r = simulate(NaNController(nominal_for(cfg), cfg.sim.ctrl_dt), get_scenario("exp"), cfg, duration=1.0)
+    assert r.status == "diverged"
+    assert "joint 2" in r.message and "t = 0.05" in r.message
+    assert len(r.time) == 6  # what was logged is kept
+
+
+def test_controller_rate_must_match():
+    cfg = PlantConfig()
+    ctrl = make_controller("pid", nominal_for(cfg), 0.02)
+    with pytest.raises(ValueError, match="differs"):
+        simulate(ctrl, get_scenario("sim"), cfg, duration=0.1)
