@@ -94,7 +94,13 @@ def step_chamber_pressures(x, xdot, p_head, p_rod, u, dt, a_head, a_rod, kq_head
     shorter than dt in a small chamber, are linearly implicit in the chamber's
     own pressure (never unstable, exact at equilibrium).
     """
-    r1, r2, s1, s2 = chamber_rates(x, xdot, p_head, p_rod, u, a_head, a_rod, kq_head, kq_rod, v_head0,
+    # ``x`` is where the step's motion ends (MuJoCo's Euler: x_k = x_{k-1} + dt*xdot_k), so the
+    # volumes are taken at the middle of that motion. With V(x) instead, the velocity term
+    # -beta*dV/V(x_k) misses -beta*ln(V_k/V_{k-1}) by beta*dV^2/(2V^2) every step, always of one
+    # sign: closed chambers gain "oil" in proportion to the integral of xdot^2 and their pressure
+    # level creeps (tests/test_plant.py, energy test). At the midpoint the error is O(dV^3).
+    x_mid = x - 0.5 * dt * xdot
+    r1, r2, s1, s2 = chamber_rates(x_mid, xdot, p_head, p_rod, u, a_head, a_rod, kq_head, kq_rod, v_head0,
                                    v_rod0, p_supply, p_tank, beta, leak, laminar_dp)
     # s1, s2 <= 0 always (flow out grows with the chamber's own pressure), so 1 - dt*s >= 1.
     p1 = p_head + dt * r1 / (1.0 - dt * s1)

@@ -286,6 +286,25 @@ class Plant:
         d = self.data
         return float(np.linalg.norm(d.site_xpos[self._rod_end] - d.site_xpos[self._rod_anchor]))
 
+    def unstable_dof(self) -> int | None:
+        """The dof MuJoCo flagged as unstable (bad qpos/qvel/qacc) since the last reset, else None.
+
+        MuJoCo resets mjData when it detects this, so the state after such a step is not the run's.
+        """
+        for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+                  mujoco.mjtWarning.mjWARN_BADQPOS):
+            stat = self.data.warning[int(w)]
+            if stat.number > 0:
+                return int(stat.lastinfo)
+        return None
+
+    def joint_of_dof(self, dof: int) -> int:
+        """1, 2 or 3: the arm joint a MuJoCo dof belongs to (the linkage's dofs belong to joint 3)."""
+        for j, v in enumerate(self._jv):
+            if dof == v:
+                return j + 1
+        return 3
+
     def measurements(self) -> Measurements:
         """The sensor readings a controller may use."""
         return Measurements(self.time, self.joint_positions, self.joint_velocities,

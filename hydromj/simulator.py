@@ -136,12 +136,19 @@ class _Log:
         return ({n: a[:k] for n, a in self.arrays.items()}, {n: a[:k] for n, a in self.signals.items()})
 
 
-def check_state(plant: Plant) -> str:
-    """Empty when the plant's state is physical, else a message naming the joint."""
+def check_state(plant: Plant, t: float | None = None) -> str:
+    """Empty when the plant's state is physical, else a message naming the time and the joint.
+
+    ``t`` is the time the plant should be at (MuJoCo resets the time when it
+    finds the simulation unstable).
+    """
+    t = plant.time if t is None else t
+    dof = plant.unstable_dof()
+    if dof is not None:
+        return f"MuJoCo found the simulation unstable by t = {t:.4f} s (joint {plant.joint_of_dof(dof)})"
     cfg = plant.config.hydraulics
     q, qd = plant.joint_positions, plant.joint_velocities
     p1, p2 = plant.head_pressures, plant.rod_pressures
-    t = plant.time
     for j in range(3):
         if not all(math.isfinite(v) for v in (q[j], qd[j], p1[j], p2[j])):
             return f"state became non-finite at t = {t:.4f} s (joint {j + 1})"
@@ -225,7 +232,7 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
             break
         plant.set_valve_commands(u)
         plant.step(substeps)
-        message = check_state(plant)
+        message = check_state(plant, t + ctrl_dt)
         if message:
             status = "diverged"
             break
