@@ -10,6 +10,7 @@ the paper, whose C11, C12 and C21 carry typos (docs/paper-notes.md).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -57,7 +58,16 @@ class NominalModel:
 
     @classmethod
     def from_config(cls, cfg: PlantConfig) -> "NominalModel":
-        return cls(cfg.arm, cfg.hydraulics)
+        """The model a controller gets: the plant's parameters scaled by ``cfg.mismatch``."""
+        mm = cfg.mismatch
+        arm = dataclasses.replace(cfg.arm, link_masses=tuple(
+            m * s for m, s in zip(cfg.arm.link_masses, mm.link_mass_scale)))
+        h = cfg.hydraulics
+        hyd = dataclasses.replace(
+            h, bulk_modulus=h.bulk_modulus * mm.bulk_modulus_scale,
+            flow_gain_head=tuple(k * s for k, s in zip(h.flow_gain_head, mm.flow_gain_scale)),
+            flow_gain_rod=tuple(k * s for k, s in zip(h.flow_gain_rod, mm.flow_gain_scale)))
+        return cls(arm, hyd)
 
     # ----------------------------------------------------------------- manipulator
 

@@ -131,6 +131,30 @@ def schedule_value(schedule, t: float) -> float:
 
 
 @dataclass(frozen=True)
+class SensorParams:
+    """What the controller's sensors add (all off by default): encoder counts and seeded noise."""
+
+    #: Encoder resolution in rad per count (e.g. 2*pi/4096); 0 = ideal.
+    encoder_resolution: float = field(default=0.0, metadata=_check("nonneg"))
+    #: Standard deviation of the velocity signal's noise, rad/s.
+    velocity_noise: float = field(default=0.0, metadata=_check("nonneg"))
+    #: Standard deviation of each pressure sensor's noise, Pa.
+    pressure_noise: float = field(default=0.0, metadata=_check("nonneg"))
+
+
+@dataclass(frozen=True)
+class MismatchParams:
+    """How the controllers' nominal model differs from the plant (1 = exact, the default).
+
+    The nominal model is built from the plant's parameters scaled by these factors.
+    """
+
+    link_mass_scale: Vec3 = field(default=(1.0, 1.0, 1.0), metadata=_check("positive"))
+    bulk_modulus_scale: float = field(default=1.0, metadata=_check("positive"))
+    flow_gain_scale: Vec3 = field(default=(1.0, 1.0, 1.0), metadata=_check("positive"))
+
+
+@dataclass(frozen=True)
 class SimParams:
     """Time steps of the simulation."""
 
@@ -147,6 +171,8 @@ class PlantConfig:
     friction: FrictionParams = FrictionParams()
     leakage: LeakageParams = LeakageParams()
     payload: PayloadParams = PayloadParams()
+    sensors: SensorParams = SensorParams()
+    mismatch: MismatchParams = MismatchParams()
     sim: SimParams = SimParams()
 
     def replace(self, **sections: Any) -> "PlantConfig":

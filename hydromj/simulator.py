@@ -24,6 +24,7 @@ from .nominal import NominalModel
 from .params import PlantConfig, to_dict
 from .plant import Plant
 from .scenarios import Scenario
+from .sensors import Sensors
 
 RAD2DEG = 180.0 / math.pi
 #: Above this |joint velocity| (rad/s) the run is called diverged; the paper's peak is 0.66.
@@ -38,8 +39,9 @@ METRICS_FILE = "metrics.json"
 class RunResult:
     """Time series of one run at the control instants, plus its metadata.
 
-    Arrays have one row per control instant k (time[k] = k*ctrl_dt): the state
-    measured at time[k] and the command computed from it. Units are SI.
+    Arrays have one row per control instant k (time[k] = k*ctrl_dt): the true
+    state at time[k] (what the sensors reported to the controller may differ,
+    see ``config.sensors``) and the command computed from it. Units are SI.
     """
 
     controller: str
@@ -206,6 +208,7 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
     payload = config.payload.at(0.0)
     plant.reset(ref0.position, payload=payload)  # at rest at the reference's start, pressures holding it
     controller.reset()
+    sensors = Sensors(config.sensors, np.random.default_rng(seed))
     log = _Log(n)
     status, message = "ok", ""
     for k in range(n):
@@ -216,7 +219,7 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
             payload = new_payload
         meas = plant.measurements()
         ref: Reference = scenario.reference(t)
-        u = np.asarray(controller.step(t, ref, meas), dtype=float)
+        u = np.asarray(controller.step(t, ref, sensors.read(meas)), dtype=float)
         log.record(time=t, reference=ref.position, reference_velocity=ref.velocity, position=meas.joint_positions,
                    velocity=meas.joint_velocities, head_pressure=meas.head_pressures, rod_pressure=meas.rod_pressures,
                    actuator_force=plant.actuator_forces, torque=plant.joint_torques, command=u, payload=payload)

@@ -89,3 +89,16 @@ def test_controller_rate_must_match():
     ctrl = make_controller("pid", nominal_for(cfg), 0.02)
     with pytest.raises(ValueError, match="differs"):
         simulate(ctrl, get_scenario("sim"), cfg, duration=0.1)
+
+
+def test_sensor_noise_is_seeded_and_changes_what_the_controller_sees():
+    cfg = PlantConfig().replace(**{"sensors.pressure_noise": 1e4, "sensors.encoder_resolution": 2e-3,
+                                   "sensors.velocity_noise": 0.01})
+    def run(seed):
+        ctrl = make_controller("pid", nominal_for(cfg), cfg.sim.ctrl_dt)
+        return simulate(ctrl, get_scenario("sim"), cfg, duration=0.3, seed=seed)
+    a, b, c = run(1), run(1), run(2)
+    assert np.array_equal(a.command, b.command) and np.array_equal(a.position, b.position)
+    assert not np.array_equal(a.command, c.command)
+    ideal = pid_run(0.3)
+    assert not np.allclose(a.command, ideal.command)
