@@ -11,13 +11,16 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Sequence
 
+os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering for --video (hydromj.video also falls back to osmesa)
+
 from .controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, controller_class
 from .params import ConfigError, PlantConfig, load_config, read_toml_section
-from .plant import DEFAULT_MODEL, ModelError, Plant
+from .plant import DEFAULT_MODEL, ENGINES, ModelError, Plant
 from .scenarios import SCENARIOS, get_scenario, parse_payload_schedule
 from .simulator import RAD2DEG, RunResult, nominal_for, simulate
 
@@ -41,6 +44,16 @@ def _positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
     return value
 
 
@@ -88,6 +101,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="run folder (default: a named folder under renders/)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random source (default: 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--engine", choices=ENGINES, default="native",
+                   help="hydraulics callback: native (numba, compiled; falls back to python with a warning "
+                        "where it cannot run) or python (the readable reference) (default: native)")
+    shown = p.add_argument_group("outputs after the run (replayed from the saved series)")
+    shown.add_argument("--rerun", action="store_true", help="save a Rerun recording <run folder>/run.rrd")
+    shown.add_argument("--rerun-spawn", action="store_true", help="stream the recording to a newly spawned Rerun viewer")
+    shown.add_argument("--rerun-connect", metavar="ADDR",
+                       help="stream the recording to a running viewer (HOST:PORT or rerun+http://HOST:PORT/proxy)")
+    shown.add_argument("--video", action="store_true",
+                       help="render <run folder>/run.mp4 (off-screen, MUJOCO_GL=egl by default; "
+                            "with --ctrl all the controllers side by side)")
+    shown.add_argument("--camera", default="iso", help="video camera: front, side, iso or free (default: iso)")
+    shown.add_argument("--width", type=_positive_int, default=640, help="video width per panel in pixels (default: 640)")
+    shown.add_argument("--height", type=_positive_int, default=480, help="video height in pixels (default: 480)")
+    shown.add_argument("--fps", type=_positive_float, default=30.0, help="video frame rate (default: 30)")
+    shown.add_argument("--report", action="store_true",
+                       help="write figures like the paper's Figs. 4-8 and report.md into the run folder")
     return p
 
 
@@ -105,6 +135,7 @@ class RunPlan:
     out: Path
     seed: int
     model: Path
+    engine: str = "native"
 
 
 def _default_out(ctrl: str, scenario: str, payload_label: str, ctrl_dt: float) -> Path:
@@ -167,7 +198,8 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
     out = Path(args.out) if args.out else _default_out(ctrl, args.scenario, payload_label, config.sim.ctrl_dt)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} exists and is not a folder")
-    return RunPlan(names, config, args.scenario, duration, schedule, gains, args.preset, out, args.seed, model)
+    return RunPlan(names, config, args.scenario, duration, schedule, gains, args.preset, out, args.seed, model,
+                   engine=args.engine)
 
 
 def _progress_bar(label: str, quiet: bool):
@@ -192,7 +224,7 @@ def execute(plan: RunPlan, quiet: bool = False) -> dict[str, RunResult]:
     scenario = get_scenario(plan.scenario_name)
     nominal = nominal_for(plan.config)
     results: dict[str, RunResult] = {}
-    plant = Plant(plan.config, plan.model)
+    plant = Plant(plan.config, plan.model, engine=plan.engine)
     for name in plan.controllers:
         cls = controller_class(name)
         preset = plan.preset if (plan.preset in cls.PRESETS) else None
@@ -234,11 +266,65 @@ def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
             f"{plan.config.sim.ctrl_dt * 1e3:g} ms, engine {first.meta['engine']}, presets {presets}")
 
 
+def check_output_args(args: argparse.Namespace, plan: RunPlan) -> None:
+    """Validate the video options before anything runs (UsageError)."""
+    if not args.video:
+        return
+    if args.width % 2 or args.height % 2:
+        raise UsageError(f"--width/--height must be even for H.264, got {args.width}x{args.height}")
+    try:
+        from .plant import load_model
+
+        model = load_model(plan.model)
+    except ModelError as exc:
+        raise UsageError(str(exc)) from None
+    cameras = [model.camera(i).name for i in range(model.ncam)] + ["free"]
+    if args.camera not in cameras:
+        raise UsageError(f"--camera: unknown camera '{args.camera}' (choose from: {', '.join(cameras)})")
+    g = model.vis.global_
+    if args.width > g.offwidth or args.height > g.offheight:
+        raise UsageError(f"--width/--height {args.width}x{args.height} exceed the model's off-screen buffer "
+                         f"{g.offwidth}x{g.offheight}")
+
+
+def publish(args: argparse.Namespace, plan: RunPlan, results: dict[str, RunResult]) -> int:
+    """The outputs asked for after the runs: recording, viewer stream, video, report. 0, or 1 if one failed."""
+    status = 0
+    if args.rerun or args.rerun_spawn or args.rerun_connect:
+        from . import recording
+
+        if args.rerun:
+            print(f"recording: {recording.save_rrd(results, plan.out / 'run.rrd')}")
+        if args.rerun_spawn or args.rerun_connect:
+            try:
+                recording.stream(results, spawn=args.rerun_spawn, connect=args.rerun_connect)
+                print(f"streamed to {'a spawned viewer' if args.rerun_spawn else args.rerun_connect}")
+            except Exception as exc:  # noqa: BLE001 - no viewer is not fatal: the runs are saved
+                print(f"run.py: error: cannot stream to a Rerun viewer: {str(exc).splitlines()[0]}", file=sys.stderr)
+                status = 1
+    if args.video:
+        from .video import render_video
+
+        try:
+            path = render_video(results, plan.out / "run.mp4", camera=args.camera, width=args.width,
+                                height=args.height, fps=args.fps, model_path=plan.model)
+            print(f"video: {path}")
+        except (RuntimeError, ValueError, OSError) as exc:
+            print(f"run.py: error: video: {str(exc).splitlines()[0]}", file=sys.stderr)
+            status = 1
+    if args.report:
+        from .report import build_report
+
+        print(f"report: {build_report([plan.out], plan.out)}")
+    return status
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
         plan = plan_from_args(args)
+        check_output_args(args, plan)
     except UsageError as exc:
         print(f"run.py: error: {exc}", file=sys.stderr)
         return 2
@@ -255,6 +341,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{name}: diverged: {r.message} (kept {len(r.time)} logged samples)", file=sys.stderr)
             status = 1
     print(f"saved to {plan.out}")
+    status = max(status, publish(args, plan, results))
     return status
 
 

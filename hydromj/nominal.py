@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import hydraulics as _hydraulics
 from .params import ArmParams, HydraulicParams, PlantConfig
 
 
@@ -177,3 +178,18 @@ class NominalModel:
     def forward_dynamics(self, q, qd, tau) -> np.ndarray:
         """qdd = M0^-1 (tau - C0 qd - G0), eq 1 without disturbances."""
         return np.linalg.solve(self.mass_matrix(q), tau - self.coriolis_matrix(q, qd) @ qd - self.gravity(q))
+
+
+def hydraulic_natural_frequencies(nominal: NominalModel, q: np.ndarray) -> np.ndarray:
+    """Natural frequency (rad/s) of each actuator's oil column at pose ``q``, valves closed.
+
+    omega_j^2 = k_j / m_j with k_j = hydraulic_stiffness (N/m or N m/rad) and the
+    actuator-space effective mass m_j = 1 / (J M0^-1 J^T)_jj: the inertia actuator
+    j accelerates when the other actuators' forces are held fixed. Gravity
+    stiffness and the linkage bodies are left out.
+    """
+    q = np.asarray(q, dtype=float)
+    jac = nominal.actuator_jacobian(q)
+    inv_mass = jac @ np.linalg.solve(nominal.mass_matrix(q), jac.T)
+    k = _hydraulics.hydraulic_stiffness(nominal.actuator_positions(q), nominal.hydraulics)
+    return np.sqrt(k * np.diag(inv_mass))

@@ -14,6 +14,7 @@ MuJoCo's control callback is process-global: only one plant steps at a time.
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import mujoco
@@ -37,6 +38,8 @@ UD_SIZE = 10
 JOINTS = ("joint1", "joint2", "joint3")
 #: The MuJoCo joint that carries each actuator's x_a (joint 3's is the slide).
 ACTUATED_JOINTS = ("joint1", "joint2", "cylinder")
+#: Hydraulics callbacks a plant can run (see :mod:`hydromj.native`).
+ENGINES = ("native", "python")
 
 
 class ModelError(RuntimeError):
@@ -105,9 +108,15 @@ class Plant:
         Plant parameters (Table 1 defaults when omitted).
     model_path:
         MJCF file; ``models/scene.xml`` (the arm with floor, light and cameras) by default.
+    engine:
+        ``"native"`` (default): the hydraulics callback compiled by numba (:mod:`hydromj.native`),
+        used only if it compiles and its self-check against the Python callback is bit-identical;
+        otherwise the plant falls back to ``"python"`` with a warning. ``"python"``: the readable
+        reference callback. ``plant.engine`` says which one runs.
     """
 
-    def __init__(self, config: PlantConfig | None = None, model_path: str | Path = DEFAULT_MODEL):
+    def __init__(self, config: PlantConfig | None = None, model_path: str | Path = DEFAULT_MODEL,
+                 engine: str = "native"):
         self.config = config or PlantConfig()
         self.model = load_model(model_path)
         self.data = mujoco.MjData(self.model)
@@ -126,9 +135,12 @@ class Plant:
         except KeyError as exc:
             raise ModelError(f"model lacks a named element the plant needs: {exc}") from None
         self._apply_config()
-        self.engine = "python"
         self._callback = make_python_callback(m, self.config)
+        self._native = None
+        self.engine = "python"
         self.reset()
+        self.engine = self._select_engine(engine)  # self-checked from the reset state
+        self._install()
 
     # ------------------------------------------------------------------ configuration
 
@@ -219,12 +231,65 @@ class Plant:
 
     # ------------------------------------------------------------------ stepping
 
+    def _select_engine(self, engine: str) -> str:
+        """Build the native callback for this plant's mjData if asked for and sound; else python."""
+        if engine not in ENGINES:
+            raise ValueError(f"unknown engine '{engine}' (choose from: {', '.join(ENGINES)})")
+        if engine == "python":
+            return "python"
+        try:
+            from . import native
+
+            m, cfg = self.model, self.config
+            rows = hydraulics.actuator_parameters(cfg.hydraulics, cfg.leakage.enabled)
+            qadr = [int(m.jnt_qposadr[m.joint(n).id]) for n in ACTUATED_JOINTS]
+            vadr = [int(m.jnt_dofadr[m.joint(n).id]) for n in ACTUATED_JOINTS]
+            limit = float(cfg.hydraulics.valve_limit)
+
+            def make(data):
+                return native.NativeHydraulics(m, data, rows, qadr, vadr, float(m.opt.timestep), limit)
+
+            problem = native.self_check(m, self.data, self._callback, make)
+            if problem:
+                raise native.NativeUnavailable(f"self-check failed: {problem}")
+            self._native = make(self.data)
+        except Exception as exc:  # any failure of the native path leaves the reference engine
+            warnings.warn(f"native engine unavailable, using the python callback: {exc}", RuntimeWarning,
+                          stacklevel=3)
+            self._native = None
+            return "python"
+        return "native"
+
     def _install(self) -> None:
-        mujoco.set_mjcb_control(self._callback)
+        if self._native is not None:
+            self._native.install()
+        elif mujoco.get_mjcb_control() is not self._callback:  # setting costs ~1 us, asking 0.05
+            mujoco.set_mjcb_control(self._callback)
+
+    def _run_callback(self) -> None:
+        """Run this plant's hydraulics callback once, as mj_forward does before its actuation stage.
+
+        The callback reads only time, qpos, qvel and userdata, which mj_forward does not change
+        before it, and writes userdata and ctrl; the next mj_step recomputes everything else.
+        """
+        if self._native is not None:
+            self._native.call(self.model)
+        else:
+            self._callback(self.model, self.data)
 
     def set_valve_commands(self, u) -> None:
-        """Hold valve voltages ``u`` (3,) until the next call."""
-        self.data.userdata[UD_VALVE] = u
+        """Hold valve voltages ``u`` (3,) from now until the next call.
+
+        The pressure update for the step that just ended runs at the start of
+        the next step (or in a forward) and reads the held command, so the step
+        that just ended is integrated first, with the command it was run under:
+        otherwise a new command would act one step early, and whether a bare
+        mj_forward came in between would change the trajectory.
+        """
+        d = self.data
+        if d.time > d.userdata[UD_LAST_TIME]:
+            self._run_callback()  # what mj_forward would do to the pressures, at a fraction of its cost
+        d.userdata[UD_VALVE] = u
 
     def step(self, nstep: int = 1) -> None:
         """Advance the physics by ``nstep`` steps of ``physics_dt``."""

@@ -16,11 +16,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+import mujoco
 import numpy as np
 
+from . import hydraulics
 from .controllers.base import Controller
 from .measurements import Reference
-from .nominal import NominalModel
+from .nominal import NominalModel, cylinder_jacobian
 from .params import PlantConfig, to_dict
 from .plant import Plant
 from .scenarios import Scenario
@@ -165,6 +167,57 @@ def check_state(plant: Plant, t: float | None = None) -> str:
     return ""
 
 
+class _StateWatch:
+    """A cheap, conservative form of :func:`check_state` for every control instant.
+
+    When :meth:`ok` is true, ``check_state`` would return ""; when it is false the
+    caller asks ``check_state`` itself (which may still pass), so a run stops at
+    the same instant with the same message as with ``check_state`` alone. Plain
+    float reads, no array temporaries: about 1.5 us instead of about 15.
+    """
+
+    _WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+                 mujoco.mjtWarning.mjWARN_BADQPOS)
+
+    def __init__(self, plant: Plant):
+        d = plant.data
+        self.qpos, self.qvel, self.userdata, self.site_xpos = d.qpos, d.qvel, d.userdata, d.site_xpos
+        self.warnings = [d.warning[int(w)] for w in self._WARNINGS]  # live views into mjData
+        self.jq, self.jv = [int(i) for i in plant._jq], [int(i) for i in plant._jv]
+        self.sites = int(plant._rod_end), int(plant._rod_anchor)
+        self.relief = plant.config.hydraulics.relief_pressure
+        self.gap2 = (GAP_LIMIT * (1.0 - 1e-9)) ** 2  # margin for norm()'s rounding
+
+    def ok(self) -> bool:
+        for w in self.warnings:
+            if w.number:
+                return False
+        q, qd, ud = self.qpos.tolist(), self.qvel.tolist(), self.userdata.tolist()
+        for i in self.jq:
+            if not abs(q[i]) < math.inf:
+                return False
+        for i in self.jv:
+            if not abs(qd[i]) <= VELOCITY_LIMIT:
+                return False
+        relief = self.relief
+        for i in range(6):
+            if not abs(ud[i]) <= relief:
+                return False
+        a, b = self.site_xpos[self.sites[0]].tolist(), self.site_xpos[self.sites[1]].tolist()
+        dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+        return dx * dx + dy * dy + dz * dz <= self.gap2
+
+
+def _forces_and_torques(position: np.ndarray, p_head: np.ndarray, p_rod: np.ndarray,
+                        config: PlantConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Plant.actuator_forces and Plant.joint_torques for logged rows, with the same float operations."""
+    force = hydraulics.actuator_forces(p_head, p_rod, config.hydraulics)
+    torque = force.copy()
+    d1, d2 = config.arm.d1, config.arm.d2
+    torque[:, 2] = [cylinder_jacobian(q3, d1, d2) * f3 for q3, f3 in zip(position[:, 2].tolist(), force[:, 2].tolist())]
+    return force, torque
+
+
 def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | None = None,
              duration: float | None = None, payload_schedule=None, plant: Plant | None = None,
              progress: Callable[[int, int], None] | None = None, seed: int = 0) -> RunResult:
@@ -211,6 +264,13 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
     sensors = Sensors(config.sensors, np.random.default_rng(seed))
     log = _Log(n)
     status, message = "ok", ""
+    # the per-instant loop runs up to once per physics step: array references, a cheap state
+    # check and forces/torques computed after the loop keep its overhead small
+    a = log.arrays
+    a_time, a_ref, a_refv, a_pos, a_vel = a["time"], a["reference"], a["reference_velocity"], a["position"], a["velocity"]
+    a_p1, a_p2, a_cmd, a_load = a["head_pressure"], a["rod_pressure"], a["command"], a["payload"]
+    watch = _StateWatch(plant)
+    read = sensors.read
     for k in range(n):
         t = k * ctrl_dt
         new_payload = config.payload.at(t)
@@ -219,15 +279,21 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
             payload = new_payload
         meas = plant.measurements()
         ref: Reference = scenario.reference(t)
-        u = np.asarray(controller.step(t, ref, sensors.read(meas)), dtype=float)
-        log.record(time=t, reference=ref.position, reference_velocity=ref.velocity, position=meas.joint_positions,
-                   velocity=meas.joint_velocities, head_pressure=meas.head_pressures, rod_pressure=meas.rod_pressures,
-                   actuator_force=plant.actuator_forces, torque=plant.joint_torques, command=u, payload=payload)
+        u = np.asarray(controller.step(t, ref, read(meas)), dtype=float)
+        a_time[k] = t
+        a_ref[k] = ref.position
+        a_refv[k] = ref.velocity
+        a_pos[k] = meas.joint_positions
+        a_vel[k] = meas.joint_velocities
+        a_p1[k] = meas.head_pressures
+        a_p2[k] = meas.rod_pressures
+        a_cmd[k] = u
+        a_load[k] = payload
         log.record_signals(controller.signals())
         log.k += 1
         if progress is not None:
             progress(k + 1, n)
-        if not np.all(np.isfinite(u)):
+        if not math.isfinite(u.sum()) and not np.all(np.isfinite(u)):
             bad = int(np.flatnonzero(~np.isfinite(u))[0])
             status, message = "diverged", f"controller returned a non-finite command at t = {t:.4f} s (joint {bad + 1})"
             break
@@ -235,10 +301,12 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
             break
         plant.set_valve_commands(u)
         plant.step(substeps)
-        message = check_state(plant, t + ctrl_dt)
+        message = "" if watch.ok() else check_state(plant, t + ctrl_dt)
         if message:
             status = "diverged"
             break
+    k = log.k
+    a["actuator_force"][:k], a["torque"][:k] = _forces_and_torques(a_pos[:k], a_p1[:k], a_p2[:k], config)
     arrays, signals = log.trimmed()
     meta = {"ctrl_dt": ctrl_dt, "physics_dt": config.sim.physics_dt, "duration": duration, "seed": seed,
             "preset": getattr(controller, "preset", None), "engine": plant.engine,

@@ -105,8 +105,14 @@
   </worldbody>
 
   <equality>
-    <!-- Stiff enough that the pin's gap stays in micrometres under load. -->
-    <connect name="rod_pin" site1="rod_end" site2="rod_anchor" solref="0.0005 1" solimp="0.99 0.999 0.001"/>
+    <!-- Stiff enough that the pin's gap stays in micrometres under load, and nearly workless.
+         A positive solref (timeconst, dampratio) always puts a damping of 2/timeconst on the
+         pin's reference acceleration; with the hydraulic modes at 50-900 Hz that soaked up the
+         arm's free oscillation within 0.1 s (the energy test in tests/test_plant.py) and let the
+         gap reach 20 um in the sweep of tests/test_model.py. Direct form instead: stiffness
+         2.5e7 s^-2 (the stiffness of timeconst 2e-4 = 2*timestep, omega*dt = 0.5) with a
+         damping of 100 s^-1 (1 % of critical), and impedance 0.9999 (the most MuJoCo allows). -->
+    <connect name="rod_pin" site1="rod_end" site2="rod_anchor" solref="-2.5e7 -100" solimp="0.9999 0.9999 0.001"/>
   </equality>
 
   <actuator>

@@ -51,10 +51,12 @@ PAPER_BSMC = {
 }
 
 #: One control update per 1e-4 s physics step.
-TUNED_1E4_BSMC = dict(PAPER_BSMC, k2=(1e3, 1e3, 1e4))
+TUNED_1E4_BSMC = dict(PAPER_BSMC, lam1=(60.0, 60.0, 60.0), k2=(1e3, 1e3, 1e4),
+                      psi1=(0.02, 0.02, 0.05))
 
 #: 10 ms control.
-TUNED_10MS_BSMC = dict(PAPER_BSMC, lam2=(1.0, 10.0, 50.0), k2=(1e3, 1e3, 700.0))
+TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(60.0, 60.0, 60.0), lam2=(1.0, 10.0, 80.0), k2=(1e3, 1e3, 700.0),
+                       psi1=(0.05, 0.05, 0.2))
 
 FAST_DT = 1e-3
 

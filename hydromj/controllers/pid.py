@@ -18,6 +18,10 @@ class PID(Controller):
     PRESETS = {
         "paper": {"kp": (60.0, 24.0, 15.0), "ki": (32.0, 10.0, 8.0), "kd": (0.4, 0.2, 0.1)},
     }
+    # PID is the paper's baseline and keeps Table 2's gains at both rates; the rate-named
+    # presets exist so that ``--preset tuned-10ms --ctrl all`` is valid for all three.
+    PRESETS["tuned-1e-4"] = PRESETS["paper"]
+    PRESETS["tuned-10ms"] = PRESETS["paper"]
 
     def reset(self) -> None:
         self.integral = np.zeros(3)

@@ -1,0 +1,262 @@
+"""Rerun recordings of saved runs: time series, controller signals and the arm in 3D.
+
+Everything is logged after the run, from its :class:`~hydromj.simulator.RunResult`,
+in batches (``rr.send_columns``) on a ``sim_time`` timeline (a duration in
+seconds), so recording never touches the simulation loop. The 3D arm is
+replayed from the logged joint positions (:class:`hydromj.video.Replay`,
+kinematics only) and drawn with ``rerun-loader-mjcf``; the reference pose is a
+translucent ghost arm.
+
+Entity layout, per controller ``c`` (``pid``, ``bsmc``, ``absmc``, ...) and joint ``j`` = 1..3::
+
+    /c/joint<j>/reference, position, error      deg
+    /c/joint<j>/torque                          N m   (actual, J F)
+    /c/joint<j>/torque_error                    N m   (signal torque_desired - torque, when the controller has it)
+    /c/joint<j>/head_pressure, rod_pressure     bar
+    /c/joint<j>/command                         V     (valve command)
+    /c/payload                                  N
+    /c/signals/<name>[/<component>]             the controller's signals, as logged (SI);
+                                                3-vectors as joint1..3, other shapes as 1..k
+    /c/scene/arm/...                            the arm (geometry once, body transforms every logged instant, <= 100 Hz)
+    /c/scene/reference/...                      the ghost arm at the reference pose
+
+Open a saved recording with ``rerun run.rrd`` (``pip install rerun-sdk`` ships the viewer).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from pathlib import Path
+from typing import Iterator, Mapping, Sequence
+
+import mujoco
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from .simulator import RunResult
+from .video import ARM_MODEL, GHOST_RGBA, Replay, run_config
+
+TIMELINE = "sim_time"
+APP_ID = "hydromj"
+RAD2DEG = 180.0 / math.pi
+PA2BAR = 1e-5
+#: Highest rate (Hz) of the 3D body transforms.
+TRANSFORM_RATE = 100.0
+
+#: Per-joint series: entity leaf -> (label, unit, function of the run giving (n, 3) values in that unit).
+JOINT_SERIES = {
+    "reference": ("q_d", "deg", lambda r: r.reference * RAD2DEG),
+    "position": ("q", "deg", lambda r: r.position * RAD2DEG),
+    "error": ("e", "deg", lambda r: r.error * RAD2DEG),
+    "torque": ("tau", "N m", lambda r: r.torque),
+    "head_pressure": ("P1", "bar", lambda r: r.head_pressure * PA2BAR),
+    "rod_pressure": ("P2", "bar", lambda r: r.rod_pressure * PA2BAR),
+    "command": ("u", "V", lambda r: r.command),
+}
+DESIRED_TORQUE = "torque_desired"
+
+#: Line colours per controller (others cycle through PALETTE); the reference is grey.
+COLORS = {"pid": (31, 119, 180), "bsmc": (44, 160, 44), "absmc": (214, 39, 40)}
+PALETTE = [(148, 103, 189), (255, 127, 14), (140, 86, 75), (227, 119, 194), (23, 190, 207)]
+REFERENCE_COLOR = (90, 90, 90)
+
+
+# ---------------------------------------------------------------------- helpers
+
+def _as_runs(results) -> dict[str, RunResult]:
+    if isinstance(results, RunResult):
+        return {results.controller: results}
+    if isinstance(results, Mapping):
+        return dict(results)
+    return {r.controller: r for r in results}
+
+
+def _color(name: str, index: int) -> tuple[int, int, int]:
+    return COLORS.get(name, PALETTE[index % len(PALETTE)])
+
+
+def signal_components(name: str, values: np.ndarray) -> list[tuple[str, np.ndarray]]:
+    """Entity path (under ``signals/``) and (n,) column of every scalar in a signal."""
+    values = np.asarray(values, dtype=float)
+    if values.ndim == 1:
+        return [(name, values)]
+    flat = values.reshape(len(values), -1)
+    if flat.shape[1] == 3 and values.ndim == 2:
+        return [(f"{name}/joint{i + 1}", flat[:, i]) for i in range(3)]
+    return [(f"{name}/{i + 1}", flat[:, i]) for i in range(flat.shape[1])]
+
+
+def transform_stride(result: RunResult) -> int:
+    """Every how many logged instants the 3D transforms are logged (<= TRANSFORM_RATE)."""
+    if len(result.time) < 2:
+        return 1
+    dt = float(result.time[1] - result.time[0])
+    return max(1, int(math.ceil(1.0 / (TRANSFORM_RATE * dt) - 1e-9)))
+
+
+@contextlib.contextmanager
+def _no_control_callback() -> Iterator[None]:
+    """rerun-loader-mjcf calls mj_forward once on its own MjData: keep the plant's callback out of it."""
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(None)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_control(previous)
+
+
+def _scalars(rec: rr.RecordingStream, path: str, times: rr.TimeColumn, values: np.ndarray,
+             label: str, color) -> None:
+    rec.log(path, rr.SeriesLines(names=label, colors=[color]), static=True)
+    rr.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=np.asarray(values, float)),
+                    recording=rec)
+
+
+# ---------------------------------------------------------------------- logging
+
+def log_run(rec: rr.RecordingStream, result: RunResult, prefix: str, color=(31, 119, 180),
+            arm: bool = True) -> None:
+    """Send one run's series, signals and (with ``arm``) its 3D replay to ``rec`` under ``/<prefix>``."""
+    times = rr.TimeColumn(TIMELINE, duration=np.asarray(result.time, float))
+    for leaf, (label, unit, get) in JOINT_SERIES.items():
+        values = get(result)
+        for j in range(3):
+            c = REFERENCE_COLOR if leaf == "reference" else color
+            _scalars(rec, f"/{prefix}/joint{j + 1}/{leaf}", times, values[:, j],
+                     f"{prefix} {label}{j + 1} [{unit}]", c)
+    desired = result.signals.get(DESIRED_TORQUE)
+    if desired is not None and np.shape(desired) == np.shape(result.torque):
+        for j in range(3):
+            _scalars(rec, f"/{prefix}/joint{j + 1}/torque_error", times, desired[:, j] - result.torque[:, j],
+                     f"{prefix} tau_d{j + 1} - tau{j + 1} [N m]", color)
+    _scalars(rec, f"/{prefix}/payload", times, result.payload, f"{prefix} payload [N]", color)
+    for name, values in result.signals.items():
+        for sub, column in signal_components(name, values):
+            _scalars(rec, f"/{prefix}/signals/{sub}", times, column, f"{prefix} {sub}", color)
+    if arm:
+        log_arm(rec, result, f"/{prefix}/scene")
+
+
+def log_arm(rec: rr.RecordingStream, result: RunResult, root: str) -> None:
+    """The arm at the logged positions and the ghost at the reference, as 3D geometry plus body transforms."""
+    import rerun_loader_mjcf as mjcf
+
+    replay = Replay(run_config(result), ARM_MODEL)
+    stride = transform_stride(result)
+    idx = np.arange(0, len(result.time), stride)
+    times = rr.TimeColumn(TIMELINE, duration=np.asarray(result.time[idx], float))
+    rec.set_time(TIMELINE, duration=float(result.time[0]) if len(result.time) else 0.0)
+    for leaf, qs, opacity in (("arm", result.position, None), ("reference", result.reference, GHOST_RGBA[3])):
+        logger = mjcf.MJCFLogger(replay.model, entity_path_prefix=f"{root}/{leaf}".lstrip("/"), opacity=opacity)
+        with _no_control_callback():
+            logger.log_model(recording=rec)
+        xpos, xquat = replay.body_poses(qs[idx])
+        for b in range(replay.model.nbody):
+            name = replay.model.body(b).name or f"body_{b}"
+            q = xquat[:, b]
+            rr.send_columns("/" + logger.paths.body_path(name), indexes=[times],
+                            columns=rr.Transform3D.columns(translation=xpos[:, b],
+                                                           quaternion=np.column_stack([q[:, 1], q[:, 2], q[:, 3], q[:, 0]])),
+                            recording=rec)
+    rec.reset_time()
+
+
+def log_runs(rec: rr.RecordingStream, results, arm: bool = True) -> dict[str, RunResult]:
+    """Send every run to ``rec``, each under ``/<controller>``; returns the runs by entity prefix."""
+    runs = _as_runs(results)
+    for i, (name, r) in enumerate(runs.items()):
+        log_run(rec, r, name, _color(name, i), arm=arm)
+    return runs
+
+
+# ---------------------------------------------------------------------- blueprint
+
+def blueprint(results) -> rrb.Blueprint:
+    """Tabs like the paper's figures (joint responses, errors, torques, torque errors, commands,
+    pressures, payload and signals), one 3D view per controller beside them."""
+    runs = _as_runs(results)
+    names = list(runs)
+
+    def per_joint(title: str, leaves: Sequence[str], reference: bool = False, desired: bool = False):
+        views = []
+        for j in range(1, 4):
+            contents = [f"/{n}/joint{j}/{leaf}" for n in names for leaf in leaves]
+            if reference:
+                contents.insert(0, f"/{names[0]}/joint{j}/reference")
+            if desired:
+                contents += [f"/{n}/signals/{DESIRED_TORQUE}/joint{j}" for n in names
+                             if DESIRED_TORQUE in runs[n].signals]
+            views.append(rrb.TimeSeriesView(name=f"{title}: joint {j}", origin="/", contents=contents))
+        return rrb.Vertical(*views, name=title)
+
+    signal_names = sorted({s for r in runs.values() for s in r.signals if s != DESIRED_TORQUE})
+    signal_views = [rrb.TimeSeriesView(name=s, origin="/", contents=[f"/{n}/signals/{s}/**" for n in names])
+                    for s in signal_names]
+    payload = rrb.TimeSeriesView(name="payload [N]", origin="/", contents=[f"/{n}/payload" for n in names])
+    tabs = [
+        per_joint("Joint responses [deg]", ["position"], reference=True),
+        per_joint("Joint errors [deg]", ["error"]),
+        per_joint("Torques [N m]", ["torque"], desired=True),
+        per_joint("Torque errors [N m]", ["torque_error"]),
+        per_joint("Commands [V]", ["command"]),
+        per_joint("Pressures [bar]", ["head_pressure", "rod_pressure"]),
+        rrb.Grid(payload, *signal_views, name="Payload and signals"),
+    ]
+    scenes = [rrb.Spatial3DView(name=f"{n} (ghost: reference)", origin=f"/{n}/scene") for n in names]
+    return rrb.Blueprint(
+        rrb.Horizontal(rrb.Tabs(*tabs), rrb.Vertical(*scenes), column_shares=[3, 2]),
+        collapse_panels=False,
+    )
+
+
+# ---------------------------------------------------------------------- sinks
+
+def new_recording(recording_id: str | None = None) -> rr.RecordingStream:
+    return rr.RecordingStream(APP_ID, recording_id=recording_id)
+
+
+def save_rrd(results, path: str | Path, arm: bool = True) -> Path:
+    """Write the runs (one RunResult, a list, or a dict by name) and the default blueprint to an .rrd file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec = new_recording()
+    rec.save(path, default_blueprint=blueprint(results))
+    log_runs(rec, results, arm=arm)
+    rec.flush()
+    rec.disconnect()
+    return path
+
+
+def stream(results, *, spawn: bool = False, connect: str | None = None, arm: bool = True,
+           flush_timeout: float = 10.0) -> rr.RecordingStream:
+    """Send the same content to a viewer: a spawned one (``spawn``) or one at ``connect``
+    (``rerun+http://HOST:PORT/proxy``; a bare ``HOST:PORT`` is completed)."""
+    if not spawn and not connect:
+        raise ValueError("stream needs spawn=True or connect=ADDR")
+    rec = new_recording()
+    bp = blueprint(results)
+    if spawn:
+        rec.spawn(default_blueprint=bp)
+    else:
+        rec.connect_grpc(viewer_url(connect), default_blueprint=bp)
+    log_runs(rec, results, arm=arm)
+    try:
+        rec.flush(timeout_sec=flush_timeout)
+    except Exception as exc:  # noqa: BLE001 - rerun raises its own error type on a timeout
+        rec.disconnect()
+        raise ConnectionError(f"no Rerun viewer took the recording within {flush_timeout:g} s "
+                              f"({'spawned viewer' if spawn else viewer_url(connect)}): {exc}") from None
+    return rec
+
+
+def viewer_url(addr: str) -> str:
+    """``HOST:PORT`` -> ``rerun+http://HOST:PORT/proxy``; full URLs pass through."""
+    if "://" in addr:
+        return addr
+    return f"rerun+http://{addr}/proxy"
+
+
+__all__ = ["save_rrd", "stream", "log_runs", "log_run", "blueprint", "signal_components", "TIMELINE",
+           "JOINT_SERIES", "viewer_url"]

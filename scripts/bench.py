@@ -1,0 +1,213 @@
+#!/usr/bin/env python
+"""Cost of the testbed as ratios to bare ``mj_step`` of models/hydro3dof.xml, measured in one process.
+
+    python scripts/bench.py            # ~1-2 min on an idle machine: 20 s runs at 10 ms and at the paper's rate
+    python scripts/bench.py --quick    # ~30 s: 2 s runs at the paper's rate, fewer repeats, 1 s of video
+
+Sections:
+1. the plant alone, each engine (python reference callback, native numba cfunc), stepped in
+   ``nstep`` batches like bare stepping, and one ``plant.step(1)`` call per physics step
+   (what a controller at the paper's rate costs the loop);
+2. a full run (``simulate``, outputs off) of each registered paper controller at 10 ms and at
+   the paper's rate (1e-4 s, one control update per physics step), as the ratio of its wall
+   time to bare stepping of the same number of physics steps;
+3. the logging (rerun .rrd) and video overheads of one 20 s run, where hydromj.recording and
+   hydromj.video exist, as ratios to bare stepping of that run.
+
+Timings take the best of a few repeats (the least disturbed by other processes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from hydromj.controllers import PAPER_CONTROLLERS, make_controller  # noqa: E402
+from hydromj.params import PlantConfig  # noqa: E402
+from hydromj.plant import ENGINES, MODELS_DIR, Plant, load_model  # noqa: E402
+from hydromj.scenarios import get_scenario  # noqa: E402
+from hydromj.simulator import nominal_for, simulate  # noqa: E402
+
+MODEL = MODELS_DIR / "hydro3dof.xml"
+PAPER_DT = 1e-4
+
+
+def best_time(fn, repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def clip_run(result, seconds: float):
+    """The first ``seconds`` of a run (for a short video)."""
+    import dataclasses
+
+    keep = result.time <= seconds + 1e-9
+    arrays = {k: getattr(result, k)[keep] for k in result.SERIES}
+    return dataclasses.replace(result, signals={k: v[keep] for k, v in result.signals.items()}, **arrays)
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:  # platform.processor() is often empty on Linux
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        import numba
+
+        nb = numba.__version__
+    except ImportError:
+        nb = "absent"
+    return (f"{cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}; Python "
+            f"{platform.python_version()}, MuJoCo {mujoco.__version__}, numba {nb}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="short paper-rate runs and fewer repeats (~20 s)")
+    ap.add_argument("--paper-duration", type=float, help="seconds simulated at the paper's rate (default 20, quick 2)")
+    ap.add_argument("--video-seconds", type=float, default=None,
+                    help="seconds of the run rendered for the video overhead (default 2, quick 1)")
+    args = ap.parse_args(argv)
+    args.video_seconds = args.video_seconds or (1.0 if args.quick else 2.0)
+    repeats = 3 if args.quick else 5
+    batch = 20000 if args.quick else 50000
+    paper_duration = args.paper_duration or (2.0 if args.quick else 20.0)
+
+    print(f"bench: {machine()}")
+    print(f"model {MODEL.relative_to(ROOT)}, physics dt {PlantConfig().sim.physics_dt:g} s; ratios are to bare "
+          f"mj_step of the same model (no callback), best of {repeats}")
+
+    # ---------------------------------------------------------------- bare stepping
+    model = load_model(MODEL)
+    data = mujoco.MjData(model)
+    mujoco.set_mjcb_control(None)
+    mujoco.mj_step(model, data, 100)
+
+    def bare_step() -> float:
+        previous = mujoco.get_mjcb_control()
+        mujoco.set_mjcb_control(None)
+        try:
+            return best_time(lambda: mujoco.mj_step(model, data, batch), repeats) / batch
+        finally:
+            mujoco.set_mjcb_control(previous)
+
+    bare = bare_step()
+    print(f"\n1. plant alone ({batch} steps a batch)")
+    print(f"   {'bare mj_step':<34}{bare * 1e6:8.2f} us/step   1.00x")
+
+    # ---------------------------------------------------------------- plant per engine
+    for engine in ENGINES:
+        plant = Plant(model_path=MODEL, engine=engine)
+        if plant.engine != engine:
+            print(f"   plant, {engine} engine: not available")
+            continue
+        plant.set_valve_commands([0.5, -0.5, 0.5])
+        plant.step(100)
+        per = best_time(lambda: plant.step(batch), repeats) / batch
+        n1 = batch // 10
+
+        def single():
+            for _ in range(n1):
+                plant.step(1)
+
+        per1 = best_time(single, repeats) / n1
+        print(f"   {'plant, ' + engine + ' engine':<34}{per * 1e6:8.2f} us/step {per / bare:6.2f}x"
+              f"   (one step(1) a step: {per1 * 1e6:.2f} us, {per1 / bare:.2f}x)")
+    mujoco.set_mjcb_control(None)
+
+    # ---------------------------------------------------------------- full runs
+    scenario = get_scenario("sim")
+    print(f"\n2. full runs of scenario '{scenario.name}' (simulate, outputs off, native engine), "
+          "ratio to bare stepping of as many physics steps")
+    if not PAPER_CONTROLLERS:
+        print("   no paper controllers registered")
+    results = {}
+    for name in PAPER_CONTROLLERS:
+        for ctrl_dt, duration, reps in ((1e-2, 20.0, repeats), (PAPER_DT, paper_duration, 1)):
+            cfg = PlantConfig().replace(**{"sim.ctrl_dt": ctrl_dt})
+            plant = Plant(cfg, MODEL)
+            nominal = nominal_for(cfg)
+            out = {}
+
+            def run(seconds=duration):
+                controller = make_controller(name, nominal, ctrl_dt)
+                out["r"] = simulate(controller, scenario, cfg, duration=seconds, plant=plant)
+
+            run(min(duration, 0.5))  # warm-up (JIT, caches)
+            wall = best_time(run, reps)
+            bare = bare_step()  # again, next to the run: other processes change both alike
+            r = out["r"]
+            nphys = int(round(float(r.time[-1]) / cfg.sim.physics_dt)) if len(r.time) else 0
+            ratio = wall / (nphys * bare) if nphys else float("nan")
+            per_ctrl = wall / max(len(r.time), 1)
+            label = f"{name} at {ctrl_dt * 1e3:g} ms, {duration:g} s"
+            status = "" if r.status == "ok" else f"  [{r.status}: {r.message}]"
+            print(f"   {label:<34}{wall:8.2f} s   {ratio:6.2f}x   ({per_ctrl * 1e6:.1f} us per control step,"
+                  f" plant engine {plant.engine}){status}")
+            if ctrl_dt == 1e-2:
+                results[name] = r
+
+    # ---------------------------------------------------------------- outputs
+    print("\n3. outputs of one 20 s run at 10 ms (ratio to bare stepping of its 200000 physics steps)")
+    bare = bare_step()
+    sample = results.get("absmc") or next(iter(results.values()), None)
+    ref_steps = 20.0 / PlantConfig().sim.physics_dt
+    with tempfile.TemporaryDirectory() as tmp:
+        if sample is None:
+            print("   no run to record")
+        else:
+            t0 = time.perf_counter()
+            sample.save(Path(tmp) / "run")
+            save = time.perf_counter() - t0
+            print(f"   {'save series.npz + metrics.json':<34}{save:8.2f} s   {save / (ref_steps * bare):6.2f}x")
+            try:
+                from hydromj import recording
+            except Exception as exc:  # another part of the project; may be absent
+                print(f"   {'rerun recording':<34}not available ({type(exc).__name__})")
+            else:
+                try:
+                    t0 = time.perf_counter()
+                    recording.save_rrd(sample, Path(tmp) / "run.rrd")
+                    rrd = time.perf_counter() - t0
+                    print(f"   {'rerun recording (.rrd)':<34}{rrd:8.2f} s   {rrd / (ref_steps * bare):6.2f}x")
+                except Exception as exc:
+                    print(f"   {'rerun recording':<34}failed: {type(exc).__name__}: {str(exc).splitlines()[0]}")
+            try:
+                from hydromj import video
+            except Exception as exc:
+                print(f"   {'video':<34}not available ({type(exc).__name__})")
+            else:
+                clip = args.video_seconds
+                try:
+                    short = clip_run(sample, clip)
+                    t0 = time.perf_counter()
+                    video.render_video(short, Path(tmp) / "run.mp4")
+                    vid = (time.perf_counter() - t0) * 20.0 / clip
+                    print(f"   {'video (.mp4, defaults)':<34}{vid:8.2f} s   {vid / (ref_steps * bare):6.2f}x"
+                          f"   (a {clip:g} s clip rendered, scaled to 20 s)")
+                except Exception as exc:
+                    print(f"   {'video':<34}failed: {type(exc).__name__}: {str(exc).splitlines()[0]}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,12 @@
+#!/usr/bin/env python3
+"""Figures like the paper's Figs. 4-8 and report.md for saved runs: ``python scripts/report.py RUN_DIR...``."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
+
+from hydromj.report import main  # noqa: E402
+
+if __name__ == "__main__":
+    sys.exit(main())

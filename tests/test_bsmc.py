@@ -1,0 +1,129 @@
+"""BSMC against eqs 10-21 on hand-computed cases; its fast nominal terms; presets; the paper preset."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hydromj.controllers import make_controller
+from hydromj.controllers.bsmc import BSMC, NominalTerms
+from hydromj.measurements import Measurements, Reference
+from hydromj.params import PlantConfig, SimParams
+from hydromj.scenarios import get_scenario
+from hydromj.simulator import nominal_for, simulate
+
+CFG = PlantConfig()
+NOM = nominal_for(CFG)
+
+
+def state(k=0):
+    q = np.array([0.1, 0.5, 0.9]) + 0.01 * k
+    qd = np.array([0.2, -0.1, 0.3]) - 0.02 * k
+    p1 = np.array([40e5, 45e5, 55e5]) + 1e4 * k
+    p2 = np.array([35e5, 40e5, 30e5]) - 1e4 * k
+    return Measurements(0.0, q, qd, p1, p2)
+
+
+REF = Reference(np.array([0.12, 0.48, 0.95]), np.array([0.25, -0.05, 0.2]), np.array([0.5, -0.3, 0.1]))
+
+
+def expected_command(p, m, ref, dx3d, z3):
+    """Eqs 10, 11, 14, 15, 19, 21 with numpy and NominalModel, independently of the controller."""
+    q, qd = m.joint_positions, m.joint_velocities
+    lam1, lam2 = np.asarray(p["lam1"]), np.asarray(p["lam2"])
+    e, de = q - ref.position, qd - ref.velocity
+    s1 = de + lam1 * e
+    x2s, dx2s = ref.velocity - lam1 * e, ref.acceleration - lam1 * de
+    tau = (NOM.coriolis_matrix(q, qd) @ x2s + NOM.gravity(q) + NOM.mass_matrix(q) @ dx2s
+           - np.asarray(p["k1"]) * s1 - np.asarray(p["eta1"]) * np.tanh(s1 / np.asarray(p["psi1"])))
+    J = NOM.actuator_jacobian(q)
+    x3d = np.linalg.solve(J, tau)
+    x3 = NOM.actuator_forces(m.head_pressures, m.rod_pressures)
+    e3 = x3 - x3d
+    s2 = e3 + lam2 * z3
+    v = (dx3d - NOM.force_velocity_gain(q) @ qd - np.asarray(p["k2"]) * s2 - lam2 * e3 - J.T @ s1
+         - np.asarray(p["eta2"]) * np.tanh(s2 / np.asarray(p["psi2"])))
+    u = v / NOM.force_valve_gain(q, m.head_pressures, m.rod_pressures, np.sign(v))
+    return u, tau, x3d, e3, s1, s2
+
+
+@pytest.mark.parametrize("preset", ["paper", "tuned-1e-4", "tuned-10ms"])
+def test_hand_computed_first_and_second_step(preset):
+    dt = 1e-3
+    c = make_controller("bsmc", NOM, dt, preset=preset)
+    p = BSMC.PRESETS[preset]
+    m0, m1 = state(0), state(1)
+    u0, tau0, x3d0, e30, s10, s20 = expected_command(p, m0, REF, np.zeros(3), np.zeros(3))
+    np.testing.assert_allclose(c.step(0.0, REF, m0), u0, rtol=1e-10)
+    sig = c.signals()
+    np.testing.assert_allclose(sig["torque_desired"], tau0, rtol=1e-10)
+    np.testing.assert_allclose(sig["force_desired"], x3d0, rtol=1e-10)
+    np.testing.assert_allclose(sig["s1"], s10, rtol=1e-10)
+    np.testing.assert_allclose(sig["s2"], s20, rtol=1e-10)
+    # second step: dx3d is the backward difference, z3 the Euler sum of the first e3
+    _, _, x3d1, *_ = expected_command(p, m1, REF, np.zeros(3), e30 * dt)
+    u1, *_ = expected_command(p, m1, REF, (x3d1 - x3d0) / dt, e30 * dt)
+    np.testing.assert_allclose(c.step(dt, REF, m1), u1, rtol=1e-9)
+    c.reset()
+    np.testing.assert_allclose(c.step(0.0, REF, m0), u0, rtol=1e-10)
+
+
+def test_cross_term_carries_jacobian_transpose():
+    """(21) as printed has -s1; the controller uses -J^T s1, which differs on joint 3 only."""
+    c = make_controller("bsmc", NOM, 1e-3, preset="paper")
+    m = state(0)
+    u = c.step(0.0, REF, m)
+    q = m.joint_positions
+    J3 = NOM.actuator_jacobian(q)[2, 2]
+    assert 0.0 < J3 < 0.05
+    s1 = c.signals()["s1"]
+    f2 = NOM.force_valve_gain(q, m.head_pressures, m.rod_pressures, np.sign(u))
+    u_printed = u[2] + (J3 - 1.0) * s1[2] / f2[2]   # what "- s1" in place of "- J^T s1" would give
+    assert abs(u_printed - u[2]) > 1e-12
+    u_exp, *_ = expected_command(BSMC.PRESETS["paper"], m, REF, np.zeros(3), np.zeros(3))
+    np.testing.assert_allclose(u, u_exp, rtol=1e-10)
+
+
+def test_fast_terms_match_nominal_model():
+    terms = NominalTerms(NOM)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        q = rng.uniform([-1, 0.05, 0.2], [1, 1.2, 1.5])
+        qd = rng.uniform(-1, 1, 3)
+        p1, p2 = rng.uniform(3e5, 100e5, 3), rng.uniform(3e5, 100e5, 3)
+        sign = rng.choice([-1.0, 1.0], 3)
+        M, C, G, J, F1, k1, k2 = terms.evaluate(q, qd)
+        np.testing.assert_allclose(M, NOM.mass_matrix(q), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(C, NOM.coriolis_matrix(q, qd), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(G, NOM.gravity(q), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(J, np.diag(NOM.actuator_jacobian(q)), rtol=1e-12)
+        np.testing.assert_allclose(F1, np.diag(NOM.force_velocity_gain(q)), rtol=1e-12)
+        np.testing.assert_allclose(terms.valve_gain(k1, k2, p1, p2, sign >= 0),
+                                   NOM.force_valve_gain(q, p1, p2, sign), rtol=1e-12)
+
+
+def test_default_preset_by_rate():
+    assert make_controller("bsmc", NOM, 1e-4).preset == "tuned-1e-4"
+    assert make_controller("bsmc", NOM, 1e-2).preset == "tuned-10ms"
+    assert BSMC.PRESETS["paper"]["k2"] == (1e3, 1e3, 5e4)
+    assert BSMC.PRESETS["paper"]["lam1"] == (60.0, 60.0, 40.0)      # Table 2's c1
+    assert BSMC.PRESETS["paper"]["lam2"] == (250.0, 1000.0, 50.0)   # Table 2's c2
+
+
+def test_paper_gains_end_in_a_clean_divergence_report_at_10ms():
+    cfg = CFG
+    c = make_controller("bsmc", nominal_for(cfg), cfg.sim.ctrl_dt, preset="paper")
+    r = simulate(c, get_scenario("sim"), cfg, duration=2.0)
+    assert r.status == "diverged"
+    assert "joint" in r.message and "t =" in r.message
+    assert len(r.time) > 1 and np.all(np.isfinite(r.position))
+
+
+def test_tuned_runs_are_stable_and_log_signals():
+    cfg = dataclasses.replace(CFG, sim=SimParams(ctrl_dt=1e-2))
+    c = make_controller("bsmc", nominal_for(cfg), cfg.sim.ctrl_dt)
+    r = simulate(c, get_scenario("exp"), cfg, duration=2.0, payload_schedule=((0.0, 20.0),))
+    assert r.status == "ok", r.message
+    for name in ("torque_desired", "force_desired", "s1", "s2"):
+        assert r.signals[name].shape == (len(r.time), 3)
+    assert max(r.metrics()["rms_error_deg"]) < 0.5

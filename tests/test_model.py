@@ -1,0 +1,184 @@
+"""models/hydro3dof.xml: MuJoCo's dynamics of the arm against the analytic model of Appendices A and B."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from hydromj import NominalModel, PlantConfig
+from hydromj.nominal import cylinder_jacobian, cylinder_position
+from hydromj.plant import DEFAULT_MODEL, MODELS_DIR, load_model
+from physics_helpers import forward, full_mass_matrix, joint_dofs, make_plant, warnings_raised
+
+CFG = PlantConfig()
+NOM = NominalModel.from_config(CFG)
+A = CFG.arm
+
+
+def test_model_structure():
+    m = load_model(MODELS_DIR / "hydro3dof.xml")
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER  # one callback per step
+    assert m.opt.timestep == pytest.approx(1e-4)
+    assert m.nuserdata >= 10
+    for name in ("joint1", "joint2", "joint3", "barrel_hinge", "cylinder"):
+        m.joint(name)
+    for name in ("base", "link1", "link2", "link3", "barrel", "piston", "payload"):
+        m.body(name)
+    for name in ("joint1", "joint2", "cylinder"):
+        assert m.actuator(name).trntype == mujoco.mjtTrn.mjTRN_JOINT
+    assert m.joint("cylinder").type == mujoco.mjtJoint.mjJNT_SLIDE
+    np.testing.assert_allclose(m.joint("joint1").axis, [0, 0, 1])
+    np.testing.assert_allclose(m.joint("joint2").axis, m.joint("joint3").axis)
+    m.equality("rod_pin")
+    scene = load_model(DEFAULT_MODEL)
+    for cam in ("front", "side", "iso"):
+        scene.camera(cam)
+    scene.geom("floor"), scene.light("key")
+
+
+def test_link_geometry_and_linkage_hinges():
+    """Lengths l1, l2, l3 and the d0/d1/d2 linkage as built, at a few poses."""
+    plant = make_plant()
+    m, d = plant.model, plant.data
+    for q in ([0.0, 0.0, 0.5], [0.4, 0.7, 1.3], [-0.8, -0.5, 2.2]):
+        plant.set_joint_state(q)
+        mujoco.mj_kinematics(m, d)
+        j2 = d.xanchor[m.joint("joint2").id]
+        j3 = d.xanchor[m.joint("joint3").id]
+        tool = d.site_xpos[m.site("tool").id]
+        base = d.xanchor[m.joint("joint1").id]
+        assert np.linalg.norm(j2 - base) == pytest.approx(A.l1)
+        assert np.linalg.norm(j3 - j2) == pytest.approx(A.l2)
+        assert np.linalg.norm(tool - j3) == pytest.approx(A.l3)
+        # theta2 from the upward vertical, theta3 relative to link 2
+        assert (j3 - j2)[2] == pytest.approx(A.l2 * math.cos(q[1]))
+        assert (tool - j3)[2] == pytest.approx(A.l3 * math.cos(q[1] + q[2]))
+        # the cylinder hinges in the plane of the links, d1 and d2 from joint 3, and the rod end
+        # d0 - x from the barrel hinge along the barrel
+        hinge = d.xanchor[m.joint("barrel_hinge").id]
+        pin = d.site_xpos[m.site("rod_anchor").id]
+        axis = d.xaxis[m.joint("joint3").id]
+        off = lambda p: p - axis * (axis @ (p - j3))  # noqa: E731 - project onto the links' plane
+        assert np.linalg.norm(off(hinge) - j3) == pytest.approx(A.d1, abs=1e-9)
+        assert np.linalg.norm(off(pin) - j3) == pytest.approx(A.d2, abs=1e-9)
+        assert np.linalg.norm(pin - hinge) == pytest.approx(
+            A.d0 - cylinder_position(q[2], A.d0, A.d1, A.d2), abs=1e-9)
+        assert plant.linkage_gap < 1e-9  # set_joint_state closes the linkage exactly
+
+
+def random_configurations(n, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        # |theta2| >= 0.2 keeps m11 >= m2 (l2 sin 0.2)^2 = 0.05 kg m^2
+        q = np.array([rng.uniform(-1.4, 1.4), rng.choice([-1, 1]) * rng.uniform(0.2, 1.4), rng.uniform(0.2, 2.9)])
+        yield q, rng.normal(scale=1.0, size=3)
+
+
+def test_mass_matrix_and_bias_are_m0_c0_g0():
+    """50+ random states of the light-linkage copy: M (joint block) = M0, qfrc_bias = C0 qd + G0."""
+    plant = make_plant(light=1e-12, light_payload=True)
+    m, d = plant.model, plant.data
+    dofs = joint_dofs(plant)
+    block = np.ix_(dofs, dofs)
+    for q, qd in random_configurations(60, seed=11):
+        plant.set_joint_state(q, qd)
+        forward(plant)
+        M = full_mass_matrix(plant)[block]
+        M0 = NOM.mass_matrix(q)
+        assert np.linalg.norm(M - M0) <= 1e-4 * np.linalg.norm(M0)
+        np.testing.assert_allclose(np.diag(M), np.diag(M0), rtol=1e-4)
+        assert abs(M[1, 2] - M0[1, 2]) <= 1e-4 * abs(M0[1, 1])
+        bias = d.qfrc_bias[dofs].copy()
+        expected = NOM.coriolis_matrix(q, qd) @ qd + NOM.gravity(q)
+        assert np.linalg.norm(bias - expected) <= 1e-4 * np.linalg.norm(expected)
+        # the velocity part on its own (gravity dominates the sum)
+        plant.set_joint_state(q, np.zeros(3))
+        forward(plant)
+        coriolis = bias - d.qfrc_bias[dofs]
+        expected_c = NOM.coriolis_matrix(q, qd) @ qd
+        assert np.linalg.norm(coriolis - expected_c) <= 1e-4 * np.linalg.norm(expected_c) + 1e-9
+
+
+def test_full_model_differs_only_by_the_linkage():
+    """The default model (0.3 kg barrel, 0.1 kg piston) is close to M0 but not equal: the copy matters."""
+    plant = make_plant()
+    dofs = joint_dofs(plant)
+    q = np.array([0.3, 0.6, 1.0])
+    plant.set_joint_state(q)
+    forward(plant)
+    M = full_mass_matrix(plant)[np.ix_(dofs, dofs)]
+    rel = np.linalg.norm(M - NOM.mass_matrix(q)) / np.linalg.norm(NOM.mass_matrix(q))
+    assert 1e-4 < rel < 0.1
+
+
+def sweep(plant, seconds=2.0, every=10):
+    """Drive theta3 from 10 deg to about 105 deg (P control on valve 3) while joints 1 and 2 swing.
+
+    Yields after every ``every`` steps.
+    """
+    plant.reset(q0=(0.0, 0.3, math.radians(10.0)))
+    n = int(round(seconds / 1e-4))
+    for k in range(n):
+        t = plant.time
+        ref3 = math.radians(10.0 + 47.5 * (1 - math.cos(math.pi * min(t / (0.9 * seconds), 1.0))))
+        q = plant.joint_positions
+        plant.set_valve_commands([3.0 * math.sin(2 * math.pi * t), 5.0 * math.sin(3.0 * t), 2.0 * (ref3 - q[2])])
+        plant.step(1)
+        if k % every == 0:
+            yield
+
+
+def test_slide_coordinate_follows_eq_a5_under_load():
+    """Full model, 20 N payload, friction and leakage on: |x_slide - (d0 - L(theta3))| <= 10 um."""
+    plant = make_plant(**{"payload.newtons": 20.0})
+    theta, worst = [], 0.0
+    for _ in sweep(plant):
+        q3 = plant.joint_positions[2]
+        theta.append(q3)
+        worst = max(worst, abs(plant.actuator_positions[2] - cylinder_position(q3, A.d0, A.d1, A.d2)))
+        assert plant.linkage_gap < 10e-6
+    assert math.degrees(min(theta)) <= 10.5 and math.degrees(max(theta)) >= 100.0
+    assert worst < 10e-6
+    assert not warnings_raised(plant)
+
+
+def test_joint3_torque_is_j3_times_the_slider_force():
+    """Light-linkage copy under a 20 N payload: the pin delivers tau3 = J3 F to joint 3 (within 0.5 %).
+
+    qfrc_constraint on joint 3's dof is what the pin delivers (no limit, no
+    friction active); the net generalized force M qacc + bias - passive agrees with it.
+    """
+    plant = make_plant(light=1e-12, **{"payload.newtons": 20.0, "friction.enabled": False})
+    m, d = plant.model, plant.data
+    j3 = joint_dofs(plant)[2]
+    cyl = m.jnt_dofadr[m.joint("cylinder").id]
+    samples = 0
+    for _ in sweep(plant, every=20):
+        forward(plant)
+        force = d.qfrc_actuator[cyl]
+        assert force == pytest.approx(plant.actuator_forces[2], rel=1e-12)
+        tau = d.qfrc_constraint[j3]
+        net = (full_mass_matrix(plant) @ d.qacc + d.qfrc_bias - d.qfrc_passive)[j3]
+        assert net == pytest.approx(tau, rel=1e-6, abs=1e-6)
+        expected = cylinder_jacobian(plant.joint_positions[2], A.d1, A.d2) * force
+        assert expected == pytest.approx(plant.joint_torques[2], rel=1e-12)
+        if abs(expected) > 0.5:  # skip the instants where the torque crosses zero
+            assert tau == pytest.approx(expected, rel=5e-3)
+            samples += 1
+    assert samples > 500
+
+
+def test_random_valve_commands_raise_no_warning():
+    """1 s of seeded random commands held for 10 ms each, defaults (friction, leakage on)."""
+    plant = make_plant()
+    rng = np.random.default_rng(2019)
+    for _ in range(100):
+        plant.set_valve_commands(rng.uniform(-10.0, 10.0, 3))
+        plant.step(100)
+    assert plant.time == pytest.approx(1.0)
+    assert not warnings_raised(plant), warnings_raised(plant)
+    assert all(w.number == 0 for w in plant.data.warning)
+    assert np.all(np.isfinite(plant.data.qpos)) and np.all(np.isfinite(plant.data.userdata))

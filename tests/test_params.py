@@ -1,0 +1,121 @@
+"""hydromj.params: Table 1 defaults, TOML overrides, one-line errors naming the key."""
+
+from __future__ import annotations
+
+import pytest
+
+from hydromj.params import BAR, ConfigError, PlantConfig, config_from_dict, load_config, read_toml_section
+
+
+def write(tmp_path, text: str):
+    path = tmp_path / "cfg.toml"
+    path.write_text(text)
+    return path
+
+
+def test_defaults_are_table_1_and_section_4():
+    cfg = PlantConfig()
+    a, h = cfg.arm, cfg.hydraulics
+    assert a.link_masses == (5.0, 5.0, 5.0)
+    assert (a.l1, a.l2, a.l3, a.gravity) == (0.1, 0.5, 0.2, 9.81)
+    assert (a.d0, a.d1, a.d2) == (0.2453, 0.2471, 0.036)
+    assert h.head_area == (15e-4, 15e-4, 15e-4)
+    assert h.rod_area == (15e-4, 15e-4, 1e-3)
+    assert h.flow_gain_head == (2.16e-8, 2.16e-8, 3.5e-8)
+    assert h.flow_gain_rod == (2.16e-8, 2.16e-8, 3.5e-8)
+    assert h.supply_pressure == 100 * BAR and h.tank_pressure == 3 * BAR
+    assert h.bulk_modulus == 1.25e9
+    assert h.leakage_coeff == pytest.approx((20e-11, 15e-11, 1.5e-11), rel=1e-12)  # eq 48
+    assert cfg.friction.enabled and cfg.friction.viscous == (4.0, 4.0, 4.0)  # eq 47
+    assert cfg.friction.coulomb == (4.0, 4.0, 4.0)
+    assert cfg.leakage.enabled
+    assert cfg.sim.physics_dt == 1e-4
+    assert h.valve_limit == 0.0  # saturation off by default
+    assert load_config(None) == cfg
+
+
+def test_toml_overrides_only_what_it_names(tmp_path):
+    path = write(tmp_path, """
+[hydraulics]
+bulk_modulus = 1.0e9
+head_volume0 = [1e-3, 2e-3, 5e-5]
+
+[friction]
+enabled = false
+
+[payload]
+newtons = 20          # an int-valued float is fine too
+
+[controller]          # foreign tables are ignored here
+kind = "pid"
+""")
+    cfg = load_config(path)
+    assert cfg.hydraulics.bulk_modulus == 1.0e9
+    assert cfg.hydraulics.head_volume0 == (1e-3, 2e-3, 5e-5)
+    assert cfg.friction.enabled is False
+    assert cfg.payload.newtons == 20.0 and isinstance(cfg.payload.newtons, float)
+    default = PlantConfig()
+    assert cfg.arm == default.arm and cfg.sim == default.sim
+    assert cfg.hydraulics.supply_pressure == default.hydraulics.supply_pressure
+    assert read_toml_section(path, "controller") == {"kind": "pid"}
+
+
+def test_replace_with_dotted_keys():
+    cfg = PlantConfig().replace(**{"payload.newtons": 20, "leakage.enabled": False})
+    assert cfg.payload.newtons == 20.0 and cfg.leakage.enabled is False
+    with pytest.raises(ConfigError, match="payload.newton"):
+        PlantConfig().replace(**{"payload.newton": 20})
+
+
+@pytest.mark.parametrize("text, key", [
+    ("[hydraulics]\nbulk_modulu = 1e9\n", "hydraulics.bulk_modulu"),            # typo in a key
+    ("[hydraulic]\nbulk_modulus = 1e9\n", "hydraulic"),                         # typo in a section
+    ("[hydraulics]\nbulk_modulus = \"1e9\"\n", "hydraulics.bulk_modulus"),      # wrong type
+    ("[friction]\nenabled = 1\n", "friction.enabled"),                          # int is not a bool
+    ("[arm]\nl2 = true\n", "arm.l2"),                                           # bool is not a number
+    ("[hydraulics]\nhead_area = [1e-3, 1e-3]\n", "hydraulics.head_area"),       # wrong length
+    ("[hydraulics]\nhead_area = 1e-3\n", "hydraulics.head_area"),               # scalar for a list
+    ("[arm]\nl2 = -0.5\n", "arm.l2"),                                           # wrong sign
+    ("[hydraulics]\nleakage_coeff = [1e-11, -1e-11, 0]\n", "hydraulics.leakage_coeff"),
+    ("[friction]\nviscous = [4, 4, -4]\n", "friction.viscous"),
+    ("[payload]\nnewtons = -20\n", "payload.newtons"),
+    ("[hydraulics]\nbulk_modulus = 0\n", "hydraulics.bulk_modulus"),            # positive, not >= 0
+    ("[hydraulics]\nbulk_modulus = nan\n", "hydraulics.bulk_modulus"),
+    ("[arm]\nd0 = [1]\n", "arm.d0"),
+    ("[hydraulics]\ntank_pressure = 2e7\n", "tank_pressure"),                   # above supply
+])
+def test_bad_values_are_one_line_errors_naming_the_key(tmp_path, text, key):
+    with pytest.raises(ConfigError) as info:
+        load_config(write(tmp_path, text))
+    message = str(info.value)
+    assert key in message
+    assert "\n" not in message
+
+
+def test_broken_toml_is_a_one_line_config_error(tmp_path):
+    path = write(tmp_path, "[hydraulics\nbulk_modulus = 1e9\n")
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    message = str(info.value)
+    assert "\n" not in message and str(path) in message and "TOML" in message
+
+
+def test_missing_file_is_a_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_config(tmp_path / "nope.toml")
+
+
+def test_a_table_where_a_value_is_expected_and_vice_versa():
+    with pytest.raises(ConfigError, match="arm"):
+        config_from_dict({"arm": 3})
+    with pytest.raises(ConfigError, match="arm.l2"):
+        config_from_dict({"arm": {"l2": {"x": 1}}})
+
+
+def test_payload_schedule_is_checked():
+    cfg = config_from_dict({"payload": {"schedule": [[0, 0], [2, 20.0]]}})
+    assert cfg.payload.schedule == ((0.0, 0.0), (2.0, 20.0))
+    with pytest.raises(ConfigError, match="payload.schedule"):
+        config_from_dict({"payload": {"schedule": [[2, 0], [1, 20.0]]}})
+    with pytest.raises(ConfigError, match=r"payload.schedule\[0\]"):
+        config_from_dict({"payload": {"schedule": [[0, -1]]}})

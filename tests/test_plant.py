@@ -1,0 +1,307 @@
+"""hydromj.plant: the MuJoCo arm with its hydraulics callback, against physics and an independent integration."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from hydromj import NominalModel, hydraulics
+from hydromj.plant import ACTUATED_JOINTS, UD_HEAD, UD_LAST_TIME, UD_ROD, UD_VALVE
+from physics_helpers import forward, make_plant, warnings_raised
+
+CLOSED = {"friction.enabled": False, "leakage.enabled": False}
+
+
+def run(plant, commands, nstep=10):
+    """Hold each command for ``nstep`` steps; return time series (positions, velocities, pressures, forces)."""
+    out = []
+    for u in commands:
+        plant.set_valve_commands(u)
+        plant.step(nstep)
+        out.append(np.r_[plant.joint_positions, plant.joint_velocities, plant.head_pressures,
+                         plant.rod_pressures, plant.data.ctrl])
+    return np.array(out)
+
+
+def commands(n=100, seed=5):
+    return np.random.default_rng(seed).uniform(-8.0, 8.0, (n, 3)) * [1, 1, 0.1]
+
+
+# ----------------------------------------------------------------------------- state handling
+
+
+def test_checkpoint_restores_pressures_and_continues_bit_identically():
+    plant = make_plant(**{"payload.newtons": 20.0})
+    u = commands()
+    run(plant, u[:30])
+    state = plant.get_state()
+    saved_userdata = plant.data.userdata.copy()
+    first = run(plant, u[30:])
+    end_state = plant.get_state()
+    plant.set_state(state)
+    np.testing.assert_array_equal(plant.data.userdata, saved_userdata)
+    assert not np.array_equal(saved_userdata[UD_HEAD], first[-1, 6:9])  # the pressures had moved on
+    second = run(plant, u[30:])
+    np.testing.assert_array_equal(first, second)
+    np.testing.assert_array_equal(plant.get_state(), end_state)
+
+
+def test_bare_forward_does_not_advance_pressures():
+    """mj_forward calls the callback too: it only brings the pressures to the current time, once.
+
+    After a step, the first forward does the update the next step would do (time
+    has advanced); further forwards change nothing, and a run with forwards
+    sprinkled in is bit-identical to one without.
+    """
+    a, b = make_plant(), make_plant()
+    u = commands(40)
+    run(a, u[:20])
+    run(b, u[:20])
+    a.set_valve_commands([9.0, -9.0, 1.0])  # a command that would move the pressures at once
+    forward(a)
+    before = a.data.userdata.copy()
+    t = a.time
+    for _ in range(5):
+        forward(a)
+    np.testing.assert_array_equal(a.data.userdata, before)
+    assert a.time == t
+    np.testing.assert_array_equal(a.data.ctrl, a.actuator_forces)  # forces rewritten from them
+    a.step(1)  # the step uses them; the callback at its end time (the next step) advances them
+    np.testing.assert_array_equal(a.data.userdata[:6], before[:6])
+    forward(a)
+    assert not np.array_equal(a.data.userdata[UD_HEAD], before[UD_HEAD])
+    # forwards between steps do not change the trajectory
+    a.set_state(b.get_state())
+    ra, rb = [], []
+    for v in u[20:]:
+        for _ in range(10):
+            a.set_valve_commands(v)
+            b.set_valve_commands(v)
+            forward(a)
+            a.step(1)
+            forward(a)
+            b.step(1)
+        ra.append(np.r_[a.data.qpos, a.data.qvel])
+        rb.append(np.r_[b.data.qpos, b.data.qvel])
+    np.testing.assert_array_equal(np.array(ra), np.array(rb))
+    forward(b)
+    np.testing.assert_array_equal(a.data.userdata, b.data.userdata)
+
+
+def test_reset_holds_the_arm():
+    """Hold pressures balance gravity at the pose: 0.2 s with closed valves, joints move < 1e-3 rad."""
+    for newtons, q0 in ((0.0, (0.0, 0.3, 0.8)), (20.0, (0.5, -0.6, 1.5)), (20.0, (-0.3, 0.9, 0.35))):
+        plant = make_plant(**CLOSED, **{"payload.newtons": newtons})
+        plant.reset(q0=q0)
+        np.testing.assert_array_equal(plant.valve_commands, 0.0)
+        assert plant.data.userdata[UD_LAST_TIME] == plant.time == 0.0
+        plant.step(2000)
+        assert np.abs(plant.joint_positions - q0).max() < 1e-3
+        assert np.abs(plant.joint_velocities).max() < 1e-2
+
+
+def test_two_plants_with_the_same_input_are_bit_identical():
+    """Stepped interleaved, so each step must install its own plant's (process-global) callback."""
+    a, b = make_plant(), make_plant()
+    ua = commands(60)
+    ra, rb = [], []
+    for u in ua:
+        ra.append(run(a, [u]))
+        rb.append(run(b, [u]))
+    np.testing.assert_array_equal(np.array(ra), np.array(rb))
+    c = make_plant(**{"leakage.enabled": False})  # a different plant, stepped in between, changes nothing
+    run(c, ua[:5])
+    assert not np.array_equal(run(a, ua[:5]), run(c, ua[:5]))
+
+
+def test_valve_limit_saturates_commands():
+    a = make_plant(**{"hydraulics.valve_limit": 4.0})
+    b = make_plant()
+    big = np.array([[20.0, -20.0, 7.0]] * 10)
+    np.testing.assert_array_equal(run(a, big)[:, :9], run(b, np.clip(big, -4, 4))[:, :9])
+
+
+def test_payload_enters_the_model():
+    plant = make_plant(**{"payload.newtons": 20.0})
+    body = plant.model.body("payload").id
+    assert plant.model.body_mass[body] == pytest.approx(20.0 / 9.81)
+    plant.set_payload(0.0)
+    assert plant.model.body_mass[body] < 1e-6
+    with pytest.raises(ValueError):
+        plant.set_payload(-1.0)
+
+
+# ----------------------------------------------------------------------------- energy
+
+
+def energy(plant):
+    h = plant.config.hydraulics
+    mech = plant.data.energy[0] + plant.data.energy[1]
+    return mech + hydraulics.compressibility_energy(plant.head_pressures, plant.rod_pressures,
+                                                    plant.actuator_positions, h)
+
+
+def explicit_euler_callback(plant):
+    """The wrong order: the force from the pressures of the start of the step, and the pressures
+    from the velocity of the start of the step (explicit Euler on the pressure-velocity loop).
+
+    The force is latched when time advances, so that an extra mj_forward repeats it.
+    """
+    m, cfg = plant.model, plant.config
+    rows = hydraulics.actuator_parameters(cfg.hydraulics, cfg.leakage.enabled)
+    qadr = [int(m.jnt_qposadr[m.joint(n).id]) for n in ACTUATED_JOINTS]
+    vadr = [int(m.jnt_dofadr[m.joint(n).id]) for n in ACTUATED_JOINTS]
+    dt = m.opt.timestep
+    force = [rows[j][0] * plant.data.userdata[j] - rows[j][1] * plant.data.userdata[3 + j] for j in range(3)]
+
+    def callback(m, d):
+        ud = d.userdata
+        if d.time > ud[UD_LAST_TIME]:
+            ud[UD_LAST_TIME] = d.time
+            for j in range(3):
+                force[j] = rows[j][0] * ud[j] - rows[j][1] * ud[3 + j]  # before the update
+                ud[j], ud[3 + j] = hydraulics.step_chamber_pressures(
+                    d.qpos[qadr[j]], d.qvel[vadr[j]], ud[j], ud[3 + j], ud[6 + j], dt, *rows[j])
+        d.ctrl[:3] = force
+
+    return callback
+
+
+def free_oscillation(plant, nstep, callback=None):
+    """Energy after each step, with the pressures brought to the step's time by a forward."""
+    out = np.empty(nstep)
+    ke = np.empty(nstep)
+    for k in range(nstep):
+        if callback is None:
+            plant.step(1)
+            forward(plant)
+        else:
+            mujoco.set_mjcb_control(callback)
+            mujoco.mj_step(plant.model, plant.data)
+            mujoco.mj_forward(plant.model, plant.data)
+        out[k] = energy(plant)
+        ke[k] = plant.data.energy[1]
+    return out, ke
+
+
+def energy_plant():
+    plant = make_plant(**CLOSED)
+    plant.model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    plant.reset(q0=(0.2, 0.4, 0.9), qd0=(0.05, 0.05, 0.1))
+    return plant
+
+
+def test_energy_is_conserved_with_closed_valves():
+    """Valves closed, no leakage, no friction: mechanical + oil energy has no secular drift over 1 s.
+
+    Drift is the change of the windowed mean (0.1 s windows) from the first to
+    the last window, relative to the initial kinetic energy of the perturbation;
+    symplectic Euler's O(omega dt) fluctuation within a window averages out.
+    """
+    plant = energy_plant()
+    ke0 = plant.data.energy[1]
+    assert ke0 > 1e-3
+    e, ke = free_oscillation(plant, 10000)
+    w = 1000
+    drift = abs(e[-w:].mean() - e[:w].mean()) / ke0
+    assert drift < 0.01, drift
+    # the oscillation is still there: nothing soaks it up (friction off, a nearly workless pin)
+    assert np.ptp(ke[-w:]) > 0.8 * np.ptp(ke[:w])
+    assert all(w.number == 0 for w in plant.data.warning)
+    assert plant.head_pressures.min() > plant.config.hydraulics.cavitation_pressure  # no floor involved
+
+
+def test_energy_test_catches_the_explicit_euler_order():
+    plant = energy_plant()
+    ke0 = plant.data.energy[1]
+    e, _ = free_oscillation(plant, 300, explicit_euler_callback(plant))
+    assert (e[-50:].mean() - e[:50].mean()) / ke0 > 1.0  # grows by orders of magnitude
+
+
+# ----------------------------------------------------------------------------- leakage, bang-bang
+
+
+def test_leakage_equalises_the_chambers_of_a_closed_actuator():
+    """Joint 1 carries no gravity: with valves closed its leakage takes P1 - P2 to zero."""
+    plant = make_plant(**{"friction.enabled": False})
+    plant.data.userdata[0] += 2e5  # 2 bar across joint 1's piston
+    start = plant.head_pressures[0] - plant.rod_pressures[0]
+    plant.step(500)
+    mid = plant.head_pressures[0] - plant.rod_pressures[0]
+    plant.step(1500)
+    end = plant.head_pressures[0] - plant.rod_pressures[0]
+    assert abs(end) < 0.01 * abs(start) and abs(end) < abs(mid) < abs(start)
+    # without leakage the difference only oscillates about an offset held by the oil springs
+    tight = make_plant(**CLOSED)
+    tight.data.userdata[0] += 2e5
+    tight.step(2000)
+    assert abs(tight.head_pressures[0] - tight.rod_pressures[0]) > 0.2 * abs(start)
+
+
+def test_bang_bang_keeps_pressures_finite_and_above_cavitation():
+    plant = make_plant(**{"payload.newtons": 20.0})
+    floor = plant.config.hydraulics.cavitation_pressure
+    pmin, pmax = np.inf, -np.inf
+    for k in range(2000):  # 2 s, command updated every 1 ms
+        t = k * 1e-3
+        u = 10.0 * np.sign(np.sin(2 * np.pi * np.array([2.0, 1.5, 3.0]) * t + np.array([0.1, 1.0, 2.0])))
+        plant.set_valve_commands(u)
+        plant.step(10)
+        p = plant.data.userdata[:6]
+        assert np.all(np.isfinite(p)), (t, p)
+        pmin, pmax = min(pmin, p.min()), max(pmax, p.max())
+    assert pmin >= floor
+    assert pmax < plant.config.hydraulics.relief_pressure
+    assert np.all(np.isfinite(plant.data.qpos)) and np.all(np.isfinite(plant.data.qvel))
+    assert not warnings_raised(plant)
+
+
+# ----------------------------------------------------------------------------- independent integration
+
+
+def test_valve_step_matches_an_independent_integration():
+    """Open-loop valve step, light-linkage copy, no payload, no friction, leakage on, 1 s.
+
+    Reference: solve_ivp (LSODA, tight tolerances) of eqs 1 and 3-7 with the
+    analytic M0, C0, G0, h, J and the chamber rates of eqs 5-7/48, from the
+    plant's reset state. |q_mj - q_ivp| <= 1 % of each joint's range of motion.
+    """
+    plant = make_plant(light=1e-12, light_payload=True, **{"friction.enabled": False})
+    cfg = plant.config
+    nom = NominalModel.from_config(cfg)
+    h = cfg.hydraulics
+    rows = hydraulics.actuator_parameters(h, cfg.leakage.enabled)
+    a1, a2 = np.asarray(h.head_area), np.asarray(h.rod_area)
+    u = np.array([5.0, -5.0, 0.2])
+    y0 = np.r_[plant.joint_positions, plant.joint_velocities, plant.head_pressures, plant.rod_pressures]
+
+    def rhs(_t, y):
+        q, qd, p1, p2 = y[:3], y[3:6], y[6:9], y[9:]
+        jac = nom.actuator_jacobian(q)
+        xa, xd = nom.actuator_positions(q), jac @ qd                                  # eq 3
+        dp1, dp2 = np.empty(3), np.empty(3)
+        for j in range(3):                                                            # eqs 5-7, 48
+            dp1[j], dp2[j], _, _ = hydraulics.chamber_rates(xa[j], xd[j], p1[j], p2[j], u[j], *rows[j, :11])
+        tau = jac @ (a1 * p1 - a2 * p2)                                               # eq 4
+        qdd = np.linalg.solve(nom.mass_matrix(q), tau - nom.coriolis_matrix(q, qd) @ qd - nom.gravity(q))  # eq 1
+        return np.r_[qd, qdd, dp1, dp2]
+
+    t_eval = np.arange(1, 101) * 0.01
+    sol = solve_ivp(rhs, (0.0, 1.0), y0, method="LSODA", t_eval=t_eval, rtol=1e-9,
+                    atol=np.r_[np.full(6, 1e-10), np.full(6, 1e-2)])
+    assert sol.success
+    plant.set_valve_commands(u)
+    q_mj = []
+    for _ in t_eval:
+        plant.step(100)
+        q_mj.append(plant.joint_positions)
+    q_mj, q_ivp = np.array(q_mj), sol.y[:3].T
+    motion = np.ptp(np.vstack([y0[:3], q_ivp]), axis=0)
+    assert np.all(motion > 0.1)  # every joint really moves
+    err = np.abs(q_mj - q_ivp).max(axis=0)
+    assert np.all(err <= 0.01 * motion), (err, motion)
+    assert not warnings_raised(plant)

@@ -1,0 +1,102 @@
+"""The report builds from saved runs alone: figures like the paper's Figs. 4-8 and report.md."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hydromj import report
+from hydromj.scenarios import get_scenario
+from hydromj.simulator import RunResult
+
+import matplotlib  # noqa: E402,F401
+
+
+def synthetic(controller: str, lag: float, desired: bool, duration: float = 2.0) -> RunResult:
+    ref = get_scenario("sim").reference
+    t = np.arange(int(round(duration / 0.01)) + 1) * 0.01
+    q_d = np.array([ref(x).position for x in t])
+    q = np.array([ref(max(x - lag, 0.0)).position for x in t])
+    tau = np.sin(t)[:, None] * np.array([10.0, 20.0, 5.0])
+    z = np.zeros_like(q)
+    signals = {"torque_desired": tau * 1.1, "w1_norm": np.abs(q)} if desired else {"integral": q - q_d}
+    return RunResult(controller, "sim", time=t, reference=q_d, reference_velocity=z, position=q, velocity=z,
+                     head_pressure=z + 5e6, rod_pressure=z + 4e6, actuator_force=tau, torque=tau,
+                     command=np.cos(t)[:, None] * np.array([1.0, 2.0, 3.0]), payload=np.full(len(t), 20.0),
+                     signals=signals, meta={"ctrl_dt": 0.01, "payload_schedule": [[0.0, 20.0]]})
+
+
+@pytest.fixture()
+def saved(tmp_path):
+    """A --ctrl all style folder (controller subfolders + summary.json) and one single run elsewhere."""
+    all_dir = tmp_path / "all"
+    runs = {"pid": synthetic("pid", 0.3, False), "absmc": synthetic("absmc", 0.05, True)}
+    for name, r in runs.items():
+        r.save(all_dir / name)
+    (all_dir / "summary.json").write_text(json.dumps({n: {"status": "ok"} for n in runs}))
+    single = synthetic("bsmc", 0.1, True).save(tmp_path / "single")
+    return all_dir, single, runs
+
+
+def test_finds_run_folders_recursively(saved):
+    all_dir, single, _ = saved
+    found = report.find_runs([all_dir, single, all_dir / "pid"])
+    assert [f.name for f in found] == ["absmc", "pid", "single"]
+    with pytest.raises(FileNotFoundError):
+        report.find_runs([all_dir / "missing"])
+
+
+def test_report_from_saved_runs_alone(saved, tmp_path, monkeypatch):
+    all_dir, single, runs = saved
+    import hydromj.simulator as sim
+
+    def no_simulation(*a, **k):
+        raise AssertionError("the report must not simulate")
+
+    monkeypatch.setattr(sim, "simulate", no_simulation)
+    out = tmp_path / "rep"
+    md = report.build_report([all_dir, single], out)
+    assert md == out / "report.md"
+    text = md.read_text()
+    for key in report.FIGURES:
+        png = out / f"{key}.png"
+        assert png.is_file() and png.stat().st_size > 5000, key
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"({key}.png)" in text
+    # the metrics table carries every run's numbers (degrees)
+    for name, r in runs.items():
+        m = r.metrics()
+        assert f"| {name} | ok | 1 | {m['rms_error_deg'][0]:.4f} |" in text
+    assert "| bsmc |" in text
+
+
+def test_without_desired_torque_there_is_no_torque_error_figure(saved, tmp_path):
+    all_dir, _, _ = saved
+    md = report.build_report([all_dir / "pid"], tmp_path / "pid_only")
+    assert not (tmp_path / "pid_only" / "torque_errors.png").exists()
+    assert "torque_desired" in md.read_text()
+
+
+def test_script_entry_point(saved, capsys):
+    all_dir, _, _ = saved
+    assert report.main([str(all_dir)]) == 0
+    assert (all_dir / "report.md").is_file()
+    assert report.main([str(all_dir / "nothing_here")]) == 2
+
+
+def test_run_py_outputs_after_the_run(tmp_path, capsys):
+    """scripts/run.py --rerun --video --report writes run.rrd, run.mp4 and report.md into the run folder."""
+    from hydromj.cli import main
+
+    out = tmp_path / "run"
+    code = main(["--ctrl", "pid", "--duration", "0.3", "--quiet", "--out", str(out), "--rerun", "--video",
+                 "--width", "96", "--height", "64", "--fps", "10", "--report"])
+    assert code == 0, capsys.readouterr().err
+    for name in ("run.rrd", "run.mp4", "report.md", "joint_errors.png"):
+        assert (out / name).is_file(), name
+    assert main(["--ctrl", "pid", "--duration", "0.1", "--out", str(tmp_path / "x"), "--video",
+                 "--camera", "nope"]) == 2
+    assert "unknown camera" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

@@ -1,0 +1,218 @@
+"""Studies (scripts/sweep.py): determinism serial / cluster / alone, resume after a kill, bad input, failed runs."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from hydromj import study as S  # noqa: E402
+from hydromj.params import PlantConfig  # noqa: E402
+
+SWEEP = ROOT / "scripts" / "sweep.py"
+
+SMALL = """
+name = "small"
+controllers = ["pid"]
+scenario = "exp"
+duration = 1.0
+ctrl_dt = 0.01
+seed = 7
+
+[grid]
+"payload.newtons" = [0, 20]
+leakage_scale = [1, 5]
+"""
+
+
+def _study(tmp_path: Path, text: str, name: str = "study.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def _canon(rows):
+    """Rows without timing/placement, as exact text: float equality bit for bit (NaN included)."""
+    return [json.dumps(S.deterministic_part(r), sort_keys=True, allow_nan=True) for r in rows]
+
+
+def test_plan_is_stable_and_keys_resolve(tmp_path):
+    study = S.load_study(_study(tmp_path, SMALL))
+    cases = S.plan(study)
+    assert len(cases) == 4
+    again = S.plan(S.load_study(_study(tmp_path, SMALL, "copy.toml")))
+    assert [(c.case_id, c.seed) for c in cases] == [(c.case_id, c.seed) for c in again]
+    assert len({c.case_id for c in cases}) == 4 and len({c.seed for c in cases}) == 4
+    for c in cases:  # the seed comes from the study seed and the case id, nothing else
+        assert c.seed == S.case_seed(7, c.case_id)
+    base = PlantConfig().hydraulics.leakage_coeff
+    by_point = {(c.point["payload.newtons"], c.point["leakage_scale"]): c for c in cases}
+    assert by_point[(0, 5)].config["hydraulics"]["leakage_coeff"] == [5 * v for v in base]
+    assert by_point[(0, 1)].payload_schedule == [[0.0, 0.0]]  # 0 N is 0 N, not the scenario's schedule
+    assert by_point[(20, 1)].config["payload"]["newtons"] == 20.0
+    # a different study seed changes every case id and seed
+    other = S.plan(S.load_study(_study(tmp_path, SMALL.replace("seed = 7", "seed = 8"), "s8.toml")))
+    assert not {c.case_id for c in other} & {c.case_id for c in cases}
+
+
+def test_montecarlo_samples_are_seeded_and_prefix_stable(tmp_path):
+    text = """
+    controllers = ["pid"]
+    duration = 1.0
+    [montecarlo]
+    n = {n}
+    seed = 3
+    "hydraulics.bulk_modulus" = {{ uniform = [0.8e9, 1.5e9] }}
+    "friction.viscous" = {{ normal = [4.0, 1.0], clip = [0.0, 10.0] }}
+    "leakage.enabled" = {{ choice = [true, false] }}
+    "controller.pid.kp" = {{ uniform = [40.0, 80.0] }}
+    """
+    five = S.plan(S.load_study(_study(tmp_path, text.format(n=5), "a.toml")))
+    eight = S.plan(S.load_study(_study(tmp_path, text.format(n=8), "b.toml")))
+    assert [c.case_id for c in eight[:5]] == [c.case_id for c in five]
+    c = five[0]
+    assert c.config["hydraulics"]["bulk_modulus"] == c.point["hydraulics.bulk_modulus"]
+    assert 0.8e9 <= c.point["hydraulics.bulk_modulus"] <= 1.5e9
+    assert c.config["friction"]["viscous"] == [c.point["friction.viscous"]] * 3  # scalar broadcast
+    assert c.gains["kp"] == [c.point["controller.pid.kp"]] * 3
+
+
+def test_cluster_rows_equal_serial_rows(tmp_path):
+    """A small study on a local two-worker cluster (loopback only) gets exactly the rows a serial run gets."""
+    from dask.distributed import Client, LocalCluster
+
+    study = S.load_study(_study(tmp_path, SMALL))
+    cases = S.plan(study)
+    serial_out, cluster_out = tmp_path / "serial", tmp_path / "cluster"
+    S.run_cases(cases, serial_out, serial=True)
+    serial = S.merge_results(serial_out, cases)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        S.run_cases(list(reversed(cases)), cluster_out, client=client)  # another order, other processes
+    on_cluster = S.merge_results(cluster_out, cases)
+    assert len(serial) == len(on_cluster) == 4
+    assert all(r["status"] == "ok" for r in serial + on_cluster), [r["message"] for r in serial + on_cluster]
+    assert _canon(serial) == _canon(on_cluster)
+    assert _canon(S.read_results(serial_out)) == _canon(S.read_results(cluster_out))  # through Parquet too
+    assert {r["worker"] for r in on_cluster}.isdisjoint({r["worker"] for r in serial})
+    alone = S.run_case(cases[2])  # run alone, in this process
+    assert _canon([alone]) == _canon([serial[2]])
+
+
+def test_kill_midway_then_resume_runs_each_case_once(tmp_path):
+    text = SMALL.replace('"payload.newtons" = [0, 20]', '"payload.newtons" = [0, 10, 20, 30, 40]')
+    path = _study(tmp_path, text)
+    out = tmp_path / "out"
+    cases = S.plan(S.load_study(path))
+    assert len(cases) == 10
+    # --keep-stale: a code edit between the runs (another session at work) must not rerun cases here
+    cmd = [sys.executable, str(SWEEP), str(path), "--out", str(out), "--serial", "--quiet", "--no-plot",
+           "--keep-stale"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    folder = out / S.CASES_DIR
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(list(folder.glob("*.json"))) < 3:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate()
+    before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in folder.glob("*.json")}
+    assert 3 <= len(before) < len(cases), "the study must be killed midway"
+    (folder / ".deadbeef.json.123.tmp").write_text('{"case_id": "dead')  # a write cut short
+    time.sleep(0.05)
+
+    resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{len(before)} already done, {len(cases) - len(before)} to run" in resumed.stderr
+    after = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in folder.glob("*.json")}
+    assert sorted(after) == sorted(f"{c.case_id}.json" for c in cases)
+    for name, stamp in before.items():  # the finished ones were not run again
+        assert after[name] == stamp
+    rows = S.read_results(out)
+    assert [r["case_id"] for r in rows] == [c.case_id for c in cases]  # each once, in plan order
+    assert all(r["status"] == "ok" for r in rows)
+    # a third run has nothing left to do
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert again.returncode == 0 and f"{len(cases)} already done, 0 to run" in again.stderr
+    assert {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in folder.glob("*.json")} == after
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("controllers = [\"pid\"\n", "not valid TOML"),
+    ("controllers = [\"pid\"]\n[grid]\n\"hydraulics.bulk_modul\" = [1e9]\n", "unknown key 'hydraulics.bulk_modul'"),
+    ("controllers = [\"pid\"]\n[grid]\n\"payload.newtons\" = [0, -5]\n", "must not be negative"),
+    ("controllers = [\"pidd\"]\n", "unknown controller 'pidd'"),
+    ("controllers = [\"pid\"]\nduraton = 3\n", "unknown key 'duraton'"),
+    ("controllers = [\"pid\"]\n[grid]\n\"controller.pid.kq\" = [1.0]\n", "unknown parameter 'kq'"),
+    ("controllers = [\"pid\"]\n[montecarlo]\nn = 4\nleakage_scale = { uniform = [2, 1] }\n", "lo <= hi"),
+])
+def test_bad_study_file_is_one_line_exit_2_nothing_written(tmp_path, text, expected):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, str(SWEEP), str(path), "--out", str(out), "--serial"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("sweep.py: error: ")
+    assert expected in proc.stderr
+    assert proc.stdout == ""
+    assert not out.exists()
+
+
+def test_diverged_and_failed_runs_are_rows(tmp_path):
+    path = _study(tmp_path, """
+    controllers = ["pid"]
+    duration = 1.0
+    [grid]
+    "controller.pid.kp" = [60.0, 3000.0]
+    [montecarlo]
+    n = 3
+    seed = 0
+    "payload.newtons" = { normal = [0.0, 30.0] }
+    """)
+    study = S.load_study(path)
+    cases = S.plan(study)
+    out = tmp_path / "out"
+    S.run_cases(cases, out, serial=True)
+    rows = S.merge_results(out, cases)
+    assert len(rows) == len(cases) == 6
+    by = {}
+    for r in rows:
+        by.setdefault(r["status"], []).append(r)
+    assert by.get("diverged"), rows
+    assert all(r["controller.pid.kp"] == 3000.0 and "beyond" in r["message"] for r in by["diverged"])
+    assert by.get("error"), "a negative payload draw is recorded, not dropped"
+    assert all(r["message"].startswith("invalid sample: payload.newtons") for r in by["error"])
+    md = S.summary_markdown(study, rows)
+    assert "diverged" in md and "error" in md
+    S.plot_summary(study, rows, out / S.SUMMARY_PNG)
+    assert (out / S.SUMMARY_PNG).stat().st_size > 1000
+
+
+def test_resume_reruns_cases_finished_by_other_code(tmp_path):
+    study = S.load_study(_study(tmp_path, SMALL))
+    cases = S.plan(study)[:2]
+    out = tmp_path / "out"
+    S.run_cases(cases, out, serial=True)
+    assert S.pending(cases, out) == ([], 2, 0)
+    path = out / S.CASES_DIR / f"{cases[0].case_id}.json"
+    row = json.loads(path.read_text())
+    assert row["code"] == S.code_fingerprint()
+    row["code"] = "0" * 12  # as if an older checkout had computed it
+    path.write_text(json.dumps(row))
+    todo, done, stale = S.pending(cases, out)
+    assert [c.case_id for c in todo] == [cases[0].case_id] and (done, stale) == (1, 1)
+    assert S.pending(cases, out, keep_stale=True) == ([], 2, 0)
+    # --retry-errors reruns a case recorded as an error
+    row.update(code=S.code_fingerprint(), status="error", message="RuntimeError: boom")
+    path.write_text(json.dumps(row))
+    assert S.pending(cases, out)[1] == 2
+    assert [c.case_id for c in S.pending(cases, out, retry_errors=True)[0]] == [cases[0].case_id]
