@@ -63,24 +63,46 @@ def valve_flows(u, p_head, p_rod, kq_head, kq_rod, p_supply, p_tank, laminar_dp)
     return q1, q2, dq1, dq2
 
 
+def v_head_at(x, v_head0, a_head):
+    """Head-chamber volume V1 = V10 + A1 x."""
+    return v_head0 + a_head * x
+
+
+def v_rod_at(x, v_rod0, a_rod):
+    """Rod-chamber volume V2 = V20 - A2 x."""
+    return v_rod0 - a_rod * x
+
+
 def chamber_rates(x, xdot, p_head, p_rod, u, a_head, a_rod, kq_head, kq_rod, v_head0, v_rod0,
                   p_supply, p_tank, beta, leak, laminar_dp):
-    """Pressure rates (dP1/dt, dP2/dt) of one actuator and their own-pressure slopes.
+    """Pressure rates (dP1/dt, dP2/dt) of one actuator and the slopes of their valve terms.
 
-    Returns (dP1, dP2, d(dP1)/dP1, d(dP2)/dP2); the slopes let the stepper treat
-    the valve and leakage terms linearly implicitly.
+    Returns (dP1, dP2, s1, s2) with s_i the derivative of chamber i's valve-flow
+    term with respect to its own pressure (<= 0); the stepper treats the valve
+    terms implicitly with them and the leak separately.
     """
-    v_head = v_head0 + a_head * x
-    v_rod = v_rod0 - a_rod * x
+    v_head = v_head_at(x, v_head0, a_head)
+    v_rod = v_rod_at(x, v_rod0, a_rod)
     q1, q2, dq1, dq2 = valve_flows(u, p_head, p_rod, kq_head, kq_rod, p_supply, p_tank, laminar_dp)
     q_leak = leak * (p_head - p_rod)
     k_head = beta / v_head
     k_rod = beta / v_rod
     rate_head = k_head * (-a_head * xdot + q1 - q_leak)
     rate_rod = k_rod * (a_rod * xdot - q2 + q_leak)
-    slope_head = k_head * (dq1 - leak)
-    slope_rod = k_rod * (-dq2 - leak)
+    slope_head = k_head * dq1
+    slope_rod = -k_rod * dq2
     return rate_head, rate_rod, slope_head, slope_rod
+
+
+def valve_opening(spool, command, limit, gain):
+    """The servo valve's opening (V) after one step: the command clipped to +-limit (when limit > 0)
+    and passed through a first-order spool lag whose per-step gain is ``gain`` (1 = ideal valve)."""
+    u = command
+    if limit > 0.0:
+        u = -limit if u < -limit else (limit if u > limit else u)
+    if gain >= 1.0:
+        return u
+    return spool + gain * (u - spool)
 
 
 def step_chamber_pressures(x, xdot, p_head, p_rod, u, dt, a_head, a_rod, kq_head, kq_rod, v_head0,
@@ -92,7 +114,8 @@ def step_chamber_pressures(x, xdot, p_head, p_rod, u, dt, a_head, a_rod, kq_head
     which stays bounded for omega*dt < 2 (explicit Euler on that loop grows at
     every step). The valve and leakage terms, whose own time constants can be
     shorter than dt in a small chamber, are linearly implicit in the chamber's
-    own pressure (never unstable, exact at equilibrium).
+    own pressure (never unstable, exact at equilibrium); the leak is
+    trapezoidal across both chambers (second order, and it conserves oil).
     """
     # ``x`` is where the step's motion ends (MuJoCo's Euler: x_k = x_{k-1} + dt*xdot_k), so the
     # volumes are taken at the middle of that motion. With V(x) instead, the velocity term
@@ -102,9 +125,16 @@ def step_chamber_pressures(x, xdot, p_head, p_rod, u, dt, a_head, a_rod, kq_head
     x_mid = x - 0.5 * dt * xdot
     r1, r2, s1, s2 = chamber_rates(x_mid, xdot, p_head, p_rod, u, a_head, a_rod, kq_head, kq_rod, v_head0,
                                    v_rod0, p_supply, p_tank, beta, leak, laminar_dp)
-    # s1, s2 <= 0 always (flow out grows with the chamber's own pressure), so 1 - dt*s >= 1.
-    p1 = p_head + dt * r1 / (1.0 - dt * s1)
-    p2 = p_rod + dt * r2 / (1.0 - dt * s2)
+    # Valve terms implicit (their time constant can be below dt: s1, s2 <= 0, so a, d >= 1); the
+    # leak trapezoidal, coupling the chambers through a 2x2 solve. The leak flow so integrated is
+    # the same in both rows: oil leaving one chamber is exactly the oil entering the other.
+    g1 = 0.5 * dt * beta / v_head_at(x_mid, v_head0, a_head) * leak
+    g2 = 0.5 * dt * beta / v_rod_at(x_mid, v_rod0, a_rod) * leak
+    a = 1.0 - dt * s1 + g1
+    d = 1.0 - dt * s2 + g2
+    det = a * d - g1 * g2
+    p1 = p_head + dt * (r1 * d + g1 * r2) / det
+    p2 = p_rod + dt * (a * r2 + g2 * r1) / det
     if p1 < p_cavitation:
         p1 = p_cavitation
     if p2 < p_cavitation:

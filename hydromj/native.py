@@ -43,13 +43,15 @@ import mujoco
 import numpy as np
 
 from . import hydraulics
+from . import plant as _plant
 
-UD_SIZE = 10  # same layout as hydromj.plant (pressures 0..5, valves 6..8, last time 9)
+# userdata layout: the plant's (one home: hydromj.plant), as plain ints for the compiled code
+UD_SIZE, UD_LAST, UD_VALVE0, UD_SPOOL0 = _plant.UD_SIZE, _plant.UD_LAST_TIME, _plant.UD_VALVE.start, _plant.UD_SPOOL.start
 NSLOTS = 64
 ROW = 64  # 8-byte words per table row
 # word indices inside a row
 W_KEY, W_TIME, W_QPOS, W_QVEL, W_CTRL, W_USERDATA = 0, 1, 2, 3, 4, 5
-W_QADR, W_VADR, W_DT, W_LIMIT, W_PARAMS = 6, 9, 12, 13, 16
+W_QADR, W_VADR, W_DT, W_LIMIT, W_SPOOL, W_PARAMS = 6, 9, 12, 13, 14, 16
 NPARAM = 12
 TABLE_SYMBOL = "hydromj_native_table_v1"
 
@@ -124,14 +126,14 @@ if numba is not None:
         """njit copies of the scalar hydraulics functions, calling each other (same source, same ops)."""
         namespace = dict(vars(hydraulics))
         for name in ("orifice_root", "orifice_root_slope", "valve_flows", "chamber_rates",
-                     "step_chamber_pressures"):
+                     "step_chamber_pressures", "valve_opening", "v_head_at", "v_rod_at"):
             f = getattr(hydraulics, name)
             g = pytypes.FunctionType(f.__code__, namespace, f.__name__, f.__defaults__, f.__closure__)
             g.__qualname__, g.__module__ = f.__qualname__, f.__module__
             namespace[name] = numba.njit(cache=True, error_model="numpy", fastmath=False)(g)
-        return namespace["step_chamber_pressures"]
+        return namespace["step_chamber_pressures"], namespace["valve_opening"]
 
-    _step_chamber_pressures = _jit_hydraulics()
+    _step_chamber_pressures, _valve_opening = _jit_hydraulics()
 
     def _control(m, d):
         """mjcb_control: the reference callback's operations, reading this mjData's table row."""
@@ -148,16 +150,17 @@ if numba is not None:
         ctrl = _load_i64(key + _load_i64(row + 8 * W_CTRL))
         p = row + 8 * W_PARAMS
         time = _load_f64(key + _load_i64(row + 8 * W_TIME))
-        if time > _load_f64(ud + 8 * 9):
-            _store_f64(ud + 8 * 9, time)
+        if time > _load_f64(ud + 8 * UD_LAST):
+            _store_f64(ud + 8 * UD_LAST, time)
             qpos = _load_i64(key + _load_i64(row + 8 * W_QPOS))
             qvel = _load_i64(key + _load_i64(row + 8 * W_QVEL))
             dt = _load_f64(row + 8 * W_DT)
             limit = _load_f64(row + 8 * W_LIMIT)
+            spool_gain = _load_f64(row + 8 * W_SPOOL)
             for j in range(3):
-                u = _load_f64(ud + 8 * (6 + j))
-                if limit > 0.0:
-                    u = -limit if u < -limit else (limit if u > limit else u)
+                u = _valve_opening(_load_f64(ud + 8 * (UD_SPOOL0 + j)), _load_f64(ud + 8 * (UD_VALVE0 + j)), limit,
+                                   spool_gain)
+                _store_f64(ud + 8 * (UD_SPOOL0 + j), u)
                 x = _load_f64(qpos + 8 * _load_i64(row + 8 * (W_QADR + j)))
                 xdot = _load_f64(qvel + 8 * _load_i64(row + 8 * (W_VADR + j)))
                 r = p + 8 * NPARAM * j
@@ -290,7 +293,7 @@ class NativeHydraulics:
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, rows: np.ndarray, qadr, vadr,
-                 dt: float, limit: float):
+                 dt: float, limit: float, spool_gain: float = 1.0):
         cf = load()
         self._pointer = cf.ctypes
         off = struct_offsets(model, data)
@@ -303,12 +306,13 @@ class NativeHydraulics:
         words[W_VADR:W_VADR + 3] = np.asarray(vadr, dtype=np.int64)
         fwords[W_DT] = float(dt)
         fwords[W_LIMIT] = float(limit)
+        fwords[W_SPOOL] = float(spool_gain)
         rows = np.asarray(rows, dtype=np.float64)
         if rows.shape != (3, NPARAM):
             raise ValueError(f"actuator parameters must be (3, {NPARAM}), got {rows.shape}")
         fwords[W_PARAMS:W_PARAMS + 3 * NPARAM] = rows.ravel()
         if data.userdata.size < UD_SIZE or data.ctrl.size < 3:
-            raise NativeUnavailable("the model needs nuserdata >= 10 and 3 actuators")
+            raise NativeUnavailable(f"the model needs nuserdata >= {UD_SIZE} and 3 actuators")
         self._words = words
         self._data = data  # keep the mjData (hence its address) alive while registered
         self.slot = _register(words)
@@ -387,8 +391,8 @@ def self_check(model: mujoco.MjModel, state: mujoco.MjData, python_callback, mak
     try:
         for i in range(nstep):
             u = commands[(i // 10) % len(commands)]
-            da.userdata[6:9] = u
-            db.userdata[6:9] = u
+            da.userdata[UD_VALVE0:UD_VALVE0 + 3] = u
+            db.userdata[UD_VALVE0:UD_VALVE0 + 3] = u
             mujoco.set_mjcb_control(python_callback)
             mujoco.mj_step(model, da)
             handle.install()

@@ -87,6 +87,14 @@ class HydraulicParams:
     laminar_pressure: float = field(default=0.5 * BAR, metadata=_check("positive"))
     #: Servo-valve voltage limit; 0 means unlimited (the default, see the README).
     valve_limit: float = field(default=0.0, metadata=_check("nonneg"))
+    #: Servo-valve spool bandwidth (Hz) of a first-order lag from command to opening; 0 = ideal valve.
+    spool_bandwidth: float = field(default=0.0, metadata=_check("nonneg"))
+
+    def spool_gain(self, dt: float) -> float:
+        """Per-step gain of the spool lag, 1 - exp(-2 pi f dt) (exact for a command held over the step)."""
+        if self.spool_bandwidth == 0.0:
+            return 1.0
+        return -math.expm1(-2.0 * math.pi * self.spool_bandwidth * dt)
 
 
 @dataclass(frozen=True)

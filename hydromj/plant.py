@@ -33,7 +33,8 @@ UD_HEAD = slice(0, 3)
 UD_ROD = slice(3, 6)
 UD_VALVE = slice(6, 9)
 UD_LAST_TIME = 9
-UD_SIZE = 10
+UD_SPOOL = slice(10, 13)
+UD_SIZE = 13
 
 JOINTS = ("joint1", "joint2", "joint3")
 #: The MuJoCo joint that carries each actuator's x_a (joint 3's is the slide).
@@ -78,7 +79,9 @@ def make_python_callback(model: mujoco.MjModel, cfg: PlantConfig):
     vadr = [int(model.jnt_dofadr[model.joint(n).id]) for n in ACTUATED_JOINTS]
     dt = float(model.opt.timestep)
     limit = float(cfg.hydraulics.valve_limit)
+    spool_gain = cfg.hydraulics.spool_gain(dt)
     step = hydraulics.step_chamber_pressures
+    opening = hydraulics.valve_opening
 
     def control_callback(m, d):
         ud = d.userdata
@@ -87,9 +90,8 @@ def make_python_callback(model: mujoco.MjModel, cfg: PlantConfig):
             ud[UD_LAST_TIME] = d.time
             qpos, qvel = d.qpos, d.qvel
             for j in range(3):
-                u = ud[6 + j]
-                if limit > 0.0:
-                    u = -limit if u < -limit else (limit if u > limit else u)
+                u = opening(ud[10 + j], ud[6 + j], limit, spool_gain)
+                ud[10 + j] = u
                 p1, p2 = step(qpos[qadr[j]], qvel[vadr[j]], ud[j], ud[3 + j], u, dt, *rows[j])
                 ud[j] = p1
                 ud[3 + j] = p2
@@ -225,6 +227,7 @@ class Plant:
         d.userdata[UD_HEAD] = p_head
         d.userdata[UD_ROD] = p_rod
         d.userdata[UD_VALVE] = 0.0
+        d.userdata[UD_SPOOL] = 0.0
         d.userdata[UD_LAST_TIME] = time
         self._install()
         mujoco.mj_forward(m, d)
@@ -245,9 +248,11 @@ class Plant:
             qadr = [int(m.jnt_qposadr[m.joint(n).id]) for n in ACTUATED_JOINTS]
             vadr = [int(m.jnt_dofadr[m.joint(n).id]) for n in ACTUATED_JOINTS]
             limit = float(cfg.hydraulics.valve_limit)
+            spool_gain = cfg.hydraulics.spool_gain(float(m.opt.timestep))
 
             def make(data):
-                return native.NativeHydraulics(m, data, rows, qadr, vadr, float(m.opt.timestep), limit)
+                return native.NativeHydraulics(m, data, rows, qadr, vadr, float(m.opt.timestep), limit,
+                                               spool_gain)
 
             problem = native.self_check(m, self.data, self._callback, make)
             if problem:
@@ -321,6 +326,11 @@ class Plant:
     @property
     def valve_commands(self) -> np.ndarray:
         return self.data.userdata[UD_VALVE].copy()
+
+    @property
+    def valve_openings(self) -> np.ndarray:
+        """Spool openings (V) the last pressure update used: the commands after saturation and spool lag."""
+        return self.data.userdata[UD_SPOOL].copy()
 
     @property
     def actuator_positions(self) -> np.ndarray:

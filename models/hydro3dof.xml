@@ -26,8 +26,8 @@
   </option>
 
   <!-- 0..2 head-chamber pressures, 3..5 rod-chamber pressures (Pa), 6..8 held valve
-       commands (V), 9 time of the last pressure update (s). -->
-  <size nuserdata="10"/>
+       commands (V), 9 time of the last pressure update (s), 10..12 valve spool openings (V). -->
+  <size nuserdata="13"/>
 
   <default>
     <default class="hydro3dof">
@@ -93,7 +93,8 @@
             <inertial pos="0 0 0.095" mass="0.3" diaginertia="1e-3 1e-3 5e-5"/>
             <geom name="barrel" type="cylinder" size="0.018 0.095" pos="0 0 0.095" material="barrel"/>
             <body name="piston" pos="0 0 0.2453">
-              <joint name="cylinder" type="slide" axis="0 0 -1" range="-0.045 0.045"/>
+              <!-- the stroke: x3a over the joint-3 range [0.03, 3.1] rad is [-0.03779, 0.03418] m -->
+              <joint name="cylinder" type="slide" axis="0 0 -1" range="-0.0379 0.0343"/>
               <inertial pos="0 0 -0.06" mass="0.1" diaginertia="1e-4 1e-4 1e-6"/>
               <geom name="rod" class="link" fromto="0 0 0 0 0 -0.12" size="0.009" material="steel"/>
               <site name="rod_end" pos="0 0 0" size="0.006" group="4"/>

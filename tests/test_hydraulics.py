@@ -220,3 +220,16 @@ def test_stiffness_and_energy_are_consistent_with_the_rates():
     e_minus = hy.compressibility_energy(p1 - h * d1, p2 - h * d2, x - h * xd, H)
     power = -np.sum(hy.actuator_forces(p1, p2, H) * xd)
     assert (e_plus - e_minus) / (2 * h) == pytest.approx(power, rel=1e-5)
+
+
+@pytest.mark.parametrize("j", [0, 1, 2])
+def test_leakage_conserves_oil(j):
+    """Valves closed, piston held: oil that leaks out of one chamber enters the other,
+    so V1 P1 + V2 P2 (beta times the oil's compression) stays constant step by step."""
+    p1, p2 = 80 * BAR, 20 * BAR
+    v1, v2 = H.head_volume0[j], H.rod_volume0[j]
+    start = v1 * p1 + v2 * p2
+    for _ in range(2000):
+        p1, p2 = step(j, 0.0, 0.0, p1, p2, 0.0)
+    assert p1 - p2 < 60 * BAR  # it did leak
+    assert v1 * p1 + v2 * p2 == pytest.approx(start, rel=1e-12)

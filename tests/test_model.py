@@ -22,7 +22,7 @@ def test_model_structure():
     m = load_model(MODELS_DIR / "hydro3dof.xml")
     assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER  # one callback per step
     assert m.opt.timestep == pytest.approx(1e-4)
-    assert m.nuserdata >= 10
+    assert m.nuserdata >= 13
     for name in ("joint1", "joint2", "joint3", "barrel_hinge", "cylinder"):
         m.joint(name)
     for name in ("base", "link1", "link2", "link3", "barrel", "piston", "payload"):

@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from hydromj import NominalModel, hydraulics
-from hydromj.plant import ACTUATED_JOINTS, UD_HEAD, UD_LAST_TIME, UD_ROD, UD_VALVE
+from hydromj.plant import ACTUATED_JOINTS, UD_HEAD, UD_LAST_TIME, UD_ROD, UD_VALVE, Plant
 from physics_helpers import forward, make_plant, warnings_raised
 
 CLOSED = {"friction.enabled": False, "leakage.enabled": False}
@@ -305,3 +305,31 @@ def test_valve_step_matches_an_independent_integration():
     err = np.abs(q_mj - q_ivp).max(axis=0)
     assert np.all(err <= 0.01 * motion), (err, motion)
     assert not warnings_raised(plant)
+
+
+def test_spool_lag_is_first_order_and_saturation_clips():
+    """A valve command step reaches the spool through 1 - exp(-2 pi f t); the limit clips it."""
+    from hydromj.params import PlantConfig
+
+    f = 50.0
+    cfg = PlantConfig().replace(**{"hydraulics.spool_bandwidth": f, "hydraulics.valve_limit": 2.0})
+    for engine in ("python", "native"):
+        plant = Plant(cfg, engine=engine)
+        plant.reset()
+        plant.set_valve_commands([1.0, -5.0, 0.5])
+        n = 40
+        plant.step(n)  # the first step's callback runs at t0 (no update); n-1 updates have run
+        k = n - 1
+        expected = 1.0 - np.exp(-2 * np.pi * f * k * cfg.sim.physics_dt)
+        openings = plant.valve_openings
+        assert openings[0] == pytest.approx(1.0 * expected, rel=1e-12)
+        assert openings[1] == pytest.approx(-2.0 * expected, rel=1e-12)  # clipped at the 2 V limit
+        assert openings[2] == pytest.approx(0.5 * expected, rel=1e-12)
+
+
+def test_ideal_valve_opens_at_once():
+    plant = Plant()
+    plant.reset()
+    plant.set_valve_commands([1.5, -0.5, 0.25])
+    plant.step(3)
+    assert np.array_equal(plant.valve_openings, [1.5, -0.5, 0.25])
