@@ -21,6 +21,6 @@
     <geom name="floor" size="0 0 0.05" type="plane" material="groundplane" contype="0" conaffinity="0"/>
     <camera name="front" pos="0.35 -1.9 0.95" xyaxes="1 0 0 0 0.12 1"/>
     <camera name="side" pos="1.9 0.35 0.95" xyaxes="0 1 0 -0.12 0 1"/>
-    <camera name="iso" pos="1.45 -1.45 1.45" xyaxes="0.707 0.707 0 -0.33 0.33 0.88"/>
+    <camera name="iso" pos="1.3 -1.05 1.45" xyaxes="0.63 0.777 0 -0.30 0.243 0.922"/>
   </worldbody>
 </mujoco>
