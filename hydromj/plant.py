@@ -358,8 +358,9 @@ class Plant:
     @property
     def linkage_gap(self) -> float:
         """Distance (m) between the rod end and its pin on link 3 (zero for a rigid pin)."""
-        d = self.data
-        return float(np.linalg.norm(d.site_xpos[self._rod_end] - d.site_xpos[self._rod_anchor]))
+        a, b = self.data.site_xpos[self._rod_end].tolist(), self.data.site_xpos[self._rod_anchor].tolist()
+        dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+        return math.sqrt(dx * dx + dy * dy + dz * dz)  # the compiled loop forms it with the same operations
 
     def unstable_dof(self) -> int | None:
         """The dof MuJoCo flagged as unstable (bad qpos/qvel/qacc) since the last reset, else None.

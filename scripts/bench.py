@@ -8,9 +8,10 @@ Sections:
 1. the plant alone, each engine (python reference callback, native numba cfunc), stepped in
    ``nstep`` batches like bare stepping, and one ``plant.step(1)`` call per physics step
    (what a controller at the paper's rate costs the loop);
-2. a full run (``simulate``, outputs off) of each registered paper controller at 10 ms and at
-   the paper's rate (1e-4 s, one control update per physics step), as the ratio of its wall
-   time to bare stepping of the same number of physics steps;
+2. a full run (``simulate``, outputs off, the compiled loop where it applies) of each
+   registered paper controller at 10 ms and at the paper's rate (1e-4 s, one control update
+   per physics step), as the ratio of its wall time to bare stepping of the same number of
+   physics steps; the line says which loop and engine ran;
 3. the logging (rerun .rrd) and video overheads of one 20 s run, where hydromj.recording and
    hydromj.video exist, as ratios to bare stepping of that run.
 
@@ -136,7 +137,7 @@ def main(argv=None) -> int:
 
     # ---------------------------------------------------------------- full runs
     scenario = get_scenario("sim")
-    print(f"\n2. full runs of scenario '{scenario.name}' (simulate, outputs off, native engine), "
+    print(f"\n2. full runs of scenario '{scenario.name}' (simulate, outputs off), "
           "ratio to bare stepping of as many physics steps")
     if not PAPER_CONTROLLERS:
         print("   no paper controllers registered")
@@ -162,7 +163,7 @@ def main(argv=None) -> int:
             label = f"{name} at {ctrl_dt * 1e3:g} ms, {duration:g} s"
             status = "" if r.status == "ok" else f"  [{r.status}: {r.message}]"
             print(f"   {label:<34}{wall:8.2f} s   {ratio:6.2f}x   ({per_ctrl * 1e6:.1f} us per control step,"
-                  f" plant engine {plant.engine}){status}")
+                  f" {r.meta.get('loop', 'python')} loop, {plant.engine} engine){status}")
             if ctrl_dt == 1e-2:
                 results[name] = r
 

@@ -1,4 +1,4 @@
-"""BSMC against eqs 10-21 on hand-computed cases; its fast nominal terms; presets; the paper preset."""
+"""BSMC against eqs 10-21 on hand-computed cases; the nominal kernels; presets; the paper preset."""
 
 import dataclasses
 
@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from hydromj.controllers import make_controller
-from hydromj.controllers.bsmc import BSMC, NominalTerms
+from hydromj.controllers.bsmc import BSMC
 from hydromj.measurements import Measurements, Reference
+from hydromj.nominal import nominal_terms
 from hydromj.params import PlantConfig, SimParams
 from hydromj.scenarios import get_scenario
 from hydromj.simulator import nominal_for, simulate
@@ -84,22 +85,49 @@ def test_cross_term_carries_jacobian_transpose():
     np.testing.assert_allclose(u, u_exp, rtol=1e-10)
 
 
-def test_fast_terms_match_nominal_model():
-    terms = NominalTerms(NOM)
+def appendix_terms(q, qd):
+    """M0, C0, G0, J, F1 and F2 written out independently of hydromj.nominal (Appendix A/B, eq 9)."""
+    a, h = CFG.arm, CFG.hydraulics
+    _, m2, m3 = a.link_masses
+    l2, l3, g = a.l2, a.l3, a.gravity
+    s2, c2, s3, c3 = np.sin(q[1]), np.cos(q[1]), np.sin(q[2]), np.cos(q[2])
+    s23, c23 = np.sin(q[1] + q[2]), np.cos(q[1] + q[2])
+    r3 = l2 * s2 + l3 * s23
+    m22 = (m2 + m3) * l2**2 + 2 * m3 * l2 * l3 * c3 + m3 * l3**2
+    m23 = m3 * l3**2 + m3 * l2 * l3 * c3
+    M = np.array([[m2 * (l2 * s2) ** 2 + m3 * r3**2, 0, 0], [0, m22, m23], [0, m23, m3 * l3**2]])
+    h2 = m2 * l2**2 * s2 * c2 + m3 * r3 * (l2 * c2 + l3 * c23)
+    h3, b = m3 * r3 * l3 * c23, m3 * l2 * l3 * s3
+    C = np.array([[h2 * qd[1] + h3 * qd[2], h2 * qd[0], h3 * qd[0]],
+                  [-h2 * qd[0], -b * qd[2], -b * (qd[1] + qd[2])], [-h3 * qd[0], b * qd[1], 0.0]])
+    G = np.array([0.0, -m3 * l3 * g * s23 - (m2 + m3) * g * l2 * s2, -m3 * l3 * g * s23])
+    L = np.sqrt(a.d1**2 + a.d2**2 + 2 * a.d1 * a.d2 * c3)
+    J = np.array([1.0, 1.0, a.d1 * a.d2 * s3 / L])
+    xa = np.array([q[0], q[1], a.d0 - L])
+    A1, A2 = np.asarray(h.head_area), np.asarray(h.rod_area)
+    k1 = h.bulk_modulus * A1 / (np.asarray(h.head_volume0) + A1 * xa)
+    k2 = h.bulk_modulus * A2 / (np.asarray(h.rod_volume0) - A2 * xa)
+    return M, C, G, J, -(k1 * A1 + k2 * A2) * J, k1, k2
+
+
+def test_nominal_kernels_match_the_appendix():
     rng = np.random.default_rng(1)
+    h = CFG.hydraulics
     for _ in range(20):
         q = rng.uniform([-1, 0.05, 0.2], [1, 1.2, 1.5])
         qd = rng.uniform(-1, 1, 3)
         p1, p2 = rng.uniform(3e5, 100e5, 3), rng.uniform(3e5, 100e5, 3)
         sign = rng.choice([-1.0, 1.0], 3)
-        M, C, G, J, F1, k1, k2 = terms.evaluate(q, qd)
-        np.testing.assert_allclose(M, NOM.mass_matrix(q), rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(C, NOM.coriolis_matrix(q, qd), rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(G, NOM.gravity(q), rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(J, np.diag(NOM.actuator_jacobian(q)), rtol=1e-12)
-        np.testing.assert_allclose(F1, np.diag(NOM.force_velocity_gain(q)), rtol=1e-12)
-        np.testing.assert_allclose(terms.valve_gain(k1, k2, p1, p2, sign >= 0),
-                                   NOM.force_valve_gain(q, p1, p2, sign), rtol=1e-12)
+        got = nominal_terms(q, qd, NOM.consts)
+        for a, b in zip(got, appendix_terms(q, qd)):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14)
+        k1, k2 = got[5], got[6]
+        pos = sign >= 0
+        xi1 = np.sqrt(np.maximum(np.where(pos, h.supply_pressure - p1, p1 - h.tank_pressure), 0.0))
+        xi2 = np.sqrt(np.maximum(np.where(pos, p2 - h.tank_pressure, h.supply_pressure - p2), 0.0))
+        f2 = k1 * np.asarray(h.flow_gain_head) * xi1 + k2 * np.asarray(h.flow_gain_rod) * xi2
+        np.testing.assert_allclose(NOM.force_valve_gain(q, p1, p2, sign), f2, rtol=1e-12)
+        np.testing.assert_allclose(NOM.mass_matrix(q), got[0], rtol=0, atol=0)
 
 
 def test_default_preset_by_rate():

@@ -190,3 +190,21 @@ def test_joint1_oscillates_at_the_predicted_frequency_in_the_plant():
     omega = hydraulic_natural_frequencies(NOM, q0)[0]
     # symplectic Euler runs fast by about (omega dt)^2 / 24 (0.15 % here)
     assert 2 * math.pi / period == pytest.approx(omega, rel=5e-3)
+
+
+def test_mismatch_scales_what_the_controllers_believe():
+    """config.mismatch builds the nominal model from scaled plant parameters; default is exact."""
+    from hydromj.params import PlantConfig
+
+    exact = NominalModel.from_config(PlantConfig())
+    assert exact.arm == PlantConfig().arm and exact.hydraulics == PlantConfig().hydraulics
+    cfg = PlantConfig().replace(**{"mismatch.link_mass_scale": [1.0, 1.2, 0.8], "mismatch.bulk_modulus_scale": 0.9,
+                                   "mismatch.flow_gain_scale": [1.0, 1.1, 0.5]})
+    nom = NominalModel.from_config(cfg)
+    assert nom.arm.link_masses == pytest.approx((5.0, 6.0, 4.0))
+    assert nom.hydraulics.bulk_modulus == pytest.approx(0.9 * 1.25e9)
+    assert nom.hydraulics.flow_gain_head == pytest.approx((2.16e-8, 1.1 * 2.16e-8, 0.5 * 3.5e-8))
+    assert nom.hydraulics.flow_gain_rod == pytest.approx((2.16e-8, 1.1 * 2.16e-8, 0.5 * 3.5e-8))
+    q = np.array([0.2, 0.6, 0.9])
+    # m33 = m3 l3^2 scales with m3 alone
+    assert nom.mass_matrix(q)[2, 2] == pytest.approx(0.8 * exact.mass_matrix(q)[2, 2])

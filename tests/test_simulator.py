@@ -102,3 +102,74 @@ def test_sensor_noise_is_seeded_and_changes_what_the_controller_sees():
     assert not np.array_equal(a.command, c.command)
     ideal = pid_run(0.3)
     assert not np.allclose(a.command, ideal.command)
+
+
+# --------------------------------------------------------------------------- compiled loop = Python loop
+
+def assert_same_run(a, b):
+    """Every logged series and signal equal bit for bit (NaN where NaN), same status and message."""
+    assert (a.status, a.message, len(a.time)) == (b.status, b.message, len(b.time))
+    for name in RunResult.SERIES:
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+    assert list(a.signals) == list(b.signals)
+    for name in a.signals:
+        assert np.array_equal(a.signals[name], b.signals[name], equal_nan=True), name
+
+
+def both_loops(ctrl, dt, duration, scenario="sim", payload_schedule=None, **gains):
+    cfg = PlantConfig().replace(**{"sim.ctrl_dt": dt})
+    out = {}
+    for loop in ("python", "compiled"):
+        c = make_controller(ctrl, nominal_for(cfg), dt, **gains)
+        out[loop] = simulate(c, get_scenario(scenario), cfg, duration=duration, loop=loop,
+                             payload_schedule=payload_schedule)
+        out[loop + "_controller"] = c
+    assert out["python"].meta["loop"] == "python" and out["compiled"].meta["loop"] == "compiled"
+    return out
+
+
+@pytest.mark.parametrize("ctrl", ["pid", "bsmc", "absmc"])
+@pytest.mark.parametrize("dt, duration", [(1e-2, 0.6), (1e-4, 0.06)])
+def test_compiled_loop_equals_python_loop_with_a_payload_change(ctrl, dt, duration):
+    sched = ((0.0, 20.0), (duration / 2, 40.0))
+    out = both_loops(ctrl, dt, duration, payload_schedule=sched)
+    a, b = out["python"], out["compiled"]
+    assert a.status == "ok" and set(np.unique(a.payload)) == {20.0, 40.0}
+    assert_same_run(a, b)
+    # the controllers end in the same state too
+    pa, pb = out["python_controller"], out["compiled_controller"]
+    assert np.array_equal(pa.kernel_arrays()[1], pb.kernel_arrays()[1])
+    if ctrl == "absmc":
+        for k, v in pa.adaptive_state().items():
+            assert np.array_equal(v, pb.adaptive_state()[k]), k
+
+
+@pytest.mark.parametrize("ctrl, dt, duration, gains", [
+    ("bsmc", 1e-2, 2.0, {"preset": "paper"}),                 # state check: velocity limit
+    ("pid", 1e-4, 0.3, {"kp": (3e4, 3e4, 3e4)}),              # state check at the paper's rate
+    ("pid", 1e-2, 0.3, {"kp": (0.0, np.inf, 0.0)}),           # non-finite command
+])
+def test_compiled_loop_diverges_like_the_python_loop(ctrl, dt, duration, gains):
+    out = both_loops(ctrl, dt, duration, **gains)
+    assert out["python"].status == "diverged" and "joint" in out["python"].message
+    assert_same_run(out["python"], out["compiled"])
+
+
+def test_auto_picks_the_compiled_loop_only_where_it_applies():
+    assert pid_run(0.05).meta["loop"] == "compiled"
+    noisy = PlantConfig().replace(**{"sensors.velocity_noise": 0.01})
+    c = make_controller("pid", nominal_for(noisy), noisy.sim.ctrl_dt)
+    assert simulate(c, get_scenario("sim"), noisy, duration=0.05).meta["loop"] == "python"
+    with pytest.raises(ValueError, match="sensor"):
+        simulate(c, get_scenario("sim"), noisy, duration=0.05, loop="compiled")
+    cfg = PlantConfig()
+    r = simulate(NaNController(nominal_for(cfg), cfg.sim.ctrl_dt), get_scenario("sim"), cfg, duration=0.02)
+    assert r.meta["loop"] == "python"
+
+
+def test_compiled_loop_reports_progress_in_chunks():
+    calls = []
+    r = pid_run(1.0, progress=lambda done, total: calls.append((done, total)))
+    assert r.meta["loop"] == "compiled"
+    assert calls[-1] == (101, 101) and len(calls) <= 110
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls)

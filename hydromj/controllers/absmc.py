@@ -37,15 +37,51 @@ Switching robust gains (42), per joint and loop:
 
 All adaptive states are integrated by forward Euler at the control period,
 after the command of the step is formed from the current estimates.
+
+The step is the kernel :func:`absmc_step` (BSMC's pieces plus the networks and
+laws above, over flat arrays); :func:`rbf_forward`, :func:`rbf_rates` and
+:func:`switching_gain_rate` are the same laws in numpy form for whole stacks.
+Gains are read at :meth:`ABSMC.reset`.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from .._jit import kernel
+from . import bsmc as _b
 from .bsmc import BSMC, FAST_DT, PAPER_BSMC, TUNED_10MS_BSMC, TUNED_1E4_BSMC
 
 N_NODES = 10
+KERNEL_ABSMC = 3
+_R = 6                      # networks: position loop rows 0-2, torque loop rows 3-5
+_NW, _NM = _R * N_NODES, _R * N_NODES * 3
+
+# gains after BSMC's: per-row (6) law gains and signs, input scales (6 x 3), switching-gain
+# constants (6 each), then centre_max, sigma_min, sigma_max
+_G0 = _b.N_GAINS
+G_GW, G_LW, G_GM, G_LM, G_GS, G_LS, G_SIGN = (_G0 + _R * i for i in range(7))
+G_INV_SCALE = _G0 + 7 * _R
+G_EPS, G_EPS0, G_ETA_RATE, G_ETA_MIN, G_ETA_MAX = (G_INV_SCALE + 3 * _R + _R * i for i in range(5))
+G_CENTRE_MAX = G_ETA_MAX + _R
+G_SIGMA_MIN, G_SIGMA_MAX = G_CENTRE_MAX + 1, G_CENTRE_MAX + 2
+N_GAINS = G_CENTRE_MAX + 3
+# state after BSMC's: weights (6, n), centres (6, n, 3), widths (6, n, 3), robust gains (6), D1hat, D2hat
+S_W = _b.N_STATE
+S_M = S_W + _NW
+S_SIGMA = S_M + _NM
+S_ETA = S_SIGMA + _NM
+S_D1, S_D2 = S_ETA + _R, S_ETA + _R + 3
+N_STATE = S_D2 + 3
+# scratch after BSMC's: mu (6, n) and r = (E - m)/sigma (6, n, 3) of this step
+W_MU = _b.N_WORK
+W_R = W_MU + _NW
+N_WORK = W_R + _NM
+# signals after BSMC's
+SIG_ETA1, SIG_ETA2, SIG_W1_NORM, SIG_W2_NORM, SIG_D1, SIG_D2 = (len(_b.SIGNALS) * 3 + 3 * i for i in range(6))
+SIGNALS = _b.SIGNALS + (("eta1", 3), ("eta2", 3), ("w1_norm", 3), ("w2_norm", 3), ("d1_hat", 3), ("d2_hat", 3))
 
 #: Table 2, ABSMC (simulation column). Lambda11 "2, 2.10^-3" read as 2.2e-3 (decimal comma).
 PAPER_ADAPT = {
@@ -122,6 +158,97 @@ def switching_gain_rate(eta, s_abs, eps, eps0, rate):
     return np.where(grow, rate * s_abs, np.where(shrink, -rate * s_abs, 0.0))
 
 
+@kernel
+def rbf_row(g, s, w, row, a, b, c):
+    """Output D of network ``row`` for raw inputs (a, b, c); its mu and r are kept in ``w`` (eqs 25-28)."""
+    isc = G_INV_SCALE + 3 * row
+    e0, e1, e2 = a * g[isc], b * g[isc + 1], c * g[isc + 2]
+    out = 0.0
+    for k in range(N_NODES):
+        n = row * N_NODES + k
+        i = 3 * n
+        r0 = (e0 - s[S_M + i]) / s[S_SIGMA + i]
+        r1 = (e1 - s[S_M + i + 1]) / s[S_SIGMA + i + 1]
+        r2 = (e2 - s[S_M + i + 2]) / s[S_SIGMA + i + 2]
+        w[W_R + i] = r0
+        w[W_R + i + 1] = r1
+        w[W_R + i + 2] = r2
+        mu = math.exp(-(r0 * r0 + r1 * r1 + r2 * r2))
+        w[W_MU + n] = mu
+        out += s[S_W + n] * mu
+    return out
+
+
+@kernel
+def _clip(v, lo, hi):
+    v = lo if v < lo else v
+    return hi if v > hi else v
+
+
+@kernel
+def adapt(g, s, w, sig):
+    """One forward-Euler step of (36)-(38) and (42) for all six networks, from this step's mu, r and s."""
+    dt = g[_b.G_DT]
+    cmax, smin, smax = g[G_CENTRE_MAX], g[G_SIGMA_MIN], g[G_SIGMA_MAX]
+    for row in range(_R):
+        sv = sig[_b.SIG_S1 + row]  # s1 for rows 0-2, s2 (stored right after s1) for rows 3-5
+        ss = g[G_SIGN + row] * sv
+        gw, lw, gm, lm = g[G_GW + row], g[G_LW + row], g[G_GM + row], g[G_LM + row]
+        gs, ls = g[G_GS + row], g[G_LS + row]
+        for k in range(N_NODES):
+            n = row * N_NODES + k
+            weight = s[S_W + n]
+            smu = ss * w[W_MU + n]                       # sgn s_j mu_jk
+            twice = 2.0 * weight * smu
+            for d in range(3):
+                i = 3 * n + d
+                r, centre, width = w[W_R + i], s[S_M + i], s[S_SIGMA + i]
+                grad = twice * r / width                  # sgn s_j W_jk dmu_jk/dm_jkd
+                d_m = gm * (grad - lm * centre)
+                d_s = gs * (grad * r - ls * width)        # sgn s_j W_jk dmu_jk/dsigma_jkd
+                s[S_M + i] = _clip(centre + dt * d_m, -cmax, cmax)
+                s[S_SIGMA + i] = _clip(width + dt * d_s, smin, smax)
+            s[S_W + n] = weight + dt * (gw * (smu - lw * weight))
+        a = abs(sv)
+        eta = s[S_ETA + row]
+        eps, eps0, rate = g[G_EPS + row], g[G_EPS0 + row], g[G_ETA_RATE + row]
+        if a > eps:
+            d_eta = rate * a
+        elif a >= eps0 and a <= eps and eta > 0.0:
+            d_eta = -rate * a
+        else:
+            d_eta = 0.0
+        s[S_ETA + row] = _clip(eta + dt * d_eta, g[G_ETA_MIN + row], g[G_ETA_MAX + row])
+
+
+@kernel
+def absmc_step(g, s, w, x, u, sig):
+    """One ABSMC step, eqs 33-42: BSMC's loops with D1hat, D2hat and adaptive robust gains."""
+    _b.position_errors(g, w, x, sig)
+    for j in range(3):
+        s[S_D1 + j] = rbf_row(g, s, w, j, w[_b.W_E + j], w[_b.W_DE + j], sig[_b.SIG_S1 + j])
+    _b.desired_force(g, s, w, x, sig, s[S_D1:S_D1 + 3], s[S_ETA:S_ETA + 3])
+    for j in range(3):
+        s[S_D2 + j] = rbf_row(g, s, w, 3 + j, sig[_b.SIG_E3 + j], sig[_b.SIG_S2 + j], 0.0)
+    _b.valve_command(g, w, x, u, sig, s[S_D2:S_D2 + 3], s[S_ETA + 3:S_ETA + 6])
+    adapt(g, s, w, sig)
+    for j in range(3):
+        sig[SIG_ETA1 + j] = s[S_ETA + j]
+        sig[SIG_ETA2 + j] = s[S_ETA + 3 + j]
+        sig[SIG_D1 + j] = s[S_D1 + j]
+        sig[SIG_D2 + j] = s[S_D2 + j]
+        n1 = 0.0
+        n2 = 0.0
+        for k in range(N_NODES):
+            w1 = s[S_W + j * N_NODES + k]
+            w2 = s[S_W + (3 + j) * N_NODES + k]
+            n1 += w1 * w1
+            n2 += w2 * w2
+        sig[SIG_W1_NORM + j] = math.sqrt(n1)
+        sig[SIG_W2_NORM + j] = math.sqrt(n2)
+    _b.end_step(g, s, sig)
+
+
 class ABSMC(BSMC):
     """Adaptive BSMC with RBFNN approximators and switching robust gains, eqs 33-42."""
 
@@ -136,6 +263,11 @@ class ABSMC(BSMC):
     def default_preset(cls, dt: float) -> str:
         return "tuned-1e-4" if dt < FAST_DT else "tuned-10ms"
 
+    KERNEL_ID = KERNEL_ABSMC
+    KERNEL = absmc_step
+    SIGNALS = SIGNALS
+    _N_STATE, _N_WORK = N_STATE, N_WORK
+
     def reset(self) -> None:
         super().reset()
         p = self.params
@@ -148,32 +280,35 @@ class ABSMC(BSMC):
             b = np.broadcast_to(np.asarray(p[key + "2"], dtype=float), (3,))
             return np.concatenate((a, b))
 
-        g = [rows(k) for k in ("gamma_w", "lambda_w", "gamma_m", "lambda_m", "gamma_s", "lambda_s")]
-        self._gains = (g[0][:, None], g[1][:, None], g[2][:, None, None], g[3][:, None, None],
-                       g[4][:, None, None], g[5][:, None, None])
-        self._signs = np.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0])
         # Both loops' six networks as one stack (6, n, 3). The torque loop's networks have
         # 2 inputs; their third input is held at 0 with its centre at 0, so it contributes
         # a factor exp(0) = 1 and its centre never moves (the gradient is proportional to
         # E - m = 0): the stack is exactly three 3-input and three 2-input networks.
+        inv_scale = np.concatenate((np.tile(1.0 / p["scale1"], (3, 1)),
+                                    np.column_stack((1.0 / p["scale2"], 1.0 / p["scale2"], np.ones(3)))))
+        extra = [rows(k) for k in ("gamma_w", "lambda_w", "gamma_m", "lambda_m", "gamma_s", "lambda_s")]
+        extra += [np.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0]), inv_scale.ravel(),
+                  np.concatenate((p["eps1"], p["eps2"])),
+                  np.concatenate((p["eps1_ratio"] * p["eps1"], p["eps2_ratio"] * p["eps2"])),
+                  np.concatenate((p["kappa1"] * p["gamma_eta1"], p["kappa2"] * p["gamma_eta2"])),
+                  np.maximum(np.concatenate((p["eta1_min"], p["eta2_min"])), 0.0),
+                  np.concatenate((p["eta1_max"], p["eta2_max"])),
+                  np.array([p["centre_max"], p["sigma_min"], p["sigma_max"]], dtype=float)]
+        self._g = np.concatenate([self._g] + [np.ravel(np.asarray(e, dtype=float)) for e in extra])
+        assert self._g.size == N_GAINS
+        s = self._s
+        # live views of the state the kernel advances
+        self.weights = s[S_W:S_M].reshape(_R, N_NODES)
+        self.centres = s[S_M:S_SIGMA].reshape(_R, N_NODES, 3)
+        self.widths = s[S_SIGMA:S_ETA].reshape(_R, N_NODES, 3)
+        self.eta1_hat, self.eta2_hat = s[S_ETA:S_ETA + 3], s[S_ETA + 3:S_ETA + 6]
+        self.d1_hat, self.d2_hat = s[S_D1:S_D1 + 3], s[S_D2:S_D2 + 3]
         span = np.linspace(-p["centre_span"], p["centre_span"], N_NODES)
-        self.weights = np.zeros((6, N_NODES))
-        self.centres = np.tile(span[None, :, None], (6, 1, 3))
+        self.centres[:] = span[None, :, None]
         self.centres[3:, :, 2] = 0.0
-        self.widths = np.full((6, N_NODES, 3), float(p["width0"]))
-        self._inputs = np.zeros((6, 3))
-        self._inv_scale = np.concatenate((np.tile(1.0 / p["scale1"], (3, 1)),
-                                          np.column_stack((1.0 / p["scale2"], 1.0 / p["scale2"], np.ones(3)))))
-        self.eta1_hat = p["eta1"].copy()
-        self.eta2_hat = p["eta2"].copy()
-        self._eps = np.concatenate((p["eps1"], p["eps2"]))
-        self._eps0 = np.concatenate((p["eps1_ratio"] * p["eps1"], p["eps2_ratio"] * p["eps2"]))
-        self._eta_rate = np.concatenate((p["kappa1"] * p["gamma_eta1"], p["kappa2"] * p["gamma_eta2"]))
-        self._eta_min = np.maximum(np.concatenate((p["eta1_min"], p["eta2_min"])), 0.0)
-        self._eta_max = np.concatenate((p["eta1_max"], p["eta2_max"]))
-        self._mu = self._r = None
-        self.d1_hat = np.zeros(3)
-        self.d2_hat = np.zeros(3)
+        self.widths[:] = float(p["width0"])
+        self.eta1_hat[:] = p["eta1"]
+        self.eta2_hat[:] = p["eta2"]
 
     # views of the stack by loop
     w1 = property(lambda self: self.weights[:3])
@@ -182,55 +317,6 @@ class ABSMC(BSMC):
     m2 = property(lambda self: self.centres[3:, :, :2])
     sigma1 = property(lambda self: self.widths[:3])
     sigma2 = property(lambda self: self.widths[3:, :, :2])
-
-    # ------------------------------------------------------------------ hooks used by BSMC.step
-
-    def _robust1(self):
-        return self.eta1_hat
-
-    def _robust2(self):
-        return self.eta2_hat
-
-    def _compensation1(self, e, de, s1):
-        x = self._inputs
-        x[:3, 0], x[:3, 1], x[:3, 2] = e, de, s1
-        # evaluate the position loop's rows now; the torque rows follow in _compensation2
-        mu, r, out = rbf_forward(x[:3] * self._inv_scale[:3], self.centres[:3], self.widths[:3], self.weights[:3])
-        self._mu1, self._r1 = mu, r
-        self.d1_hat = out
-        return out
-
-    def _compensation2(self, e3, s2):
-        x = self._inputs
-        x[3:, 0], x[3:, 1] = e3, s2
-        mu, r, out = rbf_forward(x[3:] * self._inv_scale[3:], self.centres[3:], self.widths[3:], self.weights[3:])
-        self._mu2, self._r2 = mu, r
-        self.d2_hat = out
-        return out
-
-    def _adapt(self, e, de, s1, e3, s2) -> None:
-        p, dt = self.params, self.dt
-        s = np.concatenate((s1, s2))
-        mu = np.concatenate((self._mu1, self._mu2))
-        r = np.concatenate((self._r1, self._r2))
-        d_w, d_m, d_s = rbf_rates(mu, r, self.widths, self.weights, self.centres, self._signs * s, self._gains)
-        self.weights = self.weights + dt * d_w
-        self.centres = np.minimum(np.maximum(self.centres + dt * d_m, -p["centre_max"]), p["centre_max"])
-        self.widths = np.minimum(np.maximum(self.widths + dt * d_s, p["sigma_min"]), p["sigma_max"])
-        eta = np.concatenate((self.eta1_hat, self.eta2_hat))
-        a = np.abs(s)
-        eta = np.minimum(np.maximum(eta + dt * switching_gain_rate(eta, a, self._eps, self._eps0, self._eta_rate),
-                                    self._eta_min), self._eta_max)
-        self.eta1_hat, self.eta2_hat = eta[:3], eta[3:]
-
-    def signals(self):
-        sig = super().signals()
-        sig.update({
-            "eta1": self.eta1_hat.copy(), "eta2": self.eta2_hat.copy(),
-            "w1_norm": np.linalg.norm(self.w1, axis=1), "w2_norm": np.linalg.norm(self.w2, axis=1),
-            "d1_hat": self.d1_hat.copy(), "d2_hat": self.d2_hat.copy(),
-        })
-        return sig
 
     def adaptive_state(self) -> dict[str, np.ndarray]:
         """Copies of every adaptive parameter: weights, centres, widths and robust gains."""

@@ -1,4 +1,13 @@
-"""The controller interface: a controller sees the nominal model and the measurements, nothing else."""
+"""The controller interface: a controller sees the nominal model and the measurements, nothing else.
+
+The paper's controllers compute their step in a kernel (:mod:`hydromj._jit`):
+``kernel(g, s, w, x, u, sig)`` over flat float64 arrays, ``g`` the gains and
+constants, ``s`` the state (integrators, adaptive parameters), ``w`` scratch,
+``x`` the inputs (layout ``X_*``: measurements then reference), ``u`` the three
+valve voltages and ``sig`` the logged signals (layout ``SIGNALS``). ``step``
+calls that kernel, and the simulator's compiled loop calls the same kernel,
+so both compute the same numbers bit for bit.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +17,11 @@ import numpy as np
 
 from ..measurements import Measurements, Reference
 from ..nominal import NominalModel
+
+
+# Inputs of a kernel: measurements, then the reference, three entries each.
+X_Q, X_QD, X_P1, X_P2, X_QR, X_QDR, X_QDDR = 0, 3, 6, 9, 12, 15, 18
+N_INPUTS = 21
 
 
 class Controller:
@@ -64,3 +78,67 @@ class Controller:
     def signals(self) -> dict[str, np.ndarray]:
         """Internal signals worth logging at this step (e.g. ``torque_desired``); empty by default."""
         return {}
+
+
+class KernelController(Controller):
+    """A controller whose step is a kernel (see the module docstring).
+
+    A subclass sets ``KERNEL_ID`` (which kernel the simulator's compiled loop
+    calls), ``KERNEL`` (the same kernel, called by :meth:`step`) and ``SIGNALS``
+    (name, size) pairs laid out in ``sig``, and builds ``self._g`` (gains),
+    ``self._s`` (state) and ``self._w`` (scratch) in :meth:`reset`, calling
+    :meth:`_init_buffers` first.
+    """
+
+    KERNEL_ID: int | None = None
+    KERNEL = None
+    SIGNALS: tuple[tuple[str, int], ...] = ()
+
+    def _init_buffers(self) -> None:
+        self._x = np.zeros(N_INPUTS)
+        self._u = np.zeros(3)
+        self._sig = np.zeros(sum(n for _, n in self.SIGNALS))
+        self._stepped = False
+
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(g, s, w, x, u, sig): the arrays the kernel reads and writes, live (not copies)."""
+        return self._g, self._s, self._w, self._x, self._u, self._sig
+
+    def step(self, t, reference, measurements):
+        x = self._x
+        x[X_Q:X_Q + 3] = measurements.joint_positions
+        x[X_QD:X_QD + 3] = measurements.joint_velocities
+        x[X_P1:X_P1 + 3] = measurements.head_pressures
+        x[X_P2:X_P2 + 3] = measurements.rod_pressures
+        x[X_QR:X_QR + 3] = reference.position
+        x[X_QDR:X_QDR + 3] = reference.velocity
+        x[X_QDDR:X_QDDR + 3] = reference.acceleration
+        type(self).KERNEL(self._g, self._s, self._w, x, self._u, self._sig)
+        self._stepped = True
+        return self._u.copy()
+
+    def signals(self):
+        out, i = {}, 0
+        for name, n in self.SIGNALS:
+            out[name] = self._sig[i:i + n].copy()
+            i += n
+        return out
+
+
+def compiled_kernel(controller: Controller) -> int | None:
+    """The ``KERNEL_ID`` the compiled loop may run for ``controller``, or None.
+
+    None unless the class that declares the kernel also defines the behaviour
+    the controller has: a subclass that overrides ``step``, ``reset`` or
+    ``signals`` (or that declares no kernel) runs in the Python loop.
+    """
+    cls = type(controller)
+    owner = next((c for c in cls.__mro__ if "KERNEL_ID" in c.__dict__), None)
+    if owner is None or owner.__dict__["KERNEL_ID"] is None or not issubclass(owner, KernelController):
+        return None
+    for name in ("step", "reset", "signals", "kernel_arrays"):
+        if getattr(cls, name) is not getattr(owner, name):
+            return None
+    if getattr(cls, "KERNEL") is not getattr(owner, "KERNEL"):
+        return None
+    return int(owner.KERNEL_ID)

@@ -26,6 +26,10 @@ Discrete-time choices (docs/controller-notes.md):
   and F2 is evaluated with that sign.
 
 Table 2's c1 and c2 are lam1 and lam2.
+
+The step is the kernel :func:`bsmc_step` (flat arrays, see
+:mod:`hydromj.controllers.base`); its pieces are shared with ABSMC's kernel.
+Gains are read at :meth:`BSMC.reset`.
 """
 
 from __future__ import annotations
@@ -34,8 +38,105 @@ import math
 
 import numpy as np
 
-from ..nominal import NominalModel
-from .base import Controller
+from .._jit import kernel
+from ..nominal import (C_KQ1, C_KQ2, C_PR, C_PS, C_A1, C_A2, N_CONSTANTS, T_C, T_F1, T_G, T_J, T_K1, T_K2, T_M,
+                       N_TERMS, nominal_terms_into, valve_gain)
+from .base import X_P1, X_P2, X_Q, X_QD, X_QDDR, X_QDR, X_QR, KernelController
+
+KERNEL_BSMC = 2
+
+# gains: three per name in GAIN_NAMES, then dt, then the nominal model's constants
+GAIN_NAMES = ("lam1", "lam2", "eta1", "eta2", "k1", "k2", "psi1", "psi2")
+G_LAM1, G_LAM2, G_ETA1, G_ETA2, G_K1, G_K2, G_PSI1, G_PSI2 = (3 * i for i in range(8))
+G_DT = 24
+G_NOM = 25
+N_GAINS = G_NOM + N_CONSTANTS
+# state: z3, the previous x3d, whether a step has run
+S_Z3, S_X3D_PREV, S_STARTED = 0, 3, 6
+N_STATE = 7
+# scratch: the nominal terms, then e, de, x2s, dx2s, dx3d and three zeros
+W_E, W_DE, W_X2S, W_DX2S, W_DX3D, W_ZERO = (N_TERMS + 3 * i for i in range(6))
+N_WORK = N_TERMS + 18
+# signals
+SIG_TAU, SIG_X3D, SIG_E3, SIG_S1, SIG_S2 = 0, 3, 6, 9, 12
+SIGNALS = (("torque_desired", 3), ("force_desired", 3), ("force_error", 3), ("s1", 3), ("s2", 3))
+
+
+@kernel
+def position_errors(g, w, x, sig):
+    """Nominal terms into ``w``; e, de, x2s, dx2s into ``w`` and s1 into ``sig`` (eqs 10, 11)."""
+    nominal_terms_into(x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_QD], x[X_QD + 1], x[X_QD + 2],
+                       g[G_NOM:G_NOM + N_CONSTANTS], w)
+    for j in range(3):
+        lam1 = g[G_LAM1 + j]
+        e = x[X_Q + j] - x[X_QR + j]
+        de = x[X_QD + j] - x[X_QDR + j]
+        w[W_E + j] = e
+        w[W_DE + j] = de
+        sig[SIG_S1 + j] = de + lam1 * e
+        w[W_X2S + j] = x[X_QDR + j] - lam1 * e
+        w[W_DX2S + j] = x[X_QDDR + j] - lam1 * de
+
+
+@kernel
+def desired_force(g, s, w, x, sig, comp1, eta1):
+    """tau_d = J x3d of (14)/(33) with D1hat = ``comp1``, x3d, its backward difference, e3 and s2 (15, 19).
+
+    Writes tau_d, x3d, e3, s2 into ``sig`` and the backward difference dx3d into ``w``.
+    """
+    dt = g[G_DT]
+    started = s[S_STARTED] != 0.0
+    for j in range(3):
+        r = 3 * j
+        cx = w[T_C + r] * w[W_X2S] + w[T_C + r + 1] * w[W_X2S + 1] + w[T_C + r + 2] * w[W_X2S + 2]
+        mx = w[T_M + r] * w[W_DX2S] + w[T_M + r + 1] * w[W_DX2S + 1] + w[T_M + r + 2] * w[W_DX2S + 2]
+        s1 = sig[SIG_S1 + j]
+        tau = (cx + w[T_G + j] + mx - g[G_K1 + j] * s1 + comp1[j]
+               - eta1[j] * math.tanh(s1 / g[G_PSI1 + j]))
+        sig[SIG_TAU + j] = tau
+        x3d = tau / w[T_J + j]
+        sig[SIG_X3D + j] = x3d
+        w[W_DX3D + j] = (x3d - s[S_X3D_PREV + j]) / dt if started else 0.0
+        s[S_X3D_PREV + j] = x3d
+    c = g[G_NOM:G_NOM + N_CONSTANTS]
+    for j in range(3):
+        x3 = c[C_A1 + j] * x[X_P1 + j] - c[C_A2 + j] * x[X_P2 + j]
+        e3 = x3 - sig[SIG_X3D + j]
+        sig[SIG_E3 + j] = e3
+        sig[SIG_S2 + j] = e3 + g[G_LAM2 + j] * s[S_Z3 + j]
+
+
+@kernel
+def valve_command(g, w, x, u, sig, comp2, eta2):
+    """u of (21)/(34) with D2hat = ``comp2``: the bracket v, then v / F2 with F2 at sign(v)."""
+    c = g[G_NOM:G_NOM + N_CONSTANTS]
+    for j in range(3):
+        s2, e3 = sig[SIG_S2 + j], sig[SIG_E3 + j]
+        v = (w[W_DX3D + j] - w[T_F1 + j] * x[X_QD + j] - g[G_K2 + j] * s2 - g[G_LAM2 + j] * e3
+             - w[T_J + j] * sig[SIG_S1 + j] - comp2[j] - eta2[j] * math.tanh(s2 / g[G_PSI2 + j]))
+        f2 = valve_gain(w[T_K1 + j], w[T_K2 + j], c[C_KQ1 + j], c[C_KQ2 + j], x[X_P1 + j], x[X_P2 + j],
+                        c[C_PS], c[C_PR], v >= 0.0)
+        u[j] = v / f2
+
+
+@kernel
+def end_step(g, s, sig):
+    """z3 += e3 dt (forward Euler) and mark the first step done."""
+    dt = g[G_DT]
+    for j in range(3):
+        s[S_Z3 + j] = s[S_Z3 + j] + sig[SIG_E3 + j] * dt
+    s[S_STARTED] = 1.0
+
+
+@kernel
+def bsmc_step(g, s, w, x, u, sig):
+    """One BSMC step, eqs 10-21."""
+    position_errors(g, w, x, sig)
+    zero = w[W_ZERO:W_ZERO + 3]
+    desired_force(g, s, w, x, sig, zero, g[G_ETA1:G_ETA1 + 3])
+    valve_command(g, w, x, u, sig, zero, g[G_ETA2:G_ETA2 + 3])
+    end_step(g, s, sig)
+
 
 #: Table 2, BSMC (simulation column), verbatim.
 PAPER_BSMC = {
@@ -61,68 +162,7 @@ TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(60.0, 60.0, 60.0), lam2=(1.0, 10.0, 80.
 FAST_DT = 1e-3
 
 
-class NominalTerms:
-    """The nominal model's M0, C0, G0, J, F1 and F2 for one state, computed fast.
-
-    Same formulas as :class:`hydromj.nominal.NominalModel` (tests/test_bsmc.py
-    checks they agree to round-off), with the constant arrays precomputed and
-    the trigonometry shared, so one control step costs a few tens of us.
-    """
-
-    def __init__(self, nominal: NominalModel):
-        a, h = nominal.arm, nominal.hydraulics
-        _, self.m2, self.m3 = (float(v) for v in a.link_masses)
-        self.l2, self.l3, self.g = float(a.l2), float(a.l3), float(a.gravity)
-        self.d0, self.d1, self.d2 = float(a.d0), float(a.d1), float(a.d2)
-        self.a1 = np.asarray(h.head_area, dtype=float)
-        self.a2 = np.asarray(h.rod_area, dtype=float)
-        self.v10 = np.asarray(h.head_volume0, dtype=float)
-        self.v20 = np.asarray(h.rod_volume0, dtype=float)
-        self.beta = float(h.bulk_modulus)
-        self.kq1 = np.asarray(h.flow_gain_head, dtype=float)
-        self.kq2 = np.asarray(h.flow_gain_rod, dtype=float)
-        self.ps, self.pr = float(h.supply_pressure), float(h.tank_pressure)
-        self._sqrt_ds = math.sqrt(self.ps - self.pr)
-
-    def evaluate(self, q: np.ndarray, qd: np.ndarray):
-        """Return M0 (3x3), C0 (3x3), G0, J (diagonal entries), F1 (diagonal entries), k1, k2."""
-        m2, m3, l2, l3, g = self.m2, self.m3, self.l2, self.l3, self.g
-        s2, c2 = math.sin(q[1]), math.cos(q[1])
-        s3, c3 = math.sin(q[2]), math.cos(q[2])
-        s23, c23 = math.sin(q[1] + q[2]), math.cos(q[1] + q[2])
-        r3 = l2 * s2 + l3 * s23
-        m11 = m2 * (l2 * s2) ** 2 + m3 * r3 * r3
-        m22 = (m2 + m3) * l2 * l2 + 2.0 * m3 * l2 * l3 * c3 + m3 * l3 * l3
-        m23 = m3 * l3 * l3 + m3 * l2 * l3 * c3
-        m33 = m3 * l3 * l3
-        mass = np.array([[m11, 0.0, 0.0], [0.0, m22, m23], [0.0, m23, m33]])
-        h2 = m2 * l2 * l2 * s2 * c2 + m3 * r3 * (l2 * c2 + l3 * c23)
-        h3 = m3 * r3 * l3 * c23
-        b = m3 * l2 * l3 * s3
-        qd1, qd2, qd3 = float(qd[0]), float(qd[1]), float(qd[2])
-        cor = np.array([[h2 * qd2 + h3 * qd3, h2 * qd1, h3 * qd1],
-                        [-h2 * qd1, -b * qd3, -b * (qd2 + qd3)],
-                        [-h3 * qd1, b * qd2, 0.0]])
-        g3 = -m3 * l3 * g * s23
-        grav = np.array([0.0, g3 - (m2 + m3) * g * l2 * s2, g3])
-        d1, d2 = self.d1, self.d2
-        link = math.sqrt(d1 * d1 + d2 * d2 + 2.0 * d1 * d2 * c3)
-        jac = np.array([1.0, 1.0, d1 * d2 * s3 / link])
-        xa = np.array([q[0], q[1], self.d0 - link])
-        k1 = self.beta * self.a1 / (self.v10 + self.a1 * xa)
-        k2 = self.beta * self.a2 / (self.v20 - self.a2 * xa)
-        f1 = -(k1 * self.a1 + k2 * self.a2) * jac
-        return mass, cor, grav, jac, f1, k1, k2
-
-    def valve_gain(self, k1, k2, p1, p2, positive):
-        """F2 (diagonal entries) for the sign pattern ``positive`` (u >= 0), eq 7 and Remark 1."""
-        xi1 = np.sqrt(np.maximum(np.where(positive, self.ps - p1, p1 - self.pr), 0.0))
-        xi2 = np.sqrt(np.maximum(np.where(positive, p2 - self.pr, self.ps - p2), 0.0))
-        c1, c2 = k1 * self.kq1, k2 * self.kq2
-        return np.maximum(c1 * xi1 + c2 * xi2, 1e-3 * (c1 + c2) * self._sqrt_ds)
-
-
-class BSMC(Controller):
+class BSMC(KernelController):
     """Backstepping sliding mode control, eqs 10-21, Table 2."""
 
     name = "bsmc"
@@ -131,81 +171,24 @@ class BSMC(Controller):
         "tuned-10ms": TUNED_10MS_BSMC,
         "paper": PAPER_BSMC,
     }
+    KERNEL_ID = KERNEL_BSMC
+    KERNEL = bsmc_step
+    SIGNALS = SIGNALS
+    _N_STATE, _N_WORK = N_STATE, N_WORK
 
     @classmethod
     def default_preset(cls, dt: float) -> str:
         return "tuned-1e-4" if dt < FAST_DT else "tuned-10ms"
 
-    # ------------------------------------------------------------------ setup
-
     def reset(self) -> None:
         p = self.params
-        for key in ("lam1", "lam2", "eta1", "eta2", "k1", "k2", "psi1", "psi2"):
+        for key in GAIN_NAMES:
             p[key] = np.broadcast_to(np.asarray(p[key], dtype=float), (3,)).copy()
-        self._terms = NominalTerms(self.nominal)
-        self._a1, self._a2 = self._terms.a1, self._terms.a2
-        self.z3 = np.zeros(3)
-        self._x3d_prev: np.ndarray | None = None
-        self._sig: dict[str, np.ndarray] = {}
-
-    # ------------------------------------------------------------------ the two loops
-
-    def _robust1(self) -> np.ndarray:
-        """The robust gain eta1 of (14) at this step (ABSMC adapts it)."""
-        return self.params["eta1"]
-
-    def _robust2(self) -> np.ndarray:
-        return self.params["eta2"]
-
-    def _compensation1(self, e, de, s1) -> np.ndarray:
-        """D1-hat of (33), added to the desired torque; zero for BSMC."""
-        return 0.0
-
-    def _compensation2(self, e3, s2) -> np.ndarray:
-        """D2-hat of (34), subtracted in the control; zero for BSMC."""
-        return 0.0
-
-    def _adapt(self, e, de, s1, e3, s2) -> None:
-        """Advance adaptive states by one period (ABSMC)."""
-
-    def position_loop(self, ref, q, qd, mass, cor, grav):
-        """Return (e, de, s1, tau_d) with tau_d = J x3d the desired joint torque, eq 14/33."""
-        p = self.params
-        e = q - ref.position
-        de = qd - ref.velocity
-        s1 = de + p["lam1"] * e
-        x2s = ref.velocity - p["lam1"] * e
-        dx2s = ref.acceleration - p["lam1"] * de
-        tau_d = (cor @ x2s + grav + mass @ dx2s
-                 - p["k1"] * s1 + self._compensation1(e, de, s1) - self._robust1() * np.tanh(s1 / p["psi1"]))
-        return e, de, s1, tau_d
-
-    def step(self, t, reference, measurements):
-        p = self.params
-        q = np.asarray(measurements.joint_positions, dtype=float)
-        qd = np.asarray(measurements.joint_velocities, dtype=float)
-        p1 = np.asarray(measurements.head_pressures, dtype=float)
-        p2 = np.asarray(measurements.rod_pressures, dtype=float)
-
-        mass, cor, grav, jac, f1, k1, k2 = self._terms.evaluate(q, qd)
-        e, de, s1, tau_d = self.position_loop(reference, q, qd, mass, cor, grav)
-        x3d = tau_d / jac
-        dx3d = np.zeros(3) if self._x3d_prev is None else (x3d - self._x3d_prev) / self.dt
-        self._x3d_prev = x3d
-
-        x3 = self._a1 * p1 - self._a2 * p2
-        e3 = x3 - x3d
-        s2 = e3 + p["lam2"] * self.z3
-        v = (dx3d - f1 * qd - p["k2"] * s2 - p["lam2"] * e3 - jac * s1
-             - self._compensation2(e3, s2) - self._robust2() * np.tanh(s2 / p["psi2"]))
-        f2 = self._terms.valve_gain(k1, k2, p1, p2, v >= 0.0)
-        u = v / f2
-
-        self._sig = {"torque_desired": tau_d, "force_desired": x3d, "force_error": e3, "s1": s1, "s2": s2}
-        self._adapt(e, de, s1, e3, s2)
-        self.z3 = self.z3 + e3 * self.dt
-        return u
+        self._init_buffers()
+        self._g = np.concatenate([p[k] for k in GAIN_NAMES] + [np.array([self.dt]), self.nominal.consts])
+        self._s = np.zeros(self._N_STATE)
+        self._w = np.zeros(self._N_WORK)
+        self.z3 = self._s[S_Z3:S_Z3 + 3]  # a live view
 
     def signals(self):
-        return dict(self._sig)
-
+        return super().signals() if self._stepped else {}

@@ -1,0 +1,47 @@
+"""Endurance: a 600 s run of each controller stays bounded (issue 6), and the checks can fail."""
+
+import numpy as np
+import pytest
+
+from hydromj import endurance
+from hydromj.controllers import PAPER_CONTROLLERS
+
+
+@pytest.mark.parametrize("name", PAPER_CONTROLLERS)
+def test_600s_run_stays_bounded(name):
+    result = endurance.run(name, duration=600.0)
+    assert result.status == "ok", result.message
+    stats = endurance.period_statistics(result, endurance.reference_period())
+    assert len(stats["rms_error_deg"]) == int(600.0 // endurance.reference_period())  # 59 whole periods
+    assert endurance.boundedness_problems(stats) == []
+    if name == "absmc":
+        assert "w1_norm_max_abs" in stats and "eta2_max_abs" in stats
+
+
+def synthetic_stats(n=40):
+    rng = np.random.default_rng(0)
+    return {
+        "rms_error_deg": 0.1 + 0.001 * rng.random((n, 3)),
+        "head_pressure_mean_bar": 50 + 0.1 * rng.random((n, 3)),
+        "rod_pressure_mean_bar": 40 + 0.1 * rng.random((n, 3)),
+        "pressure_max_bar": 80 + 0.1 * rng.random((n, 3)),
+        "linkage_gap_max_um": 0.5 + 0.01 * rng.random(n),
+        "w1_norm_max_abs": 2.0 + 0.01 * rng.random((n, 3)),
+    }
+
+
+def test_bounded_synthetic_passes():
+    assert endurance.boundedness_problems(synthetic_stats()) == []
+
+
+@pytest.mark.parametrize("key, change, needle", [
+    ("w1_norm_max_abs", lambda v: v * np.linspace(1, 3, len(v))[:, None], "w1_norm_max_abs of joint"),
+    ("rms_error_deg", lambda v: v * np.linspace(1, 4, len(v))[:, None], "rms_error_deg of joint"),
+    ("head_pressure_mean_bar", lambda v: v + np.linspace(0, 20, len(v))[:, None], "drifted"),
+    ("linkage_gap_max_um", lambda v: v + np.linspace(0, 30, len(v)), "linkage gap"),
+])
+def test_growth_and_drift_are_caught(key, change, needle):
+    stats = synthetic_stats()
+    stats[key] = change(stats[key])
+    problems = endurance.boundedness_problems(stats)
+    assert problems and any(needle in p for p in problems)
