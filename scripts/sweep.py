@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
                "  python scripts/sweep.py study.toml --scheduler tcp://10.0.0.5:8786\n"
                "Outputs in --out (default renders/studies/<study name>/): cases/<case_id>.json (one per finished\n"
                "run; a rerun skips them), results.parquet and results.csv (one row per case), summary.png,\n"
-               "summary.md. See docs/study-notes.md for the study file format.",
+               "summary.md. See docs/studies.md for the study file format.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("study", metavar="STUDY.toml", help="the study file")

@@ -1,7 +1,7 @@
 """The paper's claims on short runs: RMS error per joint PID > BSMC > ABSMC, and ABSMC's error
 grows less than BSMC's when the payload changes. Tuned presets, both rates, sim and exp @ 20 N.
 
-Full-length (20 s) tables: docs/controller-notes.md. Short runs keep this file near a minute.
+Full-length (20 s) tables: docs/paper-notes.md. Short runs keep this file near a minute.
 """
 
 import dataclasses
@@ -44,7 +44,7 @@ def test_rms_error_ordered_pid_bsmc_absmc(rate, case):
 @pytest.mark.parametrize("rate", list(RATES))
 def test_absmc_error_grows_less_with_payload(rate):
     """exp at 0 N and 40 N. Asserted on joints 2 and 3, which carry the load's gravity torque;
-    joint 1 (vertical axis, inertia only) grows about equally for both (docs/controller-notes.md)."""
+    joint 1 (vertical axis, inertia only) grows about equally for both (docs/paper-notes.md)."""
     growth = {c: rms(c, rate, "exp", 40.0) - rms(c, rate, "exp", 0.0) for c in ("bsmc", "absmc")}
     assert np.all(growth["bsmc"][1:] > 0)
     assert np.all(growth["absmc"][1:] < growth["bsmc"][1:]), growth

@@ -12,27 +12,16 @@ import importlib.util
 import sys
 from pathlib import Path
 
+from .absmc import ABSMC
 from .base import Controller
+from .bsmc import BSMC
 from .pid import PID
 
-REGISTRY: dict[str, type[Controller]] = {"pid": PID}
+REGISTRY: dict[str, type[Controller]] = {"pid": PID, "bsmc": BSMC, "absmc": ABSMC}
 ALIASES = {"abmsc": "absmc"}
 
-try:  # the sliding-mode controllers live in their own modules
-    from .bsmc import BSMC
-
-    REGISTRY["bsmc"] = BSMC
-except ImportError:  # pragma: no cover - during development only
-    pass
-try:
-    from .absmc import ABSMC
-
-    REGISTRY["absmc"] = ABSMC
-except ImportError:  # pragma: no cover
-    pass
-
 #: The paper's three, in the order tables list them.
-PAPER_CONTROLLERS = tuple(n for n in ("pid", "bsmc", "absmc") if n in REGISTRY)
+PAPER_CONTROLLERS = ("pid", "bsmc", "absmc")
 
 
 class ControllerLoadError(ValueError):
@@ -82,5 +71,5 @@ def make_controller(spec: str, nominal, dt: float, preset: str | None = None, **
     return controller_class(spec)(nominal, dt, preset=preset, **gains)
 
 
-__all__ = ["Controller", "PID", "REGISTRY", "PAPER_CONTROLLERS", "ControllerLoadError", "make_controller",
+__all__ = ["Controller", "PID", "BSMC", "ABSMC", "REGISTRY", "PAPER_CONTROLLERS", "ControllerLoadError", "make_controller",
            "controller_class", "canonical_name"]

@@ -12,7 +12,7 @@ Inputs (scaled by ``scale1``/``scale2``):
     position loop: E1_j = [e_j, de_j, s1_j] / scale1            (3 inputs)
     torque loop:   E2_j = [e3_j, s2_j] / scale2_j               (2 inputs)
 
-Adaptive laws (36-38), signs from the Lyapunov argument (docs/controller-notes.md).
+Adaptive laws (36-38), signs from the Lyapunov argument (docs/paper-notes.md).
 With e = q - q_d, D1hat enters (33) with + and D2hat enters (34) with -, so
 
     V1dot  contains  -s1^T (Delta1 - D1hat)  and  V2dot contains  +s2^T (Delta2 - D2hat),
@@ -95,7 +95,7 @@ PAPER_ADAPT = {
     "gamma_s2": 1e-6, "lambda_s2": 1e-5,
     "eps2": (1.0, 1.0, 1.0), "eps2_ratio": 1e-2,
     "gamma_eta2": 6e3, "kappa2": (0.2, 0.2, 0.14),
-    # not in the paper (docs/controller-notes.md)
+    # not in the paper (docs/paper-notes.md)
     "eta1_min": 0.0, "eta2_min": 0.0, "eta1_max": np.inf, "eta2_max": np.inf,
     "scale1": (0.0175, 0.1, 1.0),          # e (rad), de (rad/s), s1 (rad/s) -> ~1
     "scale2": (20.0, 20.0, 500.0),         # e3 and s2 per joint (N m, N m, N)
@@ -104,10 +104,12 @@ PAPER_ADAPT = {
     "sigma_min": 0.1, "sigma_max": 10.0, "centre_max": 5.0,
 }
 
-#: One control update per 1e-4 s (docs/controller-notes.md has the sweeps behind these).
+#: One control update per 1e-4 s (docs/paper-notes.md has the sweeps behind these).
 TUNED_1E4_ADAPT = dict(
     PAPER_ADAPT,
-    gamma_w1=5000.0, lambda_w1=1e-3, gamma_m1=0.1, gamma_s1=0.1,
+    # joint 3's position network slow, as at 10 ms: at 5000 its output swung by ~200 N m between
+    # consecutive 1e-4 s steps and the backward-differenced dx3d drove 600-800 V command spikes
+    gamma_w1=(5000.0, 5000.0, 50.0), lambda_w1=1e-3, gamma_m1=0.1, gamma_s1=0.1,
     eps1=(2e-3, 2e-3, 2e-3), kappa1=(0.1, 0.1, 0.1), eta1_max=(100.0, 100.0, 100.0),
     gamma_w2=1.0, lambda_w2=1e-3, gamma_m2=0.1, gamma_s2=0.1,
     eps2=(5.0, 5.0, 500.0), kappa2=(1e-3, 1e-3, 1e-3), eta2_max=(200.0, 200.0, 200.0),

@@ -17,7 +17,7 @@ Torque loop (step 2), with x3 = A1 P1 - A2 P2 from the measured pressures:
 The cross term carries J^T: (18) leaves s1^T J e3 (J x3 is the torque), which
 s2^T(-J^T s1) cancels up to the -z3^T lam2 J s1 of (24).
 
-Discrete-time choices (docs/controller-notes.md):
+Discrete-time choices (docs/paper-notes.md):
 - dx3d is the backward difference of x3d over the control period (zero at the
   first call). x3d depends on the measured qd, whose derivative (the
   acceleration) is not measured, so no analytic form is available.
@@ -146,7 +146,7 @@ PAPER_BSMC = {
     "eta2": (100.0, 100.0, 100.0),
     "k1": (30.0, 25.0, 30.0),
     "k2": (1e3, 1e3, 5e4),
-    # tanh widths (not in the paper; our choice, docs/controller-notes.md)
+    # tanh widths (not in the paper; our choice, docs/paper-notes.md)
     "psi1": (0.05, 0.05, 0.05),      # rad/s
     "psi2": (10.0, 10.0, 100.0),     # N m, N m, N
 }
