@@ -32,12 +32,15 @@ class UsageError(Exception):
     """Bad command-line input: printed as one line, exit status 2."""
 
 
-class _Parser(argparse.ArgumentParser):
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors raise UsageError (printed as one line) instead of exiting."""
+
     def error(self, message: str):  # one line, not argparse's usage block
         raise UsageError(message)
 
 
-def _positive_float(text: str) -> float:
+def positive_float(text: str) -> float:
+    """argparse type: a positive finite number."""
     try:
         value = float(text)
     except ValueError:
@@ -47,7 +50,8 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _positive_int(text: str) -> int:
+def positive_int(text: str) -> int:
+    """argparse type: a whole number of at least 1."""
     try:
         value = int(text)
     except ValueError:
@@ -68,7 +72,7 @@ def _payload(text: str) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = OneLineParser(
         prog="run.py",
         description="Simulate the 3-DOF electro-hydraulic arm under PID, BSMC or ABSMC and report tracking.",
         epilog="Examples:\n"
@@ -90,8 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="constant payload in newtons, overriding the scenario's schedule")
     load.add_argument("--payload-schedule", metavar="T:N,...",
                       help="payload schedule as time_s:newtons pairs, e.g. 0:0,5:20,10:40")
-    p.add_argument("--duration", type=_positive_float, metavar="S", help="simulated seconds (default: 20)")
-    p.add_argument("--ctrl-dt", type=_positive_float, metavar="S",
+    p.add_argument("--duration", type=positive_float, metavar="S", help="simulated seconds (default: 20)")
+    p.add_argument("--ctrl-dt", type=positive_float, metavar="S",
                    help="control period in s: 0.01 is the rig's rate (default), 1e-4 the paper's simulation")
     p.add_argument("--preset", help="controller gain preset (default: chosen for the control rate; "
                                     "'paper' is Table 2 verbatim)")
@@ -113,9 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="render <run folder>/run.mp4 (off-screen, MUJOCO_GL=egl by default; "
                             "with --ctrl all the controllers side by side)")
     shown.add_argument("--camera", default="iso", help="video camera: front, side, iso or free (default: iso)")
-    shown.add_argument("--width", type=_positive_int, default=640, help="video width per panel in pixels (default: 640)")
-    shown.add_argument("--height", type=_positive_int, default=480, help="video height in pixels (default: 480)")
-    shown.add_argument("--fps", type=_positive_float, default=30.0, help="video frame rate (default: 30)")
+    shown.add_argument("--width", type=positive_int, default=640, help="video width per panel in pixels (default: 640)")
+    shown.add_argument("--height", type=positive_int, default=480, help="video height in pixels (default: 480)")
+    shown.add_argument("--fps", type=positive_float, default=30.0, help="video frame rate (default: 30)")
     shown.add_argument("--report", action="store_true",
                        help="write figures like the paper's Figs. 4-8 and report.md into the run folder")
     return p

@@ -295,6 +295,19 @@ def apply_overrides(cfg: PlantConfig, overrides: dict[str, Any]) -> PlantConfig:
     return config_from_dict(nested, cfg)
 
 
+def read_toml(path: str | Path, what: str = "file") -> dict[str, Any]:
+    """Parse a TOML file; a missing, unreadable or invalid file is a one-line ConfigError."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{what} not found: {path}")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file") from None
+
+
 def load_config(path: str | Path | None = None) -> PlantConfig:
     """Table 1 defaults, with the TOML file at ``path`` (if any) read over them.
 
@@ -304,12 +317,7 @@ def load_config(path: str | Path | None = None) -> PlantConfig:
     if path is None:
         return PlantConfig()
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"config file not found: {path}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    data = read_toml(path, "config file")
     plant_sections = {f.name for f in dataclasses.fields(PlantConfig)}
     foreign = {"controller"}
     unknown = set(data) - plant_sections - foreign
@@ -327,8 +335,7 @@ def read_toml_section(path: str | Path | None, section: str) -> dict[str, Any]:
     """The raw table ``section`` of a config file (empty when absent)."""
     if path is None:
         return {}
-    data = tomllib.loads(Path(path).read_text())
-    value = data.get(section, {})
+    value = read_toml(path, "config file").get(section, {})
     if not isinstance(value, dict):
         raise ConfigError(f"{path}: [{section}] must be a table")
     return value

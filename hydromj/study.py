@@ -66,7 +66,6 @@ import os
 import socket
 import threading
 import time
-import tomllib
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,7 +73,8 @@ from typing import Any, Callable, Iterable, get_type_hints
 
 import numpy as np
 
-from .params import ConfigError, PlantConfig, apply_overrides, config_from_dict, load_config, read_toml_section, to_dict
+from .params import (ConfigError, PlantConfig, apply_overrides, config_from_dict, load_config, read_toml,
+                     read_toml_section, to_dict)
 
 #: Bump when the meaning of a case's inputs changes (it is part of every case id).
 CASE_FORMAT = 1
@@ -139,14 +139,7 @@ def _number(value: Any, what: str) -> float:
 def load_study(path: str | Path, duration: float | None = None) -> Study:
     """Read and check a study file; raise :class:`ConfigError` (one line) on anything unusable."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"study file not found: {path}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a text file") from None
+    data = read_toml(path, "study file")
     try:
         study = study_from_dict(data, base_dir=path.parent, name=path.stem, duration=duration)
     except ConfigError as exc:

@@ -10,7 +10,6 @@ every case ran, 1 when some case raised (its row says why).
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import shutil
 import signal
@@ -23,39 +22,11 @@ sys.path.insert(0, str(ROOT))  # run from a checkout without installing
 
 from hydromj.params import ConfigError  # noqa: E402
 from hydromj import study as S  # noqa: E402
-
-
-class UsageError(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, not argparse's usage block
-        raise UsageError(message)
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
-    return value
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {text}")
-    return value
+from hydromj.cli import UsageError, OneLineParser, positive_float, positive_int  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = OneLineParser(
         prog="sweep.py",
         description="Run a study file: controllers x grid points x Monte Carlo samples, on all local cores, "
                     "in-process (--serial) or on an existing Dask cluster (--scheduler).",
@@ -74,9 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--serial", action="store_true", help="run in this process, one case after another")
     where.add_argument("--scheduler", metavar="ADDR", help="address of a running Dask scheduler, "
                                                            "e.g. tcp://host:8786 (workers need hydromj importable)")
-    where.add_argument("--workers", type=_count, metavar="N",
+    where.add_argument("--workers", type=positive_int, metavar="N",
                        help="local worker processes (default: all cores)")
-    p.add_argument("--duration", type=_positive, metavar="S", help="override the study's duration per run")
+    p.add_argument("--duration", type=positive_float, metavar="S", help="override the study's duration per run")
     p.add_argument("--retry-errors", action="store_true", help="rerun cases recorded as 'error'")
     p.add_argument("--keep-stale", action="store_true",
                    help="keep finished cases computed by other code (default: rerun them)")
