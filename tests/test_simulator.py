@@ -173,3 +173,26 @@ def test_compiled_loop_reports_progress_in_chunks():
     assert r.meta["loop"] == "compiled"
     assert calls[-1] == (101, 101) and len(calls) <= 110
     assert [d for d, _ in calls] == sorted(d for d, _ in calls)
+
+
+def test_a_plain_function_drives_the_plant_open_loop():
+    """The API a user drives without the CLI: a valve-command callable in, time series out."""
+    from hydromj.controllers import FunctionController
+
+    # leakage off too: with it, closed valves cannot hold joint 3 (docs/paper-notes.md)
+    cfg = PlantConfig().replace(**{"friction.enabled": False, "leakage.enabled": False})
+    seen = []
+
+    def command(t, reference, measurements):
+        seen.append(measurements.time)
+        return np.array([2.0, 0.0, 0.0]) if t >= 0.1 else np.zeros(3)
+
+    ctrl = FunctionController(nominal_for(cfg), cfg.sim.ctrl_dt, command=command, name="open_loop")
+    r = simulate(ctrl, get_scenario("exp"), cfg, duration=0.3)
+    assert r.controller == "open_loop" and len(seen) == 31
+    assert np.all(r.command[r.time >= 0.1 - 1e-12, 0] == 2.0)
+    # a positive command on joint 1 opens supply to its head chamber: it turns positive, nothing else moves much
+    # (about kq u sqrt(Ps - P1) / A1 = 0.063 rad/s at 2 V)
+    assert 0.05 < r.velocity[-1, 0] < 0.08 and np.all(np.abs(r.position[-1, 1:] - r.position[0, 1:]) < 0.05)
+    for series in (r.position, r.velocity, r.head_pressure, r.rod_pressure, r.actuator_force, r.command):
+        assert series.shape == (31, 3)

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from .absmc import ABSMC
-from .base import Controller
+from .base import Controller, FunctionController
 from .bsmc import BSMC
 from .pid import PID
 
@@ -71,5 +71,5 @@ def make_controller(spec: str, nominal, dt: float, preset: str | None = None, **
     return controller_class(spec)(nominal, dt, preset=preset, **gains)
 
 
-__all__ = ["Controller", "PID", "BSMC", "ABSMC", "REGISTRY", "PAPER_CONTROLLERS", "ControllerLoadError", "make_controller",
+__all__ = ["Controller", "FunctionController", "PID", "BSMC", "ABSMC", "REGISTRY", "PAPER_CONTROLLERS", "ControllerLoadError", "make_controller",
            "controller_class", "canonical_name"]

@@ -80,6 +80,28 @@ class Controller:
         return {}
 
 
+class FunctionController(Controller):
+    """A controller made from a plain function ``command(t, reference, measurements) -> 3 volts``.
+
+    For open-loop tests and quick experiments::
+
+        ctrl = FunctionController(nominal, dt, command=lambda t, ref, meas: np.array([1.0, 0.0, 0.0]))
+    """
+
+    name = "function"
+
+    def __init__(self, nominal: NominalModel, dt: float, command=None, name: str | None = None, **_: Any):
+        if not callable(command):
+            raise ValueError("FunctionController needs command=callable(t, reference, measurements)")
+        self._command = command
+        if name:
+            self.name = name
+        super().__init__(nominal, dt)
+
+    def step(self, t, reference, measurements):
+        return np.asarray(self._command(t, reference, measurements), dtype=float)
+
+
 class KernelController(Controller):
     """A controller whose step is a kernel (see the module docstring).
 
