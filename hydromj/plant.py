@@ -291,10 +291,8 @@ class Plant:
         otherwise a new command would act one step early, and whether a bare
         mj_forward came in between would change the trajectory.
         """
-        d = self.data
-        if d.time > d.userdata[UD_LAST_TIME]:
-            self._run_callback()  # what mj_forward would do to the pressures, at a fraction of its cost
-        d.userdata[UD_VALVE] = u
+        self.update_pressures()  # what mj_forward would do to the pressures, at a fraction of its cost
+        self.data.userdata[UD_VALVE] = u
 
     def step(self, nstep: int = 1) -> None:
         """Advance the physics by ``nstep`` steps of ``physics_dt``."""
@@ -381,8 +379,20 @@ class Plant:
                 return j + 1
         return 3
 
+    def update_pressures(self) -> None:
+        """Bring the chamber pressures up to ``data.time`` now.
+
+        The callback integrates a step's pressures at the start of the next step,
+        so right after ``mj_step`` the stored pressures are one step old. This runs
+        that pending update (with the command the step ran under), as the next
+        step or an ``mj_forward`` would; it does nothing when none is pending.
+        """
+        if self.data.time > self.data.userdata[UD_LAST_TIME]:
+            self._run_callback()
+
     def measurements(self) -> Measurements:
-        """The sensor readings a controller may use."""
+        """The sensor readings a controller may use, all at ``data.time`` (pressures updated first)."""
+        self.update_pressures()
         return Measurements(self.time, self.joint_positions, self.joint_velocities,
                             self.head_pressures, self.rod_pressures)
 

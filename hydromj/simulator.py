@@ -292,6 +292,10 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
     nsig = sig.shape[0]
     for k in range(k0, k1):
         t = k * ctrl_dt
+        # Plant.measurements: finish the pending pressure update (the step just taken, with the
+        # command it ran under), so that the pressures are at time t like the positions
+        if time[0] > ud[ud_last]:
+            _hydraulics_control(model, data)
         for j in range(3):
             x[j] = qpos[idx[j]]
             x[3 + j] = qvel[idx[3 + j]]
@@ -321,9 +325,7 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
                 return k + 1, RUN_BAD_COMMAND
         if k == n - 1:
             return k + 1, RUN_DONE
-        # Plant.set_valve_commands: finish the pending pressure update, then hold the new command
-        if time[0] > ud[ud_last]:
-            _hydraulics_control(model, data)
+        # Plant.set_valve_commands: hold the new command (no update is pending: see above)
         for j in range(3):
             ud[ud_valve + j] = u[j]
         for _ in range(substeps):
