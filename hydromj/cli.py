@@ -19,7 +19,7 @@ from typing import Sequence
 os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering for --video (hydromj.video also falls back to osmesa)
 
 from .controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, controller_class
-from .params import ConfigError, PlantConfig, load_config, read_toml_section
+from .params import ConfigError, PlantConfig, load_config, read_toml, read_toml_section
 from .plant import DEFAULT_MODEL, ENGINES, ModelError, Plant
 from .scenarios import SCENARIOS, get_scenario, parse_payload_schedule
 from .simulator import RAD2DEG, RunResult, nominal_for, simulate
@@ -58,6 +58,17 @@ def positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def nonneg_int(text: str) -> int:
+    """argparse type: a whole number of at least 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must not be negative, got {text}")
     return value
 
 
@@ -103,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                          "(plant sections, and [controller.<name>] gains)")
     p.add_argument("--model", default=str(DEFAULT_MODEL), help=argparse.SUPPRESS)
     p.add_argument("--out", metavar="DIR", help="run folder (default: a named folder under renders/)")
-    p.add_argument("--seed", type=int, default=0, help="seed of every random source (default: 0)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of every random source (default: 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--engine", choices=ENGINES, default="native",
                    help="hydraulics callback: native (numba, compiled; falls back to python with a warning "
@@ -143,9 +154,14 @@ class RunPlan:
 
 
 def _default_out(ctrl: str, scenario: str, payload_label: str, ctrl_dt: float) -> Path:
-    safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in Path(ctrl.split(":")[-1]).name)
+    safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in Path(canonical_name(ctrl).split(":")[-1]).name)
     rate = f"{ctrl_dt * 1e3:g}ms"
     return RENDERS / f"{scenario}_{safe}_{payload_label}_{rate}"
+
+
+def _config_tables(path) -> dict:
+    """The top-level tables of a config file (already validated by load_config), or {} without one."""
+    return {} if path is None else read_toml(path, "config file")
 
 
 def plan_from_args(args: argparse.Namespace) -> RunPlan:
@@ -175,6 +191,10 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
         except ValueError as exc:
             raise UsageError(f"--payload-schedule: {exc}") from None
         payload_label = "custom"
+    elif "payload" in _config_tables(args.config):
+        # a [payload] table in the config file applies, even "newtons = 0"
+        schedule = config.payload.schedule or ((0.0, config.payload.newtons),)
+        payload_label = f"{schedule[0][1]:g}N" if len(schedule) == 1 else "custom"
     ctrl = args.ctrl
     names = list(PAPER_CONTROLLERS) if ctrl == "all" else [canonical_name(ctrl)]
     gains: dict[str, dict] = {}

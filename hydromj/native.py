@@ -181,7 +181,11 @@ _LOAD_ERROR = ""
 
 
 def _hydraulics_stamp() -> str:
-    return hashlib.sha1(Path(hydraulics.__file__).read_bytes()).hexdigest()
+    """Hash of the sources the cached callback depends on: the hydraulics and the userdata layout."""
+    h = hashlib.sha1()
+    for module in (hydraulics, _plant):
+        h.update(Path(module.__file__).read_bytes())
+    return h.hexdigest()
 
 
 def load():

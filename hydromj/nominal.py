@@ -63,6 +63,19 @@ def cylinder_jacobian_rate(theta3: float, dtheta3: float, d1: float, d2: float) 
     return dj * dtheta3
 
 
+def linkage_coordinates(theta3: float, dtheta3: float, arm: ArmParams) -> tuple[float, float, float, float]:
+    """The cylinder linkage at theta3: barrel angle phi on link 2, slide position x3a, and their rates.
+
+    phi = atan2(d2 sin th3, d1 + d2 cos th3) is the barrel's angle from link 2's axis
+    at its hinge (d1 below joint 3); x3a is eq A5.
+    """
+    d0, d1, d2 = arm.d0, arm.d1, arm.d2
+    L = linkage_length(theta3, d1, d2)
+    phi = math.atan2(d2 * math.sin(theta3), d1 + d2 * math.cos(theta3))
+    dphi = (d1 * d2 * math.cos(theta3) + d2 * d2) / (L * L)
+    return phi, cylinder_position(theta3, d0, d1, d2), dphi * dtheta3, cylinder_jacobian(theta3, d1, d2) * dtheta3
+
+
 def theta3_from_cylinder(x3a: float, d0: float, d1: float, d2: float) -> float:
     """Inverse of eq A5 on theta3 in [0, pi]."""
     L = d0 - x3a

@@ -129,6 +129,19 @@ class PayloadParams:
         return schedule_value(self.schedule, t) if self.schedule else self.newtons
 
 
+def validate_schedule(schedule) -> tuple[tuple[float, float], ...]:
+    """A payload schedule as a tuple of (time, newtons); ValueError unless it starts at 0 and is sane."""
+    pairs = tuple((float(t), float(n)) for t, n in schedule)
+    for t, n in pairs:
+        if not (math.isfinite(t) and math.isfinite(n)) or t < 0 or n < 0:
+            raise ValueError(f"item {[t, n]}: time and newtons must be finite and >= 0")
+    if not pairs or pairs[0][0] != 0.0:
+        raise ValueError("must start at time 0")
+    if [t for t, _ in pairs] != sorted(t for t, _ in pairs):
+        raise ValueError("times must be increasing")
+    return pairs
+
+
 def schedule_value(schedule, t: float) -> float:
     """Value of a piecewise-constant ``[(time, value), ...]`` schedule at ``t`` (first value before it starts)."""
     value = schedule[0][1]
@@ -260,12 +273,11 @@ def _check_cross(cfg: PlantConfig) -> None:
         raise ConfigError("hydraulics: cavitation_pressure must be below tank_pressure")
     if not h.relief_pressure > h.supply_pressure:
         raise ConfigError("hydraulics: relief_pressure must be above supply_pressure")
-    for i, (t, n) in enumerate(cfg.payload.schedule):
-        if t < 0 or n < 0:
-            raise ConfigError(f"payload.schedule[{i}]: time and newtons must not be negative, got {[t, n]}")
-    times = [t for t, _ in cfg.payload.schedule]
-    if times != sorted(times):
-        raise ConfigError("payload.schedule: times must be increasing")
+    if cfg.payload.schedule:
+        try:
+            validate_schedule(cfg.payload.schedule)
+        except ValueError as exc:
+            raise ConfigError(f"payload.schedule: {exc}") from None
     if cfg.sim.ctrl_dt < cfg.sim.physics_dt:
         raise ConfigError("sim.ctrl_dt must be at least sim.physics_dt")
     ratio = cfg.sim.ctrl_dt / cfg.sim.physics_dt

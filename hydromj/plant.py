@@ -22,7 +22,7 @@ import numpy as np
 
 from . import hydraulics
 from .measurements import Measurements
-from .nominal import cylinder_jacobian, cylinder_position, linkage_length
+from .nominal import cylinder_jacobian, linkage_coordinates
 from .params import PlantConfig
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
@@ -152,7 +152,6 @@ class Plant:
         for j, jid in enumerate(self._jv):
             m.dof_damping[jid] = cfg.friction.viscous[j] if cfg.friction.enabled else 0.0
             m.dof_frictionloss[jid] = cfg.friction.coulomb[j] if cfg.friction.enabled else 0.0
-        self._payload_inertia = m.body_inertia[self._payload_body].copy()
         self.set_payload(cfg.payload.at(0.0))
 
     def set_payload(self, newtons: float) -> None:
@@ -164,22 +163,13 @@ class Plant:
 
     # ------------------------------------------------------------------ state
 
-    def linkage_coordinates(self, theta3: float, dtheta3: float = 0.0) -> tuple[float, float, float, float]:
-        """Barrel angle and slide position (and their rates) consistent with theta3."""
-        a = self.config.arm
-        L = linkage_length(theta3, a.d1, a.d2)
-        phi = math.atan2(a.d2 * math.sin(theta3), a.d1 + a.d2 * math.cos(theta3))
-        dphi = (a.d1 * a.d2 * math.cos(theta3) + a.d2 * a.d2) / (L * L)
-        x = cylinder_position(theta3, a.d0, a.d1, a.d2)
-        return phi, x, dphi * dtheta3, cylinder_jacobian(theta3, a.d1, a.d2) * dtheta3
-
     def set_joint_state(self, q, qd=(0.0, 0.0, 0.0)) -> None:
         """Place the arm (and the cylinder linkage consistently) at ``q`` with velocity ``qd``."""
         d = self.data
         q, qd = np.asarray(q, float), np.asarray(qd, float)
         d.qpos[self._jq] = q
         d.qvel[self._jv] = qd
-        phi, x, dphi, dx = self.linkage_coordinates(q[2], qd[2])
+        phi, x, dphi, dx = linkage_coordinates(float(q[2]), float(qd[2]), self.config.arm)
         d.qpos[self._barrel_q], d.qpos[self._cyl_q] = phi, x
         d.qvel[self._barrel_v], d.qvel[self._cyl_v] = dphi, dx
 

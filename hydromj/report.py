@@ -23,7 +23,6 @@ one they show the actual torques only (and the torque-error figure is left out).
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Iterable, Sequence
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .measurements import Reference
+from .params import validate_schedule
 
 DEG = math.pi / 180.0
 
@@ -84,11 +85,5 @@ def parse_payload_schedule(text: str) -> tuple[tuple[float, float], ...]:
             t, n = (float(v) for v in item.split(":"))
         except ValueError:
             raise ValueError(f"payload schedule item '{item}' is not time:newtons") from None
-        if not (math.isfinite(t) and math.isfinite(n)) or t < 0 or n < 0:
-            raise ValueError(f"payload schedule item '{item}': time and newtons must be finite and >= 0")
         pairs.append((t, n))
-    if not pairs or pairs[0][0] != 0.0:
-        raise ValueError("payload schedule must start at time 0")
-    if [t for t, _ in pairs] != sorted(t for t, _ in pairs):
-        raise ValueError("payload schedule times must be increasing")
-    return tuple(pairs)
+    return validate_schedule(pairs)

@@ -22,14 +22,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # before any GL context is made
 import math
 import shutil
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Mapping, Sequence
 
 import mujoco
 import numpy as np
 
 from .params import PlantConfig, config_from_dict
-from .plant import DEFAULT_MODEL, JOINTS, MODELS_DIR, Plant, load_model
+from .nominal import linkage_coordinates
+from .plant import DEFAULT_MODEL, JOINTS, MODELS_DIR, load_model
 from .simulator import RunResult
 
 #: The arm without floor, light or cameras (what the Rerun recording shows).
@@ -53,7 +53,7 @@ class Replay:
     """Poses a model at logged joint positions, on an ``MjData`` of its own, kinematics only.
 
     The cylinder linkage (barrel hinge and slide) is placed consistently with
-    joint 3 by :meth:`Plant.linkage_coordinates`, as :meth:`Plant.set_joint_state` does.
+    joint 3 by :func:`hydromj.nominal.linkage_coordinates`, as :meth:`Plant.set_joint_state` does.
     """
 
     def __init__(self, config: PlantConfig | None = None, model_path: str | Path = DEFAULT_MODEL,
@@ -65,14 +65,13 @@ class Replay:
         self._jq = np.array([m.joint(n).qposadr[0] for n in JOINTS])
         self._barrel_q = int(m.joint("barrel_hinge").qposadr[0])
         self._cyl_q = int(m.joint("cylinder").qposadr[0])
-        self._linkage = SimpleNamespace(config=self.config)  # what Plant.linkage_coordinates reads
 
     def pose(self, q, data: mujoco.MjData | None = None) -> mujoco.MjData:
         """Place the arm at joint positions ``q`` (rad) and update body, geom and camera poses."""
         d = self.data if data is None else data
         q = np.asarray(q, dtype=float)
         d.qpos[self._jq] = q
-        phi, x, _, _ = Plant.linkage_coordinates(self._linkage, float(q[2]))
+        phi, x, _, _ = linkage_coordinates(float(q[2]), 0.0, self.config.arm)
         d.qpos[self._barrel_q], d.qpos[self._cyl_q] = phi, x
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_camlight(self.model, d)

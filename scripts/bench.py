@@ -32,7 +32,6 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
 
 from hydromj.controllers import PAPER_CONTROLLERS, make_controller  # noqa: E402
 from hydromj.params import PlantConfig  # noqa: E402

@@ -156,5 +156,23 @@ def test_script_help_and_exit_status():
 
 
 def test_default_out_folder_name():
-    assert cli._default_out("abmsc", "sim", "20N", 0.01).name == "sim_abmsc_20N_10ms"
+    assert cli._default_out("abmsc", "sim", "20N", 0.01).name == "sim_absmc_20N_10ms"  # the user's spelling
     assert cli._default_out("x/y/mine.py:Cls", "exp", "0N", 1e-4).name == "exp_Cls_0N_0.1ms"
+
+
+def test_negative_seed_is_one_line_exit_2(tmp_path, capsys):
+    code, _, stderr = run_main(["--ctrl", "pid", "--seed", "-1", "--out", str(tmp_path / "x"), "--quiet"], capsys)
+    assert code == 2 and len(stderr.strip().splitlines()) == 1 and "negative" in stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_payload_from_config_file_applies_even_zero(tmp_path, capsys):
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text("[payload]\nnewtons = 0.0\n")
+    code, _, _ = run_main(["--ctrl", "pid", "--config", str(cfg), "--duration", "0.2", "--out", str(tmp_path / "r"),
+                           "--quiet"], capsys)
+    assert code == 0
+    assert np.all(RunResult.load(tmp_path / "r").payload == 0.0)  # not the sim scenario's 20 N schedule
+    cfg.write_text("[payload]\nschedule = [[5.0, 20.0]]\n")
+    code, _, stderr = run_main(["--ctrl", "pid", "--config", str(cfg), "--out", str(tmp_path / "s"), "--quiet"], capsys)
+    assert code == 2 and "start at time 0" in stderr and not (tmp_path / "s").exists()

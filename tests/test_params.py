@@ -117,5 +117,7 @@ def test_payload_schedule_is_checked():
     assert cfg.payload.schedule == ((0.0, 0.0), (2.0, 20.0))
     with pytest.raises(ConfigError, match="payload.schedule"):
         config_from_dict({"payload": {"schedule": [[2, 0], [1, 20.0]]}})
-    with pytest.raises(ConfigError, match=r"payload.schedule\[0\]"):
+    with pytest.raises(ConfigError, match=r"payload.schedule: item \[0.0, -1.0\]"):
         config_from_dict({"payload": {"schedule": [[0, -1]]}})
+    with pytest.raises(ConfigError, match="start at time 0"):
+        config_from_dict({"payload": {"schedule": [[5, 20.0]]}})

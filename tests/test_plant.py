@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 
 import mujoco
 import numpy as np
@@ -10,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from hydromj import NominalModel, hydraulics
-from hydromj.plant import ACTUATED_JOINTS, UD_HEAD, UD_LAST_TIME, UD_ROD, UD_VALVE, Plant
+from hydromj.plant import ACTUATED_JOINTS, UD_HEAD, UD_LAST_TIME, Plant
 from physics_helpers import forward, make_plant, warnings_raised
 
 CLOSED = {"friction.enabled": False, "leakage.enabled": False}
@@ -114,8 +113,9 @@ def test_two_plants_with_the_same_input_are_bit_identical():
         rb.append(run(b, [u]))
     np.testing.assert_array_equal(np.array(ra), np.array(rb))
     c = make_plant(**{"leakage.enabled": False})  # a different plant, stepped in between, changes nothing
-    run(c, ua[:5])
-    assert not np.array_equal(run(a, ua[:5]), run(c, ua[:5]))
+    rc = run(c, ua[:5])
+    np.testing.assert_array_equal(run(a, ua[:5]), run(b, ua[:5]))  # a and b still agree after c ran
+    assert not np.array_equal(rc, run(make_plant(), ua[:5]))      # and c really was a different plant
 
 
 def test_valve_limit_saturates_commands():

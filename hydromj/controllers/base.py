@@ -90,7 +90,10 @@ class FunctionController(Controller):
 
     name = "function"
 
-    def __init__(self, nominal: NominalModel, dt: float, command=None, name: str | None = None, **_: Any):
+    def __init__(self, nominal: NominalModel, dt: float, command=None, name: str | None = None,
+                 preset: str | None = None, **gains: Any):
+        if preset is not None or gains:
+            raise ValueError(f"FunctionController takes no preset or gains, got {sorted(gains) or [preset]}")
         if not callable(command):
             raise ValueError("FunctionController needs command=callable(t, reference, measurements)")
         self._command = command
