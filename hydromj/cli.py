@@ -22,7 +22,8 @@ from .controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name,
 from .params import ConfigError, PlantConfig, load_config, read_toml, read_toml_section
 from .plant import DEFAULT_MODEL, ENGINES, ModelError, Plant
 from .scenarios import SCENARIOS, get_scenario, parse_payload_schedule
-from .simulator import RAD2DEG, RunResult, nominal_for, simulate
+from .simulator import RAD2DEG, RunResult, simulate
+from .nominal import NominalModel
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 RENDERS = REPO_ROOT / "renders"
@@ -198,7 +199,7 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
     ctrl = args.ctrl
     names = list(PAPER_CONTROLLERS) if ctrl == "all" else [canonical_name(ctrl)]
     gains: dict[str, dict] = {}
-    nominal = nominal_for(config)
+    nominal = NominalModel.from_config(config)
     for name in names:
         try:
             cls = controller_class(name)
@@ -246,7 +247,7 @@ def _progress_bar(label: str, quiet: bool):
 def execute(plan: RunPlan, quiet: bool = False) -> dict[str, RunResult]:
     """Run every controller of the plan; save each run; return the results by controller name."""
     scenario = get_scenario(plan.scenario_name)
-    nominal = nominal_for(plan.config)
+    nominal = NominalModel.from_config(plan.config)
     results: dict[str, RunResult] = {}
     plant = Plant(plan.config, plan.model, engine=plan.engine)
     for name in plan.controllers:

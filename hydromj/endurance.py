@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from .simulator import RAD2DEG, RunResult
+from .nominal import NominalModel
 
 #: Quantities of a controller's signals whose growth is checked (whatever of them a controller logs).
 ADAPTIVE_SIGNALS = ("eta1", "eta2", "w1_norm", "w2_norm", "d1_hat", "d2_hat")
@@ -90,10 +91,10 @@ def run(controller: str, duration: float = 600.0, payload: float = 20.0, ctrl_dt
     from .controllers import make_controller
     from .params import PlantConfig
     from .scenarios import get_scenario
-    from .simulator import nominal_for, simulate
+    from .simulator import simulate
 
     cfg = PlantConfig().replace(**{"sim.ctrl_dt": ctrl_dt})
-    ctrl = make_controller(controller, nominal_for(cfg), ctrl_dt)
+    ctrl = make_controller(controller, NominalModel.from_config(cfg), ctrl_dt)
     return simulate(ctrl, get_scenario("exp"), cfg, duration=duration, payload_schedule=((0.0, payload),),
                     seed=seed)
 

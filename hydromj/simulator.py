@@ -35,7 +35,7 @@ from .controllers import bsmc as _bsmc
 from .controllers import pid as _pid
 from .controllers.base import Controller, compiled_kernel
 from .measurements import Reference
-from .nominal import NominalModel, cylinder_jacobian
+from .nominal import cylinder_jacobian
 from .params import PlantConfig, to_dict
 from .plant import Plant
 from .scenarios import Scenario, SinusoidReference
@@ -623,8 +623,3 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
             "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config)}
     return RunResult(controller.name, scenario.name, signals=signals, status=status, message=message,
                      meta=meta, **arrays)
-
-
-def nominal_for(config: PlantConfig) -> NominalModel:
-    """The nominal model a controller gets for a plant built from ``config``."""
-    return NominalModel.from_config(config)

@@ -73,6 +73,7 @@ from typing import Any, Callable, Iterable, get_type_hints
 
 import numpy as np
 
+from .nominal import NominalModel
 from .params import (ConfigError, PlantConfig, apply_overrides, config_from_dict, load_config, read_toml,
                      read_toml_section, to_dict)
 
@@ -492,7 +493,7 @@ def case_seed(study_seed: int, case_id: str) -> int:
 
 def make_case(study: Study, controller: str, point: dict[str, Any], sample: int | None) -> Case:
     from .controllers import controller_class
-    from .simulator import nominal_for
+
 
     preset = _preset_for(study, controller)
     error = ""
@@ -506,7 +507,7 @@ def make_case(study: Study, controller: str, point: dict[str, Any], sample: int 
         config, schedule, gains, relevant = study.base, None, {}, dict(point)
     else:
         try:
-            controller_class(controller)(nominal_for(config), config.sim.ctrl_dt, preset=preset, **gains)
+            controller_class(controller)(NominalModel.from_config(config), config.sim.ctrl_dt, preset=preset, **gains)
         except (ValueError, TypeError) as exc:
             msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             if sample is None:
@@ -590,7 +591,7 @@ def run_case(case: Case) -> dict[str, Any]:
     """
     from .controllers import make_controller
     from .scenarios import get_scenario
-    from .simulator import nominal_for, simulate
+    from .simulator import simulate
 
     row = _base_row(case)
     metrics: dict[str, Any] = {c: math.nan for c in _metric_columns()}
@@ -603,7 +604,7 @@ def run_case(case: Case) -> dict[str, Any]:
                 raise RuntimeError("the configuration does not round-trip through the case")
             schedule = tuple(tuple(p) for p in case.payload_schedule) if case.payload_schedule else None
             with _RUN_LOCK:
-                controller = make_controller(case.controller, nominal_for(config), config.sim.ctrl_dt,
+                controller = make_controller(case.controller, NominalModel.from_config(config), config.sim.ctrl_dt,
                                              preset=case.preset, **case.gains)
                 result = simulate(controller, get_scenario(case.scenario), config, duration=case.duration,
                                   payload_schedule=schedule, seed=case.seed)

@@ -37,7 +37,8 @@ from hydromj.controllers import PAPER_CONTROLLERS, make_controller  # noqa: E402
 from hydromj.params import PlantConfig  # noqa: E402
 from hydromj.plant import ENGINES, MODELS_DIR, Plant, load_model  # noqa: E402
 from hydromj.scenarios import get_scenario  # noqa: E402
-from hydromj.simulator import nominal_for, simulate  # noqa: E402
+from hydromj.simulator import simulate  # noqa: E402
+from hydromj.nominal import NominalModel
 
 MODEL = MODELS_DIR / "hydro3dof.xml"
 PAPER_DT = 1e-4
@@ -145,7 +146,7 @@ def main(argv=None) -> int:
         for ctrl_dt, duration, reps in ((1e-2, 20.0, repeats), (PAPER_DT, paper_duration, 1)):
             cfg = PlantConfig().replace(**{"sim.ctrl_dt": ctrl_dt})
             plant = Plant(cfg, MODEL)
-            nominal = nominal_for(cfg)
+            nominal = NominalModel.from_config(cfg)
             out = {}
 
             def run(seconds=duration):

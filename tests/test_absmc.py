@@ -11,10 +11,11 @@ from hydromj.controllers.bsmc import BSMC
 from hydromj.measurements import Measurements, Reference
 from hydromj.params import PlantConfig, SimParams
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import nominal_for, simulate
+from hydromj.simulator import simulate
+from hydromj.nominal import NominalModel
 
 CFG = PlantConfig()
-NOM = nominal_for(CFG)
+NOM = NominalModel.from_config(CFG)
 M0 = Measurements(0.0, np.array([0.1, 0.5, 0.9]), np.array([0.2, -0.1, 0.3]),
                   np.array([40e5, 45e5, 55e5]), np.array([35e5, 40e5, 30e5]))
 REF = Reference(np.array([0.12, 0.48, 0.95]), np.array([0.25, -0.05, 0.2]), np.array([0.5, -0.3, 0.1]))
@@ -124,7 +125,7 @@ def test_payload_makes_d1hat_track_the_extra_gravity_torque():
     cfg = dataclasses.replace(CFG, sim=SimParams(ctrl_dt=1e-2))
     out = {}
     for newtons in (0.0, 40.0):
-        c = make_controller("absmc", nominal_for(cfg), 1e-2)
+        c = make_controller("absmc", NominalModel.from_config(cfg), 1e-2)
         r = simulate(c, get_scenario("exp"), cfg, duration=3.0, payload_schedule=((0.0, newtons),))
         assert r.status == "ok", r.message
         late = r.time >= 1.5
@@ -151,6 +152,6 @@ def test_signals_and_adaptive_state():
 @pytest.mark.parametrize("dt", [1e-2])
 def test_paper_preset_diverges_cleanly(dt):
     cfg = dataclasses.replace(CFG, sim=SimParams(ctrl_dt=dt))
-    c = make_controller("absmc", nominal_for(cfg), dt, preset="paper")
+    c = make_controller("absmc", NominalModel.from_config(cfg), dt, preset="paper")
     r = simulate(c, get_scenario("sim"), cfg, duration=1.0)
     assert r.status == "diverged" and "joint" in r.message

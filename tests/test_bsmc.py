@@ -11,10 +11,11 @@ from hydromj.measurements import Measurements, Reference
 from hydromj.nominal import nominal_terms
 from hydromj.params import PlantConfig, SimParams
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import nominal_for, simulate
+from hydromj.simulator import simulate
+from hydromj.nominal import NominalModel
 
 CFG = PlantConfig()
-NOM = nominal_for(CFG)
+NOM = NominalModel.from_config(CFG)
 
 
 def state(k=0):
@@ -140,7 +141,7 @@ def test_default_preset_by_rate():
 
 def test_paper_gains_end_in_a_clean_divergence_report_at_10ms():
     cfg = CFG
-    c = make_controller("bsmc", nominal_for(cfg), cfg.sim.ctrl_dt, preset="paper")
+    c = make_controller("bsmc", NominalModel.from_config(cfg), cfg.sim.ctrl_dt, preset="paper")
     r = simulate(c, get_scenario("sim"), cfg, duration=2.0)
     assert r.status == "diverged"
     assert "joint" in r.message and "t =" in r.message
@@ -149,7 +150,7 @@ def test_paper_gains_end_in_a_clean_divergence_report_at_10ms():
 
 def test_tuned_runs_are_stable_and_log_signals():
     cfg = dataclasses.replace(CFG, sim=SimParams(ctrl_dt=1e-2))
-    c = make_controller("bsmc", nominal_for(cfg), cfg.sim.ctrl_dt)
+    c = make_controller("bsmc", NominalModel.from_config(cfg), cfg.sim.ctrl_dt)
     r = simulate(c, get_scenario("exp"), cfg, duration=2.0, payload_schedule=((0.0, 20.0),))
     assert r.status == "ok", r.message
     for name in ("torque_desired", "force_desired", "s1", "s2"):

@@ -13,9 +13,10 @@ from hydromj import _jit
 from hydromj.controllers import PID, make_controller
 from hydromj.controllers.base import compiled_kernel
 from hydromj.measurements import Measurements, Reference
+from hydromj.nominal import NominalModel
 from hydromj.params import PlantConfig
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import nominal_for, simulate
+from hydromj.simulator import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -27,9 +28,10 @@ from hydromj import _jit
 from hydromj.controllers import make_controller
 from hydromj.measurements import Measurements, Reference
 from hydromj.params import PlantConfig
-from hydromj.simulator import nominal_for
+from hydromj.nominal import NominalModel
+
 out = {"jit": _jit.ENABLED}
-nom = nominal_for(PlantConfig())
+nom = NominalModel.from_config(PlantConfig())
 for name in ("pid", "bsmc", "absmc"):
     c = make_controller(name, nom, 1e-3, preset="paper")
     rows = []
@@ -62,7 +64,7 @@ def test_plain_python_fallback_computes_the_same_steps():
 
 def test_step_is_the_kernel_bit_for_bit():
     """Controller.step and a direct kernel call on the same arrays give the same numbers."""
-    nom = nominal_for(PlantConfig())
+    nom = NominalModel.from_config(PlantConfig())
     m = Measurements(0.0, np.array([0.1, 0.5, 0.9]), np.array([0.2, -0.1, 0.3]),
                      np.array([40e5, 45e5, 55e5]), np.array([35e5, 40e5, 30e5]))
     r = Reference(np.array([0.12, 0.48, 0.95]), np.array([0.25, -0.05, 0.2]), np.array([0.5, -0.3, 0.1]))
@@ -90,7 +92,7 @@ class RenamedPID(PID):
 
 
 def test_only_unchanged_kernel_controllers_run_compiled():
-    nom, dt = nominal_for(PlantConfig()), 1e-2
+    nom, dt = NominalModel.from_config(PlantConfig()), 1e-2
     assert compiled_kernel(make_controller("absmc", nom, dt)) is not None
     assert compiled_kernel(RenamedPID(nom, dt)) == compiled_kernel(PID(nom, dt))
     assert compiled_kernel(ScaledPID(nom, dt)) is None
@@ -112,9 +114,10 @@ def test_cold_start_in_a_fresh_process_is_quick():
               "from hydromj.controllers import make_controller\n"
               "from hydromj.params import PlantConfig\n"
               "from hydromj.scenarios import get_scenario\n"
-              "from hydromj.simulator import nominal_for, simulate\n"
+              "from hydromj.nominal import NominalModel\n"
+              "from hydromj.simulator import simulate\n"
               "cfg = PlantConfig().replace(**{'sim.ctrl_dt': 1e-4})\n"
-              "r = simulate(make_controller('absmc', nominal_for(cfg), 1e-4), get_scenario('sim'), cfg, duration=0.01)\n"
+              "r = simulate(make_controller('absmc', NominalModel.from_config(cfg), 1e-4), get_scenario('sim'), cfg, duration=0.01)\n"
               "print(r.meta['loop'], time.perf_counter() - t0)\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     for _ in range(2):  # the first may fill the cache

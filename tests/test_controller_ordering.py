@@ -13,7 +13,8 @@ import pytest
 from hydromj.controllers import make_controller
 from hydromj.params import PlantConfig, SimParams
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import nominal_for, simulate
+from hydromj.simulator import simulate
+from hydromj.nominal import NominalModel
 
 #: (control period, duration): 10 ms runs 5 s; one update per physics step runs 1.5 s.
 RATES = {"10ms": (1e-2, 5.0), "1e-4": (1e-4, 1.5)}
@@ -24,7 +25,7 @@ CASES = {"sim": None, "exp20": 20.0}
 def rms(ctrl: str, rate: str, scenario: str, payload: float | None) -> np.ndarray:
     dt, duration = RATES[rate]
     cfg = dataclasses.replace(PlantConfig(), sim=SimParams(ctrl_dt=dt))
-    c = make_controller(ctrl, nominal_for(cfg), dt)
+    c = make_controller(ctrl, NominalModel.from_config(cfg), dt)
     assert c.preset == ("tuned-10ms" if rate == "10ms" else "tuned-1e-4") or ctrl == "pid"
     sched = None if payload is None else ((0.0, payload),)
     r = simulate(c, get_scenario(scenario), cfg, duration=duration, payload_schedule=sched)

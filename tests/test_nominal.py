@@ -157,7 +157,15 @@ def test_f1_f2_are_the_force_rates_of_eqs_5_to_7():
 def test_f2_is_floored_not_zero():
     q = np.array([0.0, 0.3, 0.8])
     f2 = NOM.force_valve_gain(q, np.full(3, H.supply_pressure + 1e5), np.full(3, H.tank_pressure - 1e5), np.ones(3))
-    assert np.all(f2 > 0) and np.all(np.isfinite(f2))
+    # both square roots are of negative drops (taken as 0): F2 is the Remark 1 floor, 1e-3 of the
+    # gain at full drop, k1 kq1 + k2 kq2 times sqrt(Ps - Pr)
+    x = NOM.actuator_positions(q)
+    a1, a2 = np.asarray(H.head_area), np.asarray(H.rod_area)
+    k1 = H.bulk_modulus * a1 / (np.asarray(H.head_volume0) + a1 * x)
+    k2 = H.bulk_modulus * a2 / (np.asarray(H.rod_volume0) - a2 * x)
+    floor = 1e-3 * (k1 * np.asarray(H.flow_gain_head) + k2 * np.asarray(H.flow_gain_rod)) * math.sqrt(
+        H.supply_pressure - H.tank_pressure)
+    np.testing.assert_allclose(f2, floor, rtol=1e-12)
 
 
 # ----------------------------------------------------------------------------- natural frequencies

@@ -7,9 +7,10 @@ from hydromj.controllers import make_controller
 from hydromj.controllers.pid import PID
 from hydromj.measurements import Measurements, Reference
 from hydromj.params import PlantConfig
-from hydromj.simulator import nominal_for
+from hydromj.nominal import NominalModel
 
-NOM = nominal_for(PlantConfig())
+
+NOM = NominalModel.from_config(PlantConfig())
 
 
 def meas(q, qd):

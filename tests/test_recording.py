@@ -16,15 +16,16 @@ from hydromj.controllers import make_controller  # noqa: E402
 from hydromj.params import PlantConfig  # noqa: E402
 from hydromj.plant import Plant  # noqa: E402
 from hydromj.scenarios import get_scenario  # noqa: E402
-from hydromj.simulator import RunResult, nominal_for, simulate  # noqa: E402
+from hydromj.simulator import RunResult, simulate  # noqa: E402
 from hydromj.video import ARM_MODEL, Replay  # noqa: E402
+from hydromj.nominal import NominalModel
 
 DEG = 180.0 / math.pi
 
 
 def _run(name: str, duration: float = 0.5) -> RunResult:
     cfg = PlantConfig()
-    ctrl = make_controller(name, nominal_for(cfg), cfg.sim.ctrl_dt)
+    ctrl = make_controller(name, NominalModel.from_config(cfg), cfg.sim.ctrl_dt)
     return simulate(ctrl, get_scenario("sim"), cfg, duration=duration)
 
 

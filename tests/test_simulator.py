@@ -6,12 +6,13 @@ import pytest
 from hydromj.controllers import Controller, make_controller
 from hydromj.params import PlantConfig
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import RunResult, nominal_for, simulate
+from hydromj.simulator import RunResult, simulate
+from hydromj.nominal import NominalModel
 
 
 def pid_run(duration=0.5, **kwargs):
     cfg = PlantConfig()
-    ctrl = make_controller("pid", nominal_for(cfg), cfg.sim.ctrl_dt)
+    ctrl = make_controller("pid", NominalModel.from_config(cfg), cfg.sim.ctrl_dt)
     return simulate(ctrl, get_scenario("sim"), cfg, duration=duration, **kwargs)
 
 
@@ -78,7 +79,7 @@ class NaNController(Controller):
 
 def test_non_finite_command_stops_with_time_and_joint():
     cfg = PlantConfig()
-    r = simulate(NaNController(nominal_for(cfg), cfg.sim.ctrl_dt), get_scenario("exp"), cfg, duration=1.0)
+    r = simulate(NaNController(NominalModel.from_config(cfg), cfg.sim.ctrl_dt), get_scenario("exp"), cfg, duration=1.0)
     assert r.status == "diverged"
     assert "joint 2" in r.message and "t = 0.05" in r.message
     assert len(r.time) == 6  # what was logged is kept
@@ -86,7 +87,7 @@ def test_non_finite_command_stops_with_time_and_joint():
 
 def test_controller_rate_must_match():
     cfg = PlantConfig()
-    ctrl = make_controller("pid", nominal_for(cfg), 0.02)
+    ctrl = make_controller("pid", NominalModel.from_config(cfg), 0.02)
     with pytest.raises(ValueError, match="differs"):
         simulate(ctrl, get_scenario("sim"), cfg, duration=0.1)
 
@@ -95,7 +96,7 @@ def test_sensor_noise_is_seeded_and_changes_what_the_controller_sees():
     cfg = PlantConfig().replace(**{"sensors.pressure_noise": 1e4, "sensors.encoder_resolution": 2e-3,
                                    "sensors.velocity_noise": 0.01})
     def run(seed):
-        ctrl = make_controller("pid", nominal_for(cfg), cfg.sim.ctrl_dt)
+        ctrl = make_controller("pid", NominalModel.from_config(cfg), cfg.sim.ctrl_dt)
         return simulate(ctrl, get_scenario("sim"), cfg, duration=0.3, seed=seed)
     a, b, c = run(1), run(1), run(2)
     assert np.array_equal(a.command, b.command) and np.array_equal(a.position, b.position)
@@ -120,7 +121,7 @@ def both_loops(ctrl, dt, duration, scenario="sim", payload_schedule=None, **gain
     cfg = PlantConfig().replace(**{"sim.ctrl_dt": dt})
     out = {}
     for loop in ("python", "compiled"):
-        c = make_controller(ctrl, nominal_for(cfg), dt, **gains)
+        c = make_controller(ctrl, NominalModel.from_config(cfg), dt, **gains)
         out[loop] = simulate(c, get_scenario(scenario), cfg, duration=duration, loop=loop,
                              payload_schedule=payload_schedule)
         out[loop + "_controller"] = c
@@ -158,12 +159,12 @@ def test_compiled_loop_diverges_like_the_python_loop(ctrl, dt, duration, gains):
 def test_auto_picks_the_compiled_loop_only_where_it_applies():
     assert pid_run(0.05).meta["loop"] == "compiled"
     noisy = PlantConfig().replace(**{"sensors.velocity_noise": 0.01})
-    c = make_controller("pid", nominal_for(noisy), noisy.sim.ctrl_dt)
+    c = make_controller("pid", NominalModel.from_config(noisy), noisy.sim.ctrl_dt)
     assert simulate(c, get_scenario("sim"), noisy, duration=0.05).meta["loop"] == "python"
     with pytest.raises(ValueError, match="sensor"):
         simulate(c, get_scenario("sim"), noisy, duration=0.05, loop="compiled")
     cfg = PlantConfig()
-    r = simulate(NaNController(nominal_for(cfg), cfg.sim.ctrl_dt), get_scenario("sim"), cfg, duration=0.02)
+    r = simulate(NaNController(NominalModel.from_config(cfg), cfg.sim.ctrl_dt), get_scenario("sim"), cfg, duration=0.02)
     assert r.meta["loop"] == "python"
 
 
@@ -187,7 +188,7 @@ def test_a_plain_function_drives_the_plant_open_loop():
         seen.append(measurements.time)
         return np.array([2.0, 0.0, 0.0]) if t >= 0.1 else np.zeros(3)
 
-    ctrl = FunctionController(nominal_for(cfg), cfg.sim.ctrl_dt, command=command, name="open_loop")
+    ctrl = FunctionController(NominalModel.from_config(cfg), cfg.sim.ctrl_dt, command=command, name="open_loop")
     r = simulate(ctrl, get_scenario("exp"), cfg, duration=0.3)
     assert r.controller == "open_loop" and len(seen) == 31
     assert np.all(r.command[r.time >= 0.1 - 1e-12, 0] == 2.0)
