@@ -65,6 +65,20 @@ def load_model(path: str | Path = DEFAULT_MODEL) -> mujoco.MjModel:
     return model
 
 
+def callback_constants(model: mujoco.MjModel, cfg: PlantConfig) -> dict:
+    """What either hydraulics callback needs: per-actuator parameter rows (hydraulics.actuator_parameters),
+    qpos/dof addresses of the actuated joints, the physics step, the valve limit and the spool gain."""
+    dt = float(model.opt.timestep)
+    return {
+        "rows": hydraulics.actuator_parameters(cfg.hydraulics, cfg.leakage.enabled),
+        "qadr": [int(model.jnt_qposadr[model.joint(n).id]) for n in ACTUATED_JOINTS],
+        "vadr": [int(model.jnt_dofadr[model.joint(n).id]) for n in ACTUATED_JOINTS],
+        "dt": dt,
+        "limit": float(cfg.hydraulics.valve_limit),
+        "spool_gain": cfg.hydraulics.spool_gain(dt),
+    }
+
+
 def make_python_callback(model: mujoco.MjModel, cfg: PlantConfig):
     """The readable reference callback: pure floats, one actuator at a time.
 
@@ -74,12 +88,9 @@ def make_python_callback(model: mujoco.MjModel, cfg: PlantConfig):
     velocity update sees them (symplectic Euler on the pressure-velocity loop).
     A bare mj_forward (time not advanced) only rewrites the forces.
     """
-    rows = [tuple(float(v) for v in r) for r in hydraulics.actuator_parameters(cfg.hydraulics, cfg.leakage.enabled)]
-    qadr = [int(model.jnt_qposadr[model.joint(n).id]) for n in ACTUATED_JOINTS]
-    vadr = [int(model.jnt_dofadr[model.joint(n).id]) for n in ACTUATED_JOINTS]
-    dt = float(model.opt.timestep)
-    limit = float(cfg.hydraulics.valve_limit)
-    spool_gain = cfg.hydraulics.spool_gain(dt)
+    c = callback_constants(model, cfg)
+    rows = [tuple(float(v) for v in r) for r in c["rows"]]  # plain floats: the fastest to unpack per step
+    qadr, vadr, dt, limit, spool_gain = c["qadr"], c["vadr"], c["dt"], c["limit"], c["spool_gain"]
     step = hydraulics.step_chamber_pressures
     opening = hydraulics.valve_opening
 
@@ -233,16 +244,12 @@ class Plant:
         try:
             from . import native
 
-            m, cfg = self.model, self.config
-            rows = hydraulics.actuator_parameters(cfg.hydraulics, cfg.leakage.enabled)
-            qadr = [int(m.jnt_qposadr[m.joint(n).id]) for n in ACTUATED_JOINTS]
-            vadr = [int(m.jnt_dofadr[m.joint(n).id]) for n in ACTUATED_JOINTS]
-            limit = float(cfg.hydraulics.valve_limit)
-            spool_gain = cfg.hydraulics.spool_gain(float(m.opt.timestep))
+            m = self.model
+            c = callback_constants(m, self.config)
 
             def make(data):
-                return native.NativeHydraulics(m, data, rows, qadr, vadr, float(m.opt.timestep), limit,
-                                               spool_gain)
+                return native.NativeHydraulics(m, data, c["rows"], c["qadr"], c["vadr"], c["dt"], c["limit"],
+                                               c["spool_gain"])
 
             problem = native.self_check(m, self.data, self._callback, make)
             if problem:
