@@ -22,7 +22,7 @@ from .controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name,
 from .params import ConfigError, PlantConfig, load_config, read_toml, read_toml_section
 from .plant import DEFAULT_MODEL, ENGINES, ModelError, Plant
 from .scenarios import SCENARIOS, get_scenario, parse_payload_schedule
-from .simulator import RAD2DEG, RunResult, simulate
+from .simulator import RAD2DEG, ControllerError, RunResult, simulate
 from .nominal import NominalModel
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -154,10 +154,11 @@ class RunPlan:
     engine: str = "native"
 
 
-def _default_out(ctrl: str, scenario: str, payload_label: str, ctrl_dt: float) -> Path:
+def _default_out(ctrl: str, scenario: str, payload_label: str, ctrl_dt: float, preset: str | None = None) -> Path:
     safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in Path(canonical_name(ctrl).split(":")[-1]).name)
     rate = f"{ctrl_dt * 1e3:g}ms"
-    return RENDERS / f"{scenario}_{safe}_{payload_label}_{rate}"
+    suffix = f"_{preset}" if preset else ""  # a named preset gets its own folder, not the default's
+    return RENDERS / f"{scenario}_{safe}_{payload_label}_{rate}{suffix}"
 
 
 def _config_tables(path) -> dict:
@@ -200,6 +201,18 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
     names = list(PAPER_CONTROLLERS) if ctrl == "all" else [canonical_name(ctrl)]
     gains: dict[str, dict] = {}
     nominal = NominalModel.from_config(config)
+    for table_name, table in controller_tables.items():  # every table is checked, used or not
+        try:
+            cls = controller_class(table_name)
+        except ControllerLoadError:
+            raise UsageError(f"{args.config}: [controller.{table_name}]: unknown controller "
+                             f"(choose from: {', '.join(PAPER_CONTROLLERS)})") from None
+        if not isinstance(table, dict):
+            raise UsageError(f"{args.config}: [controller.{table_name}] must be a table")
+        try:
+            cls(nominal, config.sim.ctrl_dt, **table)
+        except (ValueError, TypeError) as exc:
+            raise UsageError(f"{args.config}: [controller.{table_name}]: {str(exc).splitlines()[0]}") from None
     for name in names:
         try:
             cls = controller_class(name)
@@ -220,24 +233,26 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
         except (ValueError, TypeError) as exc:
             raise UsageError(str(exc).splitlines()[0]) from None
     duration = args.duration if args.duration is not None else scenario.duration
-    out = Path(args.out) if args.out else _default_out(ctrl, args.scenario, payload_label, config.sim.ctrl_dt)
+    out = Path(args.out) if args.out else _default_out(ctrl, args.scenario, payload_label, config.sim.ctrl_dt,
+                                                       args.preset)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} exists and is not a folder")
     return RunPlan(names, config, args.scenario, duration, schedule, gains, args.preset, out, args.seed, model,
                    engine=args.engine)
 
 
-def _progress_bar(label: str, quiet: bool):
+def _progress_bar(label: str, quiet: bool, unit: str = "step"):
+    """A tqdm bar on stderr fed as ``update(done, total)``, and its closer (both no-ops when quiet)."""
     if quiet:
         return None, lambda: None
     from tqdm import tqdm
 
-    bar = tqdm(total=None, desc=label, unit="step", file=sys.stderr, mininterval=0.5, leave=False)
+    bar = tqdm(total=None, desc=label, unit=unit, file=sys.stderr, mininterval=0.5, leave=False)
 
     def update(done: int, total: int) -> None:
         if bar.total is None:
             bar.total = total
-        if done == total or done % 50 == 0:
+        if done == total or done % 10 == 0:
             bar.n = done
             bar.refresh()
 
@@ -330,9 +345,11 @@ def publish(args: argparse.Namespace, plan: RunPlan, results: dict[str, RunResul
     if args.video:
         from .video import render_video
 
+        update, close = _progress_bar("video", args.quiet, unit="frame")
         try:
             path = render_video(results, plan.out / "run.mp4", camera=args.camera, width=args.width,
-                                height=args.height, fps=args.fps, model_path=plan.model)
+                                height=args.height, fps=args.fps, model_path=plan.model, progress=update)
+            close()
             print(f"video: {path}")
         except (RuntimeError, ValueError, OSError) as exc:
             print(f"run.py: error: video: {str(exc).splitlines()[0]}", file=sys.stderr)
@@ -345,6 +362,14 @@ def publish(args: argparse.Namespace, plan: RunPlan, results: dict[str, RunResul
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except BrokenPipeError:  # e.g. `run.py ... | head`: stop quietly
+        sys.stderr.close()
+        return 0
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -354,8 +379,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"run.py: error: {exc}", file=sys.stderr)
         return 2
     try:
+        plan.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"run.py: error: cannot create the run folder {plan.out}: {exc.strerror}", file=sys.stderr)
+        return 2
+    try:
         results = execute(plan, quiet=args.quiet)
-    except ModelError as exc:
+    except (ModelError, ControllerError) as exc:
         print(f"run.py: error: {exc}", file=sys.stderr)
         return 2
     print(describe(plan, results))

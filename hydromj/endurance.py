@@ -106,18 +106,29 @@ def reference_period(scenario_name: str = "exp") -> float:
 
 
 def main(argv=None) -> int:
-    import argparse
+    import sys
 
-    from .controllers import PAPER_CONTROLLERS
+    from .cli import OneLineParser, UsageError, _payload, positive_float
+    from .controllers import PAPER_CONTROLLERS, ControllerLoadError, controller_class
 
-    parser = argparse.ArgumentParser(prog="endurance.py", description=(
-        "Run controllers for a long time on the Section 4.2 trajectory and report, period by period, "
-        "whether tracking error, chamber pressures, the linkage gap and adaptive states stay bounded."))
+    parser = OneLineParser(prog="endurance.py", description=(
+        "Run controllers for a long time on the Section 4.2 trajectory (period 10 s) and report, comparing the "
+        "last quarter of the periods with the second, whether tracking error, chamber pressures, the linkage gap "
+        "and adaptive states stay bounded. Use at least 600 s: in shorter runs the adaptive states are still "
+        "learning and read as growth."))
     parser.add_argument("--ctrl", nargs="+", default=list(PAPER_CONTROLLERS), help="controllers (default: all three)")
-    parser.add_argument("--duration", type=float, default=600.0, help="simulated seconds (default: 600)")
-    parser.add_argument("--payload", type=float, default=20.0, help="constant payload in N (default: 20)")
-    args = parser.parse_args(argv)
-    period = reference_period()
+    parser.add_argument("--duration", type=positive_float, default=600.0, help="simulated seconds (default: 600)")
+    parser.add_argument("--payload", type=_payload, default=20.0, help="constant payload in N (default: 20)")
+    try:
+        args = parser.parse_args(argv)
+        for name in args.ctrl:
+            controller_class(name)
+        period = reference_period()
+        if args.duration < 4 * period:
+            raise UsageError(f"--duration must cover at least 4 periods ({4 * period:.1f} s), got {args.duration:g}")
+    except (UsageError, ControllerLoadError) as exc:
+        print(f"endurance.py: error: {exc}", file=sys.stderr)
+        return 2
     status = 0
     print(f"{'controller':<10} {'periods':>7} {'RMS err 2nd q. [deg]':>28} {'RMS err last q. [deg]':>28} "
           f"{'P drift [bar]':>13} {'gap max [um]':>12}  verdict")

@@ -23,6 +23,7 @@ one they show the actual torques only (and the torque-error figure is left out).
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -247,7 +248,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         report = build_report(args.run_dirs, args.out)
     except (FileNotFoundError, ValueError, KeyError, OSError) as exc:
-        print(f"report.py: error: {exc}")
+        print(f"report.py: error: {exc}", file=sys.stderr)
         return 2
     print(f"wrote {report}")
     return 0

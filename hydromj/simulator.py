@@ -50,6 +50,10 @@ SERIES_FILE = "series.npz"
 METRICS_FILE = "metrics.json"
 
 
+class ControllerError(RuntimeError):
+    """A controller raised, or returned something other than three valve voltages (the message is one line)."""
+
+
 @dataclass
 class RunResult:
     """Time series of one run at the control instants, plus its metadata.
@@ -514,7 +518,15 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
             payload = new_payload
         meas = plant.measurements()
         ref: Reference = scenario.reference(t)
-        u = np.asarray(controller.step(t, ref, read(meas)), dtype=float)
+        try:
+            u = np.asarray(controller.step(t, ref, read(meas)), dtype=float)
+        except Exception as exc:  # a user's controller can fail in any way: name it, the time, the cause
+            first = str(exc).splitlines()[0] if str(exc) else ""
+            raise ControllerError(f"controller '{controller.name}' failed at t = {t:.4f} s: "
+                                  f"{type(exc).__name__}: {first}") from exc
+        if u.shape != (3,):
+            raise ControllerError(f"controller '{controller.name}' returned shape {u.shape} at t = {t:.4f} s; "
+                                  "step() must return three valve voltages")
         a_time[k] = t
         a_ref[k] = ref.position
         a_refv[k] = ref.velocity

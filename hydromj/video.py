@@ -223,12 +223,13 @@ def _as_runs(results) -> list[tuple[str, RunResult]]:
 def render_video(results: RunResult | Mapping[str, RunResult] | Sequence[RunResult], path: str | Path, *,
                  camera: str = DEFAULT_CAMERA, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
                  fps: float = DEFAULT_FPS, ghost: bool = True, shadows: bool = False,
-                 model_path: str | Path = DEFAULT_MODEL) -> Path:
+                 model_path: str | Path = DEFAULT_MODEL, progress=None) -> Path:
     """Write an mp4 of one run, or of several side by side (each panel ``width`` x ``height``).
 
     Frames are at :func:`frame_times` of the first run; every panel shows its
     arm at the logged position and, with ``ghost``, the reference as a
     translucent arm, labelled with the controller, the time and the error.
+    ``progress(done, total)`` is called after every frame.
     """
     runs = _as_runs(results)
     if not runs:
@@ -257,6 +258,8 @@ def render_video(results: RunResult | Mapping[str, RunResult] | Sequence[RunResu
                 label2 = f"t = {at[k]:5.2f} s   |e| = {err[0]:.1f} {err[1]:.1f} {err[2]:.1f} deg"
                 panels.append(renderer.render(q[k], qr[k] if ghost else None, name.upper(), label2))
             writer.add_image(np.concatenate(panels, axis=1))
+            if progress is not None:
+                progress(k + 1, len(times))
     return path
 
 

@@ -33,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 
 import mujoco  # noqa: E402
 
+from hydromj.cli import positive_float  # noqa: E402
 from hydromj.controllers import PAPER_CONTROLLERS, make_controller  # noqa: E402
 from hydromj.params import PlantConfig  # noqa: E402
 from hydromj.plant import ENGINES, MODELS_DIR, Plant, load_model  # noqa: E402
@@ -84,8 +85,8 @@ def machine() -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short paper-rate runs and fewer repeats (~20 s)")
-    ap.add_argument("--paper-duration", type=float, help="seconds simulated at the paper's rate (default 20, quick 2)")
-    ap.add_argument("--video-seconds", type=float, default=None,
+    ap.add_argument("--paper-duration", type=positive_float, help="seconds simulated at the paper's rate (default 20, quick 2)")
+    ap.add_argument("--video-seconds", type=positive_float, default=None,
                     help="seconds of the run rendered for the video overhead (default 2, quick 1)")
     args = ap.parse_args(argv)
     args.video_seconds = args.video_seconds or (1.0 if args.quick else 2.0)

@@ -176,3 +176,49 @@ def test_payload_from_config_file_applies_even_zero(tmp_path, capsys):
     cfg.write_text("[payload]\nschedule = [[5.0, 20.0]]\n")
     code, _, stderr = run_main(["--ctrl", "pid", "--config", str(cfg), "--out", str(tmp_path / "s"), "--quiet"], capsys)
     assert code == 2 and "start at time 0" in stderr and not (tmp_path / "s").exists()
+
+
+FAILING_CONTROLLERS = '''
+import numpy as np
+from hydromj.controllers import Controller
+
+class Raises(Controller):
+    name = "raises"
+    def step(self, t, reference, measurements):
+        raise KeyError("gain")
+
+class WrongShape(Controller):
+    name = "wrong_shape"
+    def step(self, t, reference, measurements):
+        return np.zeros(2)
+'''
+
+
+@pytest.mark.parametrize("cls, needle", [("Raises", "failed at t = 0.0000 s: KeyError"),
+                                         ("WrongShape", "returned shape (2,)")])
+def test_a_failing_user_controller_is_one_line_exit_2(tmp_path, capsys, cls, needle):
+    path = tmp_path / "bad.py"
+    path.write_text(FAILING_CONTROLLERS)
+    code, _, stderr = run_main(["--ctrl", f"{path}:{cls}", "--duration", "0.1", "--out", str(tmp_path / "r"),
+                                "--quiet"], capsys)
+    assert code == 2 and len(stderr.strip().splitlines()) == 1 and needle in stderr
+    assert not (tmp_path / "r" / "series.npz").exists()
+
+
+def test_every_controller_table_of_a_config_is_checked(tmp_path, capsys):
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text("[controller.bsmc]\nK2 = [1.0, 1.0, 1.0]\n")  # wrong case, and not the controller run
+    code, _, stderr = run_main(["--ctrl", "pid", "--config", str(cfg), "--out", str(tmp_path / "r"), "--quiet"],
+                               capsys)
+    assert code == 2 and "unknown parameter 'K2'" in stderr and not (tmp_path / "r").exists()
+    cfg.write_text("[controller.bsmcc]\nk2 = [1.0, 1.0, 1.0]\n")
+    code, _, stderr = run_main(["--ctrl", "pid", "--config", str(cfg), "--out", str(tmp_path / "r"), "--quiet"],
+                               capsys)
+    assert code == 2 and "unknown controller" in stderr
+
+
+def test_unwritable_run_folder_is_one_line_exit_2(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    code, _, stderr = run_main(["--ctrl", "pid", "--duration", "0.1", "--out", str(blocker / "sub"), "--quiet"], capsys)
+    assert code == 2 and len(stderr.strip().splitlines()) == 1 and "cannot create the run folder" in stderr

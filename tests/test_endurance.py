@@ -45,3 +45,13 @@ def test_growth_and_drift_are_caught(key, change, needle):
     stats[key] = change(stats[key])
     problems = endurance.boundedness_problems(stats)
     assert problems and any(needle in p for p in problems)
+
+
+@pytest.mark.parametrize("args, needle", [(["--ctrl", "foo"], "unknown controller"),
+                                          (["--duration", "-1"], "positive"),
+                                          (["--duration", "10"], "at least 4 periods"),
+                                          (["--payload", "-3"], "non-negative")])
+def test_bad_input_is_one_line_exit_2(capsys, args, needle):
+    assert endurance.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
