@@ -322,21 +322,22 @@ class NativeHydraulics:
         self.slot = _register(words)
         self._finalizer = weakref.finalize(self, _release, self.slot, self.key)
 
-    def install(self) -> None:
-        """Make sure this mjData's row is in the table and the native callback is MuJoCo's."""
+    def _ensure_registered(self) -> None:
+        """Write this mjData's row again if another registration evicted it."""
         if _TABLE[self.slot * ROW + W_KEY] != self.key:
             self.slot = _register(self._words)
             self._finalizer.detach()
             self._finalizer = weakref.finalize(self, _release, self.slot, self.key)
+
+    def install(self) -> None:
+        """Make sure this mjData's row is in the table and the native callback is MuJoCo's."""
+        self._ensure_registered()
         if mujoco.get_mjcb_control() is not self._pointer:  # setting costs ~1 us, asking 0.05
             mujoco.set_mjcb_control(self._pointer)
 
     def call(self, model: mujoco.MjModel) -> None:
         """Run the callback on this mjData now (what mj_forward would do to pressures and forces)."""
-        if _TABLE[self.slot * ROW + W_KEY] != self.key:
-            self.slot = _register(self._words)
-            self._finalizer.detach()
-            self._finalizer = weakref.finalize(self, _release, self.slot, self.key)
+        self._ensure_registered()
         self._pointer(model._address, self.key)
 
     def release(self) -> None:
