@@ -267,15 +267,20 @@ def test_valve_step_matches_an_independent_integration():
     """Open-loop valve step, light-linkage copy, no payload, no friction, leakage on, 1 s.
 
     Reference: solve_ivp (LSODA, tight tolerances) of eqs 1 and 3-7 with the
-    analytic M0, C0, G0, h, J and the chamber rates of eqs 5-7/48, from the
-    plant's reset state. |q_mj - q_ivp| <= 1 % of each joint's range of motion.
+    analytic M0, C0, G0, h, J and the chamber rates of eqs 5-7/48 written out here
+    (the paper's orifice law with plain square roots, branch chosen by the sign of
+    u; no drop comes near zero in this run, or the roots would turn NaN), from the
+    plant's reset state. |q_mj - q_ivp| <= 1 % of
+    each joint's range of motion.
     """
     plant = make_plant(light=1e-12, light_payload=True, **{"friction.enabled": False})
     cfg = plant.config
     nom = NominalModel.from_config(cfg)
     h = cfg.hydraulics
-    rows = hydraulics.actuator_parameters(h, cfg.leakage.enabled)
     a1, a2 = np.asarray(h.head_area), np.asarray(h.rod_area)
+    kq1, kq2 = np.asarray(h.flow_gain_head), np.asarray(h.flow_gain_rod)
+    v10, v20, leak = np.asarray(h.head_volume0), np.asarray(h.rod_volume0), np.asarray(h.leakage_coeff)
+    ps, pr, beta = h.supply_pressure, h.tank_pressure, h.bulk_modulus
     u = np.array([5.0, -5.0, 0.2])
     y0 = np.r_[plant.joint_positions, plant.joint_velocities, plant.head_pressures, plant.rod_pressures]
 
@@ -283,9 +288,12 @@ def test_valve_step_matches_an_independent_integration():
         q, qd, p1, p2 = y[:3], y[3:6], y[6:9], y[9:]
         jac = nom.actuator_jacobian(q)
         xa, xd = nom.actuator_positions(q), jac @ qd                                  # eq 3
-        dp1, dp2 = np.empty(3), np.empty(3)
-        for j in range(3):                                                            # eqs 5-7, 48
-            dp1[j], dp2[j], _, _ = hydraulics.chamber_rates(xa[j], xd[j], p1[j], p2[j], u[j], *rows[j, :11])
+        pos = u >= 0                                                                  # eq 7
+        q1 = kq1 * u * np.sqrt(np.where(pos, ps - p1, p1 - pr))
+        q2 = kq2 * u * np.sqrt(np.where(pos, p2 - pr, ps - p2))
+        ql = leak * (p1 - p2)                                                         # eq 48
+        dp1 = beta / (v10 + a1 * xa) * (-a1 * xd + q1 - ql)                           # eq 5
+        dp2 = beta / (v20 - a2 * xa) * (a2 * xd - q2 + ql)                            # eq 6
         tau = jac @ (a1 * p1 - a2 * p2)                                               # eq 4
         qdd = np.linalg.solve(nom.mass_matrix(q), tau - nom.coriolis_matrix(q, qd) @ qd - nom.gravity(q))  # eq 1
         return np.r_[qd, qdd, dp1, dp2]
