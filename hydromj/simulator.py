@@ -77,18 +77,22 @@ class RunResult:
     command: np.ndarray          # valve voltage the controller asked for (n, 3), V
     payload: np.ndarray          # (n,), N
     linkage_gap: np.ndarray | None = None  # (n,), m: rod end to its pin (NaN in runs saved without it)
+    valve_opening: np.ndarray | None = None  # (n, 3), V: spool openings of the step that ended at time[k]
+                                             # (the command after valve limit and spool lag; NaN if not saved)
     signals: dict[str, np.ndarray] = field(default_factory=dict)  # controller internals
     status: str = "ok"           # "ok" or "diverged"
     message: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
 
     SERIES = ("time", "reference", "reference_velocity", "position", "velocity", "head_pressure",
-              "rod_pressure", "actuator_force", "torque", "command", "payload", "linkage_gap")
+              "rod_pressure", "actuator_force", "torque", "command", "payload", "linkage_gap", "valve_opening")
     SCALAR_SERIES = ("time", "payload", "linkage_gap")
 
     def __post_init__(self):
         if self.linkage_gap is None:
             self.linkage_gap = np.full(len(self.time), np.nan)
+        if self.valve_opening is None:
+            self.valve_opening = np.full((len(self.time), 3), np.nan)
 
     @property
     def error(self) -> np.ndarray:
@@ -281,7 +285,7 @@ def _controller_step(kind, g, s, w, x, u, sig):
 @_jit.kernel
 def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, site_xpos, warn, idx, lim,
                   k0, k1, n, ctrl_dt, substeps, payload, ref_pos, ref_vel, ref_acc,
-                  o_time, o_pos, o_vel, o_p1, o_p2, o_cmd, o_load, o_gap, o_sig):
+                  o_time, o_pos, o_vel, o_p1, o_p2, o_cmd, o_load, o_gap, o_open, o_sig):
     """Control instants k0 <= k < k1 of the Python loop in :func:`simulate`, without Python.
 
     ``idx``: qpos and dof addresses of the joints (3 + 3), the two linkage sites, the
@@ -291,7 +295,7 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
     last instant, RUN_BAD_COMMAND or RUN_CHECK after logging and (for RUN_CHECK) stepping
     instant k - 1, where Python takes over.
     """
-    ud_head, ud_rod, ud_valve, ud_last = idx[8], idx[9], idx[10], idx[11]
+    ud_head, ud_rod, ud_valve, ud_last, ud_spool = idx[8], idx[9], idx[10], idx[11], idx[15]
     relief, vmax, gap2 = lim[0], lim[1], lim[2]
     nsig = sig.shape[0]
     for k in range(k0, k1):
@@ -322,6 +326,7 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
             o_p1[k, j] = x[6 + j]
             o_p2[k, j] = x[9 + j]
             o_cmd[k, j] = u[j]
+            o_open[k, j] = ud[ud_spool + j]  # Plant.valve_openings after the pending update
         for i in range(nsig):
             o_sig[k, i] = sig[i]
         for j in range(3):
@@ -413,7 +418,7 @@ class _CompiledRun:
         self.idx = np.array([*[int(i) for i in plant._jq], *[int(i) for i in plant._jv],
                              int(plant._rod_end), int(plant._rod_anchor),
                              _plant.UD_HEAD.start, _plant.UD_ROD.start, _plant.UD_VALVE.start, _plant.UD_LAST_TIME,
-                             *watched], dtype=np.int64)
+                             *watched, _plant.UD_SPOOL.start], dtype=np.int64)
         self.lim = np.array([plant.config.hydraulics.relief_pressure, VELOCITY_LIMIT,
                              (GAP_LIMIT * (1.0 - 1e-9)) ** 2])
         self.plant = plant
@@ -429,7 +434,7 @@ class _CompiledRun:
         return _run_instants(self.kind, *self.arrays, self.model, self.data, self.time, *self.views, self.idx,
                              self.lim, k0, k1, n, ctrl_dt, substeps, float(payload), *ref,
                              a["time"], a["position"], a["velocity"], a["head_pressure"], a["rod_pressure"],
-                             a["command"], a["payload"], a["linkage_gap"], sig_log)
+                             a["command"], a["payload"], a["linkage_gap"], a["valve_opening"], sig_log)
 
 
 def _payload_change_instants(schedule, n: int, ctrl_dt: float) -> list[int]:
@@ -507,7 +512,7 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
     a = log.arrays
     a_time, a_ref, a_refv, a_pos, a_vel = a["time"], a["reference"], a["reference_velocity"], a["position"], a["velocity"]
     a_p1, a_p2, a_cmd, a_load = a["head_pressure"], a["rod_pressure"], a["command"], a["payload"]
-    a_gap = a["linkage_gap"]
+    a_gap, a_open = a["linkage_gap"], a["valve_opening"]
     watch = _StateWatch(plant)
     read = sensors.read
     for k in range(n):
@@ -537,6 +542,7 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
         a_cmd[k] = u
         a_load[k] = payload
         a_gap[k] = plant.linkage_gap
+        a_open[k] = plant.valve_openings
         log.record_signals(controller.signals())
         log.k += 1
         if progress is not None:

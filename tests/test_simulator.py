@@ -197,3 +197,16 @@ def test_a_plain_function_drives_the_plant_open_loop():
     assert 0.05 < r.velocity[-1, 0] < 0.08 and np.all(np.abs(r.position[-1, 1:] - r.position[0, 1:]) < 0.05)
     for series in (r.position, r.velocity, r.head_pressure, r.rod_pressure, r.actuator_force, r.command):
         assert series.shape == (31, 3)
+
+
+@pytest.mark.parametrize("loop", ["python", "compiled"])
+def test_valve_openings_are_logged_after_the_limit(loop):
+    """`command` is what the controller asked for; `valve_opening` is what the valve did with it."""
+    cfg = PlantConfig().replace(**{"hydraulics.valve_limit": 4.0})
+    ctrl = make_controller("pid", NominalModel.from_config(cfg), cfg.sim.ctrl_dt)
+    r = simulate(ctrl, get_scenario("sim"), cfg, duration=1.0, loop=loop)
+    assert r.meta["loop"] == loop
+    assert np.abs(r.command).max() > 4.0           # PID asks for more than the valve gives
+    assert np.abs(r.valve_opening[1:]).max() <= 4.0
+    # with an ideal spool the opening is the previous instant's command, clipped
+    np.testing.assert_array_equal(r.valve_opening[1:], np.clip(r.command[:-1], -4.0, 4.0))
