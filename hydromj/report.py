@@ -11,6 +11,8 @@ file                   content                                     paper
 =====================  ==========================================  ==============
 joint_responses.png    reference and measured joint angles         Fig. 4
 joint_errors.png       tracking error q - q_d                      Fig. 5
+joint_errors_zoom.png  the same without runs whose error is 10x      Fig. 5
+                       the best's (only drawn when some are, e.g. PID)
 torque_responses.png   desired (signal ``torque_desired``) and     Fig. 6
                        actual joint torques
 torque_errors.png      desired - actual torque                     Fig. 7
@@ -37,6 +39,7 @@ PALETTE = ["tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:cyan"]
 FIGURES = {
     "joint_responses": "Joint responses (Fig. 4)",
     "joint_errors": "Joint errors (Fig. 5)",
+    "joint_errors_zoom": "Joint errors without the runs that dwarf the others (Fig. 5, zoomed)",
     "torque_responses": "Torque responses (Fig. 6)",
     "torque_errors": "Torque errors (Fig. 7)",
     "control_signals": "Control signals (Fig. 8)",
@@ -117,6 +120,26 @@ def plot_joint_errors(runs, labels, colors, path: Path) -> Path:
     return _save(fig, path)
 
 
+def dwarfing_runs(runs, factor: float = 10.0) -> list[int]:
+    """Indices of runs whose worst-joint RMS error is over ``factor`` times the best run's (e.g. PID)."""
+    worst = [max(r.metrics()["rms_error_deg"]) if len(r.time) else np.inf for r in runs]
+    best = min(worst)
+    return [i for i, w in enumerate(worst) if best > 0 and w > factor * best]
+
+
+def plot_joint_errors_zoom(runs, labels, colors, path: Path) -> Path | None:
+    """The error figure again without the runs that dwarf the others; None when none do."""
+    drop = set(dwarfing_runs(runs))
+    if not drop or len(drop) == len(runs):
+        return None
+    keep = [i for i in range(len(runs)) if i not in drop]
+    fig, axes = _figure(FIGURES["joint_errors_zoom"], "error [deg]")
+    for j, ax in enumerate(axes):
+        for i in keep:
+            ax.plot(runs[i].time, runs[i].error[:, j] * RAD2DEG, color=colors[i], lw=1.0, label=labels[i])
+    return _save(fig, path)
+
+
 def _desired(r: RunResult) -> np.ndarray | None:
     d = r.signals.get(DESIRED_TORQUE)
     return d if d is not None and np.shape(d) == np.shape(r.torque) else None
@@ -155,6 +178,7 @@ def plot_control_signals(runs, labels, colors, path: Path) -> Path:
 PLOTS = {
     "joint_responses": plot_joint_responses,
     "joint_errors": plot_joint_errors,
+    "joint_errors_zoom": plot_joint_errors_zoom,
     "torque_responses": plot_torque_responses,
     "torque_errors": plot_torque_errors,
     "control_signals": plot_control_signals,

@@ -61,6 +61,8 @@ def test_report_from_saved_runs_alone(saved, tmp_path, monkeypatch):
     assert md == out / "report.md"
     text = md.read_text()
     for key in report.FIGURES:
+        if key == "joint_errors_zoom":  # drawn only when one run dwarfs the others (tested below)
+            continue
         png = out / f"{key}.png"
         assert png.is_file() and png.stat().st_size > 5000, key
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -100,3 +102,14 @@ def test_run_py_outputs_after_the_run(tmp_path, capsys):
                  "--camera", "nope"]) == 2
     assert "unknown camera" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_zoomed_error_figure_leaves_out_the_runs_that_dwarf_the_others(tmp_path):
+    runs = [synthetic("pid", 0.5, False), synthetic("bsmc", 0.01, True), synthetic("absmc", 0.012, True)]
+    assert report.dwarfing_runs(runs) == [0]  # the PID-like run is 50 times the best
+    path = report.plot_joint_errors_zoom(runs, ["pid", "bsmc", "absmc"], ["b", "g", "r"], tmp_path / "z.png")
+    assert path is not None and path.is_file() and path.stat().st_size > 5000
+    # comparable runs only: nothing to zoom
+    assert report.dwarfing_runs(runs[1:]) == []
+    assert report.plot_joint_errors_zoom(runs[1:], ["bsmc", "absmc"], ["g", "r"], tmp_path / "y.png") is None
+    assert not (tmp_path / "y.png").exists()
