@@ -86,7 +86,7 @@ def boundedness_problems(stats: dict[str, np.ndarray], growth: float = 1.5, pres
 
 
 def run(controller: str, duration: float = 600.0, payload: float = 20.0, ctrl_dt: float = 0.01,
-        seed: int = 0) -> RunResult:
+        seed: int = 0, progress=None) -> RunResult:
     """A long run of ``controller`` on the Section 4.2 trajectory (period 10 s) with a constant payload."""
     from .controllers import make_controller
     from .params import PlantConfig
@@ -96,7 +96,7 @@ def run(controller: str, duration: float = 600.0, payload: float = 20.0, ctrl_dt
     cfg = PlantConfig().replace(**{"sim.ctrl_dt": ctrl_dt})
     ctrl = make_controller(controller, NominalModel.from_config(cfg), ctrl_dt)
     return simulate(ctrl, get_scenario("exp"), cfg, duration=duration, payload_schedule=((0.0, payload),),
-                    seed=seed)
+                    seed=seed, progress=progress)
 
 
 def reference_period(scenario_name: str = "exp") -> float:
@@ -108,7 +108,7 @@ def reference_period(scenario_name: str = "exp") -> float:
 def main(argv=None) -> int:
     import sys
 
-    from .cli import OneLineParser, UsageError, _payload, positive_float
+    from .cli import OneLineParser, UsageError, _payload, _progress_bar, positive_float
     from .controllers import PAPER_CONTROLLERS, ControllerLoadError, controller_class
 
     parser = OneLineParser(prog="endurance.py", description=(
@@ -119,6 +119,7 @@ def main(argv=None) -> int:
     parser.add_argument("--ctrl", nargs="+", default=list(PAPER_CONTROLLERS), help="controllers (default: all three)")
     parser.add_argument("--duration", type=positive_float, default=600.0, help="simulated seconds (default: 600)")
     parser.add_argument("--payload", type=_payload, default=20.0, help="constant payload in N (default: 20)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     try:
         args = parser.parse_args(argv)
         for name in args.ctrl:
@@ -133,7 +134,11 @@ def main(argv=None) -> int:
     print(f"{'controller':<10} {'periods':>7} {'RMS err 2nd q. [deg]':>28} {'RMS err last q. [deg]':>28} "
           f"{'P drift [bar]':>13} {'gap max [um]':>12}  verdict")
     for name in args.ctrl:
-        result = run(name, args.duration, args.payload)
+        update, close = _progress_bar(name, args.quiet)
+        try:
+            result = run(name, args.duration, args.payload, progress=update)
+        finally:
+            close()
         if result.status != "ok":
             print(f"{name:<10} diverged: {result.message}")
             status = 1
