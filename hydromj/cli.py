@@ -40,47 +40,34 @@ class OneLineParser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+def _number(text: str, cast, minimum, strict: bool, what: str, rule: str):
+    """Parse ``text`` with ``cast`` and check it is finite and above (``strict``) or at ``minimum``."""
+    try:
+        value = cast(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not {what}") from None
+    if not (math.isfinite(value) and (value > minimum if strict else value >= minimum)):
+        raise argparse.ArgumentTypeError(f"must be {rule}, got {text}")
+    return value
+
+
 def positive_float(text: str) -> float:
     """argparse type: a positive finite number."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
-    return value
+    return _number(text, float, 0.0, True, "a number", "a positive finite number")
 
 
 def positive_int(text: str) -> int:
     """argparse type: a whole number of at least 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
-    return value
+    return _number(text, int, 0, True, "a whole number", "positive")
 
 
 def nonneg_int(text: str) -> int:
     """argparse type: a whole number of at least 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must not be negative, got {text}")
-    return value
+    return _number(text, int, 0, False, "a whole number", "non-negative")
 
 
 def _payload(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number of newtons") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"must be a finite, non-negative weight in newtons, got {text}")
-    return value
+    return _number(text, float, 0.0, False, "a number of newtons", "a finite, non-negative weight in newtons")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -284,9 +284,8 @@ class NominalModel:
                                     bool(sign[j] >= 0)) for j in range(3)])
 
     def actuator_forces(self, p_head: np.ndarray, p_rod: np.ndarray) -> np.ndarray:
-        """x3 = A1 P1 - A2 P2."""
-        h = self.hydraulics
-        return np.asarray(h.head_area) * p_head - np.asarray(h.rod_area) * p_rod
+        """x3 = A1 P1 - A2 P2 (:func:`hydromj.hydraulics.actuator_forces` with the nominal areas)."""
+        return _hydraulics.actuator_forces(p_head, p_rod, self.hydraulics)
 
     def joint_torques(self, q: np.ndarray, p_head: np.ndarray, p_rod: np.ndarray) -> np.ndarray:
         """tau = J(q) (A1 P1 - A2 P2), eq 4."""
@@ -311,3 +310,9 @@ def hydraulic_natural_frequencies(nominal: NominalModel, q: np.ndarray) -> np.nd
     inv_mass = jac @ np.linalg.solve(nominal.mass_matrix(q), jac.T)
     k = _hydraulics.hydraulic_stiffness(nominal.actuator_positions(q), nominal.hydraulics)
     return np.sqrt(k * np.diag(inv_mass))
+
+
+def natural_frequency_range(nominal: NominalModel, poses) -> np.ndarray:
+    """(3, 2): min and max of :func:`hydraulic_natural_frequencies` (Hz) per actuator over ``poses`` (n, 3)."""
+    w = np.array([hydraulic_natural_frequencies(nominal, q) for q in np.asarray(poses, dtype=float)])
+    return np.stack([w.min(axis=0), w.max(axis=0)], axis=1) / (2 * math.pi)

@@ -28,14 +28,14 @@ from __future__ import annotations
 import contextlib
 import math
 from pathlib import Path
-from typing import Iterator, Mapping, Sequence
+from typing import Iterator, Sequence
 
 import mujoco
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .simulator import RunResult
+from .simulator import RunResult, named_runs
 from .video import ARM_MODEL, GHOST_RGBA, Replay, run_config
 
 TIMELINE = "sim_time"
@@ -66,11 +66,7 @@ REFERENCE_COLOR = (90, 90, 90)
 # ---------------------------------------------------------------------- helpers
 
 def _as_runs(results) -> dict[str, RunResult]:
-    if isinstance(results, RunResult):
-        return {results.controller: results}
-    if isinstance(results, Mapping):
-        return dict(results)
-    return {r.controller: r for r in results}
+    return dict(named_runs(results))
 
 
 def _color(name: str, index: int) -> tuple[int, int, int]:

@@ -23,7 +23,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import mujoco
 import numpy as np
@@ -140,6 +140,15 @@ class RunResult:
                    message=doc["message"], meta=doc["meta"], **arrays)
 
 
+def named_runs(results) -> list[tuple[str, RunResult]]:
+    """(name, run) pairs from one RunResult, a mapping of them, or a sequence (named by controller)."""
+    if isinstance(results, RunResult):
+        return [(results.controller, results)]
+    if isinstance(results, Mapping):
+        return list(results.items())
+    return [(r.controller, r) for r in results]
+
+
 class _Log:
     """Preallocated per-instant arrays."""
 
@@ -149,11 +158,6 @@ class _Log:
         self.arrays = {name: np.full((n,) if name in RunResult.SCALAR_SERIES else (n, 3), np.nan)
                        for name in RunResult.SERIES}
         self.signals: dict[str, np.ndarray] = {}
-
-    def record(self, **values) -> None:
-        k = self.k
-        for name, v in values.items():
-            self.arrays[name][k] = v
 
     def record_signals(self, signals: dict[str, np.ndarray]) -> None:
         for name, v in signals.items():

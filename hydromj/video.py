@@ -30,7 +30,7 @@ import numpy as np
 from .params import PlantConfig, config_from_dict
 from .nominal import linkage_coordinates
 from .plant import DEFAULT_MODEL, JOINTS, MODELS_DIR, load_model
-from .simulator import RunResult
+from .simulator import RunResult, named_runs
 
 #: The arm without floor, light or cameras (what the Rerun recording shows).
 ARM_MODEL = MODELS_DIR / "hydro3dof.xml"
@@ -212,14 +212,6 @@ def _ensure_ffmpeg():
     return mediapy
 
 
-def _as_runs(results) -> list[tuple[str, RunResult]]:
-    if isinstance(results, RunResult):
-        return [(results.controller, results)]
-    if isinstance(results, Mapping):
-        return list(results.items())
-    return [(r.controller, r) for r in results]
-
-
 def render_video(results: RunResult | Mapping[str, RunResult] | Sequence[RunResult], path: str | Path, *,
                  camera: str = DEFAULT_CAMERA, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
                  fps: float = DEFAULT_FPS, ghost: bool = True, shadows: bool = False,
@@ -231,7 +223,7 @@ def render_video(results: RunResult | Mapping[str, RunResult] | Sequence[RunResu
     translucent arm, labelled with the controller, the time and the error.
     ``progress(done, total)`` is called after every frame.
     """
-    runs = _as_runs(results)
+    runs = named_runs(results)
     if not runs:
         raise ValueError("no run to render")
     if width <= 0 or height <= 0 or width % 2 or height % 2:
