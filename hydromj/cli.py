@@ -271,16 +271,33 @@ def execute(plan: RunPlan, quiet: bool = False) -> dict[str, RunResult]:
     return results
 
 
+def _cell(value: float, width: int, digits: int) -> str:
+    """A right-aligned number that never runs into its neighbour (wide values switch to %g)."""
+    if value != value:  # NaN: a figure that does not apply (e.g. after 1 s in a shorter run)
+        text = "n/a"
+    else:
+        text = f"{value:.{digits}f}"
+        if len(text) >= width:
+            text = f"{value:.3g}"
+    return " " + text.rjust(width - 1)
+
+
 def format_table(results: dict[str, RunResult]) -> str:
-    """Per-joint comparison table in degrees and volts."""
-    head = f"{'controller':<12}{'joint':>6}{'RMS err [deg]':>15}{'max|err| >1s [deg]':>20}{'RMS u [V]':>11}{'peak u [V]':>12}"
+    """Per-joint comparison table: the after-1 s RMS error (the headline), whole-run RMS, max after 1 s,
+    chatter (command increment RMS, fraction of sign reversals) and command RMS and peak."""
+    cols = [("RMS>1s [deg]", "rms_error_after_1s_deg", 4), ("RMS all [deg]", "rms_error_deg", 4),
+            ("max>1s [deg]", "max_error_after_1s_deg", 4), ("dU rms [V]", "command_increment_rms_V", 4),
+            ("dU rev", "command_reversal_fraction", 2), ("dTq [N m]", "torque_increment_rms_Nm", 3),
+            ("RMS u [V]", "rms_command_V", 3), ("peak u [V]", "peak_command_V", 3)]
+    widths = [max(len(h) + 2, 10) for h, _, _ in cols]
+    head = f"{'controller':<12}{'joint':>6}" + "".join(h.rjust(w) for (h, _, _), w in zip(cols, widths))
     lines = [head, "-" * len(head)]
     for name, r in results.items():
         m = r.metrics()
         for j in range(3):
-            lines.append(f"{name if j == 0 else '':<12}{j + 1:>6}{m['rms_error_deg'][j]:>15.4f}"
-                         f"{m['max_error_after_1s_deg'][j]:>20.4f}{m['rms_command_V'][j]:>11.3f}"
-                         f"{m['peak_command_V'][j]:>12.3f}")
+            row = f"{name if j == 0 else '':<12}{j + 1:>6}"
+            row += "".join(_cell(m[key][j], w, d) for (_, key, d), w in zip(cols, widths))
+            lines.append(row)
     return "\n".join(lines)
 
 
@@ -380,7 +397,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
     status = 0
     for name, r in results.items():
         if r.status != "ok":
-            print(f"{name}: diverged: {r.message} (kept {len(r.time)} logged samples)", file=sys.stderr)
+            print(f"{name}: {r.status}: {r.message} (kept {len(r.time)} logged samples)", file=sys.stderr)
             status = 1
     print(f"saved to {plan.out}")
     status = max(status, publish(args, plan, results))

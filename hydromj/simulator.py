@@ -35,6 +35,7 @@ from .controllers import bsmc as _bsmc
 from .controllers import pid as _pid
 from .controllers.base import Controller, compiled_kernel
 from .measurements import Reference
+from .metrics import TRACKING_LOST_DEG, run_metrics, status_for
 from .nominal import cylinder_jacobian
 from .params import PlantConfig, to_dict
 from .plant import Plant
@@ -80,7 +81,7 @@ class RunResult:
     valve_opening: np.ndarray | None = None  # (n, 3), V: spool openings of the step that ended at time[k]
                                              # (the command after valve limit and spool lag; NaN if not saved)
     signals: dict[str, np.ndarray] = field(default_factory=dict)  # controller internals
-    status: str = "ok"           # "ok" or "diverged"
+    status: str = "ok"           # "ok", "tracking lost" or "diverged" (hydromj.metrics)
     message: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
 
@@ -100,19 +101,10 @@ class RunResult:
         return self.position - self.reference
 
     def metrics(self) -> dict[str, Any]:
-        """Per-joint RMS error and max |error| after the first second (deg), RMS and peak command (V)."""
-        e = self.error * RAD2DEG
-        late = self.time >= 1.0
-        if not late.any():
-            late = np.ones_like(self.time, dtype=bool)
-        cmd = self.command
-        return {
-            "rms_error_deg": np.sqrt(np.mean(e**2, axis=0)).tolist(),
-            "max_error_after_1s_deg": np.max(np.abs(e[late]), axis=0).tolist(),
-            "rms_command_V": np.sqrt(np.mean(cmd**2, axis=0)).tolist(),
-            "peak_command_V": np.max(np.abs(cmd), axis=0).tolist(),
-            "duration_s": float(self.time[-1]) if len(self.time) else 0.0,
-        }
+        """Per-joint figures of :mod:`hydromj.metrics`: RMS error after the first second (the headline),
+        whole-run RMS, max |error| after 1 s (deg), chatter (command and torque increments, sign
+        reversals) and command RMS and peaks (V)."""
+        return run_metrics(self.time, self.error, self.command, self.torque)
 
     # ------------------------------------------------------------------ persistence
 
@@ -643,5 +635,13 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
             "preset": getattr(controller, "preset", None), "engine": plant.engine,
             "loop": "python" if why_python else "compiled",
             "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config)}
-    return RunResult(controller.name, scenario.name, signals=signals, status=status, message=message,
-                     meta=meta, **arrays)
+    result = RunResult(controller.name, scenario.name, signals=signals, status=status, message=message,
+                       meta=meta, **arrays)
+    lost = status_for(status, result.metrics())
+    if lost != status:
+        worst = result.metrics()["max_error_after_1s_deg"]
+        j = int(np.nanargmax(worst))
+        result.status = lost
+        result.message = (f"tracking lost: max error after 1 s {worst[j]:.1f} deg on joint {j + 1} "
+                          f"(threshold {TRACKING_LOST_DEG:g} deg)")
+    return result

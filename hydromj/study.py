@@ -73,13 +73,13 @@ from typing import Any, Callable, Iterable, get_type_hints
 
 import numpy as np
 
+from .metrics import JOINT_METRICS
 from .nominal import NominalModel
 from .params import (ConfigError, PlantConfig, apply_overrides, config_from_dict, load_config, read_toml,
                      read_toml_section, to_dict)
 
 #: Bump when the meaning of a case's inputs changes (it is part of every case id).
 CASE_FORMAT = 1
-JOINT_METRICS = ("rms_error_deg", "max_error_after_1s_deg", "rms_command_V", "peak_command_V")
 #: Columns that differ between identical runs (timing, placement): left out of determinism checks.
 NONDETERMINISTIC_COLUMNS = ("wall_s", "worker")
 STUDY_KEYS = {"name", "controllers", "scenario", "duration", "ctrl_dt", "preset", "seed", "config", "plant",
@@ -783,7 +783,7 @@ def pending(cases: list[Case], out: Path, retry_errors: bool = False,
 
 
 def worst_joint_rms(row: dict[str, Any]) -> float:
-    return max(row[f"rms_error_deg_j{j}"] for j in (1, 2, 3))
+    return max(row[f"rms_error_after_1s_deg_j{j}"] for j in (1, 2, 3))
 
 
 def _fmt(value: Any) -> str:
@@ -793,7 +793,7 @@ def _fmt(value: Any) -> str:
 
 
 def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
-    """A markdown robustness table: worst-joint RMS error [deg] per case ("div"/"err" when it failed).
+    """A markdown robustness table: worst-joint RMS error after 1 s [deg] per case ("div"/"lost"/"err" when it failed).
 
     With exactly two grid keys (and no Monte Carlo) it is one pivot per
     controller, the first key down and the second across; otherwise one line per case.
@@ -801,11 +801,11 @@ def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
     def cell(r):
         if r["status"] == "ok":
             return f"{worst_joint_rms(r):.3f}"
-        return "div" if r["status"] == "diverged" else "err"
+        return {"diverged": "div", "tracking lost": "lost"}.get(r["status"], "err")
 
     lines = [f"Study `{study.name}`: scenario {study.scenario}, {study.duration:g} s per run, control every "
-             f"{study.base.sim.ctrl_dt * 1e3:g} ms; cell = worst joint's RMS tracking error [deg] "
-             f"(div = diverged, err = failed).", ""]
+             f"{study.base.sim.ctrl_dt * 1e3:g} ms; cell = worst joint's RMS tracking error after the "
+             f"first second [deg] (div = diverged, lost = tracking lost, err = failed).", ""]
     keys = list(study.grid)
     if len(keys) == 2 and not study.montecarlo:
         k1, k2 = keys
@@ -822,11 +822,11 @@ def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
             lines.append("")
         return "\n".join(lines)
     varied = study.varied_keys
-    head = ["controller"] + varied + ["status", "RMS err j1", "j2", "j3"]
+    head = ["controller"] + varied + ["status", "RMS err >1s j1", "j2", "j3"]
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "---|" * len(head))
     for r in rows:
-        rms = [f"{r[f'rms_error_deg_j{j}']:.3f}" for j in (1, 2, 3)]
+        rms = [f"{r[f'rms_error_after_1s_deg_j{j}']:.3f}" for j in (1, 2, 3)]
         lines.append("| " + " | ".join([r["controller"]] + [_fmt(r.get(k, "")) for k in varied]
                                        + [r["status"]] + rms) + " |")
     return "\n".join(lines) + "\n"
@@ -864,7 +864,7 @@ def plot_summary(study: Study, rows: list[dict[str, Any]], path: Path) -> Path:
         for col in range(ncol):
             for j in range(3):
                 ax = axes[j, col]
-                metric = f"rms_error_deg_j{j + 1}"
+                metric = f"rms_error_after_1s_deg_j{j + 1}"
                 if not numeric:
                     ax.bar([ci], [np.mean([r[metric] for r in ok]) if ok else np.nan], color=color,
                            label=label if j == 0 else None)

@@ -69,7 +69,7 @@ def test_run_saves_series_and_metrics_and_prints_table(tmp_path, capsys):
     code, stdout, _ = run_main(["--ctrl", "pid", "--payload", "20", "--duration", "0.5", "--out", str(out),
                                 "--quiet"], capsys)
     assert code == 0
-    assert "RMS err [deg]" in stdout and "pid" in stdout
+    assert "RMS>1s [deg]" in stdout and "RMS all [deg]" in stdout and "pid" in stdout
     result = RunResult.load(out)
     assert result.controller == "pid"
     assert len(result.time) == 51

@@ -1,0 +1,96 @@
+"""How a run is judged: tracking after the start-up transient, whole-run tracking, effort and chatter.
+
+A run starts at rest while the reference already moves, so the first second is
+a start-up transient that dominates whole-run figures for the sliding-mode
+controllers. The headline is the RMS error after the first second; the
+whole-run RMS stands beside it. Chatter is measured on the sampled command and
+the sampled actuator torque, step to step:
+
+- ``command_increment_rms_V``: RMS of u[k+1] - u[k] (V), after the first second;
+- ``command_reversal_fraction``: the fraction of steps on which that increment
+  reverses sign (a smooth command reverses rarely; a chattering one on most steps);
+- ``torque_increment_rms_Nm``: RMS of tau[k+1] - tau[k] of the actuator torque (N m).
+
+A run whose error after the first second exceeds :data:`TRACKING_LOST_DEG` on
+any joint is ``tracking lost`` (``status_for``): above the worst error of the
+paper's PID on an unlimited valve (about 25 deg), so no controller that still
+follows the reference is called lost.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["TRANSIENT_S", "TRACKING_LOST_DEG", "JOINT_METRICS", "run_metrics", "status_for", "increments"]
+
+RAD2DEG = 180.0 / math.pi
+#: The start-up transient excluded from the headline figures (s).
+TRANSIENT_S = 1.0
+#: Max |error| after the first second (deg) above which a run has lost tracking.
+TRACKING_LOST_DEG = 30.0
+#: Per-joint metrics (each a list of three), in the order tables show them; the first is the headline.
+JOINT_METRICS = ("rms_error_after_1s_deg", "rms_error_deg", "max_error_after_1s_deg",
+                 "command_increment_rms_V", "command_reversal_fraction", "torque_increment_rms_Nm",
+                 "rms_command_V", "peak_command_V", "peak_command_after_1s_V")
+#: Run statuses: ok, numerically or physically diverged, or followed the reference no more.
+STATUSES = ("ok", "tracking lost", "diverged")
+
+
+def increments(values: np.ndarray) -> np.ndarray:
+    """Step-to-step changes of an (n, 3) series: (n - 1, 3)."""
+    return np.diff(values, axis=0)
+
+
+def _rms(a: np.ndarray) -> list[float]:
+    if len(a) == 0:
+        return [math.nan] * 3
+    return np.sqrt(np.mean(a**2, axis=0)).tolist()
+
+
+def _reversal_fraction(du: np.ndarray) -> list[float]:
+    if len(du) < 2:
+        return [math.nan] * 3
+    a, b = du[1:], du[:-1]
+    reversed_ = (a * b) < 0.0
+    return np.mean(reversed_, axis=0).tolist()
+
+
+def run_metrics(time: np.ndarray, error: np.ndarray, command: np.ndarray, torque: np.ndarray) -> dict:
+    """The per-joint metrics of :data:`JOINT_METRICS` plus ``duration_s`` and ``after_1s`` (bool).
+
+    ``error`` is q - q_d in rad (n, 3), ``command`` in V, ``torque`` in N m, all at the control
+    instants ``time``. When the run is shorter than the transient, the "after 1 s" figures are NaN
+    and ``after_1s`` is false (tables print them as n/a, never as whole-run values).
+    """
+    e = np.asarray(error) * RAD2DEG
+    late = np.asarray(time) >= TRANSIENT_S
+    after = bool(late.sum() >= 2)
+    cmd, tq = np.asarray(command), np.asarray(torque)
+    nan3 = [math.nan] * 3
+    du = increments(cmd[late]) if after else np.zeros((0, 3))
+    dtq = increments(tq[late]) if after else np.zeros((0, 3))
+    return {
+        "rms_error_after_1s_deg": _rms(e[late]) if after else nan3,
+        "rms_error_deg": _rms(e),
+        "max_error_after_1s_deg": np.max(np.abs(e[late]), axis=0).tolist() if after else nan3,
+        "command_increment_rms_V": _rms(du) if after else nan3,
+        "command_reversal_fraction": _reversal_fraction(du) if after else nan3,
+        "torque_increment_rms_Nm": _rms(dtq) if after else nan3,
+        "rms_command_V": _rms(cmd),
+        "peak_command_V": np.max(np.abs(cmd), axis=0).tolist() if len(cmd) else nan3,
+        "peak_command_after_1s_V": np.max(np.abs(cmd[late]), axis=0).tolist() if after else nan3,
+        "duration_s": float(time[-1]) if len(time) else 0.0,
+        "after_1s": after,
+    }
+
+
+def status_for(status: str, metrics: dict) -> str:
+    """``tracking lost`` for an otherwise ok run whose max error after 1 s exceeds the threshold."""
+    if status != "ok":
+        return status
+    worst = metrics["max_error_after_1s_deg"]
+    if any(math.isfinite(v) and v > TRACKING_LOST_DEG for v in worst):
+        return "tracking lost"
+    return status
