@@ -26,9 +26,16 @@ class ConfigError(ValueError):
     """A configuration value that cannot be used; the message is one line."""
 
 
-def _check(kind: str):
-    """Field metadata: the sign/range rule a value must satisfy."""
-    return {"check": kind}
+#: The lightest barrel or piston (kg) the plant accepts (see ArmParams).
+MIN_LINKAGE_MASS = 1e-6
+#: The longest physics step (s) the plant accepts: the explicit pressure integration needs
+#: omega dt well below 2 for the stiffest hydraulic mode (about 800 Hz at Table 1's values).
+MAX_PHYSICS_DT = 2e-4
+
+
+def _check(kind: str, minimum: float | None = None, maximum: float | None = None):
+    """Field metadata: the sign rule a value must satisfy, and an optional physical range."""
+    return {"check": kind, "min": minimum, "max": maximum}
 
 
 @dataclass(frozen=True)
@@ -49,9 +56,12 @@ class ArmParams:
     d0: float = field(default=0.2453, metadata=_check("positive"))
     d1: float = field(default=0.2471, metadata=_check("positive"))
     d2: float = field(default=0.036, metadata=_check("positive"))
-    #: Masses of the cylinder's barrel and of its piston with rod (assumption, not in the paper).
-    barrel_mass: float = field(default=0.3, metadata=_check("positive"))
-    piston_mass: float = field(default=0.1, metadata=_check("positive"))
+    #: Masses of the cylinder's barrel and of its piston with rod (assumption, not in the paper); their
+    #: inertias scale with them. At least MIN_LINKAGE_MASS: lighter bodies leave the rod pin's constraint
+    #: ill-conditioned (at 1e-12 kg the pin gap grows 500-fold and, with MuJoCo's default friction
+    #: regularisation, the run blew up at 9,000 bar).
+    barrel_mass: float = field(default=0.3, metadata=_check("positive", MIN_LINKAGE_MASS))
+    piston_mass: float = field(default=0.1, metadata=_check("positive", MIN_LINKAGE_MASS))
 
 
 @dataclass(frozen=True)
@@ -99,11 +109,19 @@ class HydraulicParams:
 
 @dataclass(frozen=True)
 class FrictionParams:
-    """Joint friction of eq 47, tau_f = b_v * qdot + b_c * sign(qdot)."""
+    """Joint friction of eq 47, tau_f = b_v * qdot + b_c * sign(qdot).
+
+    The sign function is regularised only below ``velocity_band``: in steady
+    motion the Coulomb term is b_c * min(1, |qdot| / velocity_band) * sign(qdot),
+    the same band on every joint and in every pose (see hydromj.plant and
+    docs/paper-notes.md).
+    """
 
     enabled: bool = True
     viscous: Vec3 = field(default=(4.0, 4.0, 4.0), metadata=_check("nonneg"))
     coulomb: Vec3 = field(default=(4.0, 4.0, 4.0), metadata=_check("nonneg"))
+    #: Speed (rad/s) above which the Coulomb term has its full value b_c.
+    velocity_band: float = field(default=0.01, metadata=_check("positive"))
 
 
 @dataclass(frozen=True)
@@ -179,7 +197,7 @@ class MismatchParams:
 class SimParams:
     """Time steps of the simulation."""
 
-    physics_dt: float = field(default=1e-4, metadata=_check("positive"))
+    physics_dt: float = field(default=1e-4, metadata=_check("positive", maximum=MAX_PHYSICS_DT))
     ctrl_dt: float = field(default=1e-2, metadata=_check("positive"))
 
 
@@ -245,6 +263,11 @@ def _validate(obj: Any, prefix: str) -> None:
                 raise ConfigError(f"{key}: must be positive, got {value!r}")
             if rule == "nonneg" and not v >= 0:
                 raise ConfigError(f"{key}: must not be negative, got {value!r}")
+            lo, hi = f.metadata.get("min"), f.metadata.get("max")
+            if lo is not None and v < lo:
+                raise ConfigError(f"{key}: must be at least {lo:g} (the model is not valid below), got {value!r}")
+            if hi is not None and v > hi:
+                raise ConfigError(f"{key}: must be at most {hi:g} (the model is not valid above), got {value!r}")
 
 
 def _merge(obj: Any, mapping: dict[str, Any], prefix: str) -> Any:

@@ -23,6 +23,7 @@ import numpy as np
 from . import hydraulics
 from .measurements import Measurements
 from .nominal import cylinder_jacobian, linkage_coordinates
+from .model_params import apply_arm, apply_joint_friction
 from .params import PlantConfig
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
@@ -147,6 +148,7 @@ class Plant:
             self._actuators = np.array([m.actuator(n).id for n in ("joint1", "joint2", "cylinder")])
         except KeyError as exc:
             raise ModelError(f"model lacks a named element the plant needs: {exc}") from None
+        self._mjcf_mass: dict[str, tuple[float, np.ndarray]] = {}
         self._apply_config()
         self._callback = make_python_callback(m, self.config)
         self._native = None
@@ -160,9 +162,11 @@ class Plant:
     def _apply_config(self) -> None:
         m, cfg = self.model, self.config
         m.opt.timestep = cfg.sim.physics_dt
+        apply_arm(m, cfg.arm, self._mjcf_mass)
         for j, jid in enumerate(self._jv):
-            m.dof_damping[jid] = cfg.friction.viscous[j] if cfg.friction.enabled else 0.0
-            m.dof_frictionloss[jid] = cfg.friction.coulomb[j] if cfg.friction.enabled else 0.0
+            apply_joint_friction(m, int(jid), cfg.friction.viscous[j] if cfg.friction.enabled else 0.0,
+                                 cfg.friction.coulomb[j] if cfg.friction.enabled else 0.0,
+                                 cfg.friction.velocity_band)
         self.set_payload(cfg.payload.at(0.0))
 
     def set_payload(self, newtons: float) -> None:

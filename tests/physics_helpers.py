@@ -6,28 +6,32 @@ import mujoco
 import numpy as np
 
 from hydromj import Plant, PlantConfig
+from hydromj.params import MIN_LINKAGE_MASS
 
-LINKAGE_BODIES = ("barrel", "piston")
+
+
+#: The lightest linkage the plant accepts (params.MIN_LINKAGE_MASS); test_model holds that it is stable.
+LIGHT = MIN_LINKAGE_MASS
 
 
 def make_plant(light: float | None = None, light_payload: bool = False, engine: str | None = None,
                **overrides) -> Plant:
     """A plant with dotted-key config overrides (``**{"payload.newtons": 20}``).
 
-    ``light`` makes a light-linkage test copy: the cylinder's barrel and piston
-    (and the payload body too if ``light_payload``) get mass ``light`` and inertia
-    ``light * 1e-2``, so that the arm's joint-space dynamics are the analytic
-    ones of Appendix A. The plant is reset afterwards, so its hold pressures
-    see the new masses.
+    ``light`` makes a light-linkage test copy: the cylinder's barrel and piston get mass ``light``
+    through the config (their inertias scale with it), and with ``light_payload`` the payload body
+    gets mass ``light`` and inertia ``light * 1e-2``, so that the arm's joint-space dynamics are the
+    analytic ones of Appendix A. The plant is reset afterwards, so its hold pressures see the new masses.
     """
+    if light is not None:
+        overrides = {"arm.barrel_mass": light, "arm.piston_mass": light, **overrides}
     cfg = PlantConfig().replace(**overrides) if overrides else PlantConfig()
     plant = Plant(cfg) if engine is None else Plant(cfg, engine=engine)
-    if light is not None:
+    if light is not None and light_payload:
         m = plant.model
-        for name in LINKAGE_BODIES + (("payload",) if light_payload else ()):
-            bid = m.body(name).id
-            m.body_mass[bid] = light
-            m.body_inertia[bid] = light * 1e-2
+        bid = m.body("payload").id
+        m.body_mass[bid] = light
+        m.body_inertia[bid] = light * 1e-2
         plant.reset()
     return plant
 

@@ -11,7 +11,7 @@ import pytest
 from hydromj import NominalModel, PlantConfig
 from hydromj.nominal import cylinder_jacobian, cylinder_position
 from hydromj.plant import DEFAULT_MODEL, MODELS_DIR, load_model
-from physics_helpers import forward, full_mass_matrix, joint_dofs, make_plant, warnings_raised
+from physics_helpers import LIGHT, forward, full_mass_matrix, joint_dofs, make_plant, warnings_raised
 
 CFG = PlantConfig()
 NOM = NominalModel.from_config(CFG)
@@ -39,9 +39,17 @@ def test_model_structure():
     scene.geom("floor"), scene.light("key")
 
 
-def test_link_geometry_and_linkage_hinges():
-    """Lengths l1, l2, l3 and the d0/d1/d2 linkage as built, at a few poses."""
-    plant = make_plant()
+#: Another arm, all of whose geometry, masses and gravity come from the config (not the MJCF's numbers).
+ALT_ARM = {"arm.l1": 0.15, "arm.l2": 0.6, "arm.l3": 0.25, "arm.link_masses": (4.0, 6.0, 3.0), "arm.gravity": 9.0,
+           "arm.d0": 0.29, "arm.d1": 0.3, "arm.d2": 0.04}
+ARMS = [pytest.param({}, id="table1"), pytest.param(ALT_ARM, id="config-arm")]
+
+
+@pytest.mark.parametrize("arm", ARMS)
+def test_link_geometry_and_linkage_hinges(arm):
+    """Lengths l1, l2, l3 and the d0/d1/d2 linkage as built from the config, at a few poses."""
+    plant = make_plant(**arm)
+    A = plant.config.arm
     m, d = plant.model, plant.data
     for q in ([0.0, 0.0, 0.5], [0.4, 0.7, 1.3], [-0.8, -0.5, 2.2]):
         plant.set_joint_state(q)
@@ -77,9 +85,15 @@ def random_configurations(n, seed):
         yield q, rng.normal(scale=1.0, size=3)
 
 
-def test_mass_matrix_and_bias_are_m0_c0_g0():
-    """50+ random states of the light-linkage copy: M (joint block) = M0, qfrc_bias = C0 qd + G0."""
-    plant = make_plant(light=1e-12, light_payload=True)
+@pytest.mark.parametrize("arm", ARMS)
+def test_mass_matrix_and_bias_are_m0_c0_g0(arm):
+    """50+ random states of the light-linkage copy: M (joint block) = M0, qfrc_bias = C0 qd + G0.
+
+    With ``config-arm`` every length, mass and gravity differs from the MJCF's: the plant takes them
+    from the config as the nominal model does.
+    """
+    plant = make_plant(light=LIGHT, light_payload=True, **arm)
+    NOM = NominalModel.from_config(plant.config)
     m, d = plant.model, plant.data
     dofs = joint_dofs(plant)
     block = np.ix_(dofs, dofs)
@@ -151,7 +165,7 @@ def test_joint3_torque_is_j3_times_the_slider_force():
     qfrc_constraint on joint 3's dof is what the pin delivers (no limit, no
     friction active); the net generalized force M qacc + bias - passive agrees with it.
     """
-    plant = make_plant(light=1e-12, **{"payload.newtons": 20.0, "friction.enabled": False})
+    plant = make_plant(light=LIGHT, **{"payload.newtons": 20.0, "friction.enabled": False})
     m, d = plant.model, plant.data
     j3 = joint_dofs(plant)[2]
     cyl = m.jnt_dofadr[m.joint("cylinder").id]
@@ -182,3 +196,26 @@ def test_random_valve_commands_raise_no_warning():
     assert not warnings_raised(plant), warnings_raised(plant)
     assert all(w.number == 0 for w in plant.data.warning)
     assert np.all(np.isfinite(plant.data.qpos)) and np.all(np.isfinite(plant.data.userdata))
+
+
+def test_lightest_accepted_linkage_is_stable_and_lighter_is_refused():
+    """At MIN_LINKAGE_MASS, 1 s of random valve commands with friction and leakage on: the pin holds
+    (gap under 1 um) and no warning; lighter linkages are refused with a one-line error."""
+    from hydromj.params import ConfigError, MIN_LINKAGE_MASS
+    from hydromj.simulator import check_state
+
+    plant = make_plant(light=LIGHT, light_payload=True)
+    assert LIGHT == MIN_LINKAGE_MASS
+    rng = np.random.default_rng(3)
+    worst_gap = 0.0
+    for _ in range(100):
+        plant.set_valve_commands(rng.uniform(-5.0, 5.0, 3))
+        plant.step(100)
+        assert check_state(plant) == ""
+        worst_gap = max(worst_gap, plant.linkage_gap)
+    assert worst_gap < 1e-6
+    assert not warnings_raised(plant)
+    for key in ("arm.barrel_mass", "arm.piston_mass"):
+        with pytest.raises(ConfigError, match=key.split(".")[1]) as info:
+            PlantConfig().replace(**{key: MIN_LINKAGE_MASS / 10})
+        assert "\n" not in str(info.value)

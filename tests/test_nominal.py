@@ -10,7 +10,7 @@ import pytest
 from hydromj import NominalModel, PlantConfig, hydraulics
 from hydromj.nominal import (cylinder_jacobian, cylinder_jacobian_rate, cylinder_position,
                              hydraulic_natural_frequencies, linkage_length, theta3_from_cylinder)
-from physics_helpers import make_plant
+from physics_helpers import LIGHT, make_plant
 
 CFG = PlantConfig()
 NOM = NominalModel.from_config(CFG)
@@ -183,7 +183,7 @@ def test_hydraulic_natural_frequencies_definition():
 
 def test_joint1_oscillates_at_the_predicted_frequency_in_the_plant():
     """Kick joint 1 of the light-linkage plant (valves closed, no leakage, no friction) and time the zero crossings."""
-    plant = make_plant(light=1e-12, **{"friction.enabled": False, "leakage.enabled": False})
+    plant = make_plant(light=LIGHT, **{"friction.enabled": False, "leakage.enabled": False})
     q0 = np.array([0.0, 0.3, 0.8])
     plant.reset(q0=q0, qd0=(0.05, 0.0, 0.0))
     n = 2000

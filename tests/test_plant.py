@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from hydromj import NominalModel, hydraulics
 from hydromj.plant import ACTUATED_JOINTS, UD_HEAD, UD_LAST_TIME, Plant
-from physics_helpers import forward, make_plant, warnings_raised
+from physics_helpers import LIGHT, forward, make_plant, warnings_raised
 
 CLOSED = {"friction.enabled": False, "leakage.enabled": False}
 
@@ -273,7 +273,7 @@ def test_valve_step_matches_an_independent_integration():
     plant's reset state. |q_mj - q_ivp| <= 1 % of
     each joint's range of motion.
     """
-    plant = make_plant(light=1e-12, light_payload=True, **{"friction.enabled": False})
+    plant = make_plant(light=LIGHT, light_payload=True, **{"friction.enabled": False})
     cfg = plant.config
     nom = NominalModel.from_config(cfg)
     h = cfg.hydraulics
