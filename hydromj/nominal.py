@@ -220,6 +220,11 @@ class NominalModel:
             flow_gain_rod=tuple(k * s for k, s in zip(h.flow_gain_rod, mm.flow_gain_scale)))
         return cls(arm, hyd)
 
+    @property
+    def valve_limit(self) -> float:
+        """The valves' rated command (V), known to the designer; 0 means unlimited (the ideal valve)."""
+        return float(self.hydraulics.valve_limit)
+
     def terms(self, q, qd=_ZERO3):
         """(M0, C0, G0, J, F1, kappa1, kappa2) at (q, qd), as :func:`nominal_terms`."""
         return nominal_terms(q, qd, self.consts)

@@ -29,45 +29,86 @@ def state(k=0):
 REF = Reference(np.array([0.12, 0.48, 0.95]), np.array([0.25, -0.05, 0.2]), np.array([0.5, -0.3, 0.1]))
 
 
-def expected_command(p, m, ref, dx3d, z3):
-    """Eqs 10, 11, 14, 15, 19, 21 with numpy and NominalModel, independently of the controller."""
+def _p(p, key):
+    return np.broadcast_to(np.asarray(p[key], dtype=float), (3,))
+
+
+def expected_command(p, m, ref, dx3d, z3, z1=np.zeros(3), x3d_used=None):
+    """Eqs 10, 11, 14, 15, 19, 21 (with the integral surface, the velocity weight kappa_v, the cross-term
+    weight, the F2 floor and the command limit) with numpy and NominalModel, independently of the controller.
+
+    ``x3d_used``: the command filter's output where the preset filters x3d (None: the raw x3d).
+    Returns u, tau_d (of the x3d used), raw x3d, e3, s1, s2.
+    """
     q, qd = m.joint_positions, m.joint_velocities
-    lam1, lam2 = np.asarray(p["lam1"]), np.asarray(p["lam2"])
+    lam1, lam2, lam_i = _p(p, "lam1"), _p(p, "lam2"), _p(p, "lam_i")
     e, de = q - ref.position, qd - ref.velocity
-    s1 = de + lam1 * e
-    x2s, dx2s = ref.velocity - lam1 * e, ref.acceleration - lam1 * de
+    s1 = de + lam1 * e + lam_i * z1
+    x2s, dx2s = ref.velocity - lam1 * e - lam_i * z1, ref.acceleration - lam1 * de - lam_i * e
     tau = (NOM.coriolis_matrix(q, qd) @ x2s + NOM.gravity(q) + NOM.mass_matrix(q) @ dx2s
-           - np.asarray(p["k1"]) * s1 - np.asarray(p["eta1"]) * np.tanh(s1 / np.asarray(p["psi1"])))
+           - _p(p, "k1") * s1 - _p(p, "eta1") * np.tanh(s1 / _p(p, "psi1")))
     J = NOM.actuator_jacobian(q)
     x3d = np.linalg.solve(J, tau)
+    used = x3d if x3d_used is None else x3d_used
     x3 = NOM.actuator_forces(m.head_pressures, m.rod_pressures)
-    e3 = x3 - x3d
+    e3 = x3 - used
     s2 = e3 + lam2 * z3
-    v = (dx3d - NOM.force_velocity_gain(q) @ qd - np.asarray(p["k2"]) * s2 - lam2 * e3 - J.T @ s1
-         - np.asarray(p["eta2"]) * np.tanh(s2 / np.asarray(p["psi2"])))
-    u = v / NOM.force_valve_gain(q, m.head_pressures, m.rod_pressures, np.sign(v))
-    return u, tau, x3d, e3, s1, s2
+    velocity = x2s + _p(p, "kappa_v") * s1
+    v = (dx3d - NOM.force_velocity_gain(q) @ velocity - _p(p, "k2") * s2 - lam2 * e3
+         - p["cross_term"] * J.T @ s1 - _p(p, "eta2") * np.tanh(s2 / _p(p, "psi2")))
+    f2 = NOM.force_valve_gain(q, m.head_pressures, m.rod_pressures, np.sign(v))
+    h, k1, k2 = CFG.hydraulics, *NOM.terms(q)[5:7]
+    full = (k1 * np.asarray(h.flow_gain_head) + k2 * np.asarray(h.flow_gain_rod)) * np.sqrt(h.supply_pressure - h.tank_pressure)
+    f2 = np.maximum(f2, _p(p, "f2_floor") * full)
+    u = np.clip(v / f2, -_p(p, "u_max"), _p(p, "u_max"))
+    return u, J @ used, x3d, e3, s1, s2
 
 
 @pytest.mark.parametrize("preset", ["paper", "tuned-1e-4", "tuned-10ms"])
 def test_hand_computed_first_and_second_step(preset):
+    from hydromj.controllers.bsmc import command_filter
+
     dt = 1e-3
     c = make_controller("bsmc", NOM, dt, preset=preset)
     p = BSMC.PRESETS[preset]
+    filtered = np.all(_p(p, "x3d_filter_hz") > 0)
     m0, m1 = state(0), state(1)
-    u0, tau0, x3d0, e30, s10, s20 = expected_command(p, m0, REF, np.zeros(3), np.zeros(3))
+    _, _, raw0, *_ = expected_command(p, m0, REF, np.zeros(3), np.zeros(3))
+    u0, tau0, _, e30, s10, s20 = expected_command(p, m0, REF, np.zeros(3), np.zeros(3), x3d_used=raw0)
     np.testing.assert_allclose(c.step(0.0, REF, m0), u0, rtol=1e-10)
     sig = c.signals()
     np.testing.assert_allclose(sig["torque_desired"], tau0, rtol=1e-10)
-    np.testing.assert_allclose(sig["force_desired"], x3d0, rtol=1e-10)
+    np.testing.assert_allclose(sig["force_desired"], raw0, rtol=1e-10)
     np.testing.assert_allclose(sig["s1"], s10, rtol=1e-10)
     np.testing.assert_allclose(sig["s2"], s20, rtol=1e-10)
-    # second step: dx3d is the backward difference, z3 the Euler sum of the first e3
-    _, _, x3d1, *_ = expected_command(p, m1, REF, np.zeros(3), e30 * dt)
-    u1, *_ = expected_command(p, m1, REF, (x3d1 - x3d0) / dt, e30 * dt)
+    # second step: z3 and z1 are Euler sums of the first e3 and e; dx3d is the backward difference of
+    # the raw x3d, or the command filter's rate (its state advanced from rest at the first x3d)
+    z3, z1 = e30 * dt, (m0.joint_positions - REF.position) * dt
+    if filtered:
+        used, rate = np.zeros(3), np.zeros(3)
+        for j in range(3):
+            phi, gamma = command_filter(float(_p(p, "x3d_filter_hz")[j]), dt)
+            used[j], rate[j] = phi @ np.array([raw0[j], 0.0]) + gamma * raw0[j]
+        u1, *_ = expected_command(p, m1, REF, rate, z3, z1, x3d_used=used)
+    else:
+        _, _, raw1, *_ = expected_command(p, m1, REF, np.zeros(3), z3, z1)
+        u1, *_ = expected_command(p, m1, REF, (raw1 - raw0) / dt, z3, z1)
     np.testing.assert_allclose(c.step(dt, REF, m1), u1, rtol=1e-9)
     c.reset()
     np.testing.assert_allclose(c.step(0.0, REF, m0), u0, rtol=1e-10)
+
+
+def test_command_filter_is_exact_for_a_held_input():
+    """The ZOH discretisation equals solve_ivp of x'' = w^2 (u - x) - 2 w x' over one step."""
+    from scipy.integrate import solve_ivp
+    from hydromj.controllers.bsmc import command_filter
+
+    hz, dt, u = 10.0, 0.01, 3.0
+    phi, gamma = command_filter(hz, dt)
+    w = 2 * np.pi * hz
+    sol = solve_ivp(lambda t, y: [y[1], w * w * (u - y[0]) - 2 * w * y[1]], (0, dt), [1.0, -2.0],
+                    rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(phi @ [1.0, -2.0] + gamma * u, sol.y[:, -1], rtol=1e-8)
 
 
 def test_cross_term_carries_jacobian_transpose():

@@ -53,35 +53,35 @@ import numpy as np
 from .._jit import kernel
 from . import bsmc as _b
 from .bsmc import BSMC, FAST_DT, PAPER_BSMC, TUNED_10MS_BSMC, TUNED_1E4_BSMC
+from ..nominal import C_PR, C_PS
+from .base import X
+from .layout import Layout
 
 N_NODES = 10
 KERNEL_ABSMC = 3
 _R = 6                      # networks: position loop rows 0-2, torque loop rows 3-5
-_NW, _NM = _R * N_NODES, _R * N_NODES * 3
 
-# gains after BSMC's: per-row (6) law gains and signs, input scales (6 x 3), switching-gain
-# constants (6 each), then centre_max, sigma_min, sigma_max
-_G0 = _b.N_GAINS
-G_GW, G_LW, G_GM, G_LM, G_GS, G_LS, G_SIGN = (_G0 + _R * i for i in range(7))
-G_INV_SCALE = _G0 + 7 * _R
-G_EPS, G_EPS0, G_ETA_RATE, G_ETA_MIN, G_ETA_MAX = (G_INV_SCALE + 3 * _R + _R * i for i in range(5))
-G_CENTRE_MAX = G_ETA_MAX + _R
-G_SIGMA_MIN, G_SIGMA_MAX = G_CENTRE_MAX + 1, G_CENTRE_MAX + 2
-N_GAINS = G_CENTRE_MAX + 3
-# state after BSMC's: weights (6, n), centres (6, n, 3), widths (6, n, 3), robust gains (6), D1hat, D2hat
-S_W = _b.N_STATE
-S_M = S_W + _NW
-S_SIGMA = S_M + _NM
-S_ETA = S_SIGMA + _NM
-S_D1, S_D2 = S_ETA + _R, S_ETA + _R + 3
-N_STATE = S_D2 + 3
-# scratch after BSMC's: mu (6, n) and r = (E - m)/sigma (6, n, 3) of this step
-W_MU = _b.N_WORK
-W_R = W_MU + _NW
-N_WORK = W_R + _NM
-# signals after BSMC's
-SIG_ETA1, SIG_ETA2, SIG_W1_NORM, SIG_W2_NORM, SIG_D1, SIG_D2 = (len(_b.SIGNALS) * 3 + 3 * i for i in range(6))
+#: Gains after BSMC's: per-row (6) law gains and signs, input scales (6 x 3), switching-gain constants.
+GAINS = Layout("AbsmcGains", [
+    ("gamma_w", _R), ("lambda_w", _R), ("gamma_m", _R), ("lambda_m", _R), ("gamma_s", _R), ("lambda_s", _R),
+    ("sign", _R),            # -1 in the position loop, +1 in the torque loop (docs/paper-notes.md)
+    ("inv_scale", 3 * _R),   # 1/scale of each row's three inputs
+    ("eps", _R), ("eps0", _R), ("eta_rate", _R), ("eta_min", _R), ("eta_max", _R),
+    ("weight_max", _R),      # projection bound on |W| (inf: none)
+    ("centre_max", 1), ("sigma_min", 1), ("sigma_max", 1),
+    ("state_inputs", 1),     # torque-loop networks: 0 the paper's [e3, s2], 1 the reference state [q_d - q0, qd_d]
+    ("learn_on_s1", 1),      # torque-loop networks adapt on s1 (the tracking error) instead of s2
+    ("input_offset", 3),     # q0 per joint (the reference's centre) for state inputs
+], base=_b.GAINS)
+#: State after BSMC's: weights (6, n), centres (6, n, 3), widths (6, n, 3), robust gains (6), D1hat, D2hat.
+STATE = Layout("AbsmcState", [("weights", _R * N_NODES), ("centres", _R * N_NODES * 3),
+                              ("widths", _R * N_NODES * 3), ("eta", _R), ("d1_hat", 3), ("d2_hat", 3)],
+               base=_b.STATE)
+#: Scratch after BSMC's: mu (6, n) and r = (E - m)/sigma (6, n, 3) of this step.
+WORK = Layout("AbsmcWork", [("mu", _R * N_NODES), ("r", _R * N_NODES * 3)], base=_b.WORK)
 SIGNALS = _b.SIGNALS + (("eta1", 3), ("eta2", 3), ("w1_norm", 3), ("w2_norm", 3), ("d1_hat", 3), ("d2_hat", 3))
+SIG = Layout("AbsmcSignals", SIGNALS)
+G, S, W, Y = GAINS.at, STATE.at, WORK.at, SIG.at
 
 #: Table 2, ABSMC (simulation column). Lambda11 "2, 2.10^-3" read as 2.2e-3 (decimal comma).
 PAPER_ADAPT = {
@@ -102,27 +102,27 @@ PAPER_ADAPT = {
     "centre_span": 1.0,                    # initial centres on the diagonal in [-span, span]
     "width0": 1.0,                         # initial widths (scaled units)
     "sigma_min": 0.1, "sigma_max": 10.0, "centre_max": 5.0,
+    "weight_max1": np.inf, "weight_max2": np.inf,   # projection bounds on |W| (none in the paper)
+    "state_inputs": 0, "learn_on_s1": 0, "input_offset": (0.0, 0.0, 0.0),
 }
 
-#: One control update per 1e-4 s (docs/paper-notes.md has the sweeps behind these).
-TUNED_1E4_ADAPT = dict(
+#: The sampled-data form (docs/paper-notes.md): on BSMC's sampled-data loops the paper's position
+#: network (output into x3d) and both switching gains act only through the force loop, which is
+#: open at 10 ms (K2 = 0), so the ablation finds them inert and they are off. The torque-loop network
+#: does the work: it learns the valve offset the plant needs (leakage flow, flow-gain error) as a
+#: function of the reference state, adapted on s1, so the integral surface no longer has to carry it.
+SAMPLED_ADAPT = dict(
     PAPER_ADAPT,
-    # joint 3's position network slow, as at 10 ms: at 5000 its output swung by ~200 N m between
-    # consecutive 1e-4 s steps and the backward-differenced dx3d drove 600-800 V command spikes
-    gamma_w1=(5000.0, 5000.0, 50.0), lambda_w1=1e-3, gamma_m1=0.1, gamma_s1=0.1,
-    eps1=(2e-3, 2e-3, 2e-3), kappa1=(0.1, 0.1, 0.1), eta1_max=(100.0, 100.0, 100.0),
-    gamma_w2=1.0, lambda_w2=1e-3, gamma_m2=0.1, gamma_s2=0.1,
-    eps2=(5.0, 5.0, 500.0), kappa2=(1e-3, 1e-3, 1e-3), eta2_max=(200.0, 200.0, 200.0),
+    gamma_w1=0.0, gamma_m1=0.0, gamma_s1=0.0, kappa1=0.0, kappa2=0.0, eta2=0.0,
+    state_inputs=1, learn_on_s1=1,
+    input_offset=(0.0, 0.3, 0.8),          # the home pose (rad): the networks' input origin
+    scale2=(0.6, 0.4, 1.0),                # q_d - q0 (rad), qd_d (rad/s), unused: the grid spans the workspace
+    width0=0.5,
+    gamma_w2=(10.0, 10.0, 10.0), lambda_w2=0.05, gamma_m2=0.0, gamma_s2=0.0,
+    eps2=np.inf,
 )
-
-#: 10 ms control: joint 3's position network nearly off, its robust gain adapting slowly.
-TUNED_10MS_ADAPT = dict(
-    PAPER_ADAPT,
-    gamma_w1=(5000.0, 5000.0, 50.0), lambda_w1=1e-3, gamma_m1=0.1, gamma_s1=0.1,
-    eps1=(2e-2, 2e-2, 0.3), kappa1=(0.0, 0.0, 0.01), eta1_max=(100.0, 100.0, 100.0),
-    gamma_w2=1.0, lambda_w2=1e-3, gamma_m2=0.1, gamma_s2=0.1,
-    eps2=(50.0, 50.0, 1e4), kappa2=(1e-3, 1e-3, 1e-3), eta2_max=(200.0, 200.0, 200.0),
-)
+TUNED_10MS_ADAPT = SAMPLED_ADAPT
+TUNED_1E4_ADAPT = SAMPLED_ADAPT
 
 
 def rbf_forward(inputs, centres, widths, weights):
@@ -163,21 +163,21 @@ def switching_gain_rate(eta, s_abs, eps, eps0, rate):
 @kernel
 def rbf_row(g, s, w, row, a, b, c):
     """Output D of network ``row`` for raw inputs (a, b, c); its mu and r are kept in ``w`` (eqs 25-28)."""
-    isc = G_INV_SCALE + 3 * row
+    isc = G.inv_scale + 3 * row
     e0, e1, e2 = a * g[isc], b * g[isc + 1], c * g[isc + 2]
     out = 0.0
     for k in range(N_NODES):
         n = row * N_NODES + k
         i = 3 * n
-        r0 = (e0 - s[S_M + i]) / s[S_SIGMA + i]
-        r1 = (e1 - s[S_M + i + 1]) / s[S_SIGMA + i + 1]
-        r2 = (e2 - s[S_M + i + 2]) / s[S_SIGMA + i + 2]
-        w[W_R + i] = r0
-        w[W_R + i + 1] = r1
-        w[W_R + i + 2] = r2
+        r0 = (e0 - s[S.centres + i]) / s[S.widths + i]
+        r1 = (e1 - s[S.centres + i + 1]) / s[S.widths + i + 1]
+        r2 = (e2 - s[S.centres + i + 2]) / s[S.widths + i + 2]
+        w[W.r + i] = r0
+        w[W.r + i + 1] = r1
+        w[W.r + i + 2] = r2
         mu = math.exp(-(r0 * r0 + r1 * r1 + r2 * r2))
-        w[W_MU + n] = mu
-        out += s[S_W + n] * mu
+        w[W.mu + n] = mu
+        out += s[S.weights + n] * mu
     return out
 
 
@@ -189,66 +189,86 @@ def _clip(v, lo, hi):
 
 @kernel
 def adapt(g, s, w, sig):
-    """One forward-Euler step of (36)-(38) and (42) for all six networks, from this step's mu, r and s."""
-    dt = g[_b.G_DT]
-    cmax, smin, smax = g[G_CENTRE_MAX], g[G_SIGMA_MIN], g[G_SIGMA_MAX]
+    """One forward-Euler step of (36)-(38) and (42) for all six networks, from this step's mu, r and s.
+
+    A network whose joint's command is at the valve limit does not learn on that step (conditional
+    adaptation: no wind-up of the estimates against the limit).
+    """
+    dt = g[G.dt]
+    cmax, smin, smax = g[G.centre_max], g[G.sigma_min], g[G.sigma_max]
     for row in range(_R):
-        sv = sig[_b.SIG_S1 + row]  # s1 for rows 0-2, s2 (stored right after s1) for rows 3-5
-        ss = g[G_SIGN + row] * sv
-        gw, lw, gm, lm = g[G_GW + row], g[G_LW + row], g[G_GM + row], g[G_LM + row]
-        gs, ls = g[G_GS + row], g[G_LS + row]
+        if s[S.saturated + row % 3] != 0.0:
+            continue
+        sv = sig[Y.s1 + row]  # s1 for rows 0-2, s2 (stored right after s1) for rows 3-5
+        if row >= 3 and g[G.learn_on_s1] != 0.0:
+            sv = sig[Y.s1 + row - 3]
+        ss = g[G.sign + row] * sv
+        gw, lw, gm, lm = g[G.gamma_w + row], g[G.lambda_w + row], g[G.gamma_m + row], g[G.lambda_m + row]
+        gs, ls = g[G.gamma_s + row], g[G.lambda_s + row]
+        wmax = g[G.weight_max + row]
         for k in range(N_NODES):
             n = row * N_NODES + k
-            weight = s[S_W + n]
-            smu = ss * w[W_MU + n]                       # sgn s_j mu_jk
+            weight = s[S.weights + n]
+            smu = ss * w[W.mu + n]                       # sgn s_j mu_jk
             twice = 2.0 * weight * smu
             for d in range(3):
                 i = 3 * n + d
-                r, centre, width = w[W_R + i], s[S_M + i], s[S_SIGMA + i]
+                r, centre, width = w[W.r + i], s[S.centres + i], s[S.widths + i]
                 grad = twice * r / width                  # sgn s_j W_jk dmu_jk/dm_jkd
                 d_m = gm * (grad - lm * centre)
                 d_s = gs * (grad * r - ls * width)        # sgn s_j W_jk dmu_jk/dsigma_jkd
-                s[S_M + i] = _clip(centre + dt * d_m, -cmax, cmax)
-                s[S_SIGMA + i] = _clip(width + dt * d_s, smin, smax)
-            s[S_W + n] = weight + dt * (gw * (smu - lw * weight))
+                s[S.centres + i] = _clip(centre + dt * d_m, -cmax, cmax)
+                s[S.widths + i] = _clip(width + dt * d_s, smin, smax)
+            s[S.weights + n] = _clip(weight + dt * (gw * (smu - lw * weight)), -wmax, wmax)
         a = abs(sv)
-        eta = s[S_ETA + row]
-        eps, eps0, rate = g[G_EPS + row], g[G_EPS0 + row], g[G_ETA_RATE + row]
+        eta = s[S.eta + row]
+        eps, eps0, rate = g[G.eps + row], g[G.eps0 + row], g[G.eta_rate + row]
         if a > eps:
             d_eta = rate * a
         elif a >= eps0 and a <= eps and eta > 0.0:
             d_eta = -rate * a
         else:
             d_eta = 0.0
-        s[S_ETA + row] = _clip(eta + dt * d_eta, g[G_ETA_MIN + row], g[G_ETA_MAX + row])
+        s[S.eta + row] = _clip(eta + dt * d_eta, g[G.eta_min + row], g[G.eta_max + row])
 
 
 @kernel
 def absmc_step(g, s, w, x, u, sig):
     """One ABSMC step, eqs 33-42: BSMC's loops with D1hat, D2hat and adaptive robust gains."""
-    _b.position_errors(g, w, x, sig)
+    _b.position_errors(g, s, w, x, sig)
     for j in range(3):
-        s[S_D1 + j] = rbf_row(g, s, w, j, w[_b.W_E + j], w[_b.W_DE + j], sig[_b.SIG_S1 + j])
-    _b.desired_force(g, s, w, x, sig, s[S_D1:S_D1 + 3], s[S_ETA:S_ETA + 3])
+        s[S.d1_hat + j] = rbf_row(g, s, w, j, w[_b.W.e + j], w[_b.W.de + j], sig[Y.s1 + j])
+    _b.desired_force(g, s, w, x, sig, s[S.d1_hat:S.d1_hat + 3], s[S.eta:S.eta + 3])
     for j in range(3):
-        s[S_D2 + j] = rbf_row(g, s, w, 3 + j, sig[_b.SIG_E3 + j], sig[_b.SIG_S2 + j], 0.0)
-    _b.valve_command(g, w, x, u, sig, s[S_D2:S_D2 + 3], s[S_ETA + 3:S_ETA + 6])
+        mode = g[G.state_inputs]
+        if mode == 2.0:  # the chamber pressures about mid-supply, and the reference velocity
+            mid = 0.5 * (g[_b.G.nominal + C_PS] + g[_b.G.nominal + C_PR])
+            s[S.d2_hat + j] = rbf_row(g, s, w, 3 + j, x[X.p_head + j] - mid, x[X.p_rod + j] - mid, x[X.qd_ref + j])
+        elif mode == 1.0:
+            s[S.d2_hat + j] = rbf_row(g, s, w, 3 + j, x[X.q_ref + j] - g[G.input_offset + j], x[X.qd_ref + j], 0.0)
+        else:
+            s[S.d2_hat + j] = rbf_row(g, s, w, 3 + j, sig[Y.force_error + j], sig[Y.s2 + j], 0.0)
+    zero = w[_b.W.zero:_b.W.zero + 3]
+    if g[G.state_inputs] != 0.0:  # the 10 ms form: D2hat is a valve offset in volts
+        _b.valve_command(g, s, w, x, u, sig, zero, s[S.eta + 3:S.eta + 6], s[S.d2_hat:S.d2_hat + 3])
+    else:
+        _b.valve_command(g, s, w, x, u, sig, s[S.d2_hat:S.d2_hat + 3], s[S.eta + 3:S.eta + 6], zero)
     adapt(g, s, w, sig)
     for j in range(3):
-        sig[SIG_ETA1 + j] = s[S_ETA + j]
-        sig[SIG_ETA2 + j] = s[S_ETA + 3 + j]
-        sig[SIG_D1 + j] = s[S_D1 + j]
-        sig[SIG_D2 + j] = s[S_D2 + j]
+        sig[Y.eta1 + j] = s[S.eta + j]
+        sig[Y.eta2 + j] = s[S.eta + 3 + j]
+        sig[Y.d1_hat + j] = s[S.d1_hat + j]
+        sig[Y.d2_hat + j] = s[S.d2_hat + j]
         n1 = 0.0
         n2 = 0.0
         for k in range(N_NODES):
-            w1 = s[S_W + j * N_NODES + k]
-            w2 = s[S_W + (3 + j) * N_NODES + k]
+            w1 = s[S.weights + j * N_NODES + k]
+            w2 = s[S.weights + (3 + j) * N_NODES + k]
             n1 += w1 * w1
             n2 += w2 * w2
-        sig[SIG_W1_NORM + j] = math.sqrt(n1)
-        sig[SIG_W2_NORM + j] = math.sqrt(n2)
-    _b.end_step(g, s, sig)
+        sig[Y.w1_norm + j] = math.sqrt(n1)
+        sig[Y.w2_norm + j] = math.sqrt(n2)
+    _b.end_step(g, s, w, sig)
 
 
 class ABSMC(BSMC):
@@ -268,13 +288,13 @@ class ABSMC(BSMC):
     KERNEL_ID = KERNEL_ABSMC
     KERNEL = absmc_step
     SIGNALS = SIGNALS
-    _N_STATE, _N_WORK = N_STATE, N_WORK
+    GAINS, STATE, WORK = GAINS, STATE, WORK
 
-    def reset(self) -> None:
-        super().reset()
+    def _gain_values(self) -> dict:
+        values = super()._gain_values()
         p = self.params
         for key in ("eps1", "eps2", "kappa1", "kappa2", "eta1_min", "eta2_min", "eta1_max", "eta2_max",
-                    "scale1", "scale2"):
+                    "scale1", "scale2", "weight_max1", "weight_max2"):
             p[key] = np.broadcast_to(np.asarray(p[key], dtype=float), (3,)).copy()
 
         def rows(key):  # one gain per row of the network stack: position loop rows 0-2, torque rows 3-5
@@ -288,23 +308,32 @@ class ABSMC(BSMC):
         # E - m = 0): the stack is exactly three 3-input and three 2-input networks.
         inv_scale = np.concatenate((np.tile(1.0 / p["scale1"], (3, 1)),
                                     np.column_stack((1.0 / p["scale2"], 1.0 / p["scale2"], np.ones(3)))))
-        extra = [rows(k) for k in ("gamma_w", "lambda_w", "gamma_m", "lambda_m", "gamma_s", "lambda_s")]
-        extra += [np.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0]), inv_scale.ravel(),
-                  np.concatenate((p["eps1"], p["eps2"])),
-                  np.concatenate((p["eps1_ratio"] * p["eps1"], p["eps2_ratio"] * p["eps2"])),
-                  np.concatenate((p["kappa1"] * p["gamma_eta1"], p["kappa2"] * p["gamma_eta2"])),
-                  np.maximum(np.concatenate((p["eta1_min"], p["eta2_min"])), 0.0),
-                  np.concatenate((p["eta1_max"], p["eta2_max"])),
-                  np.array([p["centre_max"], p["sigma_min"], p["sigma_max"]], dtype=float)]
-        self._g = np.concatenate([self._g] + [np.ravel(np.asarray(e, dtype=float)) for e in extra])
-        assert self._g.size == N_GAINS
-        s = self._s
+        for key in ("gamma_w", "lambda_w", "gamma_m", "lambda_m", "gamma_s", "lambda_s", "weight_max"):
+            values[key] = rows(key)
+        values.update(
+            sign=np.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0]), inv_scale=inv_scale.ravel(),
+            eps=np.concatenate((p["eps1"], p["eps2"])),
+            eps0=np.concatenate((p["eps1_ratio"] * p["eps1"], p["eps2_ratio"] * p["eps2"])),
+            eta_rate=np.concatenate((p["kappa1"] * p["gamma_eta1"], p["kappa2"] * p["gamma_eta2"])),
+            eta_min=np.maximum(np.concatenate((p["eta1_min"], p["eta2_min"])), 0.0),
+            eta_max=np.concatenate((p["eta1_max"], p["eta2_max"])),
+            centre_max=p["centre_max"], sigma_min=p["sigma_min"], sigma_max=p["sigma_max"],
+            state_inputs=float(p["state_inputs"]), learn_on_s1=float(p["learn_on_s1"]),
+            input_offset=p["input_offset"])
+        if p["state_inputs"]:  # three inputs: scale2 is (q, qd, s1) for every joint
+            values["inv_scale"][9:] = np.tile(1.0 / np.broadcast_to(np.asarray(p["scale2"], float), (3,)), 3)
+        return values
+
+    def reset(self) -> None:
+        super().reset()
+        p, s = self.params, self._s
         # live views of the state the kernel advances
-        self.weights = s[S_W:S_M].reshape(_R, N_NODES)
-        self.centres = s[S_M:S_SIGMA].reshape(_R, N_NODES, 3)
-        self.widths = s[S_SIGMA:S_ETA].reshape(_R, N_NODES, 3)
-        self.eta1_hat, self.eta2_hat = s[S_ETA:S_ETA + 3], s[S_ETA + 3:S_ETA + 6]
-        self.d1_hat, self.d2_hat = s[S_D1:S_D1 + 3], s[S_D2:S_D2 + 3]
+        self.weights = STATE.view(s, "weights").reshape(_R, N_NODES)
+        self.centres = STATE.view(s, "centres").reshape(_R, N_NODES, 3)
+        self.widths = STATE.view(s, "widths").reshape(_R, N_NODES, 3)
+        eta = STATE.view(s, "eta")
+        self.eta1_hat, self.eta2_hat = eta[:3], eta[3:]
+        self.d1_hat, self.d2_hat = STATE.view(s, "d1_hat"), STATE.view(s, "d2_hat")
         span = np.linspace(-p["centre_span"], p["centre_span"], N_NODES)
         self.centres[:] = span[None, :, None]
         self.centres[3:, :, 2] = 0.0

@@ -17,11 +17,15 @@ import numpy as np
 
 from ..measurements import Measurements, Reference
 from ..nominal import NominalModel
+from .layout import Layout
 
 
-# Inputs of a kernel: measurements, then the reference, three entries each.
-X_Q, X_QD, X_P1, X_P2, X_QR, X_QDR, X_QDDR = 0, 3, 6, 9, 12, 15, 18
-N_INPUTS = 21
+#: Inputs of a kernel: measurements, then the reference, three entries each.
+INPUTS = Layout("Inputs", [("q", 3), ("qd", 3), ("p_head", 3), ("p_rod", 3), ("q_ref", 3), ("qd_ref", 3),
+                           ("qdd_ref", 3)])
+X = INPUTS.at
+X_Q, X_QD, X_P1, X_P2, X_QR, X_QDR, X_QDDR = X.q, X.qd, X.p_head, X.p_rod, X.q_ref, X.qd_ref, X.qdd_ref
+N_INPUTS = INPUTS.size
 
 
 class Controller:

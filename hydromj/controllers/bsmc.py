@@ -1,9 +1,9 @@
-"""Backstepping sliding mode control (BSMC), eqs 10-21 of the paper.
+"""Backstepping sliding mode control (BSMC), eqs 10-21 of the paper, and its sampled-data form.
 
-Position loop (step 1), with e = q - q_d:
+Position loop (step 1), with e = q - q_d and z1 = int e dt:
 
-    s1   = de + lam1 e                                                    (10)
-    x2s  = qd_d - lam1 e,   dx2s = qdd_d - lam1 de                         (11)
+    s1   = de + lam1 e + lam_i z1                                         (10, + integral)
+    x2s  = qd_d - lam1 e - lam_i z1,   dx2s = qdd_d - lam1 de - lam_i e    (11)
     x3d  = J^-1 (C0 x2s + G0 + M0 dx2s - K1 s1 - eta1 tanh(s1/psi1))     (14)
 
 x3d is the desired *actuator* force (N m for the rotary actuators, N for the
@@ -12,24 +12,38 @@ cylinder); J x3d is the desired joint torque.
 Torque loop (step 2), with x3 = A1 P1 - A2 P2 from the measured pressures:
 
     e3 = x3 - x3d,   s2 = e3 + lam2 z3,   z3 = int e3 dt                 (15, 19)
-    u  = F2^-1 (dx3d - F1 qd - K2 s2 - lam2 e3 - J^T s1 - eta2 tanh(s2/psi2))   (21)
+    u  = F2^-1 (dx3d - F1 v - K2 s2 - lam2 e3 - c J^T s1 - eta2 tanh(s2/psi2))   (21)
 
-The cross term carries J^T: (18) leaves s1^T J e3 (J x3 is the torque), which
-s2^T(-J^T s1) cancels up to the -z3^T lam2 J s1 of (24).
+The paper's form (preset ``paper``, and ``tuned-1e-4`` at one update per
+physics step) takes v = qd, the measured velocity, c = 1 (the cross term that
+cancels s1^T J e3 of (18)), dx3d as the backward difference of x3d, no integral
+(lam_i = 0) and no command limit.
 
-Discrete-time choices (docs/paper-notes.md):
-- dx3d is the backward difference of x3d over the control period (zero at the
-  first call). x3d depends on the measured qd, whose derivative (the
-  acceleration) is not measured, so no analytic form is available.
-- z3 is a forward-Euler sum: s2 at step k uses z3 = sum_{i<k} e3_i dt.
-- F2 depends on sign(u) (eq 7); F2 > 0, so sign(u) = sign of the bracket in (21)
-  and F2 is evaluated with that sign.
+At the rig's 10 ms (``tuned-10ms``) that form is not a sampled-data design:
+-F1 qd / F2 is positive velocity feedback with unit loop gain (it cancels the
+oil column's stiffness), K2 Ts was 7-10 and the differenced x3d carried the
+switching term's chatter. The sampled-data form (docs/paper-notes.md has the
+derivation and the measurements):
 
-Table 2's c1 and c2 are lam1 and lam2.
+- v = x2s: the valve's flow feed-forward for the *desired* velocity. e3 then
+  obeys de3/dt = F1 s1 + ..., the oil spring's passive coupling, which cancels
+  s1^T J e3 when V2 weights e3 by the hydraulic compliance J/|F1|; the cross
+  term is dropped (c = 0).
+- dx3d from a critically damped second-order command filter on x3d (command-
+  filtered backstepping): x3d is replaced by the filter's output and dx3d by
+  its rate, so no difference of the switching term reaches the valve.
+- K2 Ts and lam1 Ts well below 1, a boundary layer psi1 wide enough that the
+  switching term's gain eta1/psi1 is a sampled loop's gain.
+- an integral sliding surface (lam_i) for the steady load the nominal model does not know.
+- the command limited to the valve's +-u_max with conditional integration
+  (z1 and z3 hold while the command is at the limit): no wind-up.
 
-The step is the kernel :func:`bsmc_step` (flat arrays, see
-:mod:`hydromj.controllers.base`); its pieces are shared with ABSMC's kernel.
-Gains are read at :meth:`BSMC.reset`.
+F2 depends on sign(u) (eq 7); F2 > 0, so sign(u) = sign of the bracket in (21)
+and F2 is evaluated with that sign. Table 2's c1 and c2 are lam1 and lam2.
+
+The step is the kernel :func:`bsmc_step` over flat arrays whose layouts are the
+:class:`~hydromj.controllers.layout.Layout` tables below; its pieces are shared
+with ABSMC's kernel. Gains are read at :meth:`BSMC.reset`.
 """
 
 from __future__ import annotations
@@ -41,104 +55,164 @@ import numpy as np
 from .._jit import kernel
 from ..nominal import (C_KQ1, C_KQ2, C_PR, C_PS, C_A1, C_A2, N_CONSTANTS, T_C, T_F1, T_G, T_J, T_K1, T_K2, T_M,
                        N_TERMS, nominal_terms_into, valve_gain)
-from .base import X_P1, X_P2, X_Q, X_QD, X_QDDR, X_QDR, X_QR, KernelController
+from .base import X, KernelController
+from .layout import Layout
 
 KERNEL_BSMC = 2
 
-# gains: three per name in GAIN_NAMES, then dt, then the nominal model's constants
-GAIN_NAMES = ("lam1", "lam2", "eta1", "eta2", "k1", "k2", "psi1", "psi2")
-G_LAM1, G_LAM2, G_ETA1, G_ETA2, G_K1, G_K2, G_PSI1, G_PSI2 = (3 * i for i in range(8))
-G_DT = 24
-G_NOM = 25
-N_GAINS = G_NOM + N_CONSTANTS
-# state: z3, the previous x3d, whether a step has run
-S_Z3, S_X3D_PREV, S_STARTED = 0, 3, 6
-N_STATE = 7
-# scratch: the nominal terms, then e, de, x2s, dx2s, dx3d and three zeros
-W_E, W_DE, W_X2S, W_DX2S, W_DX3D, W_ZERO = (N_TERMS + 3 * i for i in range(6))
-N_WORK = N_TERMS + 18
-# signals
-SIG_TAU, SIG_X3D, SIG_E3, SIG_S1, SIG_S2 = 0, 3, 6, 9, 12
+#: Gains per joint (three each), in the order of the gains array.
+GAIN_NAMES = ("lam1", "lam2", "eta1", "eta2", "k1", "k2", "psi1", "psi2", "lam_i", "u_max", "f2_floor", "kappa_v")
+GAINS = Layout("BsmcGains", [(n, 3) for n in GAIN_NAMES] + [
+    ("cross", 1),            # weight of the -J^T s1 cross term (1 in the paper)
+    ("filtered", 1),         # 1: command filter on x3d, 0: backward difference
+    ("filter_phi", 12),      # per joint: the filter's 2x2 transition matrix over dt, row-major
+    ("filter_gamma", 6),     # per joint: its 2x1 input matrix
+    ("dt", 1),
+    ("nominal", N_CONSTANTS),
+])
+STATE = Layout("BsmcState", [
+    ("z3", 3),               # int e3 dt
+    ("z1", 3),               # int e dt (the integral sliding surface)
+    ("x3d_prev", 3),         # last step's raw x3d (backward difference)
+    ("x3d_filtered", 3),     # the command filter's output and rate
+    ("x3d_rate", 3),
+    ("saturated", 3),        # 1 where last step's command was at the limit
+    ("started", 1),
+])
+WORK = Layout("BsmcWork", [("terms", N_TERMS), ("e", 3), ("de", 3), ("x2s", 3), ("dx2s", 3), ("dx3d", 3),
+                           ("zero", 3)])
 SIGNALS = (("torque_desired", 3), ("force_desired", 3), ("force_error", 3), ("s1", 3), ("s2", 3))
+SIG = Layout("BsmcSignals", SIGNALS)
+G, S, W, Y = GAINS.at, STATE.at, WORK.at, SIG.at
 
 
 @kernel
-def position_errors(g, w, x, sig):
+def position_errors(g, s, w, x, sig):
     """Nominal terms into ``w``; e, de, x2s, dx2s into ``w`` and s1 into ``sig`` (eqs 10, 11)."""
-    nominal_terms_into(x[X_Q], x[X_Q + 1], x[X_Q + 2], x[X_QD], x[X_QD + 1], x[X_QD + 2],
-                       g[G_NOM:G_NOM + N_CONSTANTS], w)
+    nominal_terms_into(x[X.q], x[X.q + 1], x[X.q + 2], x[X.qd], x[X.qd + 1], x[X.qd + 2],
+                       g[G.nominal:G.nominal + N_CONSTANTS], w)
     for j in range(3):
-        lam1 = g[G_LAM1 + j]
-        e = x[X_Q + j] - x[X_QR + j]
-        de = x[X_QD + j] - x[X_QDR + j]
-        w[W_E + j] = e
-        w[W_DE + j] = de
-        sig[SIG_S1 + j] = de + lam1 * e
-        w[W_X2S + j] = x[X_QDR + j] - lam1 * e
-        w[W_DX2S + j] = x[X_QDDR + j] - lam1 * de
+        lam1, lam_i = g[G.lam1 + j], g[G.lam_i + j]
+        e = x[X.q + j] - x[X.q_ref + j]
+        de = x[X.qd + j] - x[X.qd_ref + j]
+        z1 = s[S.z1 + j]
+        w[W.e + j] = e
+        w[W.de + j] = de
+        sig[Y.s1 + j] = de + lam1 * e + lam_i * z1
+        w[W.x2s + j] = x[X.qd_ref + j] - lam1 * e - lam_i * z1
+        w[W.dx2s + j] = x[X.qdd_ref + j] - lam1 * de - lam_i * e
 
 
 @kernel
 def desired_force(g, s, w, x, sig, comp1, eta1):
-    """tau_d = J x3d of (14)/(33) with D1hat = ``comp1``, x3d, its backward difference, e3 and s2 (15, 19).
+    """tau_d = J x3d of (14)/(33) with D1hat = ``comp1``; x3d (filtered or not), dx3d, e3 and s2 (15, 19).
 
-    Writes tau_d, x3d, e3, s2 into ``sig`` and the backward difference dx3d into ``w``.
+    Writes tau_d, x3d, e3, s2 into ``sig`` and dx3d into ``w``.
     """
-    dt = g[G_DT]
-    started = s[S_STARTED] != 0.0
+    dt = g[G.dt]
+    started = s[S.started] != 0.0
+    filtered = g[G.filtered] != 0.0
     for j in range(3):
         r = 3 * j
-        cx = w[T_C + r] * w[W_X2S] + w[T_C + r + 1] * w[W_X2S + 1] + w[T_C + r + 2] * w[W_X2S + 2]
-        mx = w[T_M + r] * w[W_DX2S] + w[T_M + r + 1] * w[W_DX2S + 1] + w[T_M + r + 2] * w[W_DX2S + 2]
-        s1 = sig[SIG_S1 + j]
-        tau = (cx + w[T_G + j] + mx - g[G_K1 + j] * s1 + comp1[j]
-               - eta1[j] * math.tanh(s1 / g[G_PSI1 + j]))
-        sig[SIG_TAU + j] = tau
+        cx = w[T_C + r] * w[W.x2s] + w[T_C + r + 1] * w[W.x2s + 1] + w[T_C + r + 2] * w[W.x2s + 2]
+        mx = w[T_M + r] * w[W.dx2s] + w[T_M + r + 1] * w[W.dx2s + 1] + w[T_M + r + 2] * w[W.dx2s + 2]
+        s1 = sig[Y.s1 + j]
+        tau = (cx + w[T_G + j] + mx - g[G.k1 + j] * s1 + comp1[j]
+               - eta1[j] * math.tanh(s1 / g[G.psi1 + j]))
         x3d = tau / w[T_J + j]
-        sig[SIG_X3D + j] = x3d
-        w[W_DX3D + j] = (x3d - s[S_X3D_PREV + j]) / dt if started else 0.0
-        s[S_X3D_PREV + j] = x3d
-    c = g[G_NOM:G_NOM + N_CONSTANTS]
+        if filtered:
+            if not started:  # start the filter at rest on its input
+                s[S.x3d_filtered + j] = x3d
+                s[S.x3d_rate + j] = 0.0
+            xf, vf = s[S.x3d_filtered + j], s[S.x3d_rate + j]
+            p = G.filter_phi + 4 * j
+            q = G.filter_gamma + 2 * j
+            w[W.dx3d + j] = vf
+            sig[Y.force_desired + j] = xf
+            # advance the filter to the next instant (its output now is the state before the update)
+            s[S.x3d_filtered + j] = g[p] * xf + g[p + 1] * vf + g[q] * x3d
+            s[S.x3d_rate + j] = g[p + 2] * xf + g[p + 3] * vf + g[q + 1] * x3d
+        else:
+            w[W.dx3d + j] = (x3d - s[S.x3d_prev + j]) / dt if started else 0.0
+            sig[Y.force_desired + j] = x3d
+        s[S.x3d_prev + j] = x3d
+        sig[Y.torque_desired + j] = sig[Y.force_desired + j] * w[T_J + j]
+    c = g[G.nominal:G.nominal + N_CONSTANTS]
     for j in range(3):
-        x3 = c[C_A1 + j] * x[X_P1 + j] - c[C_A2 + j] * x[X_P2 + j]
-        e3 = x3 - sig[SIG_X3D + j]
-        sig[SIG_E3 + j] = e3
-        sig[SIG_S2 + j] = e3 + g[G_LAM2 + j] * s[S_Z3 + j]
+        x3 = c[C_A1 + j] * x[X.p_head + j] - c[C_A2 + j] * x[X.p_rod + j]
+        e3 = x3 - sig[Y.force_desired + j]
+        sig[Y.force_error + j] = e3
+        sig[Y.s2 + j] = e3 + g[G.lam2 + j] * s[S.z3 + j]
 
 
 @kernel
-def valve_command(g, w, x, u, sig, comp2, eta2):
-    """u of (21)/(34) with D2hat = ``comp2``: the bracket v, then v / F2 with F2 at sign(v)."""
-    c = g[G_NOM:G_NOM + N_CONSTANTS]
+def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
+    """u of (21)/(34) with D2hat = ``comp2``: the bracket v, then v / F2 with F2 at sign(v), minus the
+    valve offset ``offset`` (V), limited to u_max."""
+    c = g[G.nominal:G.nominal + N_CONSTANTS]
     for j in range(3):
-        s2, e3 = sig[SIG_S2 + j], sig[SIG_E3 + j]
-        v = (w[W_DX3D + j] - w[T_F1 + j] * x[X_QD + j] - g[G_K2 + j] * s2 - g[G_LAM2 + j] * e3
-             - w[T_J + j] * sig[SIG_S1 + j] - comp2[j] - eta2[j] * math.tanh(s2 / g[G_PSI2 + j]))
-        f2 = valve_gain(w[T_K1 + j], w[T_K2 + j], c[C_KQ1 + j], c[C_KQ2 + j], x[X_P1 + j], x[X_P2 + j],
+        s2, e3 = sig[Y.s2 + j], sig[Y.force_error + j]
+        # the velocity whose flow is fed forward: x2s + kappa_v s1 = x2s + kappa_v (qd - x2s);
+        # kappa_v = 1 is the measured velocity (the paper), 0 the desired one, < 0 adds damping
+        velocity = w[W.x2s + j] + g[G.kappa_v + j] * sig[Y.s1 + j]
+        v = (w[W.dx3d + j] - w[T_F1 + j] * velocity - g[G.k2 + j] * s2 - g[G.lam2 + j] * e3
+             - g[G.cross] * w[T_J + j] * sig[Y.s1 + j] - comp2[j] - eta2[j] * math.tanh(s2 / g[G.psi2 + j]))
+        f2 = valve_gain(w[T_K1 + j], w[T_K2 + j], c[C_KQ1 + j], c[C_KQ2 + j], x[X.p_head + j], x[X.p_rod + j],
                         c[C_PS], c[C_PR], v >= 0.0)
-        u[j] = v / f2
+        # the valve gain's floor, as a fraction of its full-drop value (eq 7 with Ps - Pr across each edge)
+        floor = g[G.f2_floor + j] * (w[T_K1 + j] * c[C_KQ1 + j] + w[T_K2 + j] * c[C_KQ2 + j]) * math.sqrt(c[C_PS] - c[C_PR])
+        if f2 < floor:
+            f2 = floor
+        cmd = v / f2 - offset[j]
+        limit = g[G.u_max + j]
+        s[S.saturated + j] = 0.0
+        if cmd > limit:
+            cmd = limit
+            s[S.saturated + j] = 1.0
+        elif cmd < -limit:
+            cmd = -limit
+            s[S.saturated + j] = 1.0
+        u[j] = cmd
 
 
 @kernel
-def end_step(g, s, sig):
-    """z3 += e3 dt (forward Euler) and mark the first step done."""
-    dt = g[G_DT]
+def end_step(g, s, w, sig):
+    """z3 += e3 dt and z1 += e dt (forward Euler), held where the command is at its limit; mark the step done."""
+    dt = g[G.dt]
     for j in range(3):
-        s[S_Z3 + j] = s[S_Z3 + j] + sig[SIG_E3 + j] * dt
-    s[S_STARTED] = 1.0
+        if s[S.saturated + j] == 0.0:
+            s[S.z3 + j] = s[S.z3 + j] + sig[Y.force_error + j] * dt
+            s[S.z1 + j] = s[S.z1 + j] + w[W.e + j] * dt
+    s[S.started] = 1.0
 
 
 @kernel
 def bsmc_step(g, s, w, x, u, sig):
     """One BSMC step, eqs 10-21."""
-    position_errors(g, w, x, sig)
-    zero = w[W_ZERO:W_ZERO + 3]
-    desired_force(g, s, w, x, sig, zero, g[G_ETA1:G_ETA1 + 3])
-    valve_command(g, w, x, u, sig, zero, g[G_ETA2:G_ETA2 + 3])
-    end_step(g, s, sig)
+    position_errors(g, s, w, x, sig)
+    zero = w[W.zero:W.zero + 3]
+    desired_force(g, s, w, x, sig, zero, g[G.eta1:G.eta1 + 3])
+    valve_command(g, s, w, x, u, sig, zero, g[G.eta2:G.eta2 + 3], zero)
+    end_step(g, s, w, sig)
 
 
-#: Table 2, BSMC (simulation column), verbatim.
+def command_filter(hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation over ``dt`` of x'' = w^2 (u - x) - 2 w x', w = 2 pi hz.
+
+    Returns (Phi 2x2, Gamma 2) so that [x, x'](k+1) = Phi [x, x'](k) + Gamma u(k).
+    """
+    from scipy.linalg import expm
+
+    omega = 2.0 * math.pi * hz
+    a = np.array([[0.0, 1.0], [-omega * omega, -2.0 * omega]])
+    b = np.array([0.0, omega * omega])
+    big = np.zeros((3, 3))
+    big[:2, :2], big[:2, 2] = a * dt, b * dt
+    e = expm(big)
+    return e[:2, :2], e[:2, 2]
+
+
+#: Table 2, BSMC (simulation column), verbatim; the forms the paper implies.
 PAPER_BSMC = {
     "lam1": (60.0, 60.0, 40.0),
     "lam2": (250.0, 1000.0, 50.0),
@@ -149,21 +223,47 @@ PAPER_BSMC = {
     # tanh widths (not in the paper; our choice, docs/paper-notes.md)
     "psi1": (0.05, 0.05, 0.05),      # rad/s
     "psi2": (10.0, 10.0, 100.0),     # N m, N m, N
+    "lam_i": 0.0,                    # 1/s^2: no integral surface
+    "u_max": math.inf,               # V: no command limit
+    "f2_floor": 1e-3,                # F2 floored at this fraction of its full-drop value (Remark 1)
+    "kappa_v": 1.0,                  # -F1 qd: the measured velocity's flow (eq 21)
+    "cross_term": 1.0,
+    "x3d_filter_hz": 0.0,            # backward difference
 }
 
-#: One control update per 1e-4 s physics step.
-TUNED_1E4_BSMC = dict(PAPER_BSMC, lam1=(60.0, 60.0, 60.0), k2=(1e3, 1e3, 1e4),
-                      psi1=(0.02, 0.02, 0.05))
+#: 10 ms control: the sampled-data form (module docstring, docs/paper-notes.md).
+TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(30.0, 30.0, 60.0), lam_i=(300.0, 300.0, 300.0), lam2=(0.0, 0.0, 0.0),
+                       k2=(0.0, 0.0, 0.0), eta1=(5.0, 5.0, 2.0), eta2=(0.0, 0.0, 0.0), k1=(30.0, 25.0, 5.0),
+                       psi1=(0.5, 0.5, 0.5), kappa_v=0.0, cross_term=0.0, x3d_filter_hz=10.0, f2_floor=0.2)
 
-#: 10 ms control.
-TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(60.0, 60.0, 60.0), lam2=(1.0, 10.0, 80.0), k2=(1e3, 1e3, 700.0),
-                       psi1=(0.05, 0.05, 0.2))
+#: One control update per 1e-4 s physics step: the same form; the hydraulic modes are now below the
+#: Nyquist rate, so joint 3 affords velocity feedback through the valve (damping) and higher gains.
+TUNED_1E4_BSMC = dict(TUNED_10MS_BSMC, lam1=(30.0, 30.0, 150.0), lam_i=(300.0, 300.0, 1000.0),
+                      kappa_v=(0.0, 0.0, -0.5), x3d_filter_hz=50.0)
 
 FAST_DT = 1e-3
 
 
+def bsmc_gains(params: dict, dt: float, nominal_consts: np.ndarray, valve_limit: float = 0.0) -> dict:
+    """The values of :data:`GAINS` from a parameter dict (also checks the choices)."""
+    hz = np.broadcast_to(np.asarray(params["x3d_filter_hz"], dtype=float), (3,))
+    if np.any(hz < 0) or (np.any(hz > 0) and not np.all(hz > 0)):
+        raise ValueError("x3d_filter_hz must be 0 (backward difference) or positive on every joint")
+    phi, gamma = np.zeros((3, 4)), np.zeros((3, 2))
+    if np.all(hz > 0):
+        for j in range(3):
+            p, q = command_filter(float(hz[j]), dt)
+            phi[j], gamma[j] = p.ravel(), q
+    values = {k: params[k] for k in GAIN_NAMES}
+    if valve_limit > 0:  # the rig's valves saturate there: never ask for more
+        values["u_max"] = np.minimum(values["u_max"], valve_limit)
+    values.update(cross=float(params["cross_term"]), filtered=float(np.all(hz > 0)),
+                  filter_phi=phi.ravel(), filter_gamma=gamma.ravel(), dt=dt, nominal=nominal_consts)
+    return values
+
+
 class BSMC(KernelController):
-    """Backstepping sliding mode control, eqs 10-21, Table 2."""
+    """Backstepping sliding mode control, eqs 10-21, Table 2 (``paper``), and its sampled-data form."""
 
     name = "bsmc"
     PRESETS = {
@@ -174,7 +274,7 @@ class BSMC(KernelController):
     KERNEL_ID = KERNEL_BSMC
     KERNEL = bsmc_step
     SIGNALS = SIGNALS
-    _N_STATE, _N_WORK = N_STATE, N_WORK
+    GAINS, STATE, WORK = GAINS, STATE, WORK
 
     @classmethod
     def default_preset(cls, dt: float) -> str:
@@ -185,10 +285,14 @@ class BSMC(KernelController):
         for key in GAIN_NAMES:
             p[key] = np.broadcast_to(np.asarray(p[key], dtype=float), (3,)).copy()
         self._init_buffers()
-        self._g = np.concatenate([p[k] for k in GAIN_NAMES] + [np.array([self.dt]), self.nominal.consts])
-        self._s = np.zeros(self._N_STATE)
-        self._w = np.zeros(self._N_WORK)
-        self.z3 = self._s[S_Z3:S_Z3 + 3]  # a live view
+        self._g = type(self).GAINS.pack(self._gain_values())
+        self._s = np.zeros(type(self).STATE.size)
+        self._w = np.zeros(type(self).WORK.size)
+        self.z3 = STATE.view(self._s, "z3")  # live views
+        self.z1 = STATE.view(self._s, "z1")
+
+    def _gain_values(self) -> dict:
+        return bsmc_gains(self.params, self.dt, self.nominal.consts, self.nominal.valve_limit)
 
     def signals(self):
         return super().signals() if self._stepped else {}

@@ -1,56 +1,107 @@
-"""PID on the joint errors with Table 2's gains (error in rad, output in V)."""
+"""PID on the joint errors: Table 2's gains (``paper``) and a tuned baseline with flow feed-forward.
+
+    u = u_ff + Kp e + Ki int(e) + Kd de,   e = q_d - q (rad), u in V, limited to +-u_max
+
+``paper`` is Table 2 verbatim (no feed-forward, no limit). The tuned presets are
+the fair classical baseline (docs/paper-notes.md has the procedure): the valve
+command that gives the reference velocity through the nominal flow gain,
+
+    u_ff = -F1 qd_d / F2(sign of qd_d)     (eq 9 solved for u at zero force rate)
+
+plus PI gains raised to a stated margin at the control period, with conditional
+integration (the integral holds while the command is at the limit and the error
+would push it further), so it does not wind up.
+
+The derivative uses the encoder velocity (de/dt = qd_d - qd), so no numerical
+differentiation; the integral is a forward-Euler sum at the control period.
+Gains are read at :meth:`reset`.
+"""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from .._jit import kernel
-from .base import X_Q, X_QD, X_QDR, X_QR, KernelController
+from ..nominal import C_KQ1, C_KQ2, C_PR, C_PS, N_CONSTANTS, N_TERMS, T_F1, T_K1, T_K2, nominal_terms_into, valve_gain
+from .base import X, KernelController
+from .layout import Layout
 
 KERNEL_PID = 1
-# gains: kp, ki, kd (three each), dt
-G_KP, G_KI, G_KD, G_DT = 0, 3, 6, 9
+GAINS = Layout("PidGains", [("kp", 3), ("ki", 3), ("kd", 3), ("u_max", 3), ("feedforward", 1), ("dt", 1),
+                            ("nominal", N_CONSTANTS)])
+STATE = Layout("PidState", [("integral", 3)])
+WORK = Layout("PidWork", [("terms", N_TERMS)])
+SIGNALS = (("integral", 3), ("feedforward", 3))
+SIG = Layout("PidSignals", SIGNALS)
+G, S, Y = GAINS.at, STATE.at, SIG.at
 
 
 @kernel
 def pid_step(g, s, w, x, u, sig):
-    """u = Kp e + Ki int(e) + Kd de; then int(e) += e dt. ``s`` and ``sig`` hold the integral."""
-    dt = g[G_DT]
+    """u = sat(u_ff + Kp e + Ki int(e) + Kd de); then int(e) += e dt unless that winds up against the limit."""
+    dt = g[G.dt]
+    ff = g[G.feedforward] != 0.0
+    if ff:
+        nominal_terms_into(x[X.q], x[X.q + 1], x[X.q + 2], x[X.qd], x[X.qd + 1], x[X.qd + 2],
+                           g[G.nominal:G.nominal + N_CONSTANTS], w)
+    c = g[G.nominal:G.nominal + N_CONSTANTS]
     for j in range(3):
-        error = x[X_QR + j] - x[X_Q + j]
-        derror = x[X_QDR + j] - x[X_QD + j]
-        u[j] = g[G_KP + j] * error + g[G_KI + j] * s[j] + g[G_KD + j] * derror
-        s[j] = s[j] + error * dt
-        sig[j] = s[j]
+        error = x[X.q_ref + j] - x[X.q + j]
+        derror = x[X.qd_ref + j] - x[X.qd + j]
+        u_ff = 0.0
+        if ff:
+            v = -w[T_F1 + j] * x[X.qd_ref + j]
+            u_ff = v / valve_gain(w[T_K1 + j], w[T_K2 + j], c[C_KQ1 + j], c[C_KQ2 + j], x[X.p_head + j],
+                                  x[X.p_rod + j], c[C_PS], c[C_PR], v >= 0.0)
+        cmd = u_ff + g[G.kp + j] * error + g[G.ki + j] * s[S.integral + j] + g[G.kd + j] * derror
+        limit = g[G.u_max + j]
+        pushing = False
+        if cmd > limit:
+            cmd = limit
+            pushing = error > 0.0
+        elif cmd < -limit:
+            cmd = -limit
+            pushing = error < 0.0
+        u[j] = cmd
+        if not pushing:
+            s[S.integral + j] = s[S.integral + j] + error * dt
+        sig[Y.integral + j] = s[S.integral + j]
+        sig[Y.feedforward + j] = u_ff
+
+
+#: Table 2, PID, verbatim.
+PAPER_PID = {"kp": (60.0, 24.0, 15.0), "ki": (32.0, 10.0, 8.0), "kd": (0.4, 0.2, 0.1),
+             "u_max": math.inf, "feedforward": 0.0}
+#: The fair baseline at 10 ms (docs/paper-notes.md: flow feed-forward, then Kp raised to a
+#: 60 deg phase margin of the sampled position loop, Ki a decade below the crossover).
+TUNED_10MS_PID = {"kp": (600.0, 600.0, 120.0), "ki": (3000.0, 3000.0, 600.0), "kd": (0.0, 0.0, 0.0),
+                  "u_max": math.inf, "feedforward": 1.0}
+TUNED_1E4_PID = dict(TUNED_10MS_PID)
 
 
 class PID(KernelController):
-    """u = Kp e + Ki int(e) + Kd de/dt with e = q_d - q.
-
-    The derivative uses the encoder velocity (de/dt = qd_d - qd), so no numerical
-    differentiation; the integral is a forward-Euler sum at the control period.
-    Gains are read at :meth:`reset`.
-    """
+    """u = u_ff + Kp e + Ki int(e) + Kd de/dt with e = q_d - q (module docstring)."""
 
     name = "pid"
-    PRESETS = {
-        "paper": {"kp": (60.0, 24.0, 15.0), "ki": (32.0, 10.0, 8.0), "kd": (0.4, 0.2, 0.1)},
-    }
-    # PID is the paper's baseline and keeps Table 2's gains at both rates; the rate-named
-    # presets exist so that ``--preset tuned-10ms --ctrl all`` is valid for all three.
-    PRESETS["tuned-1e-4"] = PRESETS["paper"]
-    PRESETS["tuned-10ms"] = PRESETS["paper"]
+    PRESETS = {"tuned-10ms": TUNED_10MS_PID, "tuned-1e-4": TUNED_1E4_PID, "paper": PAPER_PID}
 
     KERNEL_ID = KERNEL_PID
     KERNEL = pid_step
-    SIGNALS = (("integral", 3),)
+    SIGNALS = SIGNALS
+
+    @classmethod
+    def default_preset(cls, dt: float) -> str:
+        return "tuned-1e-4" if dt < 1e-3 else "tuned-10ms"
 
     def reset(self) -> None:
         p = self.params
         self._init_buffers()
-        self._g = np.concatenate([np.broadcast_to(np.asarray(p[k], dtype=float), (3,)) for k in ("kp", "ki", "kd")]
-                                 + [np.array([self.dt])])
-        self._s = np.zeros(3)
-        self._w = np.zeros(1)
-        self.integral = self._s[0:3]  # a live view
-        self._sig[:] = self._s
+        values = {k: np.broadcast_to(np.asarray(p[k], dtype=float), (3,)) for k in ("kp", "ki", "kd", "u_max")}
+        limit = self.nominal.valve_limit
+        values["u_max"] = np.minimum(values["u_max"], limit if limit > 0 else math.inf)
+        self._g = GAINS.pack(values, feedforward=float(p["feedforward"]), dt=self.dt, nominal=self.nominal.consts)
+        self._s = np.zeros(STATE.size)
+        self._w = np.zeros(WORK.size)
+        self.integral = STATE.view(self._s, "integral")  # a live view
