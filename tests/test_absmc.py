@@ -121,20 +121,26 @@ def test_weights_move_to_cancel_a_disturbance():
     assert np.all(np.sign(sig["d2_hat"]) == np.sign(s2_first)) and np.all(np.abs(sig["d2_hat"]) > 0)
 
 
-def test_payload_makes_d1hat_track_the_extra_gravity_torque():
+def test_torque_network_learns_the_pose_dependent_valve_offset():
+    """On the sampled-data loops BSMC's integral carries the valve offset joint 3 needs (leakage flow);
+    it varies along the trajectory, so the integral lags it. ABSMC's torque-loop network (reference-state
+    inputs, adapted on s1) learns that variation in the second period: its output follows the BSMC
+    integral's valve term (correlation > 0.8) and ABSMC's own integral is left to vary less than half as much.
+    """
     cfg = dataclasses.replace(CFG, sim=SimParams(ctrl_dt=1e-2))
-    out = {}
-    for newtons in (0.0, 40.0):
-        c = make_controller("absmc", NominalModel.from_config(cfg), 1e-2)
-        r = simulate(c, get_scenario("exp"), cfg, duration=3.0, payload_schedule=((0.0, newtons),))
-        assert r.status == "ok", r.message
-        late = r.time >= 1.5
-        q = r.position[late]
-        out[newtons] = (r.signals["d1_hat"][late, 1].mean(),
-                        (-newtons * (0.5 * np.sin(q[:, 1]) + 0.2 * np.sin(q[:, 1] + q[:, 2]))).mean())
-    delta_hat = out[40.0][0] - out[0.0][0]
-    delta_true = out[40.0][1]           # the tool load's gravity torque about joint 2 (G0's sign)
-    assert delta_true < 0 and 0.5 * delta_true > delta_hat > 1.5 * delta_true
+    nom = NominalModel.from_config(cfg)
+    runs = {}
+    for name in ("bsmc", "absmc"):
+        c = make_controller(name, nom, 1e-2)
+        runs[name] = (c, simulate(c, get_scenario("exp"), cfg, duration=20.0, payload_schedule=((0.0, 20.0),)))
+        assert runs[name][1].status == "ok", runs[name][1].message
+    ki = runs["bsmc"][0].params["ki_valve"][2]
+    late = runs["bsmc"][1].time >= 10.0
+    integral = {n: ki * np.cumsum(r.error[:, 2])[late] * 1e-2 for n, (_, r) in runs.items()}
+    learned = runs["absmc"][1].signals["d2_hat"][late, 2]
+    assert np.corrcoef(learned, integral["bsmc"])[0, 1] > 0.8
+    assert np.ptp(integral["absmc"]) < 0.6 * np.ptp(integral["bsmc"])
+    assert np.ptp(learned) > 0.3 * np.ptp(integral["bsmc"])
 
 
 def test_signals_and_adaptive_state():
@@ -155,3 +161,84 @@ def test_paper_preset_diverges_cleanly(dt):
     c = make_controller("absmc", NominalModel.from_config(cfg), dt, preset="paper")
     r = simulate(c, get_scenario("sim"), cfg, duration=1.0)
     assert r.status == "diverged" and "joint" in r.message
+
+
+@pytest.mark.parametrize("preset", ["paper", "tuned-10ms"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_kernel_updates_equal_the_readable_laws(preset, seed):
+    """One kernel step from a random adaptive state, inputs and gains: the weights, centres, widths and
+    robust gains it writes equal rbf_forward / rbf_rates / switching_gain_rate applied by hand."""
+    from hydromj.controllers.absmc import GAINS, STATE
+
+    rng = np.random.default_rng(seed)
+    gains = dict(gamma_w1=rng.uniform(1, 5), lambda_w1=rng.uniform(0, 0.1), gamma_m1=rng.uniform(0.1, 2),
+                 lambda_m1=rng.uniform(0, 0.1), gamma_s1=rng.uniform(0.1, 2), lambda_s1=rng.uniform(0, 0.1),
+                 gamma_w2=rng.uniform(1, 5), lambda_w2=rng.uniform(0, 0.1), gamma_m2=rng.uniform(0.1, 2),
+                 lambda_m2=rng.uniform(0, 0.1), gamma_s2=rng.uniform(0.1, 2), lambda_s2=rng.uniform(0, 0.1),
+                 kappa1=tuple(rng.uniform(0.1, 1, 3)), kappa2=tuple(rng.uniform(0.1, 1, 3)),
+                 eps1=tuple(rng.uniform(1e-3, 1, 3)), eps2=tuple(rng.uniform(1e-3, 1, 3)))
+    dt = 1e-3
+    c = make_controller("absmc", NOM, dt, preset=preset, **gains)
+    c.weights[:] = rng.normal(size=c.weights.shape)
+    c.centres[:3] = rng.uniform(-1, 1, size=(3, N_NODES, 3))
+    c.centres[3:, :, :2] = rng.uniform(-1, 1, size=(3, N_NODES, 2))
+    c.widths[:] = rng.uniform(0.5, 2.0, size=c.widths.shape)
+    c.eta1_hat[:], c.eta2_hat[:] = rng.uniform(0, 5, 3), rng.uniform(0, 5, 3)
+    before = {k: v.copy() for k, v in dict(W=c.weights, m=c.centres, s=c.widths,
+                                           eta=np.concatenate([c.eta1_hat, c.eta2_hat])).items()}
+    q = M0.joint_positions + rng.normal(scale=0.02, size=3)
+    meas = Measurements(0.0, q, M0.joint_velocities + rng.normal(scale=0.05, size=3), M0.head_pressures,
+                        M0.rod_pressures)
+    c.step(0.0, REF, meas)
+    sig = c.signals()
+    p = c.params
+    g = c._g
+    inv = GAINS.view(g, "inv_scale").reshape(6, 3)
+    e, de = meas.joint_positions - REF.position, meas.joint_velocities - REF.velocity
+    inputs = np.zeros((6, 3))
+    inputs[:3] = np.column_stack([e, de, sig["s1"]])
+    if p["state_inputs"] == 1:
+        inputs[3:, 0] = REF.position - np.asarray(p["input_offset"])
+        inputs[3:, 1] = REF.velocity
+    else:
+        inputs[3:, 0], inputs[3:, 1] = sig["force_error"], sig["s2"]
+    inputs *= inv
+    mu, r, out = rbf_forward(inputs, before["m"], before["s"], before["W"])
+    np.testing.assert_allclose(out[:3], sig["d1_hat"], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(out[3:], sig["d2_hat"], rtol=1e-10, atol=1e-12)
+    slide = np.concatenate([sig["s1"], sig["s1"] if p["learn_on_s1"] else sig["s2"]])
+    signs = GAINS.view(g, "sign")
+    law = tuple(GAINS.view(g, k)[:, None] for k in ("gamma_w", "lambda_w", "gamma_m", "lambda_m", "gamma_s",
+                                                     "lambda_s"))
+    d_w, d_m, d_s = rbf_rates(mu, r, before["s"], before["W"], before["m"], signs * slide,
+                              (law[0], law[1], law[2][..., None], law[3][..., None], law[4][..., None],
+                               law[5][..., None]))
+    cmax, smin, smax = float(p["centre_max"]), float(p["sigma_min"]), float(p["sigma_max"])
+    wmax = GAINS.view(g, "weight_max")[:, None]
+    np.testing.assert_allclose(c.weights, np.clip(before["W"] + dt * d_w, -wmax, wmax), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(c.centres, np.clip(before["m"] + dt * d_m, -cmax, cmax), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(c.widths, np.clip(before["s"] + dt * d_s, smin, smax), rtol=1e-12, atol=1e-14)
+    eps, eps0, rate = (GAINS.view(g, k) for k in ("eps", "eps0", "eta_rate"))
+    d_eta = switching_gain_rate(before["eta"], np.abs(slide), eps, eps0, rate)
+    lo, hi = GAINS.view(g, "eta_min"), GAINS.view(g, "eta_max")
+    np.testing.assert_allclose(np.concatenate([c.eta1_hat, c.eta2_hat]),
+                               np.clip(before["eta"] + dt * d_eta, lo, hi), rtol=1e-12, atol=1e-14)
+
+
+def test_sigma_modification_keeps_the_weights_bounded():
+    """The weight leakage (lambda_w) is what bounds W: with it dropped, a constant sliding error makes the
+    weights grow without bound; with it they settle (Gamma (mu s - lambda W) = 0 at W = mu s / lambda)."""
+    ref = Reference(np.array([0.1, 0.5, 0.9]), np.zeros(3), np.zeros(3))
+    meas = Measurements(0.0, np.array([0.101, 0.501, 0.901]), np.zeros(3), M0.head_pressures, M0.rod_pressures)
+    norms = {}
+    for lam in (0.0, 0.5):
+        c = make_controller("absmc", NOM, 1e-2, preset="paper", gamma_w1=50.0, lambda_w1=lam, gamma_m1=0.0,
+                            gamma_s1=0.0, gamma_w2=0.0, gamma_m2=0.0, gamma_s2=0.0, kappa1=0.0, kappa2=0.0)
+        history = []
+        for k in range(400):
+            c.step(0.01 * k, ref, meas)
+            history.append(np.linalg.norm(c.w1))
+        norms[lam] = np.array(history)
+    assert norms[0.0][-1] > 1.9 * norms[0.0][199]            # grows linearly without the leakage
+    assert abs(norms[0.5][-1] - norms[0.5][-50]) < 1e-3 * norms[0.5][-1]   # settles with it
+    assert norms[0.5][-1] < 0.3 * norms[0.0][-1]

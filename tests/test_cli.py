@@ -84,8 +84,8 @@ def test_config_file_reaches_the_plant_and_controller(tmp_path, capsys):
     cfg = tmp_path / "rig.toml"
     cfg.write_text("[hydraulics]\nbulk_modulus = 1.0e9\n[controller.pid]\nkp = [10.0, 10.0, 10.0]\n")
     out = tmp_path / "run"
-    code, _, _ = run_main(["--ctrl", "pid", "--config", str(cfg), "--duration", "0.2", "--out", str(out),
-                           "--quiet"], capsys)
+    code, _, _ = run_main(["--ctrl", "pid", "--preset", "paper", "--config", str(cfg), "--duration", "0.2",
+                           "--out", str(out), "--quiet"], capsys)
     assert code == 0
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["meta"]["config"]["hydraulics"]["bulk_modulus"] == 1.0e9

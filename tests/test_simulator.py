@@ -203,7 +203,8 @@ def test_a_plain_function_drives_the_plant_open_loop():
 def test_valve_openings_are_logged_after_the_limit(loop):
     """`command` is what the controller asked for; `valve_opening` is what the valve did with it."""
     cfg = PlantConfig().replace(**{"hydraulics.valve_limit": 4.0})
-    ctrl = make_controller("pid", NominalModel.from_config(cfg), cfg.sim.ctrl_dt)
+    # a controller designed without knowing the limit (an unlimited nominal valve) asks for more
+    ctrl = make_controller("pid", NominalModel.from_config(PlantConfig()), cfg.sim.ctrl_dt, preset="paper")
     r = simulate(ctrl, get_scenario("sim"), cfg, duration=1.0, loop=loop)
     assert r.meta["loop"] == loop
     assert np.abs(r.command).max() > 4.0           # PID asks for more than the valve gives

@@ -118,7 +118,8 @@ SAMPLED_ADAPT = dict(
     input_offset=(0.0, 0.3, 0.8),          # the home pose (rad): the networks' input origin
     scale2=(0.6, 0.4, 1.0),                # q_d - q0 (rad), qd_d (rad/s), unused: the grid spans the workspace
     width0=0.5,
-    gamma_w2=(10.0, 10.0, 10.0), lambda_w2=0.05, gamma_m2=0.0, gamma_s2=0.0,
+    gamma_w2=(3.0, 3.0, 5.0), lambda_w2=0.05, gamma_m2=0.0, gamma_s2=0.0,
+    weight_max2=1.0,                       # V: a node never asks for more than 1 V of offset
     eps2=np.inf,
 )
 TUNED_10MS_ADAPT = SAMPLED_ADAPT

@@ -61,7 +61,8 @@ from .layout import Layout
 KERNEL_BSMC = 2
 
 #: Gains per joint (three each), in the order of the gains array.
-GAIN_NAMES = ("lam1", "lam2", "eta1", "eta2", "k1", "k2", "psi1", "psi2", "lam_i", "u_max", "f2_floor", "kappa_v")
+GAIN_NAMES = ("lam1", "lam2", "eta1", "eta2", "k1", "k2", "psi1", "psi2", "lam_i", "ki_valve", "u_max", "f2_floor",
+              "kappa_v")
 GAINS = Layout("BsmcGains", [(n, 3) for n in GAIN_NAMES] + [
     ("cross", 1),            # weight of the -J^T s1 cross term (1 in the paper)
     ("filtered", 1),         # 1: command filter on x3d, 0: backward difference
@@ -163,7 +164,7 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
         floor = g[G.f2_floor + j] * (w[T_K1 + j] * c[C_KQ1 + j] + w[T_K2 + j] * c[C_KQ2 + j]) * math.sqrt(c[C_PS] - c[C_PR])
         if f2 < floor:
             f2 = floor
-        cmd = v / f2 - offset[j]
+        cmd = v / f2 - offset[j] - g[G.ki_valve + j] * s[S.z1 + j]
         limit = g[G.u_max + j]
         s[S.saturated + j] = 0.0
         if cmd > limit:
@@ -224,6 +225,7 @@ PAPER_BSMC = {
     "psi1": (0.05, 0.05, 0.05),      # rad/s
     "psi2": (10.0, 10.0, 100.0),     # N m, N m, N
     "lam_i": 0.0,                    # 1/s^2: no integral surface
+    "ki_valve": 0.0,                 # V/(rad s): no integral of e on the valve command
     "u_max": math.inf,               # V: no command limit
     "f2_floor": 1e-3,                # F2 floored at this fraction of its full-drop value (Remark 1)
     "kappa_v": 1.0,                  # -F1 qd: the measured velocity's flow (eq 21)
@@ -232,13 +234,14 @@ PAPER_BSMC = {
 }
 
 #: 10 ms control: the sampled-data form (module docstring, docs/paper-notes.md).
-TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(30.0, 30.0, 60.0), lam_i=(300.0, 300.0, 300.0), lam2=(0.0, 0.0, 0.0),
-                       k2=(0.0, 0.0, 0.0), eta1=(5.0, 5.0, 2.0), eta2=(0.0, 0.0, 0.0), k1=(30.0, 25.0, 5.0),
-                       psi1=(0.5, 0.5, 0.5), kappa_v=0.0, cross_term=0.0, x3d_filter_hz=10.0, f2_floor=0.2)
+TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(30.0, 30.0, 60.0), lam_i=(300.0, 300.0, 0.0), ki_valve=(0.0, 0.0, 110.0),
+                       lam2=(0.0, 0.0, 0.0), k2=(0.0, 0.0, 0.0), eta1=(5.0, 5.0, 2.0), eta2=(0.0, 0.0, 0.0),
+                       k1=(30.0, 25.0, 5.0), psi1=(0.5, 0.5, 0.5), kappa_v=0.0, cross_term=0.0, x3d_filter_hz=10.0,
+                       f2_floor=0.2)
 
 #: One control update per 1e-4 s physics step: the same form; the hydraulic modes are now below the
 #: Nyquist rate, so joint 3 affords velocity feedback through the valve (damping) and higher gains.
-TUNED_1E4_BSMC = dict(TUNED_10MS_BSMC, lam1=(30.0, 30.0, 150.0), lam_i=(300.0, 300.0, 1000.0),
+TUNED_1E4_BSMC = dict(TUNED_10MS_BSMC, lam1=(30.0, 30.0, 150.0), ki_valve=(0.0, 0.0, 300.0),
                       kappa_v=(0.0, 0.0, -0.5), x3d_filter_hz=50.0)
 
 FAST_DT = 1e-3

@@ -76,7 +76,7 @@ PAPER_PID = {"kp": (60.0, 24.0, 15.0), "ki": (32.0, 10.0, 8.0), "kd": (0.4, 0.2,
              "u_max": math.inf, "feedforward": 0.0}
 #: The fair baseline at 10 ms (docs/paper-notes.md: flow feed-forward, then Kp raised to a
 #: 60 deg phase margin of the sampled position loop, Ki a decade below the crossover).
-TUNED_10MS_PID = {"kp": (600.0, 600.0, 120.0), "ki": (3000.0, 3000.0, 600.0), "kd": (0.0, 0.0, 0.0),
+TUNED_10MS_PID = {"kp": (600.0, 600.0, 22.0), "ki": (3000.0, 3000.0, 110.0), "kd": (0.0, 0.0, 0.0),
                   "u_max": math.inf, "feedforward": 1.0}
 TUNED_1E4_PID = dict(TUNED_10MS_PID)
 
