@@ -86,14 +86,17 @@ def boundedness_problems(stats: dict[str, np.ndarray], growth: float = 1.5, pres
 
 
 def run(controller: str, duration: float = 600.0, payload: float = 20.0, ctrl_dt: float = 0.01,
-        seed: int = 0, progress=None) -> RunResult:
-    """A long run of ``controller`` on the Section 4.2 trajectory (period 10 s) with a constant payload."""
+        seed: int = 0, progress=None, overrides: dict | None = None) -> RunResult:
+    """A long run of ``controller`` on the Section 4.2 trajectory (period 10 s) with a constant payload.
+
+    ``overrides``: dotted config keys over Table 1 (e.g. ``{"leakage.enabled": False}``).
+    """
     from .controllers import make_controller
     from .params import PlantConfig
     from .scenarios import get_scenario
     from .simulator import simulate
 
-    cfg = PlantConfig().replace(**{"sim.ctrl_dt": ctrl_dt})
+    cfg = PlantConfig().replace(**{"sim.ctrl_dt": ctrl_dt, **(overrides or {})})
     ctrl = make_controller(controller, NominalModel.from_config(cfg), ctrl_dt)
     return simulate(ctrl, get_scenario("exp"), cfg, duration=duration, payload_schedule=((0.0, payload),),
                     seed=seed, progress=progress)

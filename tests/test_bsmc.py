@@ -34,7 +34,7 @@ def _p(p, key):
 
 
 def expected_command(p, m, ref, dx3d, z3, z1=np.zeros(3), x3d_used=None):
-    """Eqs 10, 11, 14, 15, 19, 21 (with the integral surface, the velocity weight kappa_v, the cross-term
+    """Eqs 10, 11, 14, 15, 19, 21 (with the integral surface and its valve-channel form, the velocity weight kappa_v, the cross-term
     weight, the F2 floor and the command limit) with numpy and NominalModel, independently of the controller.
 
     ``x3d_used``: the command filter's output where the preset filters x3d (None: the raw x3d).
@@ -60,7 +60,7 @@ def expected_command(p, m, ref, dx3d, z3, z1=np.zeros(3), x3d_used=None):
     h, k1, k2 = CFG.hydraulics, *NOM.terms(q)[5:7]
     full = (k1 * np.asarray(h.flow_gain_head) + k2 * np.asarray(h.flow_gain_rod)) * np.sqrt(h.supply_pressure - h.tank_pressure)
     f2 = np.maximum(f2, _p(p, "f2_floor") * full)
-    u = np.clip(v / f2, -_p(p, "u_max"), _p(p, "u_max"))
+    u = np.clip(v / f2 - _p(p, "ki_valve") * z1, -_p(p, "u_max"), _p(p, "u_max"))
     return u, J @ used, x3d, e3, s1, s2
 
 

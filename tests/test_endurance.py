@@ -18,6 +18,20 @@ def test_600s_run_stays_bounded(name):
         assert "w1_norm_max_abs" in stats and "eta2_max_abs" in stats
 
 
+@pytest.mark.parametrize("name", ["bsmc", "absmc"])
+def test_600s_without_leakage_stays_bounded(name):
+    """Without the leakage that damps the oil columns the sampled-data loops stay bounded over 600 s,
+    and the torque-loop network's weights with them (they drifted without bound in the paper's form)."""
+    result = endurance.run(name, duration=600.0, overrides={"leakage.enabled": False})
+    assert result.status == "ok", result.message
+    stats = endurance.period_statistics(result, endurance.reference_period())
+    assert endurance.boundedness_problems(stats) == []
+    if name == "absmc":
+        w2 = result.signals["w2_norm"]
+        n = len(w2) // 4
+        assert np.abs(w2[-n:]).max() <= 1.05 * np.abs(w2[n:2 * n]).max() + 1e-9
+
+
 def synthetic_stats(n=40):
     rng = np.random.default_rng(0)
     return {
