@@ -1,0 +1,343 @@
+"""The plant's linear model about an operating point, by finite differences through the plant itself.
+
+:func:`linearize` builds a :class:`hydromj.plant.Plant` for the configuration and
+differentiates its continuous-time right-hand side
+
+    d/dt (q, qdot, P_head, P_rod) = (qdot, qddot, dP_head/dt, dP_rod/dt)
+
+where ``qddot`` is MuJoCo's forward dynamics of that plant (``mj_forward``: the
+linkage's pin constraint, joint friction exactly as the plant models it, the
+payload, and the actuator forces that the plant's own hydraulics callback writes
+from the chamber pressures) and the pressure rates are
+:func:`hydromj.hydraulics.chamber_rates` with the rows the plant's callback
+uses. Nothing is re-derived here, so the linear model cannot drift from the plant.
+With spool dynamics on (``hydraulics.spool_bandwidth > 0``) the three spool
+openings are three more states.
+
+The operating point
+-------------------
+By default it is the steady state that holds the pose: zero velocity, the
+actuator forces of :meth:`Plant.holding_forces` and, per actuator, the chamber
+pressures and small valve opening at which the valve's flow into each chamber
+equals the internal leak flow out of it, so every rate is zero. With leakage
+off that opening is zero and the pressures are :func:`hydraulics.hold_pressures`,
+the plant's reset state. Where the opening is not zero the valve's slope is the
+one-sided one of the side it is open to (the finite-difference step in u stays
+below the opening). Where it is zero, the valve null, the flow law's slope in u
+jumps with sign(u) (the pressure drops differ); the central difference there
+gives the two-sided average of the two one-sided slopes, exactly (the flows are
+linear in u on each side).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from scipy.optimize import brentq
+
+from . import hydraulics
+from .params import PlantConfig
+from .plant import UD_HEAD, UD_LAST_TIME, UD_ROD, UD_SPOOL, Plant, callback_constants
+
+try:
+    import control
+except ImportError:  # optional: pip install hydromj[control]
+    control = None
+
+__all__ = ["LinearModel", "Modes", "linearize", "modes", "holding_point", "FD_RELATIVE_STEP"]
+
+#: Finite-difference step relative to each state's scale (1 rad, 1 rad/s, the supply pressure, 1 V).
+FD_RELATIVE_STEP = 1e-6
+
+_ACTUATORS = ("joint1", "joint2", "joint3")
+
+
+@dataclass(frozen=True)
+class Modes:
+    """Oscillatory eigenpairs of a linear model, sorted by natural frequency.
+
+    Attributes
+    ----------
+    frequency_hz : ndarray
+        Undamped natural frequencies |s| / 2 pi (Hz), one per complex pair.
+    damping : ndarray
+        Damping ratios -Re(s) / |s|.
+    eigenvalues : ndarray
+        The eigenvalue with positive imaginary part of each pair (1/s).
+    real_eigenvalues : ndarray
+        The real eigenvalues (1/s): first-order and overdamped modes.
+    """
+
+    frequency_hz: np.ndarray
+    damping: np.ndarray
+    eigenvalues: np.ndarray
+    real_eigenvalues: np.ndarray
+
+
+def modes(a: np.ndarray, imag_tol: float = 1e-9) -> Modes:
+    """Natural frequencies (Hz) and damping ratios of the oscillatory eigenpairs of ``a``.
+
+    Parameters
+    ----------
+    a : (n, n) array_like
+        State matrix of a continuous-time model (1/s).
+    imag_tol : float, optional
+        Eigenvalues with |Im s| <= imag_tol |s| count as real.
+    """
+    ev = np.linalg.eigvals(np.asarray(a, dtype=float))
+    mag = np.abs(ev)
+    is_complex = np.abs(ev.imag) > imag_tol * np.maximum(mag, 1e-300)
+    pairs = ev[is_complex & (ev.imag > 0)]
+    pairs = pairs[np.argsort(np.abs(pairs))]
+    real = np.sort(ev[~is_complex].real)
+    w = np.abs(pairs)
+    return Modes(w / (2 * math.pi), -pairs.real / w, pairs, real)
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """dx/dt = A dx + B du, dy = C dx + D du about an operating point (continuous time, dt = 0).
+
+    Deviations from the operating point: states ``state_names`` (rad, rad/s, Pa; V for spool
+    openings), inputs the three valve voltages (V), outputs the joint angles (rad) and the six
+    chamber pressures (Pa).
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+        State-space matrices, SI units.
+    state_names, input_names, output_names : tuple of str
+        Signal labels, in the order of the matrices' rows and columns.
+    state : ndarray
+        The operating point's state (q, qdot, P_head, P_rod[, spool]).
+    valve_commands : ndarray
+        The operating point's valve voltages (V).
+    payload : float
+        Payload (N) the model was built with.
+    drift : ndarray
+        dx/dt at the operating point: zero (to the solver's precision) at the default holding
+        point; not zero when the caller's pressures or commands are not a steady state.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    state: np.ndarray
+    valve_commands: np.ndarray
+    payload: float
+    drift: np.ndarray = field(repr=False)
+
+    @property
+    def pose(self) -> np.ndarray:
+        return self.state[:3].copy()
+
+    @property
+    def head_pressures(self) -> np.ndarray:
+        return self.state[6:9].copy()
+
+    @property
+    def rod_pressures(self) -> np.ndarray:
+        return self.state[9:12].copy()
+
+    def modes(self) -> Modes:
+        """The oscillatory modes of ``A`` (:func:`modes`)."""
+        return modes(self.A)
+
+    def to_statespace(self):
+        """The model as a ``control.StateSpace`` (needs ``pip install hydromj[control]``).
+
+        It is continuous (``dt=0``). ``sys.sample(ctrl_dt)`` gives the zero-order-hold model of
+        a digital loop, but note that the hydraulic modes (about 50-900 Hz) lie far above the
+        Nyquist limit of the 10 ms control loop (50 Hz): sampled at ctrl_dt they alias, and a
+        controller designed on that model sees them only folded. Sample at the physics step or
+        design in continuous time for anything that touches them.
+        """
+        if control is None:
+            raise ImportError("to_statespace needs the python-control package: pip install hydromj[control]")
+        return control.ss(self.A, self.B, self.C, self.D, states=list(self.state_names),
+                          inputs=list(self.input_names), outputs=list(self.output_names))
+
+
+def holding_point(force: float, row, sign_hint: float = 1.0) -> tuple[float, float, float] | None:
+    """Chamber pressures and valve opening that hold one actuator still under ``force``.
+
+    With xdot = 0 the chamber rates vanish when the valve's flow into the head chamber and
+    out of the rod chamber both equal the leak flow QL = v (P1 - P2); for a valve open to one
+    side (u = s |u|) the flows are u g1(P1) and u g2(P2), so g1 = g2 (or QL = 0), and with
+    A1 P1 - A2 P2 = F that fixes the pressures; then u = QL / g1. ``row`` is one row of
+    :func:`hydraulics.actuator_parameters`. Returns (P_head, P_rod, u), or None when there is no
+    leak or neither side gives a solution (then the valve null with
+    :func:`hydraulics.hold_pressures` is the steady state, or as close to one as there is).
+    """
+    a1, a2, k1, k2, v10, v20, ps, pr, beta, leak, lam, p_cav = (float(v) for v in row)
+
+    def unit_flows(p2: float, side: float):
+        p1 = (force + a2 * p2) / a1
+        q1, q2, _, _ = hydraulics.valve_flows(side, p1, p2, k1, k2, ps, pr, lam)
+        return p1, side * q1, side * q2  # the flows per volt of opening on that side
+
+    if leak > 0.0:
+        for side in (1.0, -1.0) if sign_hint >= 0 else (-1.0, 1.0):
+            lo, hi = max(p_cav, (a1 * p_cav - force) / a2), min(ps, (a1 * ps - force) / a2)
+            if not lo < hi:
+                continue
+
+            def mismatch(p2, side=side):
+                _, g1, g2 = unit_flows(p2, side)
+                return g1 - g2
+
+            if mismatch(lo) * mismatch(hi) > 0:
+                continue
+            p2 = brentq(mismatch, lo, hi, xtol=1e-9, rtol=1e-15)
+            p1, g1, _ = unit_flows(p2, side)
+            u = leak * (p1 - p2) / g1 if g1 != 0.0 else 0.0
+            if u * side > 0.0:
+                return p1, p2, u
+    return None
+
+
+class _PlantRates:
+    """dx/dt of the plant's reduced state, evaluated through a Plant's mjData and hydraulics rows."""
+
+    def __init__(self, plant: Plant):
+        self.plant = plant
+        c = callback_constants(plant.model, plant.config)
+        self.rows = [tuple(float(v) for v in r[:11]) for r in c["rows"]]
+        self.limit = c["limit"]
+        self.spool_rate = 2 * math.pi * plant.config.hydraulics.spool_bandwidth
+        self.nx = 15 if self.spool_rate > 0 else 12
+
+    def __call__(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        p = self.plant
+        d = p.data
+        p.set_joint_state(x[:3], x[3:6])  # the linkage placed consistently: the pin's gap is zero
+        d.userdata[UD_HEAD] = x[6:9]
+        d.userdata[UD_ROD] = x[9:12]
+        d.userdata[UD_LAST_TIME] = d.time  # the callback then only writes the forces from these pressures
+        mujoco.mj_forward(p.model, d)
+        xa, va = p.actuator_positions, p.actuator_velocities
+        commanded = [hydraulics.valve_opening(0.0, float(u[j]), self.limit, 1.0) for j in range(3)]
+        opening = x[12:15] if self.spool_rate > 0 else commanded
+        out = np.empty(self.nx)
+        out[:3] = x[3:6]
+        out[3:6] = d.qacc[p._jv]
+        for j in range(3):
+            out[6 + j], out[9 + j], _, _ = hydraulics.chamber_rates(
+                float(xa[j]), float(va[j]), float(x[6 + j]), float(x[9 + j]), float(opening[j]), *self.rows[j])
+        if self.spool_rate > 0:
+            out[12:15] = self.spool_rate * (np.asarray(commanded) - x[12:15])
+        return out
+
+
+def linearize(config: PlantConfig | None, pose, pressures=None, payload: float = 0.0,
+              valve_commands=None, relative_step: float = FD_RELATIVE_STEP) -> LinearModel:
+    """Linearise the plant about a pose held still.
+
+    Parameters
+    ----------
+    config : PlantConfig or None
+        Plant parameters (Table 1 defaults when None); friction, leakage, spool and valve limit
+        as configured.
+    pose : array_like, shape (3,)
+        Joint angles (rad).
+    pressures : (array_like, array_like), optional
+        Head and rod chamber pressures (Pa, 3 each). Default: the holding point
+        (:func:`holding_point` per actuator, see the module docstring).
+    payload : float, optional
+        Payload weight (N) at the tool.
+    valve_commands : array_like, shape (3,), optional
+        Valve voltages of the operating point (V). Default: the holding point's openings when
+        ``pressures`` is None, else zero (the valve null: two-sided average slope).
+    relative_step : float, optional
+        Central-difference step relative to each state's scale: 1 rad, 1 rad/s, the supply
+        pressure, 1 V (capped at a tenth of a non-zero operating opening, so that the step
+        stays on the side the valve is open to).
+
+    Returns
+    -------
+    LinearModel
+        A, B, C, D (continuous time) with signal names; ``to_statespace()`` for python-control.
+
+    Notes
+    -----
+    Joint friction is differentiated as the plant has it: about zero speed a regularised
+    Coulomb term acts like a steep viscous slope, and so does it here. The linear model holds
+    while every joint speed stays inside that band and the pressures stay off the cavitation
+    floor.
+    """
+    cfg = config or PlantConfig()
+    pose = np.asarray(pose, dtype=float)
+    if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        raise ValueError(f"pose must be three finite joint angles in rad, got {pose.tolist()}")
+    previous = mujoco.get_mjcb_control()
+    try:
+        plant = Plant(cfg, engine="python")
+        plant.reset(q0=pose, payload=payload)
+        rates = _PlantRates(plant)
+        x0, u0 = _operating_point(plant, rates, pressures, valve_commands)
+        a, b = _jacobians(rates, x0, u0, cfg, relative_step)
+        drift = rates(x0, u0)
+    finally:
+        mujoco.set_mjcb_control(previous)  # leave the process-global callback as it was
+    nx = rates.nx
+    state_names = ([f"q[{n}]" for n in _ACTUATORS] + [f"qdot[{n}]" for n in _ACTUATORS]
+                   + [f"p_head[{n}]" for n in _ACTUATORS] + [f"p_rod[{n}]" for n in _ACTUATORS])
+    if nx == 15:
+        state_names += [f"spool[{n}]" for n in _ACTUATORS]
+    outputs = [0, 1, 2] + list(range(6, 12))
+    c = np.zeros((len(outputs), nx))
+    c[np.arange(len(outputs)), outputs] = 1.0
+    return LinearModel(a, b, c, np.zeros((len(outputs), 3)), tuple(state_names),
+                       tuple(f"u[{n}]" for n in _ACTUATORS), tuple(state_names[i] for i in outputs),
+                       x0, u0, float(payload), drift)
+
+
+def _operating_point(plant: Plant, rates: _PlantRates, pressures, valve_commands):
+    x0 = np.zeros(rates.nx)
+    x0[:3] = plant.joint_positions
+    if pressures is None:
+        rows = callback_constants(plant.model, plant.config)["rows"]
+        force = plant.holding_forces()
+        x0[6:9], x0[9:12] = hydraulics.hold_pressures(force, plant.config.hydraulics)  # what reset puts
+        u0 = np.zeros(3)
+        for j in range(3):
+            hold = holding_point(float(force[j]), rows[j])
+            if hold is not None:
+                x0[6 + j], x0[9 + j], u0[j] = hold
+    else:
+        head, rod = (np.asarray(p, dtype=float) for p in pressures)
+        if head.shape != (3,) or rod.shape != (3,) or not (np.all(head > 0) and np.all(rod > 0)):
+            raise ValueError("pressures must be (head, rod): three positive pressures (Pa) each")
+        x0[6:9], x0[9:12] = head, rod
+        u0 = np.zeros(3)
+    if valve_commands is not None:
+        u0 = np.asarray(valve_commands, dtype=float)
+        if u0.shape != (3,) or not np.all(np.isfinite(u0)):
+            raise ValueError(f"valve_commands must be three finite voltages, got {u0.tolist()}")
+    if rates.nx == 15:
+        x0[12:15] = [hydraulics.valve_opening(0.0, float(v), rates.limit, 1.0) for v in u0]
+    return x0, u0
+
+
+def _jacobians(rates: _PlantRates, x0, u0, cfg: PlantConfig, relative_step: float):
+    scale = np.concatenate([np.ones(6), np.full(6, cfg.hydraulics.supply_pressure), np.ones(rates.nx - 12)])
+    a = np.empty((rates.nx, rates.nx))
+    for i in range(rates.nx):
+        h = relative_step * scale[i]
+        e = np.zeros(rates.nx)
+        e[i] = h
+        a[:, i] = (rates(x0 + e, u0) - rates(x0 - e, u0)) / (2 * h)
+    b = np.empty((rates.nx, 3))
+    for i in range(3):
+        h = relative_step if u0[i] == 0.0 else min(relative_step, 0.1 * abs(u0[i]))
+        e = np.zeros(3)
+        e[i] = h
+        b[:, i] = (rates(x0, u0 + e) - rates(x0, u0 - e)) / (2 * h)
+    return a, b
