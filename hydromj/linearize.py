@@ -32,27 +32,31 @@ linear in u on each side).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+from scipy.linalg import expm, logm
 from scipy.optimize import brentq
 
 from . import hydraulics
 from .params import PlantConfig
-from .plant import UD_HEAD, UD_LAST_TIME, UD_ROD, UD_SPOOL, Plant, callback_constants
+from .plant import UD_HEAD, UD_LAST_TIME, UD_ROD, UD_SPOOL, UD_VALVE, JOINTS, Plant, callback_constants
 
 try:
     import control
 except ImportError:  # optional: pip install hydromj[control]
     control = None
 
-__all__ = ["LinearModel", "Modes", "linearize", "modes", "holding_point", "FD_RELATIVE_STEP"]
+__all__ = ["LinearModel", "Modes", "linearize", "modes", "holding_point", "FD_RELATIVE_STEP", "METHODS"]
 
 #: Finite-difference step relative to each state's scale (1 rad, 1 rad/s, the supply pressure, 1 V).
 FD_RELATIVE_STEP = 1e-6
 
 _ACTUATORS = ("joint1", "joint2", "joint3")
+#: How the derivatives are taken: through the plant's physics step (default) or its forward dynamics.
+METHODS = ("step", "forward")
 
 
 @dataclass(frozen=True)
@@ -77,7 +81,7 @@ class Modes:
     real_eigenvalues: np.ndarray
 
 
-def modes(a: np.ndarray, imag_tol: float = 1e-9) -> Modes:
+def modes(a: np.ndarray, imag_tol: float = 1e-9, min_frequency_hz: float = 0.01) -> Modes:
     """Natural frequencies (Hz) and damping ratios of the oscillatory eigenpairs of ``a``.
 
     Parameters
@@ -86,10 +90,13 @@ def modes(a: np.ndarray, imag_tol: float = 1e-9) -> Modes:
         State matrix of a continuous-time model (1/s).
     imag_tol : float, optional
         Eigenvalues with |Im s| <= imag_tol |s| count as real.
+    min_frequency_hz : float, optional
+        Pairs slower than this count as real too (the numerical dust of the model's near-zero
+        eigenvalues: the pressure levels and the slow sag the leak and friction leave).
     """
     ev = np.linalg.eigvals(np.asarray(a, dtype=float))
     mag = np.abs(ev)
-    is_complex = np.abs(ev.imag) > imag_tol * np.maximum(mag, 1e-300)
+    is_complex = (np.abs(ev.imag) > imag_tol * np.maximum(mag, 1e-300)) & (mag > 2 * math.pi * min_frequency_hz)
     pairs = ev[is_complex & (ev.imag > 0)]
     pairs = pairs[np.argsort(np.abs(pairs))]
     real = np.sort(ev[~is_complex].real)
@@ -213,6 +220,7 @@ class _PlantRates:
         self.limit = c["limit"]
         self.spool_rate = 2 * math.pi * plant.config.hydraulics.spool_bandwidth
         self.nx = 15 if self.spool_rate > 0 else 12
+        self.dofs = [int(plant.model.jnt_dofadr[plant.model.joint(n).id]) for n in JOINTS]
 
     def __call__(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         p = self.plant
@@ -227,7 +235,7 @@ class _PlantRates:
         opening = x[12:15] if self.spool_rate > 0 else commanded
         out = np.empty(self.nx)
         out[:3] = x[3:6]
-        out[3:6] = d.qacc[p._jv]
+        out[3:6] = d.qacc[self.dofs]
         for j in range(3):
             out[6 + j], out[9 + j], _, _ = hydraulics.chamber_rates(
                 float(xa[j]), float(va[j]), float(x[6 + j]), float(x[9 + j]), float(opening[j]), *self.rows[j])
@@ -236,8 +244,100 @@ class _PlantRates:
         return out
 
 
+class _PlantStep:
+    """One physics step of the Plant on MuJoCo's whole state z = (qpos, qvel, P_head, P_rod[, spool]).
+
+    The linkage's barrel and piston have coordinates of their own, tied to joint 3 by the rod
+    pin, a soft constraint; ``lift`` (nz, nx) maps a reduced state (q, qdot, pressures[, spool])
+    to z with the linkage placed consistently (Plant.set_joint_state), ``deflection`` (nz, nz - nx)
+    spans the pin's own coordinates (the linkage's qpos and qvel moved alone).
+    """
+
+    def __init__(self, plant: Plant, rates: _PlantRates, x0: np.ndarray, u0: np.ndarray,
+                 scale: np.ndarray, relative_step: float):
+        m = plant.model
+        self.plant, self.nx = plant, rates.nx
+        self.nq, self.nv = m.nq, m.nv
+        self.nz = m.nq + m.nv + rates.nx - 6
+        self.dt = float(m.opt.timestep)
+        rates(x0, u0)  # the operating point in mjData, as the start of every step
+        self.start = plant.get_state()
+        self.z0 = self.full(x0)
+        self.lift = np.empty((self.nz, self.nx))
+        for i in range(self.nx):
+            h = relative_step * scale[i]
+            e = np.zeros(self.nx)
+            e[i] = h
+            self.lift[:, i] = (self.full(x0 + e) - self.full(x0 - e)) / (2 * h)
+        arm_q = [int(m.jnt_qposadr[m.joint(n).id]) for n in JOINTS]
+        linkage = [i for i in range(m.nq) if i not in arm_q]
+        dofs = [int(m.jnt_dofadr[m.joint(n).id]) for n in JOINTS]
+        linkage_v = [i for i in range(m.nv) if i not in dofs]
+        cols = linkage + [m.nq + i for i in linkage_v]
+        self.deflection = np.zeros((self.nz, len(cols)))
+        self.deflection[cols, np.arange(len(cols))] = 1.0
+
+    def full(self, x: np.ndarray) -> np.ndarray:
+        p = self.plant
+        p.set_joint_state(x[:3], x[3:6])
+        return np.concatenate([p.data.qpos, p.data.qvel, x[6:]])
+
+    def __call__(self, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+        p = self.plant
+        d = p.data
+        nq, nv = self.nq, self.nv
+        p.set_state(self.start)  # time, warm start and userdata as at the operating point
+        d.qpos[:] = z[:nq]
+        d.qvel[:] = z[nq:nq + nv]
+        k = nq + nv
+        d.userdata[UD_HEAD] = z[k:k + 3]
+        d.userdata[UD_ROD] = z[k + 3:k + 6]
+        if self.nz > k + 6:
+            d.userdata[UD_SPOOL] = z[k + 6:k + 9]
+        d.userdata[UD_VALVE] = u
+        p.step()
+        p.update_pressures()  # the step's pressure update, with the command it ran under
+        out = [d.qpos, d.qvel, p.head_pressures, p.rod_pressures]
+        return np.concatenate(out + [p.valve_openings] if self.nz > k + 6 else out)
+
+
+def _reduce(step: _PlantStep, a_full: np.ndarray, b_full: np.ndarray):
+    """Eliminate the rod pin's coordinates w quasi-statically (singular perturbation: dw/dt = 0).
+
+    In the coordinates z = lift x + deflection w the pin's modes (about 800 Hz, MuJoCo's soft
+    constraint) sit in the w block; dw/dt = 0 leaves A = Axx - Axw Aww^-1 Awx, B = Bx - Axw Aww^-1 Bw.
+    Dropping w instead (the pin rigid) would leave the pin's own damping on the slow modes.
+    """
+    t = np.hstack([step.lift, step.deflection])
+    t_inv = np.linalg.inv(t)
+    a, b = t_inv @ a_full @ t, t_inv @ b_full
+    n = step.nx
+    gain = np.linalg.solve(a[n:, n:], np.hstack([a[n:, :n], b[n:]]))
+    return a[:n, :n] - a[:n, n:] @ gain[:, :n], b[:n] - a[:n, n:] @ gain[:, n:]
+
+
+def _continuous_from_step(ad: np.ndarray, bd: np.ndarray, dt: float, scale: np.ndarray):
+    """(A, B) whose zero-order hold over ``dt`` is (ad, bd): the principal matrix logarithm of
+    [[ad, bd], [0, I]], taken in scaled coordinates (the entries span 20 orders of magnitude)."""
+    nx, nu = bd.shape
+    d = np.concatenate([scale, np.ones(nu)])
+    aug = np.zeros((nx + nu, nx + nu))
+    aug[:nx, :nx], aug[:nx, nx:], aug[nx:, nx:] = ad, bd, np.eye(nu)
+    scaled = aug * d[None, :] / d[:, None]
+    with warnings.catch_warnings():  # scipy warns at error estimates of 1e-13; checked below instead
+        warnings.simplefilter("ignore", RuntimeWarning)
+        log = logm(scaled)
+    if np.abs(log.imag).max() > 1e-9 * max(1.0, np.abs(log.real).max()):
+        raise RuntimeError("the plant's one-step map has no real logarithm (a mode beyond omega*dt = pi)")
+    log = log.real
+    if np.abs(expm(log) - scaled).max() > 1e-8 * np.abs(scaled).max():
+        raise RuntimeError("the logarithm of the plant's one-step map is inaccurate")
+    log = log * d[:, None] / d[None, :] / dt
+    return log[:nx, :nx], log[:nx, nx:]
+
+
 def linearize(config: PlantConfig | None, pose, pressures=None, payload: float = 0.0,
-              valve_commands=None, relative_step: float = FD_RELATIVE_STEP) -> LinearModel:
+              valve_commands=None, method: str = "step", relative_step: float = FD_RELATIVE_STEP) -> LinearModel:
     """Linearise the plant about a pose held still.
 
     Parameters
@@ -273,6 +373,8 @@ def linearize(config: PlantConfig | None, pose, pressures=None, payload: float =
     floor.
     """
     cfg = config or PlantConfig()
+    if method not in METHODS:
+        raise ValueError(f"unknown method '{method}' (choose from: {', '.join(METHODS)})")
     pose = np.asarray(pose, dtype=float)
     if pose.shape != (3,) or not np.all(np.isfinite(pose)):
         raise ValueError(f"pose must be three finite joint angles in rad, got {pose.tolist()}")
@@ -282,8 +384,16 @@ def linearize(config: PlantConfig | None, pose, pressures=None, payload: float =
         plant.reset(q0=pose, payload=payload)
         rates = _PlantRates(plant)
         x0, u0 = _operating_point(plant, rates, pressures, valve_commands)
-        a, b = _jacobians(rates, x0, u0, cfg, relative_step)
-        drift = rates(x0, u0)
+        scale = _state_scale(cfg, rates.nx)
+        if method == "forward":
+            a, b = _jacobians(rates, x0, u0, scale, relative_step)
+            drift = rates(x0, u0)
+        else:
+            step = _PlantStep(plant, rates, x0, u0, scale, relative_step)
+            full_scale = np.concatenate([np.ones(step.nq + step.nv), scale[6:]])
+            ad, bd = _jacobians(step, step.z0, u0, full_scale, relative_step)
+            a, b = _reduce(step, *_continuous_from_step(ad, bd, step.dt, full_scale))
+            drift = rates(x0, u0)  # (one step from x0 would show the soft pin settling, not a drift)
     finally:
         mujoco.set_mjcb_control(previous)  # leave the process-global callback as it was
     nx = rates.nx
@@ -326,15 +436,21 @@ def _operating_point(plant: Plant, rates: _PlantRates, pressures, valve_commands
     return x0, u0
 
 
-def _jacobians(rates: _PlantRates, x0, u0, cfg: PlantConfig, relative_step: float):
-    scale = np.concatenate([np.ones(6), np.full(6, cfg.hydraulics.supply_pressure), np.ones(rates.nx - 12)])
-    a = np.empty((rates.nx, rates.nx))
-    for i in range(rates.nx):
+def _state_scale(cfg: PlantConfig, nx: int) -> np.ndarray:
+    """Each state's scale: 1 rad, 1 rad/s, the supply pressure, 1 V."""
+    return np.concatenate([np.ones(6), np.full(6, cfg.hydraulics.supply_pressure), np.ones(nx - 12)])
+
+
+def _jacobians(rates, x0, u0, scale: np.ndarray, relative_step: float):
+    """Central differences of rates(x, u) (a rate or a one-step map) in x and u."""
+    n = x0.size
+    a = np.empty((n, n))
+    for i in range(n):
         h = relative_step * scale[i]
-        e = np.zeros(rates.nx)
+        e = np.zeros(n)
         e[i] = h
         a[:, i] = (rates(x0 + e, u0) - rates(x0 - e, u0)) / (2 * h)
-    b = np.empty((rates.nx, 3))
+    b = np.empty((n, 3))
     for i in range(3):
         h = relative_step if u0[i] == 0.0 else min(relative_step, 0.1 * abs(u0[i]))
         e = np.zeros(3)

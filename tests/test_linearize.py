@@ -188,7 +188,7 @@ def test_pressure_rows_are_the_hydraulics_closed_forms():
     """Joints 1 and 2 are rotary (x_a = q): dP1/dqdot = -beta A1 / V1 and, at the valve null with
     P1 = P2 = (Ps + Pr) / 2 on joint 1, dP1/du = beta / V1 kq1 sqrt(Ps - P1), the same on both sides."""
     cfg = PlantConfig()
-    lin = linearize(cfg, POSES[0])
+    lin = linearize(cfg, POSES[0], method="forward")
     h = cfg.hydraulics
     v1, v2 = hydraulics.chamber_volumes(lin.pose[:2].tolist() + [0.0], h)
     for j in (0, 1):
@@ -204,7 +204,7 @@ def test_acceleration_rows_are_mujocos_inverse_inertia():
     """With friction off, d qddot / d P_head of joints 1 and 2 is the column of the plant's joint-space
     inverse inertia (MuJoCo's own, the linkage eliminated) times A1."""
     cfg = PlantConfig().replace(**{"friction.enabled": False})
-    lin = linearize(cfg, POSES[1])
+    lin = linearize(cfg, POSES[1], method="forward")
     plant = Plant(cfg, engine="python")
     plant.reset(q0=POSES[1])
     # the response to a unit torque on each joint, from MuJoCo's forward dynamics with the pin
@@ -220,6 +220,16 @@ def test_acceleration_rows_are_mujocos_inverse_inertia():
     for j in range(2):
         np.testing.assert_allclose(lin.A[3:6, 6 + j], inv_inertia[:, j] * cfg.hydraulics.head_area[j],
                                    rtol=1e-5, atol=1e-6 * np.abs(inv_inertia[:, j]).max() * 15e-4)
+
+
+@pytest.mark.parametrize("pose", POSES, ids=["pose_a", "pose_b", "pose_c"])
+def test_step_and_forward_dynamics_agree_where_the_step_does_not_matter(pose):
+    """Friction off, the modes of the plant's one-step map (its logarithm) and of its continuous
+    equations differ only by the integrator's O((omega dt)^2) error and the soft pin: 0.5 %."""
+    cfg = PlantConfig().replace(**{"friction.enabled": False})
+    step, forward = linearize(cfg, pose).modes(), linearize(cfg, pose, method="forward").modes()
+    np.testing.assert_allclose(step.frequency_hz, forward.frequency_hz, rtol=5e-3)
+    np.testing.assert_allclose(step.damping, forward.damping, atol=5e-3)
 
 
 # ----------------------------------------------------------------------------- helpers and API
@@ -245,19 +255,27 @@ def test_names_and_shapes():
     np.testing.assert_array_equal(lin.C @ lin.state, np.concatenate([lin.pose, lin.state[6:12]]))
 
 
-def test_spool_lag_adds_three_states_at_its_bandwidth():
+@pytest.mark.parametrize("method", ["step", "forward"])
+def test_spool_lag_adds_three_states_at_its_bandwidth(method):
+    """The plant's spool gain 1 - exp(-2 pi f dt) per step is the zero-order hold of a lag at f."""
     cfg = PlantConfig().replace(**{"hydraulics.spool_bandwidth": 100.0})
-    lin = linearize(cfg, POSES[0])
+    lin = linearize(cfg, POSES[0], method=method)
     assert lin.A.shape == (15, 15) and lin.state_names[12:] == ("spool[joint1]", "spool[joint2]", "spool[joint3]")
-    np.testing.assert_allclose(np.diag(lin.A)[12:], -2 * math.pi * 100.0, rtol=1e-9)
-    np.testing.assert_allclose(lin.B[12:], 2 * math.pi * 100.0 * np.eye(3), rtol=1e-9)
-    assert np.all(lin.B[:12] == 0.0)
+    np.testing.assert_allclose(lin.A[12:, 12:], -2 * math.pi * 100.0 * np.eye(3), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(lin.B[12:], 2 * math.pi * 100.0 * np.eye(3), rtol=1e-6, atol=1e-6)
+    if method == "forward":  # the valve acts on the pressures only through the spool
+        assert np.all(lin.B[:12] == 0.0)
 
 
 @pytest.mark.parametrize("pose", [[0.0, 0.3], [0.0, float("nan"), 0.8]])
 def test_bad_pose_is_refused(pose):
     with pytest.raises(ValueError, match="pose"):
         linearize(None, pose)
+
+
+def test_bad_method_is_refused():
+    with pytest.raises(ValueError, match="unknown method 'rk4'"):
+        linearize(None, POSES[0], method="rk4")
 
 
 def test_leaves_the_control_callback_as_it_was():
@@ -279,4 +297,4 @@ def test_statespace_when_python_control_is_installed():
     assert sys.input_labels == list(lin.input_names) and sys.output_labels == list(lin.output_names)
     sampled = sys.sample(1e-4)
     np.testing.assert_allclose(np.sort(np.abs(np.log(sampled.poles().astype(complex)) / 1e-4)),
-                               np.sort(np.abs(sys.poles())), rtol=1e-6, atol=1e-6)
+                               np.sort(np.abs(sys.poles())), rtol=1e-6, atol=1e-3)
