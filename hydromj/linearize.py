@@ -1,32 +1,55 @@
 """The plant's linear model about an operating point, by finite differences through the plant itself.
 
 :func:`linearize` builds a :class:`hydromj.plant.Plant` for the configuration and
-differentiates its continuous-time right-hand side
+differentiates it; nothing is re-derived here, so the linear model cannot drift
+from the plant. The state is (q, qdot, P_head, P_rod), 12 (15 with spool
+dynamics, ``hydraulics.spool_bandwidth > 0``: the spool openings), the inputs the
+three valve voltages, the outputs the joint angles and the six pressures.
 
-    d/dt (q, qdot, P_head, P_rod) = (qdot, qddot, dP_head/dt, dP_rod/dt)
+Two ways to differentiate (``method``)
+--------------------------------------
+``"step"`` (default): the plant's physics step itself, one ``mj_step`` with the
+plant's hydraulics callback, on MuJoCo's whole state (all five dofs, so the rod
+pin's soft constraint too). The one-step map (Ad, Bd) is turned into continuous
+time by the matrix logarithm of [[Ad, Bd], [0, I]] (exactly the inverse of the
+zero-order hold at physics_dt), and the pin's own coordinates (two dofs, modes near
+800 Hz) are eliminated quasi-statically (singular perturbation). This is the plant
+as it is simulated, integrator and all: where the simulation depends on its
+step (a friction regularisation tied to physics_dt, symplectic Euler's
+O((omega dt)^2) frequency error), so does the model, and its modes are the
+ones a time-domain run of the plant rings at.
 
-where ``qddot`` is MuJoCo's forward dynamics of that plant (``mj_forward``: the
-linkage's pin constraint, joint friction exactly as the plant models it, the
-payload, and the actuator forces that the plant's own hydraulics callback writes
-from the chamber pressures) and the pressure rates are
-:func:`hydromj.hydraulics.chamber_rates` with the rows the plant's callback
-uses. Nothing is re-derived here, so the linear model cannot drift from the plant.
-With spool dynamics on (``hydraulics.spool_bandwidth > 0``) the three spool
-openings are three more states.
+``"forward"``: the continuous-time equations, d/dt (q, qdot, P) = (qdot, qddot,
+dP/dt) with qddot from MuJoCo's forward dynamics (``mj_forward``: the pin held
+rigid by placing the linkage consistently, joint friction as the plant models
+it, the payload, the forces the plant's callback writes from the pressures) and
+dP/dt from :func:`hydromj.hydraulics.chamber_rates` with the plant's rows: the
+dt -> 0 limit of the same plant.
+
+Finite-difference steps are central and scaled per state: 1e-6 of 1 rad, 1 rad/s,
+the supply pressure (about 1e7 Pa) and 1 V.
 
 The operating point
 -------------------
 By default it is the steady state that holds the pose: zero velocity, the
 actuator forces of :meth:`Plant.holding_forces` and, per actuator, the chamber
 pressures and small valve opening at which the valve's flow into each chamber
-equals the internal leak flow out of it, so every rate is zero. With leakage
-off that opening is zero and the pressures are :func:`hydraulics.hold_pressures`,
-the plant's reset state. Where the opening is not zero the valve's slope is the
-one-sided one of the side it is open to (the finite-difference step in u stays
-below the opening). Where it is zero, the valve null, the flow law's slope in u
-jumps with sign(u) (the pressure drops differ); the central difference there
-gives the two-sided average of the two one-sided slopes, exactly (the flows are
-linear in u on each side).
+equals the internal leak flow out of it, so every rate is zero (without it
+joint 3's small chambers equalise through the leak within milliseconds and the
+arm sags: ``Plant.reset``'s pressures are not a steady state with leakage on).
+With leakage off that opening is zero and the pressures are
+:func:`hydraulics.hold_pressures`, the plant's reset state. Where the opening is
+not zero the valve's slope is the one-sided one of the side it is open to (the
+finite-difference step in u stays below the opening). Where it is zero, the
+valve null, the flow law's slope in u jumps with sign(u) (the pressure drops
+differ): the central difference there gives the two-sided average of the two
+one-sided slopes, exactly (the flows are linear in u on each side); on joint 1
+at rest (P1 = P2 = (Ps + Pr) / 2) both sides are equal anyway.
+
+Friction is differentiated as the plant has it: about zero speed a regularised
+Coulomb term acts like a steep viscous slope, and so it does here. The model
+holds while every joint speed stays inside that band and no chamber reaches the
+cavitation floor.
 """
 
 from __future__ import annotations
@@ -316,6 +339,23 @@ def _reduce(step: _PlantStep, a_full: np.ndarray, b_full: np.ndarray):
     return a[:n, :n] - a[:n, n:] @ gain[:, :n], b[:n] - a[:n, n:] @ gain[:, n:]
 
 
+def _log_near_identity(m: np.ndarray, max_terms: int = 100) -> np.ndarray | None:
+    """log m = 2 artanh(y) = 2 (y + y^3/3 + y^5/5 + ...), y = (m - I)(m + I)^-1, or None if it does not
+    converge. Every eigenvalue z of a one-step map with |s| dt < 1 has |(z - 1)/(z + 1)| < 0.5, so a
+    dozen terms reach round-off."""
+    eye = np.eye(m.shape[0])
+    y = np.linalg.solve((m + eye).T, (m - eye).T).T
+    y2 = y @ y
+    term, out = y, y.copy()
+    for k in range(1, max_terms):
+        term = term @ y2
+        add = term / (2 * k + 1)
+        out += add
+        if np.abs(add).max() <= 1e-16 * np.abs(out).max():
+            return 2.0 * out
+    return None
+
+
 def _continuous_from_step(ad: np.ndarray, bd: np.ndarray, dt: float, scale: np.ndarray):
     """(A, B) whose zero-order hold over ``dt`` is (ad, bd): the principal matrix logarithm of
     [[ad, bd], [0, I]], taken in scaled coordinates (the entries span 20 orders of magnitude)."""
@@ -324,12 +364,14 @@ def _continuous_from_step(ad: np.ndarray, bd: np.ndarray, dt: float, scale: np.n
     aug = np.zeros((nx + nu, nx + nu))
     aug[:nx, :nx], aug[:nx, nx:], aug[nx:, nx:] = ad, bd, np.eye(nu)
     scaled = aug * d[None, :] / d[:, None]
-    with warnings.catch_warnings():  # scipy warns at error estimates of 1e-13; checked below instead
-        warnings.simplefilter("ignore", RuntimeWarning)
-        log = logm(scaled)
-    if np.abs(log.imag).max() > 1e-9 * max(1.0, np.abs(log.real).max()):
-        raise RuntimeError("the plant's one-step map has no real logarithm (a mode beyond omega*dt = pi)")
-    log = log.real
+    log = _log_near_identity(scaled)
+    if log is None:  # the series did not converge: scipy's general (and, on shared cores, slow) logm
+        with warnings.catch_warnings():  # scipy warns at error estimates of 1e-13; checked below instead
+            warnings.simplefilter("ignore", RuntimeWarning)
+            log = logm(scaled)
+        if np.abs(log.imag).max() > 1e-9 * max(1.0, np.abs(log.real).max()):
+            raise RuntimeError("the plant's one-step map has no real logarithm (a mode beyond omega*dt = pi)")
+        log = log.real
     if np.abs(expm(log) - scaled).max() > 1e-8 * np.abs(scaled).max():
         raise RuntimeError("the logarithm of the plant's one-step map is inaccurate")
     log = log * d[:, None] / d[None, :] / dt
@@ -355,6 +397,9 @@ def linearize(config: PlantConfig | None, pose, pressures=None, payload: float =
     valve_commands : array_like, shape (3,), optional
         Valve voltages of the operating point (V). Default: the holding point's openings when
         ``pressures`` is None, else zero (the valve null: two-sided average slope).
+    method : {"step", "forward"}, optional
+        Differentiate the plant's physics step (default; the model's modes are the simulated
+        plant's) or its continuous-time equations (the dt -> 0 limit); see the module docstring.
     relative_step : float, optional
         Central-difference step relative to each state's scale: 1 rad, 1 rad/s, the supply
         pressure, 1 V (capped at a tenth of a non-zero operating opening, so that the step
@@ -370,7 +415,14 @@ def linearize(config: PlantConfig | None, pose, pressures=None, payload: float =
     Joint friction is differentiated as the plant has it: about zero speed a regularised
     Coulomb term acts like a steep viscous slope, and so does it here. The linear model holds
     while every joint speed stays inside that band and the pressures stay off the cavitation
-    floor.
+    floor. A discrete model for a digital loop: ``to_statespace().sample(ctrl_dt)``, but see
+    :meth:`LinearModel.to_statespace` on the hydraulic modes and the 10 ms loop's Nyquist limit.
+
+    Examples
+    --------
+    >>> lin = hydromj.linearize(None, np.radians([0, 40, 50]))
+    >>> lin.modes().frequency_hz  # doctest: +SKIP
+    array([ 24.0,  75.3, 177.7])
     """
     cfg = config or PlantConfig()
     if method not in METHODS:
@@ -380,7 +432,7 @@ def linearize(config: PlantConfig | None, pose, pressures=None, payload: float =
         raise ValueError(f"pose must be three finite joint angles in rad, got {pose.tolist()}")
     previous = mujoco.get_mjcb_control()
     try:
-        plant = Plant(cfg, engine="python")
+        plant = _plant_for(cfg)
         plant.reset(q0=pose, payload=payload)
         rates = _PlantRates(plant)
         x0, u0 = _operating_point(plant, rates, pressures, valve_commands)
@@ -407,6 +459,23 @@ def linearize(config: PlantConfig | None, pose, pressures=None, payload: float =
     return LinearModel(a, b, c, np.zeros((len(outputs), 3)), tuple(state_names),
                        tuple(f"u[{n}]" for n in _ACTUATORS), tuple(state_names[i] for i in outputs),
                        x0, u0, float(payload), drift)
+
+
+_PLANTS: dict[PlantConfig, Plant] = {}
+
+
+def _plant_for(cfg: PlantConfig) -> Plant:
+    """A plant of this configuration for linearising: compiled once (the MJCF compile is most of a
+    linearisation's cost), reset before every use, and private to this module."""
+    try:
+        plant = _PLANTS.get(cfg)
+    except TypeError:  # an unhashable config: build one each time
+        return Plant(cfg, engine="python")
+    if plant is None:
+        if len(_PLANTS) >= 4:
+            _PLANTS.pop(next(iter(_PLANTS)))
+        plant = _PLANTS[cfg] = Plant(cfg, engine="python")
+    return plant
 
 
 def _operating_point(plant: Plant, rates: _PlantRates, pressures, valve_commands):

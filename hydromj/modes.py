@@ -1,0 +1,300 @@
+"""The plant's coupled modes along a scenario's trajectory, from :func:`hydromj.linearize`.
+
+``python scripts/modes.py`` prints, per scenario and payload, the three coupled
+hydraulic modes over one period of the reference: the plant's own frequencies
+with friction and leakage off (undamped: the oil columns against the coupled
+arm, the frequencies that bound the physics step) and the modes of the plant as
+configured (friction and leakage on: damping ratios, and where a mode is
+overdamped), with the largest omega*dt at the physics step. ``--plot`` draws
+them along the trajectory with a Bode plot of valve voltage to joint angle at a
+chosen pose.
+
+As configured, friction's regularised band about zero speed can make the lowest
+mode overdamped at some poses; the oscillatory modes are therefore ranked from
+the highest down ("mode 3" is the highest), and a mode that is not oscillatory
+at a pose is left out of its ranges and counted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .linearize import LinearModel, linearize
+from .params import ConfigError, PlantConfig, load_config
+from .scenarios import SCENARIOS, get_scenario
+
+__all__ = ["ModeSurvey", "survey", "format_table", "frequency_response", "plot", "main", "N_MODES"]
+
+#: Coupled hydraulic modes of the arm (one per actuator).
+N_MODES = 3
+DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class ModeSurvey:
+    """Modes at poses sampled over one period of a scenario's reference, at one payload.
+
+    Attributes
+    ----------
+    scenario : str
+    payload : float
+        Payload (N).
+    phase : ndarray, shape (n,)
+        Time of each pose over the reference's period (0..1).
+    poses : ndarray, shape (n, 3)
+        Joint angles (rad).
+    undamped_hz : ndarray, shape (n, 3)
+        The three coupled modes (Hz) with friction and leakage off, ascending.
+    frequency_hz, damping : ndarray, shape (n, 3)
+        The plant's oscillatory modes as configured, ranked so that column 2 is the highest;
+        NaN where fewer modes oscillate at that pose.
+    fastest : ndarray, shape (n,)
+        The largest |eigenvalue| (rad/s) as configured, oscillatory or not.
+    physics_dt : float
+        The physics step (s) the models were taken at.
+    """
+
+    scenario: str
+    payload: float
+    phase: np.ndarray
+    poses: np.ndarray
+    undamped_hz: np.ndarray
+    frequency_hz: np.ndarray
+    damping: np.ndarray
+    fastest: np.ndarray
+    physics_dt: float
+
+
+def _ranked(lin: LinearModel) -> tuple[np.ndarray, np.ndarray]:
+    m = lin.modes()
+    f, z = np.full(N_MODES, np.nan), np.full(N_MODES, np.nan)
+    k = min(N_MODES, m.frequency_hz.size)
+    if k:
+        f[N_MODES - k:], z[N_MODES - k:] = m.frequency_hz[-k:], m.damping[-k:]
+    return f, z
+
+
+def survey(config: PlantConfig | None, scenario: str, n_poses: int = 36, payloads=None) -> list[ModeSurvey]:
+    """Linearise the plant at ``n_poses`` poses over one period of ``scenario``'s reference.
+
+    Parameters
+    ----------
+    config : PlantConfig or None
+        Plant parameters (Table 1 defaults when None).
+    scenario : str
+        ``"sim"`` or ``"exp"`` (:func:`hydromj.scenarios.get_scenario`).
+    n_poses : int, optional
+        Poses sampled evenly over the reference's period.
+    payloads : sequence of float, optional
+        Payloads (N); default: every payload of the scenario's schedule.
+
+    Returns
+    -------
+    list of ModeSurvey
+        One per payload.
+    """
+    cfg = config or PlantConfig()
+    sc = get_scenario(scenario)
+    if n_poses < 1:
+        raise ValueError(f"n_poses must be at least 1, got {n_poses}")
+    if payloads is None:
+        payloads = sorted({n for _, n in sc.payload_schedule})
+    conservative = cfg.replace(**{"friction.enabled": False, "leakage.enabled": False})
+    phase = np.arange(n_poses) / n_poses
+    poses = np.array([sc.reference(p * 2 * math.pi / sc.reference.omega).position for p in phase])
+    out = []
+    for payload in payloads:
+        undamped, freq, damp, fastest = [], [], [], []
+        for q in poses:
+            lin = linearize(cfg, q, payload=payload)
+            f, z = _ranked(lin)
+            freq.append(f)
+            damp.append(z)
+            fastest.append(np.abs(np.linalg.eigvals(lin.A)).max())
+            u = linearize(conservative, q, payload=payload).modes().frequency_hz
+            undamped.append(u[-N_MODES:] if u.size >= N_MODES else np.pad(u, (N_MODES - u.size, 0),
+                                                                       constant_values=np.nan))
+        out.append(ModeSurvey(scenario, float(payload), phase, poses, np.array(undamped), np.array(freq),
+                              np.array(damp), np.array(fastest), cfg.sim.physics_dt))
+    return out
+
+
+def _range(values: np.ndarray, fmt: str) -> str:
+    v = values[np.isfinite(values)]
+    return "–" if v.size == 0 else f"{format(v.min(), fmt)}–{format(v.max(), fmt)}"
+
+
+def format_table(surveys: Sequence[ModeSurvey]) -> str:
+    """Two markdown tables: the undamped coupled modes with their max omega*dt, and the modes as configured.
+
+    The first (friction and leakage off) gives the frequencies the physics step must resolve; the
+    second the plant's modes with friction and leakage, ranked from the highest down, with their
+    damping ratios and at how many of the poses each one oscillates (elsewhere it is overdamped).
+    """
+    dt = surveys[0].physics_dt
+    lines = [f"Coupled modes with friction and leakage off (undamped), over one period of the reference; "
+             f"ω·dt at physics_dt = {dt:g} s:", "",
+             "| scenario | payload (N) | mode 1 (Hz) | mode 2 (Hz) | mode 3 (Hz) | max ω·dt |",
+             "|---|---|---|---|---|---|"]
+    for s in surveys:
+        cells = " | ".join(_range(s.undamped_hz[:, j], ".0f") for j in range(N_MODES))
+        lines.append(f"| {s.scenario} | {s.payload:g} | {cells} | {2 * math.pi * np.nanmax(s.undamped_hz) * dt:.2f} |")
+    lines += ["", "The plant as configured (friction and leakage on): frequency (Hz) and damping ratio of the "
+                  "oscillatory modes, ranked from the highest (mode 3); where fewer oscillate, mode 1 is "
+                  "overdamped (in brackets: at how many poses it oscillates):", "",
+              "| scenario | payload (N) | mode 1 | mode 2 | mode 3 | max \|s\|·dt |",
+              "|---|---|---|---|---|---|"]
+    n = len(surveys[0].phase)
+    for s in surveys:
+        cells = []
+        for j in range(N_MODES):
+            osc = int(np.isfinite(s.frequency_hz[:, j]).sum())
+            cells.append("overdamped" if osc == 0 else
+                         f"{_range(s.frequency_hz[:, j], '.0f')}, ζ {_range(s.damping[:, j], '.2f')}"
+                         + ("" if osc == n else f" ({osc}/{n})"))
+        lines.append(f"| {s.scenario} | {s.payload:g} | {' | '.join(cells)} | {s.fastest.max() * dt:.2f} |")
+    return "\n".join(lines)
+
+
+def frequency_response(lin: LinearModel, frequency_hz: np.ndarray) -> np.ndarray:
+    """G(j 2 pi f) = C (j 2 pi f I - A)^-1 B + D for each frequency: shape (n, outputs, inputs)."""
+    eye = np.eye(lin.A.shape[0])
+    return np.array([lin.C @ np.linalg.solve(2j * math.pi * f * eye - lin.A, lin.B) + lin.D
+                     for f in np.asarray(frequency_hz, dtype=float)])
+
+
+def plot(survey: ModeSurvey, lin: LinearModel, path: Path, ctrl_dt: float) -> Path:
+    """Modes along ``survey``'s trajectory (left) and the Bode plot of u_j -> q_j at ``lin``'s pose (right), PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for j in range(N_MODES):
+        c = colors[j % len(colors)]
+        axes[0, 0].plot(survey.phase, survey.undamped_hz[:, j], "--", color=c, lw=1)
+        axes[0, 0].plot(survey.phase, survey.frequency_hz[:, j], ".-", color=c, ms=4, lw=1, label=f"mode {j + 1}")
+        axes[1, 0].plot(survey.phase, survey.damping[:, j], ".-", color=c, ms=4, lw=1)
+    axes[0, 0].set_ylabel("frequency [Hz]")
+    axes[0, 0].set_title(f"{survey.scenario}, payload {survey.payload:g} N: as configured (solid), "
+                         "friction and leakage off (dashed)", fontsize=9)
+    axes[0, 0].legend(fontsize=8)
+    axes[1, 0].set_ylabel("damping ratio (as configured)")
+    axes[1, 0].set_xlabel("time over the reference period")
+    f = np.logspace(-1, math.log10(0.5 / survey.physics_dt), 600)  # up to the physics step's Nyquist
+    g = frequency_response(lin, f)
+    for j in range(3):
+        resp = g[:, j, j]
+        axes[0, 1].loglog(f, np.abs(resp) / DEG, color=colors[j], label=f"u{j + 1} → θ{j + 1}")
+        axes[1, 1].semilogx(f, np.degrees(np.unwrap(np.angle(resp))), color=colors[j])
+    nyquist = 0.5 / ctrl_dt
+    for ax in (axes[0, 1], axes[1, 1]):
+        ax.axvline(nyquist, color="k", ls=":", lw=1)
+    axes[0, 1].text(nyquist, axes[0, 1].get_ylim()[0], f" Nyquist of ctrl_dt = {ctrl_dt:g} s", fontsize=7,
+                    rotation=90, va="bottom")
+    axes[0, 1].set_ylabel("|θ/u| [deg/V]")
+    axes[0, 1].legend(fontsize=8)
+    axes[0, 1].set_title(f"pose {np.round(np.degrees(lin.pose), 1).tolist()} deg, payload {lin.payload:g} N",
+                         fontsize=9)
+    axes[1, 1].set_ylabel("phase [deg]")
+    axes[1, 1].set_xlabel("frequency [Hz]")
+    for ax in axes.flat:
+        ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+# ----------------------------------------------------------------------------- command line
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2 (main)
+        raise _UsageError(message)
+
+
+def _pose_deg(text: str) -> np.ndarray:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not three comma-separated angles in degrees") from None
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"'{text}' is not three finite comma-separated angles in degrees")
+    return np.array(values) * DEG
+
+
+def _count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text}")
+    return n
+
+
+def _newtons(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number of newtons") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"must be a finite, non-negative weight in newtons, got {text}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="modes.py", description="The plant's coupled hydraulic modes along a scenario's trajectory "
+                                              "(hydromj.linearize), as a markdown table.")
+    p.add_argument("--scenario", default="all", choices=list(SCENARIOS) + ["all"],
+                   help="scenario whose reference is sampled over one period (default: all)")
+    p.add_argument("--poses", type=_count, default=36, help="poses per period (default 36)")
+    p.add_argument("--payload", type=_newtons, action="append",
+                   help="payload in N (repeatable; default: every payload of the scenario's schedule)")
+    p.add_argument("--config", metavar="FILE.toml", help="TOML file over the Table 1 defaults")
+    p.add_argument("--plot", nargs="?", const="renders/modes.png", metavar="PATH.png",
+                   help="also save the modes along the first scenario's trajectory at its first payload and a "
+                        "Bode plot of valve voltage to joint angle (default renders/modes.png)")
+    p.add_argument("--pose", type=_pose_deg, default=None, metavar="Q1,Q2,Q3",
+                   help="pose for the Bode plot, degrees (default: the first scenario's start)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        cfg = load_config(args.config) if args.config else PlantConfig()
+        if args.plot is not None and not args.plot.lower().endswith(".png"):
+            raise _UsageError(f"--plot: '{args.plot}' is not a .png path")
+        if args.pose is not None and args.plot is None:
+            raise _UsageError("--pose chooses the Bode plot's pose: give --plot too")
+    except (_UsageError, ConfigError) as exc:
+        print(f"modes.py: error: {exc}", file=sys.stderr)
+        return 2
+    names = list(SCENARIOS) if args.scenario == "all" else [args.scenario]
+    surveys = [s for name in names for s in survey(cfg, name, args.poses, args.payload)]
+    print(format_table(surveys))
+    if args.plot is not None:
+        first = surveys[0]
+        pose = args.pose if args.pose is not None else first.poses[0]
+        path = plot(first, linearize(cfg, pose, payload=first.payload), Path(args.plot), cfg.sim.ctrl_dt)
+        print(f"saved {path}")
+    return 0
