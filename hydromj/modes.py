@@ -150,7 +150,7 @@ def format_table(surveys: Sequence[ModeSurvey]) -> str:
     lines += ["", "The plant as configured (friction and leakage on): frequency (Hz) and damping ratio of the "
                   "oscillatory modes, ranked from the highest (mode 3); where fewer oscillate, mode 1 is "
                   "overdamped (in brackets: at how many poses it oscillates):", "",
-              "| scenario | payload (N) | mode 1 | mode 2 | mode 3 | max \|s\|·dt |",
+              "| scenario | payload (N) | mode 1 | mode 2 | mode 3 | max \\|s\\|·dt |",
               "|---|---|---|---|---|---|"]
     n = len(surveys[0].phase)
     for s in surveys:
