@@ -298,12 +298,15 @@ class NominalModel:
 
 
 def hydraulic_natural_frequencies(nominal: NominalModel, q: np.ndarray) -> np.ndarray:
-    """Natural frequency (rad/s) of each actuator's oil column at pose ``q``, valves closed.
+    """The uncoupled approximation (rad/s) of each actuator's oil-column mode at pose ``q``, valves closed.
 
     omega_j^2 = k_j / m_j with k_j = hydraulic_stiffness (N/m or N m/rad) and the
     actuator-space effective mass m_j = 1 / (J M0^-1 J^T)_jj: the inertia actuator
     j accelerates when the other actuators' forces are held fixed. Gravity
-    stiffness and the linkage bodies are left out.
+    stiffness and the linkage bodies are left out. Exact for joint 1 (inertially
+    decoupled in M0); for the coupled joint 2-3 block it is not the plant's modes
+    (it overstates the lowest by about 40 %): those are :func:`hydromj.linearize`'s
+    (``scripts/modes.py``).
     """
     q = np.asarray(q, dtype=float)
     jac = nominal.actuator_jacobian(q)
@@ -311,8 +314,3 @@ def hydraulic_natural_frequencies(nominal: NominalModel, q: np.ndarray) -> np.nd
     k = _hydraulics.hydraulic_stiffness(nominal.actuator_positions(q), nominal.hydraulics)
     return np.sqrt(k * np.diag(inv_mass))
 
-
-def natural_frequency_range(nominal: NominalModel, poses) -> np.ndarray:
-    """(3, 2): min and max of :func:`hydraulic_natural_frequencies` (Hz) per actuator over ``poses`` (n, 3)."""
-    w = np.array([hydraulic_natural_frequencies(nominal, q) for q in np.asarray(poses, dtype=float)])
-    return np.stack([w.min(axis=0), w.max(axis=0)], axis=1) / (2 * math.pi)

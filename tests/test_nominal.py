@@ -217,16 +217,3 @@ def test_mismatch_scales_what_the_controllers_believe():
     # m33 = m3 l3^2 scales with m3 alone
     assert nom.mass_matrix(q)[2, 2] == pytest.approx(0.8 * exact.mass_matrix(q)[2, 2])
 
-
-def test_modes_over_the_papers_trajectory_are_in_the_plausible_band():
-    """The chosen chamber volumes put every mode between 50 and 900 Hz with omega*dt < 0.6 (issue 2);
-    docs/paper-notes.md tabulates these numbers (scripts/modes.py prints them)."""
-    from hydromj.nominal import natural_frequency_range
-    from hydromj.scenarios import get_scenario
-
-    ref = get_scenario("sim").reference
-    poses = [ref(t).position for t in np.linspace(0.0, 5.0, 501)]
-    hz = natural_frequency_range(NOM, poses)
-    assert np.all(hz[:, 0] > 50.0) and np.all(hz[:, 1] < 900.0)
-    assert 2 * math.pi * hz[:, 1].max() * 1e-4 < 0.6
-    np.testing.assert_allclose(hz, [[179, 777], [158, 215], [95, 128]], atol=1.0)  # the paper-notes table
