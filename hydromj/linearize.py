@@ -96,12 +96,15 @@ class Modes:
         The eigenvalue with positive imaginary part of each pair (1/s).
     real_eigenvalues : ndarray
         The real eigenvalues (1/s): first-order and overdamped modes.
+    vectors : ndarray, shape (n, pairs)
+        The (right) eigenvector of each pair's ``eigenvalues`` entry, in the state's order.
     """
 
     frequency_hz: np.ndarray
     damping: np.ndarray
     eigenvalues: np.ndarray
     real_eigenvalues: np.ndarray
+    vectors: np.ndarray
 
 
 def modes(a: np.ndarray, imag_tol: float = 1e-9, min_frequency_hz: float = 0.01) -> Modes:
@@ -117,14 +120,15 @@ def modes(a: np.ndarray, imag_tol: float = 1e-9, min_frequency_hz: float = 0.01)
         Pairs slower than this count as real too (the numerical dust of the model's near-zero
         eigenvalues: the pressure levels and the slow sag the leak and friction leave).
     """
-    ev = np.linalg.eigvals(np.asarray(a, dtype=float))
+    ev, vec = np.linalg.eig(np.asarray(a, dtype=float))
     mag = np.abs(ev)
     is_complex = (np.abs(ev.imag) > imag_tol * np.maximum(mag, 1e-300)) & (mag > 2 * math.pi * min_frequency_hz)
-    pairs = ev[is_complex & (ev.imag > 0)]
-    pairs = pairs[np.argsort(np.abs(pairs))]
+    upper = np.flatnonzero(is_complex & (ev.imag > 0))
+    upper = upper[np.argsort(mag[upper], kind="stable")]
+    pairs = ev[upper]
     real = np.sort(ev[~is_complex].real)
     w = np.abs(pairs)
-    return Modes(w / (2 * math.pi), -pairs.real / w, pairs, real)
+    return Modes(w / (2 * math.pi), -pairs.real / w, pairs, real, vec[:, upper])
 
 
 @dataclass(frozen=True)

@@ -9,10 +9,11 @@ overdamped), with the largest omega*dt at the physics step. ``--plot`` draws
 them along the trajectory with a Bode plot of valve voltage to joint angle at a
 chosen pose.
 
-As configured, friction's regularised band about zero speed can make the lowest
-mode overdamped at some poses; the oscillatory modes are therefore ranked from
-the highest down ("mode 3" is the highest), and a mode that is not oscillatory
-at a pose is left out of its ranges and counted.
+Each mode is named after the actuator whose chambers hold most of its oil
+energy (the assignment of modes to actuators that maximises the summed shares),
+so a mode keeps its name where frequencies cross along the trajectory. As
+configured, friction's regularised band about zero speed can make a mode
+overdamped at some poses: it is left out of its ranges there, and counted.
 """
 
 from __future__ import annotations
@@ -27,11 +28,16 @@ from typing import Sequence
 
 import numpy as np
 
+from scipy.optimize import linear_sum_assignment
+
+from .hydraulics import chamber_volumes
 from .linearize import LinearModel, linearize
+from .nominal import cylinder_position
 from .params import ConfigError, PlantConfig, load_config
 from .scenarios import SCENARIOS, get_scenario
 
-__all__ = ["ModeSurvey", "survey", "format_table", "frequency_response", "plot", "main", "N_MODES"]
+__all__ = ["ModeSurvey", "survey", "actuator_modes", "oil_energy_shares", "format_table", "frequency_response", "plot",
+           "main", "N_MODES"]
 
 #: Coupled hydraulic modes of the arm (one per actuator).
 N_MODES = 3
@@ -52,10 +58,9 @@ class ModeSurvey:
     poses : ndarray, shape (n, 3)
         Joint angles (rad).
     undamped_hz : ndarray, shape (n, 3)
-        The three coupled modes (Hz) with friction and leakage off, ascending.
+        The three coupled modes (Hz) with friction and leakage off, per actuator (:func:`actuator_modes`).
     frequency_hz, damping : ndarray, shape (n, 3)
-        The plant's oscillatory modes as configured, ranked so that column 2 is the highest;
-        NaN where fewer modes oscillate at that pose.
+        The plant's modes as configured, per actuator; NaN where that mode is overdamped.
     fastest : ndarray, shape (n,)
         The largest |eigenvalue| (rad/s) as configured, oscillatory or not.
     physics_dt : float
@@ -73,12 +78,34 @@ class ModeSurvey:
     physics_dt: float
 
 
-def _ranked(lin: LinearModel) -> tuple[np.ndarray, np.ndarray]:
-    m = lin.modes()
+def oil_energy_shares(lin: LinearModel, config: PlantConfig) -> np.ndarray:
+    """(3, pairs): the share of each actuator's chambers in each oscillatory mode's oil energy.
+
+    A mode shape's pressure amplitudes dP store dP^2 V / (2 beta) in a chamber of volume V; the
+    shares over the three actuators (head and rod chambers together) sum to one per mode.
+    """
+    modes = lin.modes()
+    q = lin.pose
+    arm = config.arm
+    x_a = np.array([q[0], q[1], cylinder_position(float(q[2]), arm.d0, arm.d1, arm.d2)])
+    v_head, v_rod = chamber_volumes(x_a, config.hydraulics)
+    vec = modes.vectors
+    energy = np.abs(vec[6:9]) ** 2 * v_head[:, None] + np.abs(vec[9:12]) ** 2 * v_rod[:, None]
+    return energy / energy.sum(axis=0, keepdims=True)
+
+
+def actuator_modes(lin: LinearModel, config: PlantConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Frequency (Hz) and damping ratio of the oscillatory mode that belongs to each actuator.
+
+    Each oscillatory mode goes to one actuator, the assignment that maximises the summed oil-energy
+    shares (:func:`oil_energy_shares`); an actuator left without one (its mode overdamped) gets NaN.
+    Labelling by mode shape, not by rank, keeps a mode's name when frequencies cross along a trajectory.
+    """
+    modes = lin.modes()
     f, z = np.full(N_MODES, np.nan), np.full(N_MODES, np.nan)
-    k = min(N_MODES, m.frequency_hz.size)
-    if k:
-        f[N_MODES - k:], z[N_MODES - k:] = m.frequency_hz[-k:], m.damping[-k:]
+    if modes.frequency_hz.size:
+        rows, cols = linear_sum_assignment(-oil_energy_shares(lin, config))
+        f[rows], z[rows] = modes.frequency_hz[cols], modes.damping[cols]
     return f, z
 
 
@@ -115,13 +142,11 @@ def survey(config: PlantConfig | None, scenario: str, n_poses: int = 36, payload
         undamped, freq, damp, fastest = [], [], [], []
         for q in poses:
             lin = linearize(cfg, q, payload=payload)
-            f, z = _ranked(lin)
+            f, z = actuator_modes(lin, cfg)
             freq.append(f)
             damp.append(z)
             fastest.append(np.abs(np.linalg.eigvals(lin.A)).max())
-            u = linearize(conservative, q, payload=payload).modes().frequency_hz
-            undamped.append(u[-N_MODES:] if u.size >= N_MODES else np.pad(u, (N_MODES - u.size, 0),
-                                                                       constant_values=np.nan))
+            undamped.append(actuator_modes(linearize(conservative, q, payload=payload), conservative)[0])
         out.append(ModeSurvey(scenario, float(payload), phase, poses, np.array(undamped), np.array(freq),
                               np.array(damp), np.array(fastest), cfg.sim.physics_dt))
     return out
@@ -136,21 +161,22 @@ def format_table(surveys: Sequence[ModeSurvey]) -> str:
     """Two markdown tables: the undamped coupled modes with their max omega*dt, and the modes as configured.
 
     The first (friction and leakage off) gives the frequencies the physics step must resolve; the
-    second the plant's modes with friction and leakage, ranked from the highest down, with their
-    damping ratios and at how many of the poses each one oscillates (elsewhere it is overdamped).
+    second the plant's modes with friction and leakage, with their damping ratios and at how many
+    of the poses each one oscillates (elsewhere it is overdamped). Modes are named after the
+    actuator whose chambers hold most of their oil energy (:func:`actuator_modes`).
     """
     dt = surveys[0].physics_dt
-    lines = [f"Coupled modes with friction and leakage off (undamped), over one period of the reference; "
-             f"ω·dt at physics_dt = {dt:g} s:", "",
-             "| scenario | payload (N) | mode 1 (Hz) | mode 2 (Hz) | mode 3 (Hz) | max ω·dt |",
+    lines = [f"Coupled modes with friction and leakage off (undamped) over one period of the reference, each "
+             f"named after the actuator whose oil holds most of its energy; ω·dt at physics_dt = {dt:g} s:", "",
+             "| scenario | payload (N) | joint 1 (Hz) | joint 2 (Hz) | joint 3 (Hz) | max ω·dt |",
              "|---|---|---|---|---|---|"]
     for s in surveys:
         cells = " | ".join(_range(s.undamped_hz[:, j], ".0f") for j in range(N_MODES))
         lines.append(f"| {s.scenario} | {s.payload:g} | {cells} | {2 * math.pi * np.nanmax(s.undamped_hz) * dt:.2f} |")
-    lines += ["", "The plant as configured (friction and leakage on): frequency (Hz) and damping ratio of the "
-                  "oscillatory modes, ranked from the highest (mode 3); where fewer oscillate, mode 1 is "
-                  "overdamped (in brackets: at how many poses it oscillates):", "",
-              "| scenario | payload (N) | mode 1 | mode 2 | mode 3 | max \\|s\\|·dt |",
+    lines += ["", "The plant as configured (friction and leakage on): frequency (Hz) and damping ratio of each "
+                  "joint's mode (in brackets: at how many poses it oscillates; elsewhere it is overdamped), "
+                  "and the largest |s|·dt of all eigenvalues:", "",
+              "| scenario | payload (N) | joint 1 | joint 2 | joint 3 | max \\|s\\|·dt |",
               "|---|---|---|---|---|---|"]
     n = len(surveys[0].phase)
     for s in surveys:
@@ -183,7 +209,7 @@ def plot(survey: ModeSurvey, lin: LinearModel, path: Path, ctrl_dt: float) -> Pa
     for j in range(N_MODES):
         c = colors[j % len(colors)]
         axes[0, 0].plot(survey.phase, survey.undamped_hz[:, j], "--", color=c, lw=1)
-        axes[0, 0].plot(survey.phase, survey.frequency_hz[:, j], ".-", color=c, ms=4, lw=1, label=f"mode {j + 1}")
+        axes[0, 0].plot(survey.phase, survey.frequency_hz[:, j], ".-", color=c, ms=4, lw=1, label=f"joint {j + 1}")
         axes[1, 0].plot(survey.phase, survey.damping[:, j], ".-", color=c, ms=4, lw=1)
     axes[0, 0].set_ylabel("frequency [Hz]")
     axes[0, 0].set_title(f"{survey.scenario}, payload {survey.payload:g} N: as configured (solid), "

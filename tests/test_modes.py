@@ -59,10 +59,25 @@ def test_survey_is_the_linearisation_at_the_reference_poses():
     np.testing.assert_allclose(np.degrees(q), [30.0, 20.0, 20.0], atol=1e-9)
     lin = linearize(cfg, q)
     m = lin.modes()
-    np.testing.assert_array_equal(s.frequency_hz[1, 3 - m.frequency_hz.size:], m.frequency_hz)
+    found = s.frequency_hz[1][np.isfinite(s.frequency_hz[1])]
+    np.testing.assert_array_equal(np.sort(found), m.frequency_hz[-found.size:])
     off = linearize(cfg.replace(**{"friction.enabled": False, "leakage.enabled": False}), q).modes()
-    np.testing.assert_array_equal(s.undamped_hz[1], off.frequency_hz[-3:])
+    np.testing.assert_array_equal(np.sort(s.undamped_hz[1]), off.frequency_hz[-3:])
     assert s.fastest[1] == np.abs(np.linalg.eigvals(lin.A)).max()
+
+
+def test_modes_are_named_after_the_chambers_that_hold_their_energy():
+    """Joint 1 is inertially decoupled from joints 2 and 3 at rest, so its undamped mode lives in its own
+    chambers alone; the joint 2-3 block's two modes share theirs. Shares sum to one."""
+    cfg = PlantConfig().replace(**{"friction.enabled": False, "leakage.enabled": False})
+    lin = linearize(cfg, np.radians([0.0, 40.0, 50.0]))
+    shares = hm.oil_energy_shares(lin, cfg)
+    np.testing.assert_allclose(shares.sum(axis=0), 1.0)
+    f, zeta = hm.actuator_modes(lin, cfg)
+    j1 = int(np.argmin(np.abs(lin.modes().frequency_hz - f[0])))
+    assert shares[0, j1] > 0.999
+    assert np.all(np.isfinite(f)) and np.all(np.abs(zeta) < 1e-3)
+    assert f[2] < f[1]  # joint 3's cylinder mode is the block's lower one here (88.8 and 212 Hz)
 
 
 def test_modes_over_the_papers_trajectory_are_in_the_plausible_band():
@@ -74,8 +89,8 @@ def test_modes_over_the_papers_trajectory_are_in_the_plausible_band():
         assert 2 * math.pi * s.undamped_hz.max() * 1e-4 < 0.6
     lo = [s.undamped_hz.min(axis=0) for s in surveys]
     hi = [s.undamped_hz.max(axis=0) for s in surveys]
-    np.testing.assert_allclose(lo, [[55, 168, 192], [47, 152, 174]], atol=1.0)  # the paper-notes table
-    np.testing.assert_allclose(hi, [[101, 229, 779], [86, 221, 657]], atol=1.0)
+    np.testing.assert_allclose(lo, [[178, 168, 55], [156, 152, 47]], atol=1.0)  # the paper-notes table
+    np.testing.assert_allclose(hi, [[779, 230, 101], [657, 222, 86]], atol=1.0)
 
 
 def test_table_reports_the_survey():
