@@ -66,11 +66,11 @@ def identified_eigenvalues(response: np.ndarray, dt: float) -> np.ndarray:
 @pytest.mark.parametrize("pose", POSES, ids=["pose_a", "pose_b", "pose_c"])
 def test_eigenfrequencies_equal_the_plants_ringing(name, pose):
     """Offset the pressures and speeds a little, record the plant at the physics rate, fit the free
-    response's modes; every ringing mode (damping ratio < 0.5) of the linearisation is there within
-    1 % in frequency and 0.02 in damping ratio, and the plant rings in no other mode below 700 Hz.
-    The fit sees all of MuJoCo's state: the rod pin is a soft constraint with modes of its own near
-    800 Hz (1 % damped), which the linear model takes as rigid; left out of the record they corrupt
-    a 12-state fit."""
+    response's modes: every oscillatory mode of the linearisation is there within 1 % in frequency and
+    0.02 in damping ratio (the ringing ones, damping ratio < 0.5, and the heavily damped ones that
+    friction's band makes), and the plant rings in no other mode below 700 Hz. The fit sees all of
+    MuJoCo's state: the rod pin is a soft constraint with modes of its own near 800 Hz (1 % damped),
+    which the linear model eliminates; left out of the record they corrupt a 12-state fit."""
     cfg = config(name)
     lin = linearize(cfg, pose)
     nstep = 1500
@@ -81,11 +81,11 @@ def test_eigenfrequencies_equal_the_plants_ringing(name, pose):
     assert np.abs(response[:, 5:10]).max() < SMALL_SPEED
     measured = identified_eigenvalues(response, cfg.sim.physics_dt)
     measured = measured[(measured.imag > 0) & (np.abs(measured) < 2 * math.pi * 700)]
-    rings = measured[-measured.real / np.abs(measured) < 0.5]
     predicted = lin.modes()
-    ringing = predicted.damping < 0.5
-    assert ringing.sum() >= 2 and len(rings) == ringing.sum()
-    for f, zeta in zip(predicted.frequency_hz[ringing], predicted.damping[ringing]):
+    assert predicted.frequency_hz.size >= 2 and predicted.frequency_hz.max() < 700
+    rings = -measured.real / np.abs(measured) < 0.5
+    assert rings.sum() == (predicted.damping < 0.5).sum()
+    for f, zeta in zip(predicted.frequency_hz, predicted.damping):
         nearest = measured[np.argmin(np.abs(np.abs(measured) / (2 * math.pi) - f))]
         assert abs(nearest) / (2 * math.pi) == pytest.approx(f, rel=0.01)
         assert -nearest.real / abs(nearest) == pytest.approx(zeta, abs=0.02)
