@@ -108,6 +108,16 @@ def test_conservative_plant_rings_undamped_at_the_linear_frequencies():
     np.testing.assert_allclose(np.sort(np.abs(measured)) / (2 * math.pi), predicted.frequency_hz[fast], rtol=0.01)
 
 
+def test_light_linkage_modes_are_the_independent_integrations():
+    """Issue 9's independent integration of the paper's model (no barrel or piston mass, friction and
+    leakage off) rings at 179.2 / 88.8 / 214.6 Hz at (0, 40, 50) deg; so does the linearised plant
+    with the linkage made (nearly) massless."""
+    cfg = PlantConfig().replace(**{"friction.enabled": False, "leakage.enabled": False,
+                                   "arm.barrel_mass": 1e-6, "arm.piston_mass": 1e-6})
+    hz = linearize(cfg, POSES[0]).modes().frequency_hz
+    np.testing.assert_allclose(np.sort(hz[hz > 10.0]), [88.8, 179.2, 214.6], rtol=2e-3)
+
+
 # ----------------------------------------------------------------------------- a valve step
 
 
