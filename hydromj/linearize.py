@@ -67,12 +67,17 @@ from . import hydraulics
 from .params import PlantConfig
 from .plant import UD_HEAD, UD_LAST_TIME, UD_ROD, UD_SPOOL, UD_VALVE, JOINTS, Plant, callback_constants
 
-try:
-    import control
-except ImportError:  # optional: pip install hydromj[control]
-    control = None
-
 __all__ = ["LinearModel", "Modes", "linearize", "modes", "holding_point", "FD_RELATIVE_STEP", "METHODS"]
+
+
+def _control():
+    """python-control, or None: imported on first use (it imports matplotlib, a second on import hydromj)."""
+    try:
+        import control
+    except ImportError:  # optional: pip install hydromj[control]
+        return None
+    return control
+
 
 #: Finite-difference step relative to each state's scale (1 rad, 1 rad/s, the supply pressure, 1 V).
 FD_RELATIVE_STEP = 1e-6
@@ -188,18 +193,20 @@ class LinearModel:
         """The model as a ``control.StateSpace`` (needs ``pip install hydromj[control]``).
 
         It is continuous (``dt=0``). ``sys.sample(ctrl_dt)`` gives the zero-order-hold model of
-        a digital loop, but note that the hydraulic modes (about 50-900 Hz) lie far above the
+        a digital loop, but note that the hydraulic modes (41-899 Hz over the paper's
+        trajectories, ``scripts/modes.py``) lie far above the
         Nyquist limit of the 10 ms control loop (50 Hz): sampled at ctrl_dt they alias, and a
         controller designed on that model sees them only folded. Sample at the physics step or
         design in continuous time for anything that touches them.
         """
+        control = _control()
         if control is None:
             raise ImportError("to_statespace needs the python-control package: pip install hydromj[control]")
         return control.ss(self.A, self.B, self.C, self.D, states=list(self.state_names),
                           inputs=list(self.input_names), outputs=list(self.output_names))
 
 
-def holding_point(force: float, row, sign_hint: float = 1.0) -> tuple[float, float, float] | None:
+def holding_point(force: float, row) -> tuple[float, float, float] | None:
     """Chamber pressures and valve opening that hold one actuator still under ``force``.
 
     With xdot = 0 the chamber rates vanish when the valve's flow into the head chamber and
@@ -218,7 +225,7 @@ def holding_point(force: float, row, sign_hint: float = 1.0) -> tuple[float, flo
         return p1, side * q1, side * q2  # the flows per volt of opening on that side
 
     if leak > 0.0:
-        for side in (1.0, -1.0) if sign_hint >= 0 else (-1.0, 1.0):
+        for side in (1.0, -1.0):
             lo, hi = max(p_cav, (a1 * p_cav - force) / a2), min(ps, (a1 * ps - force) / a2)
             if not lo < hi:
                 continue
@@ -437,6 +444,7 @@ def linearize(config: PlantConfig | None, pose, pressures=None, payload: float =
     previous = mujoco.get_mjcb_control()
     try:
         plant = _plant_for(cfg)
+        _check_pose(plant, pose)
         plant.reset(q0=pose, payload=payload)
         rates = _PlantRates(plant)
         x0, u0 = _operating_point(plant, rates, pressures, valve_commands)
@@ -463,6 +471,15 @@ def linearize(config: PlantConfig | None, pose, pressures=None, payload: float =
     return LinearModel(a, b, c, np.zeros((len(outputs), 3)), tuple(state_names),
                        tuple(f"u[{n}]" for n in _ACTUATORS), tuple(state_names[i] for i in outputs),
                        x0, u0, float(payload), drift)
+
+
+def _check_pose(plant: Plant, pose: np.ndarray) -> None:
+    m = plant.model
+    for j, name in enumerate(JOINTS):
+        jid = m.joint(name).id
+        lo, hi = m.jnt_range[jid]
+        if m.jnt_limited[jid] and not lo <= pose[j] <= hi:
+            raise ValueError(f"pose: joint {j + 1} at {pose[j]:.4g} rad is outside its range [{lo:.4g}, {hi:.4g}] rad")
 
 
 _PLANTS: dict[PlantConfig, Plant] = {}

@@ -316,11 +316,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"modes.py: error: {exc}", file=sys.stderr)
         return 2
     names = list(SCENARIOS) if args.scenario == "all" else [args.scenario]
+    if args.plot is not None:  # the Bode plot's model first: a pose it refuses stops the run before any output
+        first = get_scenario(names[0])
+        payload = args.payload[0] if args.payload else min(n for _, n in first.payload_schedule)
+        pose = args.pose if args.pose is not None else first.reference(0.0).position
+        try:
+            bode_model = linearize(cfg, pose, payload=payload)
+        except ValueError as exc:
+            print(f"modes.py: error: --pose: {exc}", file=sys.stderr)
+            return 2
     surveys = [s for name in names for s in survey(cfg, name, args.poses, args.payload)]
     print(format_table(surveys))
     if args.plot is not None:
-        first = surveys[0]
-        pose = args.pose if args.pose is not None else first.poses[0]
-        path = plot(first, linearize(cfg, pose, payload=first.payload), Path(args.plot), cfg.sim.ctrl_dt)
+        path = plot(surveys[0], bode_model, Path(args.plot), cfg.sim.ctrl_dt)
         print(f"saved {path}")
     return 0

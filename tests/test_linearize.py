@@ -283,6 +283,19 @@ def test_bad_pose_is_refused(pose):
         linearize(None, pose)
 
 
+def test_pose_outside_the_joint_range_is_refused():
+    with pytest.raises(ValueError, match="joint 3 .* outside its range"):
+        linearize(None, [0.0, 0.3, 3.2])
+
+
+def test_same_inputs_same_model_bit_for_bit():
+    first = linearize(None, POSES[1], payload=20.0)
+    linearize(PlantConfig(), POSES[2])  # the same compiled plant, used in between
+    again = linearize(None, POSES[1], payload=20.0)
+    for a, b in ((first.A, again.A), (first.B, again.B), (first.state, again.state)):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_bad_method_is_refused():
     with pytest.raises(ValueError, match="unknown method 'rk4'"):
         linearize(None, POSES[0], method="rk4")
@@ -296,6 +309,15 @@ def test_leaves_the_control_callback_as_it_was():
     linearize(None, POSES[0])
     assert mujoco.get_mjcb_control() is before
     del plant
+
+
+def test_statespace_without_python_control_says_what_to_install(monkeypatch):
+    import importlib
+
+    module = importlib.import_module("hydromj.linearize")  # (hydromj.linearize is the function)
+    monkeypatch.setattr(module, "_control", lambda: None)
+    with pytest.raises(ImportError, match=r"pip install hydromj\[control\]"):
+        linearize(None, POSES[0]).to_statespace()
 
 
 def test_statespace_when_python_control_is_installed():

@@ -33,6 +33,7 @@ def run_main(args, capsys):
     (["--plot", "--pose", "a,b,c"], "three"),
     (["--plot", "--pose", "0,inf,3"], "finite"),
     (["--pose", "0,40,50"], "give --plot too"),
+    (["--plot", "--pose", "0,40,200"], "outside its range"),
     (["--plot", "figure.jpg"], "not a .png"),
     (["--config", "missing.toml"], "missing.toml"),
 ])
