@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
 from hydromj import Plant, PlantConfig, hydraulics, linearize
 from hydromj.linearize import LinearModel, holding_point, modes
-from hydromj.plant import UD_HEAD, UD_ROD, callback_constants
+from hydromj.plant import UD_HEAD, UD_ROD
 
 DEG = math.pi / 180
 POSES = [np.array([0.0, 40.0, 50.0]) * DEG,  # the sim scenario's start
@@ -218,8 +219,6 @@ def test_acceleration_rows_are_mujocos_inverse_inertia():
     plant = Plant(cfg, engine="python")
     plant.reset(q0=POSES[1])
     # the response to a unit torque on each joint, from MuJoCo's forward dynamics with the pin
-    import mujoco
-
     inv_inertia = np.empty((3, 3))
     qacc0 = plant.data.qacc[plant._jv].copy()
     for j in range(2):
@@ -302,8 +301,6 @@ def test_bad_method_is_refused():
 
 
 def test_leaves_the_control_callback_as_it_was():
-    import mujoco
-
     plant = Plant(PlantConfig(), engine="python")
     before = mujoco.get_mjcb_control()
     linearize(None, POSES[0])
