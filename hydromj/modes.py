@@ -39,6 +39,7 @@ from .scenarios import SCENARIOS, get_scenario
 __all__ = ["ModeSurvey", "survey", "actuator_modes", "oil_energy_shares", "format_table", "frequency_response", "plot",
            "main", "N_MODES"]
 
+RENDERS = Path(__file__).resolve().parent.parent / "renders"
 #: Coupled hydraulic modes of the arm (one per actuator).
 N_MODES = 3
 DEG = math.pi / 180.0
@@ -296,9 +297,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--payload", type=_newtons, action="append",
                    help="payload in N (repeatable; default: every payload of the scenario's schedule)")
     p.add_argument("--config", metavar="FILE.toml", help="TOML file over the Table 1 defaults")
-    p.add_argument("--plot", nargs="?", const="renders/modes.png", metavar="PATH.png",
+    p.add_argument("--plot", nargs="?", const=str(RENDERS / "modes.png"), metavar="PATH.png",
                    help="also save the modes along the first scenario's trajectory at its first payload and a "
-                        "Bode plot of valve voltage to joint angle (default renders/modes.png)")
+                        "Bode plot of valve voltage to joint angle (default: renders/modes.png in the checkout)")
     p.add_argument("--pose", type=_pose_deg, default=None, metavar="Q1,Q2,Q3",
                    help="pose for the Bode plot, degrees (default: the first scenario's start)")
     return p
