@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.optimize import brentq
 
 from .params import HydraulicParams
 
@@ -220,3 +221,44 @@ def compressibility_energy(p_head, p_rod, x_a, h: HydraulicParams) -> float:
     v1, v2 = chamber_volumes(x_a, h)
     b = h.bulk_modulus
     return float(-np.sum(v1 * (np.asarray(p_head) + b)) - np.sum(v2 * (np.asarray(p_rod) + b)))
+
+
+def leak_holding_point(force: float, row) -> tuple[float, float, float] | None:
+    """Chamber pressures and valve opening that hold one actuator still under ``force`` against its leak.
+
+    :func:`hold_pressures` is the valve-null split, a steady state only without leakage; with it
+    the cross-port leak equalises the chambers (in milliseconds in joint 3's small cylinder).
+
+    With xdot = 0 the chamber rates vanish when the valve's flow into the head chamber and
+    out of the rod chamber both equal the leak flow QL = v (P1 - P2); for a valve open to one
+    side (u = s |u|) the flows are u g1(P1) and u g2(P2), so g1 = g2 (or QL = 0), and with
+    A1 P1 - A2 P2 = F that fixes the pressures; then u = QL / g1. ``row`` is one row of
+    :func:`actuator_parameters`. Returns (P_head, P_rod, u), or None when there is no
+    leak or neither side gives a solution (then the valve null with
+    :func:`hold_pressures` is the steady state, or as close to one as there is).
+    """
+    a1, a2, k1, k2, v10, v20, ps, pr, beta, leak, lam, p_cav = (float(v) for v in row)
+
+    def unit_flows(p2: float, side: float):
+        p1 = (force + a2 * p2) / a1
+        q1, q2, _, _ = valve_flows(side, p1, p2, k1, k2, ps, pr, lam)
+        return p1, side * q1, side * q2  # the flows per volt of opening on that side
+
+    if leak > 0.0:
+        for side in (1.0, -1.0):
+            lo, hi = max(p_cav, (a1 * p_cav - force) / a2), min(ps, (a1 * ps - force) / a2)
+            if not lo < hi:
+                continue
+
+            def mismatch(p2, side=side):
+                _, g1, g2 = unit_flows(p2, side)
+                return g1 - g2
+
+            if mismatch(lo) * mismatch(hi) > 0:
+                continue
+            p2 = brentq(mismatch, lo, hi, xtol=1e-9, rtol=1e-15)
+            p1, g1, _ = unit_flows(p2, side)
+            u = leak * (p1 - p2) / g1 if g1 != 0.0 else 0.0
+            if u * side > 0.0:
+                return p1, p2, u
+    return None

@@ -61,13 +61,12 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 from scipy.linalg import expm, logm
-from scipy.optimize import brentq
 
 from . import hydraulics
 from .params import PlantConfig
 from .plant import UD_HEAD, UD_LAST_TIME, UD_ROD, UD_SPOOL, UD_VALVE, JOINTS, Plant, callback_constants
 
-__all__ = ["LinearModel", "Modes", "linearize", "modes", "holding_point", "FD_RELATIVE_STEP", "METHODS"]
+__all__ = ["LinearModel", "Modes", "linearize", "modes", "FD_RELATIVE_STEP", "METHODS"]
 
 
 def _control():
@@ -204,44 +203,6 @@ class LinearModel:
             raise ImportError("to_statespace needs the python-control package: pip install hydromj[control]")
         return control.ss(self.A, self.B, self.C, self.D, states=list(self.state_names),
                           inputs=list(self.input_names), outputs=list(self.output_names))
-
-
-def holding_point(force: float, row) -> tuple[float, float, float] | None:
-    """Chamber pressures and valve opening that hold one actuator still under ``force``.
-
-    With xdot = 0 the chamber rates vanish when the valve's flow into the head chamber and
-    out of the rod chamber both equal the leak flow QL = v (P1 - P2); for a valve open to one
-    side (u = s |u|) the flows are u g1(P1) and u g2(P2), so g1 = g2 (or QL = 0), and with
-    A1 P1 - A2 P2 = F that fixes the pressures; then u = QL / g1. ``row`` is one row of
-    :func:`hydraulics.actuator_parameters`. Returns (P_head, P_rod, u), or None when there is no
-    leak or neither side gives a solution (then the valve null with
-    :func:`hydraulics.hold_pressures` is the steady state, or as close to one as there is).
-    """
-    a1, a2, k1, k2, v10, v20, ps, pr, beta, leak, lam, p_cav = (float(v) for v in row)
-
-    def unit_flows(p2: float, side: float):
-        p1 = (force + a2 * p2) / a1
-        q1, q2, _, _ = hydraulics.valve_flows(side, p1, p2, k1, k2, ps, pr, lam)
-        return p1, side * q1, side * q2  # the flows per volt of opening on that side
-
-    if leak > 0.0:
-        for side in (1.0, -1.0):
-            lo, hi = max(p_cav, (a1 * p_cav - force) / a2), min(ps, (a1 * ps - force) / a2)
-            if not lo < hi:
-                continue
-
-            def mismatch(p2, side=side):
-                _, g1, g2 = unit_flows(p2, side)
-                return g1 - g2
-
-            if mismatch(lo) * mismatch(hi) > 0:
-                continue
-            p2 = brentq(mismatch, lo, hi, xtol=1e-9, rtol=1e-15)
-            p1, g1, _ = unit_flows(p2, side)
-            u = leak * (p1 - p2) / g1 if g1 != 0.0 else 0.0
-            if u * side > 0.0:
-                return p1, p2, u
-    return None
 
 
 class _PlantRates:
@@ -402,7 +363,7 @@ def linearize(config: PlantConfig | None, pose, pressures=None, payload: float =
         Joint angles (rad).
     pressures : (array_like, array_like), optional
         Head and rod chamber pressures (Pa, 3 each). Default: the holding point
-        (:func:`holding_point` per actuator, see the module docstring).
+        (:func:`hydraulics.leak_holding_point` per actuator, see the module docstring).
     payload : float, optional
         Payload weight (N) at the tool.
     valve_commands : array_like, shape (3,), optional
@@ -508,7 +469,7 @@ def _operating_point(plant: Plant, rates: _PlantRates, pressures, valve_commands
         x0[6:9], x0[9:12] = hydraulics.hold_pressures(force, plant.config.hydraulics)  # what reset puts
         u0 = np.zeros(3)
         for j in range(3):
-            hold = holding_point(float(force[j]), rows[j])
+            hold = hydraulics.leak_holding_point(float(force[j]), rows[j])
             if hold is not None:
                 x0[6 + j], x0[9 + j], u0[j] = hold
     else:

@@ -233,3 +233,17 @@ def test_leakage_conserves_oil(j):
         p1, p2 = step(j, 0.0, 0.0, p1, p2, 0.0)
     assert p1 - p2 < 60 * BAR  # it did leak
     assert v1 * p1 + v2 * p2 == pytest.approx(start, rel=1e-12)
+
+
+def test_leak_holding_point_balances_valve_flow_and_leak():
+    """At the returned point both chamber rates vanish and the force is the one asked for."""
+    for j, force in ((1, 40.0), (1, -40.0), (2, -390.0), (2, 800.0)):
+        p1, p2, u = hy.leak_holding_point(force, ROWS[j])
+        r1, r2, _, _ = rates(j, 0.0, 0.0, p1, p2, u)
+        assert ROWS[j, 0] * p1 - ROWS[j, 1] * p2 == pytest.approx(force, abs=1e-6)
+        assert abs(r1) < 1e-3 and abs(r2) < 1e-3  # Pa/s, against leak rates of order 1e8
+        assert np.sign(u) == np.sign(p1 - p2)
+
+
+def test_without_leak_there_is_no_leak_holding_point():
+    assert hy.leak_holding_point(-390.0, ROWS_NOLEAK[2]) is None

@@ -14,7 +14,7 @@ import pytest
 from scipy.linalg import expm
 
 from hydromj import Plant, PlantConfig, hydraulics, linearize
-from hydromj.linearize import LinearModel, holding_point, modes
+from hydromj.linearize import LinearModel, modes
 from hydromj.plant import UD_HEAD, UD_ROD
 
 DEG = math.pi / 180
@@ -179,17 +179,6 @@ def test_without_leakage_the_operating_point_is_the_reset_state():
     np.testing.assert_array_equal(lin.head_pressures, plant.head_pressures)
     np.testing.assert_array_equal(lin.rod_pressures, plant.rod_pressures)
     np.testing.assert_array_equal(lin.valve_commands, 0.0)
-
-
-def test_holding_point_balances_valve_flow_and_leak():
-    """At the returned point both chamber rates vanish and the force is the one asked for."""
-    rows = hydraulics.actuator_parameters(PlantConfig().hydraulics, leakage=True)
-    for j, force in ((1, 40.0), (1, -40.0), (2, -390.0), (2, 800.0)):
-        p1, p2, u = holding_point(force, rows[j])
-        r1, r2, _, _ = hydraulics.chamber_rates(0.0, 0.0, p1, p2, u, *rows[j, :11])
-        assert rows[j, 0] * p1 - rows[j, 1] * p2 == pytest.approx(force, abs=1e-6)
-        assert abs(r1) < 1e-3 and abs(r2) < 1e-3  # Pa/s, against leak rates of order 1e8
-        assert np.sign(u) == np.sign(p1 - p2)
 
 
 # ----------------------------------------------------------------------------- closed forms
