@@ -482,6 +482,10 @@ def _operating_point(plant: Plant, rates: _PlantRates, pressures, valve_commands
         u0 = np.asarray(valve_commands, dtype=float)
         if u0.shape != (3,) or not np.all(np.isfinite(u0)):
             raise ValueError(f"valve_commands must be three finite voltages, got {u0.tolist()}")
+    limit = rates.limit
+    if limit > 0 and np.any(np.abs(u0) > limit):
+        raise ValueError(f"the operating point needs valve commands {np.round(u0, 4).tolist()} V, beyond "
+                         f"hydraulics.valve_limit = {limit:g} V (the valve saturates there: no linear model)")
     if rates.nx == 15:
         x0[12:15] = [hydraulics.valve_opening(0.0, float(v), rates.limit, 1.0) for v in u0]
     return x0, u0

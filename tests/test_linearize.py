@@ -284,6 +284,14 @@ def test_same_inputs_same_model_bit_for_bit():
         np.testing.assert_array_equal(a, b)
 
 
+def test_an_operating_point_beyond_the_valve_limit_is_refused():
+    """Joint 3 needs about 0.5 V to hold (0, 40, 50) deg against its leak; a 0.1 V valve cannot."""
+    cfg = PlantConfig().replace(**{"hydraulics.valve_limit": 0.1})
+    with pytest.raises(ValueError, match="beyond hydraulics.valve_limit = 0.1 V"):
+        linearize(cfg, POSES[0])
+    assert linearize(PlantConfig().replace(**{"hydraulics.valve_limit": 10.0}), POSES[0]).B[8, 2] != 0.0
+
+
 def test_bad_method_is_refused():
     with pytest.raises(ValueError, match="unknown method 'rk4'"):
         linearize(None, POSES[0], method="rk4")
