@@ -288,7 +288,7 @@ class HydroArmEnv(gym.Env, EzPickle):
         reason = ""
         if not (math.isfinite(u[0]) and math.isfinite(u[1]) and math.isfinite(u[2])):
             bad = int(np.flatnonzero(~np.isfinite(u))[0])
-            reason = f"controller returned a non-finite command at t = {k * self.ctrl_dt:.4f} s (joint {bad + 1})"
+            reason = f"non-finite valve command at t = {k * self.ctrl_dt:.4f} s (joint {bad + 1})"
         else:
             plant.set_valve_commands(u)
             plant.step(self.substeps)

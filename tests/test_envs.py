@@ -1,0 +1,223 @@
+"""The Gymnasium environment: API conformance, determinism, equality with simulate, divergence, vectors."""
+
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import hydromj.envs
+from hydromj.controllers import make_controller
+from hydromj.envs import HydroArmEnv
+from hydromj.nominal import NominalModel
+from hydromj.params import PlantConfig
+from hydromj.scenarios import get_scenario
+from hydromj.simulator import simulate
+
+NOISY = PlantConfig().replace(**{"sensors.encoder_resolution": 2 * np.pi / 4096, "sensors.velocity_noise": 1e-3,
+                                 "sensors.pressure_noise": 1e4})
+RANGES = {"payload": (0.0, 40.0), "leakage_scale": (0.5, 2.0), "bulk_modulus_scale": (0.8, 1.2),
+          "link_mass_scale": (0.8, 1.2), "initial_offset": (-0.02, 0.02)}
+
+
+def rollout(env, seed, steps, action_seed=0, scale=0.02):
+    """Observations, rewards and infos of ``steps`` small random residual actions after reset(seed)."""
+    rng = np.random.default_rng(action_seed)
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    rewards, infos = [], []
+    for _ in range(steps):
+        obs, r, terminated, truncated, info = env.step((scale * rng.standard_normal(3)).astype(np.float32))
+        out.append(obs)
+        rewards.append(r)
+        infos.append(info)
+        if terminated or truncated:
+            break
+    return np.array(out), np.array(rewards), infos
+
+
+def test_env_checker_passes_without_warnings():
+    for env in (HydroArmEnv(base="bsmc", config=NOISY, randomize=RANGES, duration=0.5),
+                HydroArmEnv(duration=0.5, normalize_observation=True)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # any complaint of the checker fails the test, except that
+            # the observation Box is unbounded, as Gymnasium's own MuJoCo environments declare it
+            warnings.filterwarnings("ignore", message=".*infinity. This is probably too")
+            check_env(env, skip_render_check=True)
+
+
+def test_registered_ids_and_truncation_at_the_scenario_duration():
+    gym.register_envs(hydromj.envs)
+    env = gym.make("hydromj/HydroArmSim-v0", base="bsmc")
+    assert env.spec.max_episode_steps == 2000 and env.unwrapped.scenario.name == "sim"
+    assert env.unwrapped.metadata["render_fps"] == 100 and env.unwrapped.dt == 0.01
+    short = gym.make("hydromj/HydroArm-v0", base="bsmc", duration=0.3)
+    short.reset(seed=1)
+    ends = [short.step(np.zeros(3, np.float32))[2:4] for _ in range(30)]
+    assert ends[-1] == (False, True) and all(e == (False, False) for e in ends[:-1])
+
+
+def test_same_seed_same_episode_bit_for_bit_and_another_seed_differs():
+    make = lambda: HydroArmEnv(base="absmc", config=NOISY, randomize=RANGES, duration=0.5)  # noqa: E731
+    a, b = rollout(make(), 7, 50), rollout(make(), 7, 50)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    env = make()
+    c = rollout(env, 8, 50)
+    assert not np.array_equal(a[0][0], c[0][0])  # the start pose offset and the noise differ
+    # reset without a seed continues the generator: a new episode, not a replay of the last
+    d = rollout(env, None, 5)
+    assert not np.array_equal(c[0][:6], d[0][:6])
+
+
+@pytest.mark.parametrize("base,scenario,schedule", [("bsmc", "exp", None), ("bsmc", "sim", ((0.0, 0.0), (0.5, 30.0))),
+                                                    ("absmc", "exp", None)])
+def test_zero_residual_reproduces_simulate_bit_for_bit(base, scenario, schedule):
+    cfg = PlantConfig() if schedule is None else PlantConfig().replace(**{"payload.schedule": schedule})
+    env = HydroArmEnv(scenario=scenario, config=cfg, base=base, duration=1.0)
+    obs, _ = env.reset(seed=0)
+    rows, commands, loads = [obs], [], []
+    while True:
+        obs, _, terminated, truncated, info = env.step(np.zeros(3, np.float32))
+        rows.append(obs)
+        commands.append(info["command"])
+        loads.append(info["payload"])
+        if terminated or truncated:
+            break
+    assert not terminated
+    rows = np.array(rows)
+    for loop in ("python", "compiled"):
+        run = simulate(make_controller(base, NominalModel.from_config(cfg), cfg.sim.ctrl_dt), get_scenario(scenario),
+                       cfg, duration=1.0, loop=loop)
+        assert run.meta["loop"] == loop and len(run.time) == len(rows)
+        for i, name in enumerate(("position", "velocity", "head_pressure", "rod_pressure", "reference",
+                                  "reference_velocity")):
+            assert np.array_equal(rows[:, 3 * i:3 * i + 3], getattr(run, name)), (loop, name)
+        assert np.array_equal(np.array(commands), run.command[:-1])
+        assert np.array_equal(np.array(loads), run.payload[1:])
+
+
+def test_diverging_actions_terminate_with_a_reason_and_finite_observations():
+    env = HydroArmEnv(duration=5.0)
+    env.reset(seed=0)
+    for k in range(500):
+        a = np.array([1.0, -1.0, 1.0 if (k // 3) % 2 else -1.0], np.float32)  # bang-bang on the cylinder
+        obs, reward, terminated, truncated, info = env.step(a)
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+        if terminated:
+            break
+    assert terminated and not truncated
+    assert "joint" in info["reason"] and " s " in info["reason"]
+    assert reward < -env.termination_penalty / 2
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(3, np.float32))
+    # a non-finite action is a termination too, before any physics runs
+    env.reset(seed=0)
+    obs, _, terminated, _, info = env.step(np.array([0.0, np.nan, 0.0], np.float32))
+    assert terminated and "non-finite valve command" in info["reason"] and "joint 2" in info["reason"]
+    assert np.all(np.isfinite(obs))
+
+
+def test_action_scaling_and_the_valve_through_the_plant():
+    env = HydroArmEnv(duration=1.0)
+    assert env.max_voltage == 20.0
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0.25, 0.0, 0.0], np.float32))
+    assert np.array_equal(info["command"], [5.0, 0.0, 0.0])
+    limited = HydroArmEnv(config=PlantConfig().replace(**{"hydraulics.valve_limit": 8.0}), duration=1.0)
+    assert limited.max_voltage == 8.0
+    # driven by valve 1 alone, joint 1 moves in the command's direction, faster for a larger command
+    speeds = []
+    for a1 in (0.05, 0.1, -0.1):
+        env.reset(seed=0)
+        for _ in range(10):
+            obs, *_ = env.step(np.array([a1, 0.0, 0.0], np.float32))
+        speeds.append(obs[3])
+    assert 0 < speeds[0] < speeds[1] and speeds[2] < 0
+
+
+def test_randomised_leakage_acts_in_the_plant():
+    drift = []
+    for scale in (0.2, 5.0):
+        env = HydroArmEnv(duration=1.0, randomize={"leakage_scale": (scale, scale)})
+        obs0, _ = env.reset(seed=0)
+        for _ in range(40):  # valves closed: only the leak lets the loaded joints sag
+            obs, *_ = env.step(np.zeros(3, np.float32))
+        drift.append(abs(obs[2] - obs0[2]))
+    assert drift[1] > 5 * drift[0]
+
+
+def test_reset_draws_within_the_ranges_and_rebuilds_only_what_changed():
+    env = HydroArmEnv(base="bsmc", randomize=RANGES, duration=0.2)
+    seen = []
+    for seed in range(4):
+        obs, info = env.reset(seed=seed)
+        d = env.draw
+        assert 0 <= d.payload <= 40 and info["payload"] == d.payload
+        assert all(0.8 <= s <= 1.2 for s in d.link_mass_scale)
+        assert np.all(np.abs(obs[:3] - obs[12:15]) <= 0.02)
+        assert env.controller.nominal.hydraulics.bulk_modulus == pytest.approx(1.25e9 * d.bulk_modulus_scale)
+        seen.append(d.payload)
+    assert len(set(seen)) == 4
+    with pytest.raises(ValueError, match="unknown randomisation"):
+        HydroArmEnv(randomize={"gravity": (9, 10)})
+    with pytest.raises(ValueError, match="unknown base"):
+        HydroArmEnv(base="lqr")
+
+
+def test_normalised_observation_is_the_documented_map():
+    raw, norm = HydroArmEnv(duration=0.5), HydroArmEnv(duration=0.5, normalize_observation=True)
+    o_raw, o_norm = rollout(raw, 3, 10, scale=0.1)[0], rollout(norm, 3, 10, scale=0.1)[0]
+    ps, pt = 100e5, 3e5
+    assert np.allclose(o_norm[:, :3], o_raw[:, :3] / np.pi)
+    assert np.allclose(o_norm[:, 3:6], o_raw[:, 3:6])
+    assert np.allclose(o_norm[:, 6:12], (o_raw[:, 6:12] - (ps + pt) / 2) / ((ps - pt) / 2))
+    assert np.all(np.abs(o_norm[:, 6:12]) < 1)
+
+
+def test_pickles_and_renders_the_arm_with_its_ghost():
+    env = HydroArmEnv(base="pid", duration=0.5, render_mode="rgb_array", width=96, height=64)
+    clone = pickle.loads(pickle.dumps(env))
+    assert np.array_equal(rollout(env, 2, 5)[0], rollout(clone, 2, 5)[0])
+    env.reset(seed=0)
+    first = env.render()
+    assert first.shape == (64, 96, 3) and first.dtype == np.uint8 and first.std() > 0
+    for _ in range(20):
+        env.step(np.array([1.0, 1.0, 0.0], np.float32))
+    assert not np.array_equal(env.render(), first)  # the arm moved off its ghost
+    env.close()
+
+
+def test_sync_vector_env_equals_each_env_alone():
+    seeds = [0, 1, 2]
+    vec = gym.make_vec("hydromj/HydroArm-v0", num_envs=3, vectorization_mode="sync", base="bsmc", duration=0.3,
+                       randomize={"payload": (0.0, 40.0)}, config=NOISY)
+    obs, _ = vec.reset(seed=seeds)
+    rng = np.random.default_rng(5)
+    actions = [(0.02 * rng.standard_normal((3, 3))).astype(np.float32) for _ in range(20)]
+    rows = [obs]
+    for a in actions:  # the three plants step interleaved, one after another
+        obs, *_ = vec.step(a)
+        rows.append(obs)
+    rows = np.array(rows)
+    assert not np.array_equal(rows[:, 0], rows[:, 1])
+    for i, seed in enumerate(seeds):
+        env = HydroArmEnv(base="bsmc", duration=0.3, randomize={"payload": (0.0, 40.0)}, config=NOISY)
+        alone = [env.reset(seed=seed)[0]] + [env.step(a[i])[0] for a in actions]
+        assert np.array_equal(rows[:, i], np.array(alone)), i
+    vec.close()
+
+
+def test_async_vector_env_matches_sync():
+    kwargs = dict(num_envs=2, base="pid", duration=0.2)
+    actions = np.full((2, 3), 0.01, np.float32)
+    out = {}
+    for mode in ("sync", "async"):
+        vec = gym.make_vec("hydromj/HydroArm-v0", vectorization_mode=mode, **kwargs)
+        vec.reset(seed=4)
+        for _ in range(5):
+            obs, *_ = vec.step(actions)
+        out[mode] = obs
+        vec.close()
+    assert np.array_equal(out["sync"], out["async"])
