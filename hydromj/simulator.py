@@ -106,6 +106,18 @@ class RunResult:
         reversals) and command RMS and peaks (V)."""
         return run_metrics(self.time, self.error, self.command, self.torque)
 
+    def to_pandas(self, wide: bool = False):
+        """The run as a tidy ``pandas.DataFrame`` (time, joint, signal, value) or ``wide`` (see :mod:`hydromj.frames`)."""
+        from .frames import to_pandas
+
+        return to_pandas(self, wide=wide)
+
+    def to_parquet(self, path: str | Path, wide: bool = False) -> Path:
+        """Write :meth:`to_pandas` to a Parquet file readable by pandas or pyarrow alone (see :mod:`hydromj.frames`)."""
+        from .frames import to_parquet
+
+        return to_parquet(self, path, wide=wide)
+
     # ------------------------------------------------------------------ persistence
 
     def save(self, folder: str | Path) -> Path:
