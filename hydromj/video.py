@@ -256,3 +256,40 @@ def render_video(results: RunResult | Mapping[str, RunResult] | Sequence[RunResu
 
 
 __all__ = ["Replay", "ArmRenderer", "render_video", "frame_times", "run_config", "GHOST_RGBA"]
+
+
+def render_frames(results: RunResult | Mapping[str, RunResult] | Sequence[RunResult], *,
+                  camera: str = DEFAULT_CAMERA, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
+                  fps: float = DEFAULT_FPS, ghost: bool = True, shadows: bool = False,
+                  model_path: str | Path = DEFAULT_MODEL, progress=None) -> np.ndarray:
+    """The frames :func:`render_video` would write, as a ``(frames, height, width * runs, 3)`` uint8 array.
+
+    For notebooks, with nothing written to disk: ``mediapy.show_video(render_frames(result), fps=30)``.
+    A 20 s run at 30 fps and 640x480 is about 550 MB of frames; pass a smaller size or fps, or a clipped
+    run, for long runs. A frame larger than the model's off-screen buffer enlarges the buffer.
+    """
+    runs = named_runs(results)
+    if not runs:
+        raise ValueError("no run to render")
+    if not (fps > 0 and math.isfinite(fps)) or width <= 0 or height <= 0:
+        raise ValueError(f"need a positive frame size and fps, got {width}x{height} at {fps}")
+    times = frame_times(runs[0][1].time, fps)
+    replay = Replay(run_config(runs[0][1]), model_path)
+    vis = replay.model.vis.global_
+    vis.offwidth, vis.offheight = max(vis.offwidth, width), max(vis.offheight, height)
+    frames = np.empty((len(times), height, width * len(runs), 3), dtype=np.uint8)
+    with ArmRenderer(replay, width, height, camera, shadows) as renderer:
+        for i, (name, r) in enumerate(runs):
+            at = np.clip(times, r.time[0], r.time[-1]) if len(r.time) else times
+            q, qr = sample(r.time, r.position, at), sample(r.time, r.reference, at)
+            for k in range(len(times)):
+                err = np.abs(q[k] - qr[k]) * 180.0 / math.pi
+                label2 = f"t = {at[k]:5.2f} s   |e| = {err[0]:.1f} {err[1]:.1f} {err[2]:.1f} deg"
+                frames[k, :, i * width:(i + 1) * width] = renderer.render(q[k], qr[k] if ghost else None,
+                                                                           name.upper(), label2)
+                if progress is not None:
+                    progress(i * len(times) + k + 1, len(times) * len(runs))
+    return frames
+
+
+__all__ += ["render_frames"]

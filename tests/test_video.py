@@ -100,3 +100,24 @@ def test_bad_sizes_are_refused(run, tmp_path):
         render_video(run, tmp_path / "x.mp4", width=161, height=120)
     with pytest.raises(ValueError, match="camera"):
         ArmRenderer(Replay(), W, H, camera="nope")
+
+
+def test_render_frames_returns_the_video_frames_in_memory(run, renderer):
+    from hydromj.video import render_frames
+
+    other = dataclasses.replace(run, controller="other", position=run.reference.copy())
+    frames = render_frames({"pid": run, "other": other}, width=W, height=H, fps=FPS)
+    assert frames.shape == (16, H, 2 * W, 3) and frames.dtype == np.uint8
+    # panel k of frame 5 is what the renderer draws at that instant's pose, ghost and label
+    t = frame_times(run.time, FPS)[5]
+    q = np.array([np.interp(t, run.time, run.position[:, j]) for j in range(3)])
+    qr = np.array([np.interp(t, run.time, run.reference[:, j]) for j in range(3)])
+    err = np.abs(q - qr) * 180.0 / np.pi
+    label2 = f"t = {t:5.2f} s   |e| = {err[0]:.1f} {err[1]:.1f} {err[2]:.1f} deg"
+    close = lambda a, b: np.abs(a.astype(int) - b).max() <= 2  # noqa: E731 (llvmpipe's blending varies by 1)
+    assert close(frames[5, :, :W], renderer.render(q, qr, "PID", label2))
+    assert close(frames[5, :, W:], renderer.render(qr, qr, "OTHER", label2.replace(
+        f"{err[0]:.1f} {err[1]:.1f} {err[2]:.1f}", "0.0 0.0 0.0")))
+    assert not close(frames[5, :, :W], frames[5, :, W:])
+    wide = render_frames(run, width=2048, height=64, fps=2.0)  # wider than the model's 1920 buffer
+    assert wide.shape == (4, 64, 2048, 3) and wide.std() > 0
