@@ -13,7 +13,10 @@ Sections:
    per physics step), as the ratio of its wall time to bare stepping of the same number of
    physics steps; the line says which loop and engine ran;
 3. the logging (rerun .rrd) and video overheads of one 20 s run, where hydromj.recording and
-   hydromj.video exist, as ratios to bare stepping of that run.
+   hydromj.video exist, as ratios to bare stepping of that run;
+4. the Gymnasium environment (hydromj.envs) at 10 ms: env steps per second of one env and of a
+   sync vector of 8 (direct valve actions, and a zero residual on BSMC), as the ratio of the wall
+   time to bare stepping of the same physics steps.
 
 Timings take the best of a few repeats (the least disturbed by other processes).
 """
@@ -208,7 +211,47 @@ def main(argv=None) -> int:
                           f"   (a {clip:g} s clip rendered, scaled to 20 s)")
                 except Exception as exc:
                     print(f"   {'video':<34}failed: {type(exc).__name__}: {str(exc).splitlines()[0]}")
+
+    # ---------------------------------------------------------------- gymnasium environment
+    env_section(bare_step, repeats)
     return 0
+
+
+def env_section(bare_step, repeats: int, seconds: float = 2.0) -> None:
+    """Section 4: env steps/s at 10 ms, one env and a sync vector of 8, as ratios to bare stepping."""
+    try:
+        import gymnasium as gym
+        import numpy as np
+
+        import hydromj.envs  # noqa: F401 - registers the ids
+    except Exception as exc:  # another part of the project; may be absent
+        print(f"\n4. gymnasium environment: not available ({type(exc).__name__}: {exc})")
+        return
+    print(f"\n4. gymnasium environment 'hydromj/HydroArm-v0', {seconds:g} s episodes at 10 ms "
+          "(ratio to bare stepping of as many physics steps)")
+    for base in (None, "bsmc"):
+        for num_envs in (1, 8):
+            env = (gym.make("hydromj/HydroArm-v0", base=base, duration=seconds).unwrapped if num_envs == 1 else
+                   gym.make_vec("hydromj/HydroArm-v0", num_envs=num_envs, vectorization_mode="sync", base=base,
+                                duration=seconds))
+            steps = int(round(seconds / 0.01))
+            action = np.zeros((num_envs, 3) if num_envs > 1 else 3, np.float32)
+
+            def episode():
+                env.reset(seed=0)
+                for _ in range(steps):
+                    env.step(action)
+
+            episode()  # warm-up
+            wall = best_time(episode, repeats)
+            bare = bare_step()
+            substeps = int(round(0.01 / PlantConfig().sim.physics_dt))
+            ratio = wall / (steps * num_envs * substeps * bare)
+            label = (f"{'one env' if num_envs == 1 else f'sync vector of {num_envs}'}, "
+                     f"{'zero residual on ' + base if base else 'direct actions'}")
+            print(f"   {label:<38}{steps * num_envs / wall:6.0f} env steps/s {ratio:6.2f}x"
+                  f"   ({wall / steps * 1e6:.0f} us per {'vector ' if num_envs > 1 else ''}step)")
+            env.close()
 
 
 if __name__ == "__main__":

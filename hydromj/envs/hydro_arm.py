@@ -184,6 +184,7 @@ class HydroArmEnv(gym.Env, EzPickle):
                 raise ValueError(f"{name} must be a positive number of volts, got {v}")
         self.normalize_observation = bool(normalize_observation)
         self.tracking_weight = np.broadcast_to(np.asarray(tracking_weight, dtype=float), (3,)).copy()
+        self._tracking_weights = self.tracking_weight.tolist()
         self.effort_weight, self.rate_weight = float(effort_weight), float(rate_weight)
         self.termination_penalty = float(termination_penalty)
         self.randomize = randomization.check_ranges(randomize)
@@ -351,11 +352,14 @@ class HydroArmEnv(gym.Env, EzPickle):
 
     def _get_rew(self, u: np.ndarray) -> tuple[float, dict]:
         """(reward, its terms) at the current instant for command ``u`` (see Rewards)."""
-        e = self._true_q - self._reference[0][self._meas_k]
-        du = u - self._u_prev
-        track = -float(np.dot(self.tracking_weight, e * e))
-        effort = -self.effort_weight * float(np.dot(u, u)) if np.all(np.isfinite(u)) else 0.0
-        rate = -self.rate_weight * float(np.dot(du, du)) if np.all(np.isfinite(du)) else 0.0
+        # plain floats: a dozen numpy calls on 3-vectors would cost more than the rest of the step
+        e = [a - b for a, b in zip(self._true_q.tolist(), self._reference[0][self._meas_k].tolist())]
+        w = self._tracking_weights
+        track = -(w[0] * e[0] * e[0] + w[1] * e[1] * e[1] + w[2] * e[2] * e[2])
+        (u0, u1, u2), (v0, v1, v2) = u.tolist(), self._u_prev.tolist()
+        effort = -self.effort_weight * (u0 * u0 + u1 * u1 + u2 * u2)
+        rate = -self.rate_weight * ((u0 - v0) ** 2 + (u1 - v1) ** 2 + (u2 - v2) ** 2)
+        effort, rate = (effort, rate) if math.isfinite(effort + rate) else (0.0, 0.0)  # a non-finite command ends it
         return track + effort + rate, {"reward_tracking": track, "reward_effort": effort, "reward_rate": rate}
 
     def _info(self, u: np.ndarray, u_base: np.ndarray | None) -> dict:
