@@ -249,7 +249,7 @@ def env_section(bare_step, repeats: int, seconds: float = 2.0) -> None:
             ratio = wall / (steps * num_envs * substeps * bare)
             label = (f"{'one env' if num_envs == 1 else f'sync vector of {num_envs}'}, "
                      f"{'zero residual on ' + base if base else 'direct actions'}")
-            print(f"   {label:<38}{steps * num_envs / wall:6.0f} env steps/s {ratio:6.2f}x"
+            print(f"   {label:<40}{steps * num_envs / wall:6.0f} env steps/s {ratio:6.2f}x"
                   f"   ({wall / steps * 1e6:.0f} us per {'vector ' if num_envs > 1 else ''}step)")
             env.close()
 

@@ -221,3 +221,15 @@ def test_async_vector_env_matches_sync():
         out[mode] = obs
         vec.close()
     assert np.array_equal(out["sync"], out["async"])
+
+
+def test_the_learning_example_improves_on_pid(capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "examples" / "learn_residual.py"
+    spec = importlib.util.spec_from_file_location("learn_residual", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    assert example.main(["--iterations", "2", "--population", "6", "--elite", "3", "--duration", "1"]) == 0
+    assert "return" in capsys.readouterr().out

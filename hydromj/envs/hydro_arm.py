@@ -86,12 +86,13 @@ class HydroArmEnv(gym.Env, EzPickle):
     $r = r_{track} + r_{effort} + r_{rate}$ after each step, with $e = q - q_d$ the true tracking error
     at the new instant, $u$ the valve command of the step and $u^-$ the previous one (0 at the start):
 
-    - $r_{track} = -\sum_j w_{track,j} e_j^2$, `tracking_weight` in 1/rad^2 (default 1e4: 0.01 rad costs 1);
-    - $r_{effort} = -w_{effort} \sum_j u_j^2$, `effort_weight` in 1/V^2 (default 1e-4);
-    - $r_{rate} = -w_{rate} \sum_j (u_j - u^-_j)^2$, `rate_weight` in 1/V^2 (default 1e-3): chatter costs.
+    - $r_{track} = -\sum_j w_{track,j} e_j^2$, `tracking_weight` in 1/rad^2 (default 100: 0.1 rad costs 1);
+    - $r_{effort} = -w_{effort} \sum_j u_j^2$, `effort_weight` in 1/V^2 (default 1e-6: 10 V costs 1e-4);
+    - $r_{rate} = -w_{rate} \sum_j (u_j - u^-_j)^2$, `rate_weight` in 1/V^2 (default 1e-4): chatter costs,
+      a 1 V jump as much as a 1 mrad error.
 
-    A step that ends in divergence adds $-$`termination_penalty` (default 1e4), so that dying early
-    does not pay. `info` holds each term (`reward_tracking`, `reward_effort`, `reward_rate`).
+    A step that ends in divergence adds $-$`termination_penalty` (default 1e5, ten times the return of
+    PID's whole 20 s episode on `exp`, about -9e3), so that dying early does not pay. `info` holds each term (`reward_tracking`, `reward_effort`, `reward_rate`).
 
     ## Starting State
     At rest at the reference's start $q_d(0)$ plus the drawn `initial_offset` (if randomised), the
@@ -129,9 +130,9 @@ class HydroArmEnv(gym.Env, EzPickle):
     | `max_voltage` | **float** | valve limit or 20 V | volts of action 1 |
     | `residual_scale` | **float** | `max_voltage` | volts of residual action 1 |
     | `normalize_observation` | **bool** | `False` | scale the observation (see above) |
-    | `tracking_weight` | **float or 3 floats** | `1e4` | 1/rad^2 |
-    | `effort_weight`, `rate_weight` | **float** | `1e-4`, `1e-3` | 1/V^2 |
-    | `termination_penalty` | **float** | `1e4` | subtracted at divergence |
+    | `tracking_weight` | **float or 3 floats** | `100` | 1/rad^2 |
+    | `effort_weight`, `rate_weight` | **float** | `1e-6`, `1e-4` | 1/V^2 |
+    | `termination_penalty` | **float** | `1e5` | subtracted at divergence |
     | `randomize` | **dict** | `None` | (low, high) ranges: `payload` (N), `leakage_scale`, `bulk_modulus_scale`, `link_mass_scale`, `initial_offset` (rad) |
     | `render_mode` | **str** | `None` | `"rgb_array"`: the arm with the reference as a ghost |
     | `width`, `height`, `camera` | **int, int, str** | 640, 480, `"iso"` | rendered frames |
@@ -147,8 +148,8 @@ class HydroArmEnv(gym.Env, EzPickle):
                  base: str | None = None, preset: str | None = None, gains: Mapping[str, Any] | None = None,
                  ctrl_dt: float | None = None, duration: float | None = None, payload: float | None = None,
                  max_voltage: float | None = None, residual_scale: float | None = None,
-                 normalize_observation: bool = False, tracking_weight=1e4, effort_weight: float = 1e-4,
-                 rate_weight: float = 1e-3, termination_penalty: float = 1e4,
+                 normalize_observation: bool = False, tracking_weight=100.0, effort_weight: float = 1e-6,
+                 rate_weight: float = 1e-4, termination_penalty: float = 1e5,
                  randomize: Mapping[str, tuple[float, float]] | None = None, render_mode: str | None = None,
                  width: int = 640, height: int = 480, camera: str = "iso", engine: str = "native"):
         EzPickle.__init__(self, scenario=scenario, config=config, base=base, preset=preset, gains=gains,
