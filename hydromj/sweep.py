@@ -9,6 +9,7 @@ every case ran, 1 when some case raised (its row says why).
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import shutil
 import signal
@@ -19,6 +20,8 @@ from pathlib import Path
 from . import study as S
 from .cli import OneLineParser, UsageError, positive_float, positive_int
 from .params import ConfigError
+
+logger = logging.getLogger(__name__)
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -64,8 +67,8 @@ def _connect(address: str):
         raise UsageError(f"--scheduler {address}: cannot connect: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
     threads = {w.get("nthreads", 1) for w in client.scheduler_info().get("workers", {}).values()}
     if threads - {1}:
-        print("sweep.py: note: workers with several threads run their cases one at a time "
-              "(MuJoCo's control callback is process-global); start them with --nthreads 1", file=sys.stderr)
+        logger.warning("sweep.py: note: workers with several threads run their cases one at a time "
+                       "(MuJoCo's control callback is process-global); start them with --nthreads 1")
     return client
 
 
