@@ -71,31 +71,40 @@ def test_same_seed_same_episode_bit_for_bit_and_another_seed_differs():
     assert not np.array_equal(c[0][:6], d[0][:6])
 
 
-@pytest.mark.parametrize("base,scenario,schedule", [("bsmc", "exp", None), ("bsmc", "sim", ((0.0, 0.0), (0.5, 30.0))),
-                                                    ("absmc", "exp", None)])
-def test_zero_residual_reproduces_simulate_bit_for_bit(base, scenario, schedule):
-    cfg = PlantConfig() if schedule is None else PlantConfig().replace(**{"payload.schedule": schedule})
+@pytest.mark.parametrize("base,scenario,schedule,noisy", [("bsmc", "exp", None, False),
+                                                          ("bsmc", "sim", ((0.0, 0.0), (0.5, 30.0)), False),
+                                                          ("absmc", "exp", None, False), ("bsmc", "exp", None, True)])
+def test_zero_residual_reproduces_simulate_bit_for_bit(base, scenario, schedule, noisy):
+    cfg = NOISY if noisy else PlantConfig()
+    if schedule is not None:
+        cfg = cfg.replace(**{"payload.schedule": schedule})
     env = HydroArmEnv(scenario=scenario, config=cfg, base=base, duration=1.0)
-    obs, _ = env.reset(seed=0)
-    rows, commands, loads = [obs], [], []
+    obs, _ = env.reset(seed=11)  # without randomisation the sensor noise is simulate(seed=11)'s
+    rows, commands, loads, true_q = [obs], [], [], [env.plant.joint_positions]
     while True:
         obs, _, terminated, truncated, info = env.step(np.zeros(3, np.float32))
         rows.append(obs)
         commands.append(info["command"])
         loads.append(info["payload"])
+        true_q.append(info["error"] + obs[12:15])
         if terminated or truncated:
             break
     assert not terminated
     rows = np.array(rows)
-    for loop in ("python", "compiled"):
+    for loop in ("python",) if noisy else ("python", "compiled"):
         run = simulate(make_controller(base, NominalModel.from_config(cfg), cfg.sim.ctrl_dt), get_scenario(scenario),
-                       cfg, duration=1.0, loop=loop)
+                       cfg, duration=1.0, loop=loop, seed=11)
         assert run.meta["loop"] == loop and len(run.time) == len(rows)
+        assert np.array_equal(np.array(commands), run.command[:-1])
+        assert np.array_equal(np.array(loads), run.payload[1:])
+        assert np.allclose(np.array(true_q), run.position, rtol=0, atol=1e-15)
+        if noisy:  # the observation is what the sensors told the controller; the run logs the true state
+            assert not np.array_equal(rows[:, 0:3], run.position)
+            assert np.all(np.abs(rows[:, 0:3] - run.position) <= np.pi / 4096 + 1e-12)
+            continue
         for i, name in enumerate(("position", "velocity", "head_pressure", "rod_pressure", "reference",
                                   "reference_velocity")):
             assert np.array_equal(rows[:, 3 * i:3 * i + 3], getattr(run, name)), (loop, name)
-        assert np.array_equal(np.array(commands), run.command[:-1])
-        assert np.array_equal(np.array(loads), run.payload[1:])
 
 
 def test_diverging_actions_terminate_with_a_reason_and_finite_observations():

@@ -97,8 +97,8 @@ class HydroArmEnv(gym.Env, EzPickle):
     ## Starting State
     At rest at the reference's start $q_d(0)$ plus the drawn `initial_offset` (if randomised), the
     chamber pressures holding the pose against gravity and the payload (`Plant.reset`), valves at 0.
-    `reset(seed=...)` seeds `np_random`, from which the sensor noise and the domain randomisation
-    (`randomize`) are drawn.
+    `reset(seed=...)` seeds `np_random`, from which the domain randomisation (`randomize`) and then the
+    sensor noise are drawn; without randomisation the noise is that of `simulate(..., seed=seed)`.
 
     ## Episode End
     ### Termination
@@ -108,7 +108,8 @@ class HydroArmEnv(gym.Env, EzPickle):
     names the time and the joint; the observation is then the last finite one (never NaN).
     ### Truncation
     At the scenario's duration (`duration`, default the scenario's 20 s: 2000 steps at 10 ms);
-    the registered ids also set `max_episode_steps` to match.
+    the registered ids also set `max_episode_steps` to 2000 (pass `max_episode_steps=` to `gym.make`
+    with a longer `duration` or a shorter `ctrl_dt`).
 
     ## Arguments
     ```python
@@ -207,8 +208,9 @@ class HydroArmEnv(gym.Env, EzPickle):
         self.controller = None
         self._controller_config = None
         self._renderer = None
-        self._k = 0
+        self._k = self._meas_k = 0
         self._done = True
+        self._true_q = self.plant.joint_positions
         self.draw = randomization.EpisodeDraw()
 
     # ------------------------------------------------------------------ construction
@@ -297,13 +299,19 @@ class HydroArmEnv(gym.Env, EzPickle):
             k += 1
             self._k = k
             reason = "" if self._watch.ok() else check_state(plant, k * self.ctrl_dt)
+        obs = None
         if not reason:
             if self._payloads[k] != plant.payload:
                 plant.set_payload(self._payloads[k])
-            self._measure()
-        else:  # keep the last finite observation; the state may be non-finite or reset by MuJoCo
+            last = self._meas, self._meas_k, self._true_q, self._true_p1, self._true_p2
+            self._measure()  # runs the pending pressure update, which the state check has not seen
+            obs = self._observation()
+            if not math.isfinite(float(obs.sum())):
+                obs = None
+                self._meas, self._meas_k, self._true_q, self._true_p1, self._true_p2 = last
+                reason = check_state(plant, k * self.ctrl_dt) or f"state became non-finite at t = {k * self.ctrl_dt:.4f} s"
+        if reason:  # the observation stays the last finite one: the state may be non-finite or reset by MuJoCo
             logger.info("episode terminated: %s", reason)
-            self._done = True
         reward, info = self._get_rew(u)
         self._u_prev = u
         terminated = bool(reason)
@@ -313,7 +321,7 @@ class HydroArmEnv(gym.Env, EzPickle):
         if terminated:
             reward -= self.termination_penalty
             info["reason"] = reason
-        return self._observation(), reward, terminated, truncated, info
+        return (self._observation() if obs is None else obs), reward, terminated, truncated, info
 
     def render(self):
         if self.render_mode is None:
