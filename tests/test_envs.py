@@ -1,7 +1,11 @@
 """The Gymnasium environment: API conformance, determinism, equality with simulate, divergence, vectors."""
 
+import os
 import pickle
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -234,7 +238,6 @@ def test_async_vector_env_matches_sync():
 
 def test_the_learning_example_improves_on_pid(capsys):
     import importlib.util
-    from pathlib import Path
 
     path = Path(__file__).resolve().parent.parent / "examples" / "learn_residual.py"
     spec = importlib.util.spec_from_file_location("learn_residual", path)
@@ -242,3 +245,12 @@ def test_the_learning_example_improves_on_pid(capsys):
     spec.loader.exec_module(example)
     assert example.main(["--iterations", "2", "--population", "6", "--elite", "3", "--duration", "1"]) == 0
     assert "return" in capsys.readouterr().out
+
+
+def test_importing_and_stepping_sets_up_no_rendering():
+    code = ("import os, sys, gymnasium as gym, hydromj.envs\n"
+            "env = gym.make('hydromj/HydroArm-v0'); env.reset(seed=0); env.step(env.action_space.sample())\n"
+            "assert 'hydromj.video' not in sys.modules and 'MUJOCO_GL' not in os.environ\n"
+            "assert not [m for m in sys.modules if m.startswith(('OpenGL', 'mujoco.egl', 'mujoco.osmesa'))]\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=Path(__file__).resolve().parent.parent)
