@@ -244,7 +244,7 @@ def env_section(bare_step, repeats: int, seconds: float = 2.0) -> None:
 
             episode()  # warm-up
             wall = best_time(episode, repeats)
-            bare = bare_step()
+            bare = bare_step()  # again, next to the run: other processes change both alike
             substeps = int(round(0.01 / PlantConfig().sim.physics_dt))
             ratio = wall / (steps * num_envs * substeps * bare)
             label = (f"{'one env' if num_envs == 1 else f'sync vector of {num_envs}'}, "
