@@ -33,8 +33,11 @@ import hydromj.envs  # noqa: E402
 gym.register_envs(hydromj.envs)
 
 
+Q, Q_D, QDOT_D = (hydromj.envs.OBS_INDEX[k] for k in ("joint_positions", "reference_positions", "reference_velocities"))
+
+
 def policy(theta: np.ndarray, obs: np.ndarray) -> np.ndarray:
-    q, q_d, qdot_d = obs[0:3], obs[12:15], obs[15:18]
+    q, q_d, qdot_d = obs[Q], obs[Q_D], obs[QDOT_D]
     return np.clip(theta[:3] * (q_d - q) / 0.1 + theta[3:] * qdot_d, -1.0, 1.0).astype(np.float32)
 
 

@@ -16,10 +16,10 @@ from gymnasium.envs.registration import register, registry
 
 from ..params import PlantConfig
 from ..scenarios import SCENARIOS
-from .hydro_arm import BASES, DEFAULT_MAX_VOLTAGE, OBSERVATION, HydroArmEnv
+from .hydro_arm import BASES, DEFAULT_MAX_VOLTAGE, OBS_INDEX, OBSERVATION, HydroArmEnv
 from .randomization import RANDOMIZABLE
 
-__all__ = ["HydroArmEnv", "ENV_IDS", "BASES", "DEFAULT_MAX_VOLTAGE", "OBSERVATION", "RANDOMIZABLE"]
+__all__ = ["HydroArmEnv", "ENV_IDS", "BASES", "DEFAULT_MAX_VOLTAGE", "OBSERVATION", "OBS_INDEX", "RANDOMIZABLE"]
 
 ENTRY_POINT = "hydromj.envs.hydro_arm:HydroArmEnv"
 

@@ -31,7 +31,7 @@ from ..sensors import Sensors
 from ..simulator import _StateWatch, check_state
 from . import randomization
 
-__all__ = ["HydroArmEnv", "OBSERVATION", "DEFAULT_MAX_VOLTAGE", "BASES"]
+__all__ = ["HydroArmEnv", "OBSERVATION", "OBS_INDEX", "DEFAULT_MAX_VOLTAGE", "BASES"]
 
 logger = logging.getLogger(__name__)
 
@@ -43,7 +43,10 @@ BASES = ("pid", "bsmc", "absmc")
 #: Observation layout, (name, size) in order.
 OBSERVATION = (("joint_positions", 3), ("joint_velocities", 3), ("head_pressures", 3), ("rod_pressures", 3),
                ("reference_positions", 3), ("reference_velocities", 3))
-#: Scales of ``normalize_observation=True``: angles over pi, velocities over 1 rad/s.
+#: Where each part of :data:`OBSERVATION` lies in the observation vector.
+OBS_INDEX = {name: slice(sum(n for _, n in OBSERVATION[:i]), sum(n for _, n in OBSERVATION[:i + 1]))
+             for i, (name, _) in enumerate(OBSERVATION)}
+#: Scales of ``normalize_observation=True``: angles over pi, velocities over 1 rad/s (pressures: see the class).
 ANGLE_SCALE, VELOCITY_SCALE = math.pi, 1.0
 
 
@@ -198,9 +201,12 @@ class HydroArmEnv(gym.Env, EzPickle):
         self.observation_space = spaces.Box(-np.inf, np.inf, (size,), np.float64)
         h = config.hydraulics
         mid, half = 0.5 * (h.supply_pressure + h.tank_pressure), 0.5 * (h.supply_pressure - h.tank_pressure)
-        self._obs_offset = np.array([0.0] * 6 + [mid] * 6 + [0.0] * 6)
-        self._obs_scale = np.array([ANGLE_SCALE] * 3 + [VELOCITY_SCALE] * 3 + [half] * 6
-                                   + [ANGLE_SCALE] * 3 + [VELOCITY_SCALE] * 3)
+        normalise = {"joint_positions": (0.0, ANGLE_SCALE), "joint_velocities": (0.0, VELOCITY_SCALE),
+                     "head_pressures": (mid, half), "rod_pressures": (mid, half),
+                     "reference_positions": (0.0, ANGLE_SCALE), "reference_velocities": (0.0, VELOCITY_SCALE)}
+        self._obs_offset, self._obs_scale = np.zeros(size), np.ones(size)
+        for name, index in OBS_INDEX.items():
+            self._obs_offset[index], self._obs_scale[index] = normalise[name]
         self._reference = self._reference_table()
 
         self.plant = Plant(config, engine=engine)
@@ -353,7 +359,7 @@ class HydroArmEnv(gym.Env, EzPickle):
 
     def _observation(self) -> np.ndarray:
         m, k = self._meas, self._meas_k
-        obs = np.concatenate((m.joint_positions, m.joint_velocities, m.head_pressures, m.rod_pressures,
+        obs = np.concatenate((m.joint_positions, m.joint_velocities, m.head_pressures, m.rod_pressures,  # OBSERVATION
                               self._reference[0][k], self._reference[1][k]))
         if self.normalize_observation:
             obs = (obs - self._obs_offset) / self._obs_scale
