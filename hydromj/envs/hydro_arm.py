@@ -95,7 +95,9 @@ class HydroArmEnv(gym.Env, EzPickle):
       a 1 V jump as much as a 1 mrad error.
 
     A step that ends in divergence adds $-$`termination_penalty` (default 1e5, ten times the return of
-    PID's whole 20 s episode on `exp`, about -9e3), so that dying early does not pay. `info` holds each term (`reward_tracking`, `reward_effort`, `reward_rate`).
+    PID's whole 20 s episode on `exp`, about -9e3), so that dying early does not pay. `info` holds each
+    term (`reward_tracking`, `reward_effort`, `reward_rate`). Returns of whole `exp` episodes with a zero
+    residual: PID -9278, BSMC -0.275, ABSMC -0.244.
 
     ## Starting State
     At rest at the reference's start $q_d(0)$ plus the drawn `initial_offset` (if randomised), the
@@ -137,7 +139,8 @@ class HydroArmEnv(gym.Env, EzPickle):
     | `tracking_weight` | **float or 3 floats** | `100` | 1/rad^2 |
     | `effort_weight`, `rate_weight` | **float** | `1e-6`, `1e-4` | 1/V^2 |
     | `termination_penalty` | **float** | `1e5` | subtracted at divergence |
-    | `randomize` | **dict** | `None` | (low, high) ranges: `payload` (N), `leakage_scale`, `bulk_modulus_scale`, `link_mass_scale`, `initial_offset` (rad) |
+    | `randomize` | **dict** | `None` | (low, high) ranges: `payload` (N), `leakage_scale`, |
+    |   |   |   | `bulk_modulus_scale`, `link_mass_scale`, `initial_offset` (rad); see `randomization.py` |
     | `render_mode` | **str** | `None` | `"rgb_array"`: the arm with the reference as a ghost |
     | `width`, `height`, `camera` | **int, int, str** | 640, 480, `"iso"` | rendered frames |
     | `engine` | **str** | `"native"` | the plant's hydraulics callback |
@@ -182,7 +185,8 @@ class HydroArmEnv(gym.Env, EzPickle):
         self.n_instants = int(math.floor(self.duration / self.ctrl_dt + 1e-9)) + 1  # as simulate counts them
         self.schedule = self._payload_schedule(payload)
         limit = config.hydraulics.valve_limit
-        self.max_voltage = float(max_voltage if max_voltage is not None else (limit if limit > 0 else DEFAULT_MAX_VOLTAGE))
+        self.max_voltage = float(max_voltage if max_voltage is not None else
+                                 (limit if limit > 0 else DEFAULT_MAX_VOLTAGE))
         self.residual_scale = float(self.max_voltage if residual_scale is None else residual_scale)
         for name, v in (("max_voltage", self.max_voltage), ("residual_scale", self.residual_scale)):
             if not (math.isfinite(v) and v > 0):
@@ -315,7 +319,8 @@ class HydroArmEnv(gym.Env, EzPickle):
             if not math.isfinite(float(obs.sum())):
                 obs = None
                 self._meas, self._meas_k, self._true_q, self._true_p1, self._true_p2 = last
-                reason = check_state(plant, k * self.ctrl_dt) or f"state became non-finite at t = {k * self.ctrl_dt:.4f} s"
+                reason = (check_state(plant, k * self.ctrl_dt)
+                          or f"state became non-finite at t = {k * self.ctrl_dt:.4f} s")
         if reason:  # the observation stays the last finite one: the state may be non-finite or reset by MuJoCo
             logger.info("episode terminated: %s", reason)
         reward, info = self._get_rew(u)
