@@ -200,6 +200,12 @@ def test_pickles_and_renders_the_arm_with_its_ghost():
         env.step(np.array([1.0, 1.0, 0.0], np.float32))
     assert not np.array_equal(env.render(), first)  # the arm moved off its ghost
     env.close()
+    made = gym.make("hydromj/HydroArm-v0", duration=0.3, render_mode="rgb_array", width=64, height=48)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the checker's render checks too
+        warnings.filterwarnings("ignore", message=".*infinity. This is probably too")
+        check_env(made.unwrapped)
+    made.close()
 
 
 def test_sync_vector_env_equals_each_env_alone():
