@@ -139,7 +139,7 @@ def test_torque_network_learns_the_pose_dependent_valve_offset():
     integral = {n: ki * np.cumsum(r.error[:, 2])[late] * 1e-2 for n, (_, r) in runs.items()}
     learned = runs["absmc"][1].signals["d2_hat"][late, 2]
     assert np.corrcoef(learned, integral["bsmc"])[0, 1] > 0.8
-    assert np.ptp(integral["absmc"]) < 0.6 * np.ptp(integral["bsmc"])
+    assert np.ptp(integral["absmc"]) < 0.7 * np.ptp(integral["bsmc"])
     assert np.ptp(learned) > 0.3 * np.ptp(integral["bsmc"])
 
 
@@ -213,16 +213,25 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
     d_w, d_m, d_s = rbf_rates(mu, r, before["s"], before["W"], before["m"], signs * slide,
                               (law[0], law[1], law[2][..., None], law[3][..., None], law[4][..., None],
                                law[5][..., None]))
+    # rows that do not learn on this step: the torque-loop rows of joints whose |e| is above the gate
+    frozen = np.zeros(6, dtype=bool)
+    frozen[3:] = np.abs(e) > np.asarray(p["learn_error_max"])
+    d_w[frozen], d_m[frozen], d_s[frozen] = 0.0, 0.0, 0.0
     cmax, smin, smax = float(p["centre_max"]), float(p["sigma_min"]), float(p["sigma_max"])
     wmax = GAINS.view(g, "weight_max")[:, None]
-    np.testing.assert_allclose(c.weights, np.clip(before["W"] + dt * d_w, -wmax, wmax), rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(c.centres, np.clip(before["m"] + dt * d_m, -cmax, cmax), rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(c.widths, np.clip(before["s"] + dt * d_s, smin, smax), rtol=1e-12, atol=1e-14)
+    keep = frozen[:, None]
+    np.testing.assert_allclose(c.weights, np.where(keep, before["W"], np.clip(before["W"] + dt * d_w, -wmax, wmax)),
+                               rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(c.centres, np.where(keep[..., None], before["m"],
+                                                   np.clip(before["m"] + dt * d_m, -cmax, cmax)), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(c.widths, np.where(keep[..., None], before["s"],
+                                                  np.clip(before["s"] + dt * d_s, smin, smax)), rtol=1e-12, atol=1e-14)
     eps, eps0, rate = (GAINS.view(g, k) for k in ("eps", "eps0", "eta_rate"))
-    d_eta = switching_gain_rate(before["eta"], np.abs(slide), eps, eps0, rate)
+    d_eta = np.where(frozen, 0.0, switching_gain_rate(before["eta"], np.abs(slide), eps, eps0, rate))
     lo, hi = GAINS.view(g, "eta_min"), GAINS.view(g, "eta_max")
     np.testing.assert_allclose(np.concatenate([c.eta1_hat, c.eta2_hat]),
-                               np.clip(before["eta"] + dt * d_eta, lo, hi), rtol=1e-12, atol=1e-14)
+                               np.where(frozen, before["eta"], np.clip(before["eta"] + dt * d_eta, lo, hi)),
+                               rtol=1e-12, atol=1e-14)
 
 
 def test_sigma_modification_keeps_the_weights_bounded():

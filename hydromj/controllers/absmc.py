@@ -72,6 +72,8 @@ GAINS = Layout("AbsmcGains", [
     ("state_inputs", 1),     # torque-loop networks: 0 the paper's [e3, s2], 1 the reference state [q_d - q0, qd_d]
     ("learn_on_s1", 1),      # torque-loop networks adapt on s1 (the tracking error) instead of s2
     ("input_offset", 3),     # q0 per joint (the reference's centre) for state inputs
+    ("learn_error_max", 3),  # rad: the torque-loop networks learn only while |e| is below this (a dead zone inverted:
+                             # no learning from transients far off the reference); inf: always
 ], base=_b.GAINS)
 #: State after BSMC's: weights (6, n), centres (6, n, 3), widths (6, n, 3), robust gains (6), D1hat, D2hat.
 STATE = Layout("AbsmcState", [("weights", _R * N_NODES), ("centres", _R * N_NODES * 3),
@@ -103,7 +105,7 @@ PAPER_ADAPT = {
     "width0": 1.0,                         # initial widths (scaled units)
     "sigma_min": 0.1, "sigma_max": 10.0, "centre_max": 5.0,
     "weight_max1": np.inf, "weight_max2": np.inf,   # projection bounds on |W| (none in the paper)
-    "state_inputs": 0, "learn_on_s1": 0, "input_offset": (0.0, 0.0, 0.0),
+    "state_inputs": 0, "learn_on_s1": 0, "input_offset": (0.0, 0.0, 0.0), "learn_error_max": np.inf,
 }
 
 #: The sampled-data form (docs/paper-notes.md): on BSMC's sampled-data loops the paper's position
@@ -120,6 +122,7 @@ SAMPLED_ADAPT = dict(
     width0=0.5,
     gamma_w2=(3.0, 3.0, 5.0), lambda_w2=0.05, gamma_m2=0.0, gamma_s2=0.0,
     weight_max2=1.0,                       # V: a node never asks for more than 1 V of offset
+    learn_error_max=0.0087,                # rad (0.5 deg): learn from tracking, not from transients far off it
     eps2=np.inf,
 )
 TUNED_10MS_ADAPT = SAMPLED_ADAPT
@@ -199,6 +202,8 @@ def adapt(g, s, w, sig):
     cmax, smin, smax = g[G.centre_max], g[G.sigma_min], g[G.sigma_max]
     for row in range(_R):
         if s[S.saturated + row % 3] != 0.0:
+            continue
+        if row >= 3 and abs(w[_b.W.e + row - 3]) > g[G.learn_error_max + row - 3]:
             continue
         sv = sig[Y.s1 + row]  # s1 for rows 0-2, s2 (stored right after s1) for rows 3-5
         if row >= 3 and g[G.learn_on_s1] != 0.0:
@@ -320,7 +325,7 @@ class ABSMC(BSMC):
             eta_max=np.concatenate((p["eta1_max"], p["eta2_max"])),
             centre_max=p["centre_max"], sigma_min=p["sigma_min"], sigma_max=p["sigma_max"],
             state_inputs=float(p["state_inputs"]), learn_on_s1=float(p["learn_on_s1"]),
-            input_offset=p["input_offset"])
+            input_offset=p["input_offset"], learn_error_max=p["learn_error_max"])
         if p["state_inputs"]:  # three inputs: scale2 is (q, qd, s1) for every joint
             values["inv_scale"][9:] = np.tile(1.0 / np.broadcast_to(np.asarray(p["scale2"], float), (3,)), 3)
         return values
