@@ -276,9 +276,9 @@ def _cell(value: float, width: int, digits: int) -> str:
     if value != value:  # NaN: a figure that does not apply (e.g. after 1 s in a shorter run)
         text = "n/a"
     else:
-        text = f"{value:.{digits}f}"
+        text = f"{value:.{digits}g}"  # significant digits: milli-degree errors stay readable
         if len(text) >= width:
-            text = f"{value:.3g}"
+            text = f"{value:.2e}"
     return " " + text.rjust(width - 1)
 
 
@@ -286,9 +286,9 @@ def format_table(results: dict[str, RunResult]) -> str:
     """Per-joint comparison table: the after-1 s RMS error (the headline), whole-run RMS, max after 1 s,
     chatter (command increment RMS, fraction of sign reversals) and command RMS and peak."""
     cols = [("RMS>1s [deg]", "rms_error_after_1s_deg", 4), ("RMS all [deg]", "rms_error_deg", 4),
-            ("max>1s [deg]", "max_error_after_1s_deg", 4), ("dU rms [V]", "command_increment_rms_V", 4),
+            ("max>1s [deg]", "max_error_after_1s_deg", 4), ("dU rms [V]", "command_increment_rms_V", 3),
             ("dU rev", "command_reversal_fraction", 2), ("dTq [N m]", "torque_increment_rms_Nm", 3),
-            ("RMS u [V]", "rms_command_V", 3), ("peak u [V]", "peak_command_V", 3)]
+            ("RMS u [V]", "rms_command_V", 4), ("peak u [V]", "peak_command_V", 4)]
     widths = [max(len(h) + 2, 10) for h, _, _ in cols]
     head = f"{'controller':<12}{'joint':>6}" + "".join(h.rjust(w) for (h, _, _), w in zip(cols, widths))
     lines = [head, "-" * len(head)]

@@ -77,7 +77,7 @@ def test_run_saves_series_and_metrics_and_prints_table(tmp_path, capsys):
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["meta"]["config"]["hydraulics"]["bulk_modulus"] == 1.25e9
     # the printed RMS error of joint 1 is the saved one
-    assert f"{doc['metrics']['rms_error_deg'][0]:.4f}" in stdout
+    assert f"{doc['metrics']['rms_error_deg'][0]:.4g}" in stdout
 
 
 def test_config_file_reaches_the_plant_and_controller(tmp_path, capsys):
