@@ -3,6 +3,12 @@
 Bad input (an unknown controller, a negative payload, a broken config file, a
 missing model...) is reported in one line with exit status 2 before anything is
 written. A run that diverges keeps what it logged, says where, and exits 1.
+
+A run is written into a fresh hidden folder next to ``--out`` and moved into
+place when it is done, replacing an earlier run there (a folder holding
+``metrics.json`` or ``summary.json``); a folder holding anything else is refused.
+A run that fails leaves nothing; Ctrl-C is one line, exit 130, and keeps the
+controllers' runs that had finished.
 """
 
 from __future__ import annotations
@@ -12,21 +18,33 @@ import dataclasses
 import json
 import math
 import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 from typing import Sequence
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering for --video (hydromj.video also falls back to osmesa)
 
-from .controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, controller_class
-from .params import ConfigError, PlantConfig, load_config, read_toml, read_toml_section
-from .plant import DEFAULT_MODEL, ENGINES, ModelError, Plant
+from .controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, check_finite_gains, controller_class
+from .params import MAX_PAYLOAD_N, ConfigError, PlantConfig, load_config, read_toml, read_toml_section
+from .plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model
 from .scenarios import SCENARIOS, get_scenario, parse_payload_schedule
-from .simulator import RAD2DEG, ControllerError, RunResult, simulate
+from .simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, check_run_size, simulate
 from .nominal import NominalModel
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 RENDERS = REPO_ROOT / "renders"
+#: The longest run (simulated s) run.py accepts; endurance.py's 600 s runs fit ten minutes of wall time.
+MAX_DURATION_S = 3600.0
+#: The fewest control periods a run must cover: fewer give figures of a sample or two.
+MIN_CONTROL_PERIODS = 10
+#: The highest video frame rate accepted (frames are drawn from the logged control instants).
+MAX_FPS = 120.0
+#: Video defaults (the options are None when not given, so that giving one without --video is an error).
+VIDEO_DEFAULTS = {"camera": "iso", "width": 640, "height": 480, "fps": 30.0}
+#: Exit status after Ctrl-C (128 + SIGINT), as a shell reports it.
+EXIT_INTERRUPTED = 130
 
 
 class UsageError(Exception):
@@ -67,7 +85,10 @@ def nonneg_int(text: str) -> int:
 
 
 def _payload(text: str) -> float:
-    return _number(text, float, 0.0, False, "a number of newtons", "a finite, non-negative weight in newtons")
+    value = _number(text, float, 0.0, False, "a number of newtons", "a finite, non-negative weight in newtons")
+    if value > MAX_PAYLOAD_N:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_PAYLOAD_N:g} N, got {text}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -80,7 +101,12 @@ def build_parser() -> argparse.ArgumentParser:
                "  python scripts/run.py --ctrl bsmc --ctrl-dt 1e-4 --duration 2\n"
                "  python scripts/run.py --ctrl my_ctrl.py:MyController\n"
                "Outputs go to --out (default renders/<scenario>_<ctrl>_<payload>_<rate>/):\n"
-               "  series.npz (time series, SI units) and metrics.json (per-joint metrics, metadata).",
+               "  series.npz (time series, SI units) and metrics.json (per-joint metrics, metadata).\n"
+               "  The run is written into a fresh folder and moved into place when done, replacing an\n"
+               "  earlier run's folder; an --out holding anything else is refused. Ctrl-C exits 130 and\n"
+               "  keeps the runs that had finished.\n"
+               f"Limits: --payload up to {MAX_PAYLOAD_N:g} N, --duration up to {MAX_DURATION_S:g} s and at least\n"
+               f"  {MIN_CONTROL_PERIODS} control periods, --ctrl-dt up to 0.05 s, --fps up to {MAX_FPS:g}.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--ctrl", default="absmc",
@@ -100,7 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
                                     "'paper' is Table 2 verbatim)")
     p.add_argument("--config", metavar="FILE.toml", help="TOML file over the Table 1 defaults "
                                                          "(plant sections, and [controller.<name>] gains)")
-    p.add_argument("--model", default=str(DEFAULT_MODEL), help=argparse.SUPPRESS)
+    p.add_argument("--model", default=str(DEFAULT_MODEL), metavar="FILE.xml",
+                   help="MJCF model of the arm (default: models/scene.xml)")
     p.add_argument("--out", metavar="DIR", help="run folder (default: a named folder under renders/)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed of every random source (default: 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -115,10 +142,10 @@ def build_parser() -> argparse.ArgumentParser:
     shown.add_argument("--video", action="store_true",
                        help="render <run folder>/run.mp4 (off-screen, MUJOCO_GL=egl by default; "
                             "with --ctrl all the controllers side by side)")
-    shown.add_argument("--camera", default="iso", help="video camera: front, side, iso or free (default: iso)")
-    shown.add_argument("--width", type=positive_int, default=640, help="video width per panel in pixels (default: 640)")
-    shown.add_argument("--height", type=positive_int, default=480, help="video height in pixels (default: 480)")
-    shown.add_argument("--fps", type=positive_float, default=30.0, help="video frame rate (default: 30)")
+    shown.add_argument("--camera", help="video camera: front, side, iso or free (default: iso)")
+    shown.add_argument("--width", type=positive_int, help="video width per panel in pixels (default: 640)")
+    shown.add_argument("--height", type=positive_int, help="video height in pixels (default: 480)")
+    shown.add_argument("--fps", type=positive_float, help=f"video frame rate, at most {MAX_FPS:g} (default: 30)")
     shown.add_argument("--report", action="store_true",
                        help="write figures like the paper's Figs. 4-8 and report.md into the run folder")
     return p
@@ -166,15 +193,17 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
         except ConfigError as exc:
             raise UsageError(f"--ctrl-dt: {exc}") from None
     model = Path(args.model)
-    if not model.is_file():
-        raise UsageError(f"model file not found: {model}")
+    try:
+        load_model(model)  # a malformed model is bad input, found before anything is written
+    except ModelError as exc:
+        raise UsageError(str(exc)) from None
     scenario = get_scenario(args.scenario)
     schedule = None
     payload_label = "sched" if args.scenario == "sim" else "0N"
     if args.payload is not None:
         schedule = ((0.0, args.payload),)
         payload_label = f"{args.payload:g}N"
-    elif args.payload_schedule:
+    elif args.payload_schedule is not None:  # "" is an error, not the scenario's schedule
         try:
             schedule = parse_payload_schedule(args.payload_schedule)
         except ValueError as exc:
@@ -197,6 +226,7 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
         if not isinstance(table, dict):
             raise UsageError(f"{args.config}: [controller.{table_name}] must be a table")
         try:
+            check_finite_gains(cls.name, table)
             cls(nominal, config.sim.ctrl_dt, **table)
         except (ValueError, TypeError) as exc:
             raise UsageError(f"{args.config}: [controller.{table_name}]: {str(exc).splitlines()[0]}") from None
@@ -220,12 +250,86 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
         except (ValueError, TypeError) as exc:
             raise UsageError(str(exc).splitlines()[0]) from None
     duration = args.duration if args.duration is not None else scenario.duration
+    check_duration(duration, config.sim.ctrl_dt)
     out = Path(args.out) if args.out else _default_out(ctrl, args.scenario, payload_label, config.sim.ctrl_dt,
                                                        args.preset)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} exists and is not a folder")
+    check_out_folder(out)
     return RunPlan(names, config, args.scenario, duration, schedule, gains, args.preset, out, args.seed, model,
                    engine=args.engine)
+
+
+def check_duration(duration: float, ctrl_dt: float) -> None:
+    """UsageError for a run too short to mean anything, too long to wait for, or too large for memory."""
+    if duration > MAX_DURATION_S:
+        raise UsageError(f"--duration must be at most {MAX_DURATION_S:g} s, got {duration:g}")
+    if duration < MIN_CONTROL_PERIODS * ctrl_dt * (1 - 1e-9):
+        raise UsageError(f"--duration must cover at least {MIN_CONTROL_PERIODS} control periods "
+                         f"({MIN_CONTROL_PERIODS * ctrl_dt:g} s at {ctrl_dt:g} s), got {duration:g}")
+    try:
+        check_run_size(duration, ctrl_dt, signal_width=64)  # room for a controller's signals
+    except RunTooLarge as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _is_run_folder(folder: Path) -> bool:
+    return (folder / "metrics.json").is_file() or (folder / "summary.json").is_file()
+
+
+def check_out_folder(out: Path) -> None:
+    """UsageError unless ``out`` is new, an empty folder, or an earlier run's folder (which a run replaces)."""
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not _is_run_folder(out):
+        raise UsageError(f"--out {out} holds files that are not a run (no metrics.json or summary.json); "
+                         "choose a new or empty folder")
+
+
+class _Staging:
+    """A fresh hidden folder next to the run folder; :meth:`commit` moves it into place.
+
+    Folders created above it are removed again by :meth:`discard` when they are left empty.
+    """
+
+    def __init__(self, out: Path):
+        self.out = out
+        self.created = []
+        parent = out.absolute().parent
+        while not parent.exists():
+            self.created.append(parent)
+            parent = parent.parent
+        out.absolute().parent.mkdir(parents=True, exist_ok=True)
+        self.path = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.absolute().parent))
+
+    def commit(self) -> None:
+        """Replace ``out`` (an earlier run or empty folder, if any) with the staged folder."""
+        old = None
+        if self.out.is_dir():
+            old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.old-", dir=self.path.parent))
+            os.replace(self.out, old / "run")
+        os.replace(self.path, self.out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+
+    def discard(self) -> None:
+        shutil.rmtree(self.path, ignore_errors=True)
+        for folder in self.created:  # innermost first
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+
+
+def _kernels_cached() -> bool:
+    """Whether numba's disk cache holds the compiled run loop (else the first run compiles for seconds)."""
+    from . import _jit, simulator
+
+    if not _jit.ENABLED:
+        return True
+    try:
+        index = Path(simulator._run_instants._cache._cache_file._index_path)
+    except AttributeError:  # another numba's internals: say nothing rather than something wrong
+        return True
+    return any(index.parent.glob(f"{index.stem}.*.nbc"))  # compiled code, not just the (flushed) index
 
 
 def _progress_bar(label: str, quiet: bool, unit: str = "step"):
@@ -246,11 +350,16 @@ def _progress_bar(label: str, quiet: bool, unit: str = "step"):
     return update, bar.close
 
 
-def execute(plan: RunPlan, quiet: bool = False) -> dict[str, RunResult]:
-    """Run every controller of the plan; save each run; return the results by controller name."""
+def execute(plan: RunPlan, quiet: bool = False, folder: Path | None = None,
+            results: dict[str, RunResult] | None = None) -> dict[str, RunResult]:
+    """Run every controller of the plan; save each run under ``folder`` (default ``plan.out``); return the
+    results by controller name (also filled into ``results`` as each run finishes, when given)."""
+    folder = plan.out if folder is None else Path(folder)
     scenario = get_scenario(plan.scenario_name)
     nominal = NominalModel.from_config(plan.config)
-    results: dict[str, RunResult] = {}
+    results = {} if results is None else results
+    if not quiet and not _kernels_cached():
+        print("compiling (first run only, a few seconds)...", flush=True)
     plant = Plant(plan.config, plan.model, engine=plan.engine)
     for name in plan.controllers:
         cls = controller_class(name)
@@ -262,13 +371,17 @@ def execute(plan: RunPlan, quiet: bool = False) -> dict[str, RunResult]:
                               payload_schedule=plan.payload_schedule, plant=plant, progress=update, seed=plan.seed)
         finally:
             close()
-        folder = plan.out / controller.name if len(plan.controllers) > 1 else plan.out
-        result.save(folder)
+        result.save(folder / controller.name if len(plan.controllers) > 1 else folder)
         results[controller.name] = result
     if len(plan.controllers) > 1:
-        summary = {n: {"status": r.status, "message": r.message, "metrics": r.metrics()} for n, r in results.items()}
-        (plan.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        write_summary(results, folder)
     return results
+
+
+def write_summary(results: dict[str, RunResult], folder: Path) -> None:
+    """``summary.json``: status, message and metrics of each controller's run."""
+    summary = {n: {"status": r.status, "message": r.message, "metrics": r.metrics()} for n, r in results.items()}
+    (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
 
 
 def _cell(value: float, width: int, digits: int) -> str:
@@ -311,9 +424,23 @@ def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
 
 
 def check_output_args(args: argparse.Namespace, plan: RunPlan) -> None:
-    """Validate the video options before anything runs (UsageError)."""
+    """Validate the output options before anything runs (UsageError); fill in the video defaults."""
+    if args.rerun_spawn or args.rerun_connect:
+        from .recording import viewer_problem
+
+        problem = viewer_problem(spawn=args.rerun_spawn, connect=args.rerun_connect)
+        if problem:
+            raise UsageError(f"--rerun-{'spawn' if args.rerun_spawn else 'connect'}: {problem}")
+    given = [f"--{k}" for k in VIDEO_DEFAULTS if getattr(args, k) is not None]
     if not args.video:
+        if given:
+            raise UsageError(f"{'/'.join(given)} only apply with --video")
         return
+    for key, value in VIDEO_DEFAULTS.items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    if args.fps > MAX_FPS:
+        raise UsageError(f"--fps must be at most {MAX_FPS:g}, got {args.fps:g}")
     if args.width % 2 or args.height % 2:
         raise UsageError(f"--width/--height must be even for H.264, got {args.width}x{args.height}")
     try:
@@ -371,6 +498,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `run.py ... | head`: stop quietly
         sys.stderr.close()
         return 0
+    except KeyboardInterrupt:  # Ctrl-C outside a run (parsing, the outputs): one line
+        print("run.py: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 def _main(argv: Sequence[str] | None = None) -> int:
@@ -383,15 +513,35 @@ def _main(argv: Sequence[str] | None = None) -> int:
         print(f"run.py: error: {exc}", file=sys.stderr)
         return 2
     try:
-        plan.out.mkdir(parents=True, exist_ok=True)
+        staging = _Staging(plan.out)
     except OSError as exc:
         print(f"run.py: error: cannot create the run folder {plan.out}: {exc.strerror}", file=sys.stderr)
         return 2
+    results: dict[str, RunResult] = {}
     try:
-        results = execute(plan, quiet=args.quiet)
-    except (ModelError, ControllerError) as exc:
-        print(f"run.py: error: {exc}", file=sys.stderr)
+        try:
+            execute(plan, quiet=args.quiet, folder=staging.path, results=results)
+        except KeyboardInterrupt:
+            if results:  # the controllers' runs that finished are kept
+                if len(plan.controllers) > 1:
+                    write_summary(results, staging.path)
+                staging.commit()
+                print(f"run.py: interrupted; kept the finished runs ({', '.join(results)}) in {plan.out}",
+                      file=sys.stderr)
+            else:
+                staging.discard()
+                print("run.py: interrupted; nothing saved", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        staging.commit()
+    except (ModelError, ControllerError, RunTooLarge, OSError) as exc:
+        staging.discard()
+        text = (f"cannot write the run folder {plan.out}: {exc.strerror or exc}" if isinstance(exc, OSError)
+                else str(exc))
+        print(f"run.py: error: {text}", file=sys.stderr)
         return 2
+    except BaseException:
+        staging.discard()
+        raise
     print(describe(plan, results))
     print(format_table(results))
     status = 0
@@ -400,7 +550,12 @@ def _main(argv: Sequence[str] | None = None) -> int:
             print(f"{name}: {r.status}: {r.message} (kept {len(r.time)} logged samples)", file=sys.stderr)
             status = 1
     print(f"saved to {plan.out}")
-    status = max(status, publish(args, plan, results))
+    try:
+        status = max(status, publish(args, plan, results))
+    except KeyboardInterrupt:
+        print(f"run.py: interrupted; the runs are saved in {plan.out}, the outputs not finished are not",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     return status
 
 

@@ -108,32 +108,54 @@ def reference_period(scenario_name: str = "exp") -> float:
 def main(argv=None) -> int:
     import sys
 
-    from .cli import OneLineParser, UsageError, _payload, _progress_bar, positive_float
-    from .controllers import PAPER_CONTROLLERS, ControllerLoadError, controller_class
+    from .cli import EXIT_INTERRUPTED, OneLineParser, UsageError, _payload, _progress_bar, positive_float
+    from .controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, controller_class
+    from .plant import ModelError
+    from .simulator import ControllerError, RunTooLarge, check_run_size
 
     parser = OneLineParser(prog="endurance.py", description=(
         "Run controllers for a long time on the Section 4.2 trajectory (period 10 s) and report, comparing the "
         "last quarter of the periods with the second, whether tracking error, chamber pressures, the linkage gap "
         "and adaptive states stay bounded. Use at least 600 s: in shorter runs the adaptive states are still "
         "learning and read as growth."))
-    parser.add_argument("--ctrl", nargs="+", default=list(PAPER_CONTROLLERS), help="controllers (default: all three)")
+    parser.add_argument("--ctrl", default="all",
+                        help="all (the three), one of pid, bsmc, absmc (or abmsc), a user controller as "
+                             "path/file.py:ClassName, or several separated by commas (default: all)")
     parser.add_argument("--duration", type=positive_float, default=600.0, help="simulated seconds (default: 600)")
     parser.add_argument("--payload", type=_payload, default=20.0, help="constant payload in N (default: 20)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     try:
         args = parser.parse_args(argv)
-        for name in args.ctrl:
+        names = [n.strip() for n in args.ctrl.split(",")] if args.ctrl != "all" else list(PAPER_CONTROLLERS)
+        if not all(names):
+            raise UsageError(f"--ctrl: empty controller name in '{args.ctrl}'")
+        for name in names:
             controller_class(name)
+        names = [canonical_name(n) for n in names]
         period = reference_period()
+        minimum = math.ceil(4 * period * 100) / 100  # shown as it is compared: 40.02 s, not a rounded 40.0
         if args.duration < 4 * period:
-            raise UsageError(f"--duration must cover at least 4 periods ({4 * period:.1f} s), got {args.duration:g}")
-    except (UsageError, ControllerLoadError) as exc:
+            raise UsageError(f"--duration must cover at least 4 periods of {period:.4g} s ({minimum:.2f} s), "
+                             f"got {args.duration:g}")
+        check_run_size(args.duration, 0.01, signal_width=64)
+    except (UsageError, ControllerLoadError, RunTooLarge) as exc:
         print(f"endurance.py: error: {exc}", file=sys.stderr)
         return 2
+    try:
+        return _run_all(names, args, period, _progress_bar)
+    except (ControllerError, ModelError) as exc:
+        print(f"endurance.py: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("endurance.py: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _run_all(names, args, period, _progress_bar) -> int:
     status = 0
     print(f"{'controller':<10} {'periods':>7} {'RMS err 2nd q. [deg]':>28} {'RMS err last q. [deg]':>28} "
           f"{'P drift [bar]':>13} {'gap max [um]':>12}  verdict")
-    for name in args.ctrl:
+    for name in names:
         update, close = _progress_bar(name, args.quiet)
         try:
             result = run(name, args.duration, args.payload, progress=update)

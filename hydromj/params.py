@@ -129,16 +129,31 @@ class PayloadParams:
         return schedule_value(self.schedule, t) if self.schedule else self.newtons
 
 
+#: The heaviest payload (N) a run accepts: five times the paper's largest (40 N). At the start pose
+#: the joint-3 cylinder's hold pressure falls to tank pressure near 450 N.
+MAX_PAYLOAD_N = 200.0
+#: The longest control period (s) a run accepts: five times the rig's 10 ms. Slower loops cannot
+#: hold the arm (every hydraulic mode is far above their Nyquist rate), so their tables mislead.
+MAX_CTRL_DT = 0.05
+
+
 def validate_schedule(schedule) -> tuple[tuple[float, float], ...]:
     """A payload schedule as a tuple of (time, newtons); ValueError unless it starts at 0 and is sane."""
     pairs = tuple((float(t), float(n)) for t, n in schedule)
+    if not pairs:
+        raise ValueError("is empty (give time_s:newtons pairs, starting at 0)")
     for t, n in pairs:
         if not (math.isfinite(t) and math.isfinite(n)) or t < 0 or n < 0:
             raise ValueError(f"item {[t, n]}: time and newtons must be finite and >= 0")
-    if not pairs or pairs[0][0] != 0.0:
+        if n > MAX_PAYLOAD_N:
+            raise ValueError(f"item {[t, n]}: payload above the {MAX_PAYLOAD_N:g} N limit")
+    for (t0, _), (t1, _) in zip(pairs, pairs[1:]):
+        if t1 == t0:
+            raise ValueError(f"time {t1:g} s is given twice")
+        if t1 < t0:
+            raise ValueError(f"times out of order: {t1:g} s after {t0:g} s")
+    if pairs[0][0] != 0.0:
         raise ValueError("must start at time 0")
-    if [t for t, _ in pairs] != sorted(t for t, _ in pairs):
-        raise ValueError("times must be increasing")
     return pairs
 
 
@@ -273,11 +288,15 @@ def _check_cross(cfg: PlantConfig) -> None:
         raise ConfigError("hydraulics: cavitation_pressure must be below tank_pressure")
     if not h.relief_pressure > h.supply_pressure:
         raise ConfigError("hydraulics: relief_pressure must be above supply_pressure")
+    if cfg.payload.newtons > MAX_PAYLOAD_N:
+        raise ConfigError(f"payload.newtons: above the {MAX_PAYLOAD_N:g} N limit, got {cfg.payload.newtons!r}")
     if cfg.payload.schedule:
         try:
             validate_schedule(cfg.payload.schedule)
         except ValueError as exc:
             raise ConfigError(f"payload.schedule: {exc}") from None
+    if cfg.sim.ctrl_dt > MAX_CTRL_DT:
+        raise ConfigError(f"sim.ctrl_dt: at most {MAX_CTRL_DT:g} s (the rig runs at 0.01 s), got {cfg.sim.ctrl_dt!r}")
     if cfg.sim.ctrl_dt < cfg.sim.physics_dt:
         raise ConfigError("sim.ctrl_dt must be at least sim.physics_dt")
     ratio = cfg.sim.ctrl_dt / cfg.sim.physics_dt
@@ -310,6 +329,10 @@ def apply_overrides(cfg: PlantConfig, overrides: dict[str, Any]) -> PlantConfig:
 def read_toml(path: str | Path, what: str = "file") -> dict[str, Any]:
     """Parse a TOML file; a missing, unreadable or invalid file is a one-line ConfigError."""
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{what} {path} is a folder, not a TOML file")
+    if path.exists() and not path.is_file():
+        raise ConfigError(f"{what} {path} is not a regular file")
     if not path.is_file():
         raise ConfigError(f"{what} not found: {path}")
     try:

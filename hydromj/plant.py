@@ -56,8 +56,9 @@ def load_model(path: str | Path = DEFAULT_MODEL) -> mujoco.MjModel:
     mujoco.set_mjcb_control(None)  # compiling with a Python callback installed fails
     try:
         model = mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as exc:
-        raise ModelError(f"{path}: {str(exc).splitlines()[0]}") from None
+    except ValueError as exc:  # MuJoCo's first line names the error, the second the element and line
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+        raise ModelError(f"{path}: {' '.join(lines[:2])}") from None
     finally:
         mujoco.set_mjcb_control(previous)
     if model.nuserdata < UD_SIZE:
@@ -220,8 +221,15 @@ class Plant:
         payload at ``time``); valve commands are zero.
         """
         m, d = self.model, self.data
+        q0 = np.asarray(q0, dtype=float)
+        for j, jname in enumerate(JOINTS):
+            low, high = m.jnt_range[m.joint(jname).id]
+            if not low <= q0[j] <= high:  # NaN fails too
+                raise ValueError(f"q0[{j}] = {q0[j]:g} rad is outside joint {j + 1}'s range "
+                                 f"[{low:g}, {high:g}] rad")
         mujoco.mj_resetData(m, d)
         d.time = time
+        self._time0 = float(time)
         self.set_payload(self.config.payload.at(time) if payload is None else payload)
         self.set_joint_state(q0, qd0)
         p_head, p_rod = hydraulics.hold_pressures(self.holding_forces(), self.config.hydraulics)
@@ -288,11 +296,16 @@ class Plant:
         otherwise a new command would act one step early, and whether a bare
         mj_forward came in between would change the trajectory.
         """
+        u = np.asarray(u, dtype=float)
+        if u.shape != (3,) or not np.isfinite(u).all():  # NaN would reach MuJoCo as a warning and a log file
+            raise ValueError(f"valve commands must be three finite voltages, got {u.tolist()}")
         self.update_pressures()  # what mj_forward would do to the pressures, at a fraction of its cost
         self.data.userdata[UD_VALVE] = u
 
     def step(self, nstep: int = 1) -> None:
-        """Advance the physics by ``nstep`` steps of ``physics_dt``."""
+        """Advance the physics by ``nstep`` (a whole number, at least 1) steps of ``physics_dt``."""
+        if not (isinstance(nstep, (int, np.integer)) and nstep >= 1):
+            raise ValueError(f"nstep must be a whole number of at least 1, got {nstep!r}")
         self._install()
         mujoco.mj_step(self.model, self.data, nstep)
 
@@ -300,7 +313,13 @@ class Plant:
 
     @property
     def time(self) -> float:
-        return float(self.data.time)
+        """Simulated time (s): the reset time plus the whole physics steps taken since, times ``physics_dt``.
+
+        MuJoCo accumulates ``data.time += timestep`` (1 s of steps reads 0.9999999999999062);
+        the step count is exact, as the simulator's ``k * ctrl_dt``.
+        """
+        dt = self.model.opt.timestep
+        return self._time0 + round((self.data.time - self._time0) / dt) * dt
 
     @property
     def joint_positions(self) -> np.ndarray:

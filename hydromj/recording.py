@@ -27,6 +27,10 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
+import socket
+import sys
+import urllib.parse
 from pathlib import Path
 from typing import Iterator, Sequence
 
@@ -217,11 +221,17 @@ def save_rrd(results, path: str | Path, arm: bool = True) -> Path:
     """Write the runs (one RunResult, a list, or a dict by name) and the default blueprint to an .rrd file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    rec = new_recording()
-    rec.save(path, default_blueprint=blueprint(results))
-    log_runs(rec, results, arm=arm)
-    rec.flush()
-    rec.disconnect()
+    partial = path.with_name(f".{path.stem}.partial{path.suffix}")  # never a truncated file under the final name
+    try:
+        rec = new_recording()
+        rec.save(partial, default_blueprint=blueprint(results))
+        log_runs(rec, results, arm=arm)
+        rec.flush()
+        rec.disconnect()
+        os.replace(partial, path)
+    except BaseException:  # Ctrl-C included: drop the unfinished file
+        partial.unlink(missing_ok=True)
+        raise
     return path
 
 
@@ -247,6 +257,31 @@ def stream(results, *, spawn: bool = False, connect: str | None = None, arm: boo
     return rec
 
 
+def viewer_problem(spawn: bool = False, connect: str | None = None, timeout: float = 1.0) -> str:
+    """Why :func:`stream` could not reach a viewer, found in about a second ("" when none is seen).
+
+    ``connect``: the address must parse as HOST:PORT (or a rerun+http URL) and something must
+    listen there. ``spawn``: on Linux a viewer window needs a display (DISPLAY or WAYLAND_DISPLAY).
+    """
+    if connect:
+        url = urllib.parse.urlsplit(viewer_url(connect))
+        try:
+            host, port = url.hostname, url.port
+        except ValueError:  # a port that is not a number
+            host, port = None, None
+        if not host or port is None:
+            return f"'{connect}' is not a viewer address (HOST:PORT or rerun+http://HOST:PORT/proxy)"
+        try:
+            socket.create_connection((host, port), timeout=timeout).close()
+        except OSError as exc:
+            return f"no Rerun viewer listens at {host}:{port} ({exc.strerror or type(exc).__name__})"
+    if spawn and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                           or os.environ.get("WAYLAND_DISPLAY")):
+        return ("there is no display to open a Rerun viewer on (DISPLAY is not set); save the recording "
+                "with --rerun and open run.rrd where there is one")
+    return ""
+
+
 def viewer_url(addr: str) -> str:
     """``HOST:PORT`` -> ``rerun+http://HOST:PORT/proxy``; full URLs pass through."""
     if "://" in addr:
@@ -255,4 +290,4 @@ def viewer_url(addr: str) -> str:
 
 
 __all__ = ["save_rrd", "stream", "log_runs", "log_run", "blueprint", "signal_components", "TIMELINE",
-           "JOINT_SERIES", "viewer_url"]
+           "JOINT_SERIES", "viewer_url", "viewer_problem"]

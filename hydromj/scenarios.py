@@ -80,7 +80,7 @@ def get_scenario(name: str) -> Scenario:
 def parse_payload_schedule(text: str) -> tuple[tuple[float, float], ...]:
     """Parse ``"0:0,5:20,10:40"`` (time_s:newtons pairs) into a schedule."""
     pairs = []
-    for item in text.split(","):
+    for item in (text.split(",") if text.strip() else []):  # "" is an empty schedule, not the scenario's
         try:
             t, n = (float(v) for v in item.split(":"))
         except ValueError:

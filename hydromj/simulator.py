@@ -21,6 +21,8 @@ import ctypes
 import dataclasses
 import json
 import math
+import os
+import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -53,6 +55,62 @@ METRICS_FILE = "metrics.json"
 
 class ControllerError(RuntimeError):
     """A controller raised, or returned something other than three valve voltages (the message is one line)."""
+
+
+class RunTooLarge(ValueError):
+    """A run whose log would not fit in memory (raised before anything is allocated)."""
+
+
+def instants(duration: float, ctrl_dt: float) -> int:
+    """Control instants a run of ``duration`` logs: 0, ctrl_dt, ... up to ``duration``."""
+    return int(math.floor(duration / ctrl_dt + 1e-9)) + 1
+
+
+def log_bytes(n: int, signal_width: int = 0) -> int:
+    """Bytes the log of ``n`` instants takes: every series plus ``signal_width`` signal columns."""
+    columns = sum(1 if name in RunResult.SCALAR_SERIES else 3 for name in RunResult.SERIES) + signal_width
+    return 8 * n * columns
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (MemAvailable on Linux), or None where unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_run_size(duration: float, ctrl_dt: float, signal_width: int = 0) -> None:
+    """RunTooLarge unless the log of this run (with the result's copies, 2x) fits in half the free memory."""
+    n = instants(duration, ctrl_dt)
+    need = 2 * log_bytes(n, signal_width)
+    free = available_memory()
+    if free is not None and need > free // 2:
+        raise RunTooLarge(f"a {duration:g} s run logging every {ctrl_dt:g} s needs about {need / 1e9:.3g} GB "
+                          f"for {n} instants, more than half the {free / 1e9:.3g} GB available")
+
+
+def _failure_site(exc: BaseException, controller) -> str:
+    """' (file:line)' of the innermost frame in the controller's own file (else the innermost frame)."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    if not frames:
+        return ""
+    source = getattr(getattr(type(controller), "step", None), "__code__", None)
+    own = [f for f in frames if source is not None and f.filename == source.co_filename]
+    frame = (own or frames)[-1]
+    try:
+        name = os.path.relpath(frame.filename)
+        name = frame.filename if name.startswith("..") else name
+    except ValueError:  # another drive (Windows)
+        name = frame.filename
+    return f" ({name}:{frame.lineno})"
 
 
 @dataclass
@@ -524,7 +582,7 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
         except Exception as exc:  # a user's controller can fail in any way: name it, the time, the cause
             first = str(exc).splitlines()[0] if str(exc) else ""
             raise ControllerError(f"controller '{controller.name}' failed at t = {t:.4f} s: "
-                                  f"{type(exc).__name__}: {first}") from exc
+                                  f"{type(exc).__name__}: {first}{_failure_site(exc, controller)}") from exc
         if u.shape != (3,):
             raise ControllerError(f"controller '{controller.name}' returned shape {u.shape} at t = {t:.4f} s; "
                                   "step() must return three valve voltages")
@@ -558,7 +616,22 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
     return status, message
 
 
-def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | None = None,
+def _build(controller, config: PlantConfig) -> Controller:
+    """``controller`` itself, or one built from a Controller subclass or a name for ``config``'s control rate."""
+    if isinstance(controller, Controller):
+        return controller
+    if isinstance(controller, str):
+        from .controllers import controller_class
+
+        controller = controller_class(controller)
+    if not (isinstance(controller, type) and issubclass(controller, Controller)):
+        raise TypeError(f"controller must be a Controller, a Controller subclass or a name, got {controller!r}")
+    from .nominal import NominalModel
+
+    return controller(NominalModel.from_config(config), config.sim.ctrl_dt)
+
+
+def simulate(controller: Controller | type | str, scenario: Scenario, config: PlantConfig | None = None,
              duration: float | None = None, payload_schedule=None, plant: Plant | None = None,
              progress: Callable[[int, int], None] | None = None, seed: int = 0,
              loop: str = "auto") -> RunResult:
@@ -567,7 +640,10 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
     Parameters
     ----------
     controller:
-        Built for ``config.sim.ctrl_dt`` (its ``dt`` must equal it).
+        A controller built for ``config.sim.ctrl_dt`` (its ``dt`` must equal it), or a
+        :class:`Controller` subclass or a name (``"bsmc"``, ``"file.py:Class"``), which is
+        built here with the nominal model of ``config`` and its control period (default
+        preset and gains), so the rate is given once.
     scenario:
         Reference trajectory and default payload schedule and duration.
     config:
@@ -588,6 +664,7 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
     if loop not in ("auto", "python", "compiled"):
         raise ValueError(f"unknown loop '{loop}' (choose from: auto, python, compiled)")
     config = config or PlantConfig()
+    controller = _build(controller, config)
     if payload_schedule is None:
         if config.payload.schedule or config.payload.newtons > 0:
             payload_schedule = config.payload.schedule or ((0.0, config.payload.newtons),)
@@ -600,7 +677,8 @@ def simulate(controller: Controller, scenario: Scenario, config: PlantConfig | N
     if abs(controller.dt - ctrl_dt) > 1e-12:
         raise ValueError(f"controller dt {controller.dt} differs from sim.ctrl_dt {ctrl_dt}")
     substeps = int(round(ctrl_dt / config.sim.physics_dt))
-    n = int(math.floor(duration / ctrl_dt + 1e-9)) + 1
+    n = instants(duration, ctrl_dt)
+    check_run_size(duration, ctrl_dt, sum(k for _, k in getattr(controller, "SIGNALS", ())))
 
     if plant is None:
         plant = Plant(config)

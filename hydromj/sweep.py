@@ -116,8 +116,17 @@ def main(argv=None) -> int:
 
     # from here on, things are written
     signal.signal(signal.SIGTERM, _terminate)  # SIGTERM stops like Ctrl-C: the local cluster is shut down
-    out.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(args.study, out / "study.toml")
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(args.study, out / "study.toml")
+    except OSError as exc:  # an unwritable or impossible --out (e.g. under /proc): one line
+        if created and out.is_dir():
+            shutil.rmtree(out, ignore_errors=True)
+        if client is not None:
+            client.close()
+        print(f"sweep.py: error: cannot write the study folder {out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     todo, done, stale = S.pending(cases, out, retry_errors=args.retry_errors, keep_stale=args.keep_stale)
     if stale:
         print(f"sweep.py: {stale} finished cases were computed by other code (hydromj or models changed) "
@@ -141,7 +150,8 @@ def main(argv=None) -> int:
             client.close()
     rows = S.merge_results(out, cases)
     foreign = len(S.read_case_rows(out)) - len(rows)
-    (out / S.SUMMARY_MD).write_text(S.summary_markdown(study, rows))
+    summary = S.summary_markdown(study, rows)
+    (out / S.SUMMARY_MD).write_text(summary)
     if not args.no_plot and rows:
         S.plot_summary(study, rows, out / S.SUMMARY_PNG)
     status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "error")}
@@ -149,6 +159,7 @@ def main(argv=None) -> int:
     if len(codes) > 1:
         print(f"sweep.py: warning: the rows come from {len(codes)} versions of the code "
               f"(this checkout: {S.code_fingerprint()}); see the 'code' column", file=sys.stderr)
+    print(summary)
     print(f"{len(rows)} rows ({status['ok']} ok, {status['diverged']} diverged, {status['error']} error) in "
           f"{time.perf_counter() - start:.1f} s -> {out / S.RESULTS_PARQUET}"
           + (f"; {foreign} case files of other studies ignored" if foreign else ""))

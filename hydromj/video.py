@@ -240,18 +240,24 @@ def render_video(results: RunResult | Mapping[str, RunResult] | Sequence[RunResu
         at = np.clip(times, r.time[0], r.time[-1]) if len(r.time) else times
         tracks.append((name, at, sample(r.time, r.position, at), sample(r.time, r.reference, at)))
     replay = Replay(run_config(first), model_path)
-    with ArmRenderer(replay, width, height, camera, shadows) as renderer, \
-            mediapy.VideoWriter(path, shape=(height, width * len(runs)), fps=fps,
-                                 ffmpeg_args=["-preset", "veryfast"]) as writer:
-        for k, t in enumerate(times):
-            panels = []
-            for name, at, q, qr in tracks:
-                err = np.abs(q[k] - qr[k]) * 180.0 / math.pi
-                label2 = f"t = {at[k]:5.2f} s   |e| = {err[0]:.1f} {err[1]:.1f} {err[2]:.1f} deg"
-                panels.append(renderer.render(q[k], qr[k] if ghost else None, name.upper(), label2))
-            writer.add_image(np.concatenate(panels, axis=1))
-            if progress is not None:
-                progress(k + 1, len(times))
+    partial = path.with_name(f".{path.stem}.partial{path.suffix}")  # never a truncated file under the final name
+    try:
+        with ArmRenderer(replay, width, height, camera, shadows) as renderer, \
+                mediapy.VideoWriter(partial, shape=(height, width * len(runs)), fps=fps,
+                                     ffmpeg_args=["-preset", "veryfast"]) as writer:
+            for k, t in enumerate(times):
+                panels = []
+                for name, at, q, qr in tracks:
+                    err = np.abs(q[k] - qr[k]) * 180.0 / math.pi
+                    label2 = f"t = {at[k]:5.2f} s   |e| = {err[0]:.1f} {err[1]:.1f} {err[2]:.1f} deg"
+                    panels.append(renderer.render(q[k], qr[k] if ghost else None, name.upper(), label2))
+                writer.add_image(np.concatenate(panels, axis=1))
+                if progress is not None:
+                    progress(k + 1, len(times))
+        os.replace(partial, path)
+    except BaseException:  # Ctrl-C included: drop the unfinished file
+        partial.unlink(missing_ok=True)
+        raise
     return path
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import math
 import sys
 from pathlib import Path
 
@@ -66,10 +67,22 @@ def controller_class(spec: str) -> type[Controller]:
     return cls
 
 
+def check_finite_gains(name: str, gains: dict) -> None:
+    """ValueError naming the first gain that is a number (or holds numbers) that is not finite."""
+    for key, value in gains.items():
+        values = value if isinstance(value, (list, tuple)) else [value]
+        for v in values:
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isfinite(v):
+                raise ValueError(f"{name}: gain '{key}' must be finite, got {value!r}")
+
+
 def make_controller(spec: str, nominal, dt: float, preset: str | None = None, **gains) -> Controller:
-    """Build a controller by name or spec with its preset (default: chosen by ``dt``)."""
-    return controller_class(spec)(nominal, dt, preset=preset, **gains)
+    """Build a controller by name or spec with its preset (default: chosen by ``dt``); gains must be finite."""
+    cls = controller_class(spec)
+    check_finite_gains(cls.name, gains)
+    return cls(nominal, dt, preset=preset, **gains)
 
 
 __all__ = ["Controller", "FunctionController", "PID", "BSMC", "ABSMC", "REGISTRY", "PAPER_CONTROLLERS", "ControllerLoadError", "make_controller",
+           "check_finite_gains",
            "controller_class", "canonical_name"]

@@ -1,0 +1,278 @@
+"""The scripts as a user runs them: bad input is one line on stderr, exit 2 and nothing written;
+Ctrl-C is one line and exit 130; a run folder is never left empty, stale or half-written."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydromj import cli
+from hydromj.simulator import RunResult
+
+ROOT = Path(__file__).resolve().parent.parent
+
+USER_CONTROLLERS = '''
+import numpy as np
+from hydromj.controllers import Controller
+
+class Boom(Controller):
+    name = "boom"
+    def step(self, t, reference, measurements):
+        return 1.0 / 0.0
+
+class Shape(Controller):
+    name = "shape"
+    def step(self, t, reference, measurements):
+        return np.zeros(2)
+
+class Scalar(Controller):
+    name = "scalar"
+    def step(self, t, reference, measurements):
+        return 1.0
+
+class Text(Controller):
+    name = "text"
+    def step(self, t, reference, measurements):
+        return "open"
+
+class Interrupt(Controller):
+    name = "interrupt"
+    def step(self, t, reference, measurements):
+        if t >= 0.05:
+            raise KeyboardInterrupt  # as Ctrl-C during the simulation
+        return np.zeros(3)
+'''
+
+BAD_XML = "<mujoco>\n  <worldbody>\n    <body name=\"a\">\n  </worldbody>\n</mujoco>\n"
+
+
+def script(name: str, *args: str, cwd: Path, env: dict | None = None, timeout: float = 60.0):
+    return subprocess.run([sys.executable, str(ROOT / "scripts" / name), *args], cwd=cwd, capture_output=True,
+                          text=True, timeout=timeout, env=env)
+
+
+def stderr_lines(proc) -> list[str]:
+    return [line for line in proc.stderr.splitlines() if line.strip()]
+
+
+@pytest.fixture
+def inputs(tmp_path):
+    """A working folder holding the inputs the bad-input cases use; returns (folder, names before)."""
+    (tmp_path / "ctrls.py").write_text(USER_CONTROLLERS)
+    (tmp_path / "bad.xml").write_text(BAD_XML)
+    (tmp_path / "a_folder").mkdir()
+    (tmp_path / "nan_gain.toml").write_text("[controller.bsmc]\nk2 = [nan, 1000.0, 800.0]\n")
+    (tmp_path / "inf_gain.toml").write_text("[controller.pid]\nkp = inf\n")
+    (tmp_path / "heavy.toml").write_text("[payload]\nnewtons = 1e308\n")
+    (tmp_path / "slow.toml").write_text("[sim]\nctrl_dt = 1.0\n")
+    (tmp_path / "not_a_run").mkdir()
+    (tmp_path / "not_a_run" / "notes.txt").write_text("mine")
+    return tmp_path, sorted(os.listdir(tmp_path))
+
+
+def assert_nothing_written(folder: Path, before: list[str]) -> None:
+    assert sorted(os.listdir(folder)) == before  # no run folder, no MUJOCO_LOG.TXT, no hidden staging folder
+    assert os.listdir(folder / "not_a_run") == ["notes.txt"]
+
+
+RUN_BAD_INPUT = [
+    (["--duration", "1e9"], "at most 3600 s"),                       # was a 26-line _ArrayMemoryError
+    (["--duration", "1e5"], "at most 3600 s"),                       # ran silently for hours
+    (["--duration", "1e-9"], "at least 10 control periods"),         # one sample reported as 'ok'
+    (["--duration", "0.05"], "at least 10 control periods"),
+    (["--ctrl-dt", "30"], "at most 0.05 s"),                         # longer than the run
+    (["--ctrl-dt", "1.0", "--duration", "5"], "at most 0.05 s"),    # 'ok' with 60-87 deg of error
+    (["--config", "slow.toml"], "at most 0.05 s"),
+    (["--payload", "1e308"], "at most 200 N"),                       # ran, wrote MUJOCO_LOG.TXT, tabulated nan
+    (["--payload-schedule", "0:0,5:1e308"], "200 N limit"),
+    (["--config", "heavy.toml"], "200 N limit"),
+    (["--config", "nan_gain.toml", "--ctrl", "bsmc"], "gain 'k2' must be finite"),
+    (["--config", "inf_gain.toml", "--ctrl", "pid"], "gain 'kp' must be finite"),
+    (["--payload-schedule", ""], "empty"),                           # meant the scenario's schedule
+    (["--payload-schedule", "0:0,0:20"], "given twice"),
+    (["--payload-schedule", "5:20,0:0"], "out of order"),
+    (["--camera", "top"], "only apply with --video"),                # was ignored silently
+    (["--fps", "60"], "only apply with --video"),
+    (["--video", "--fps", "1e6"], "at most 120"),                    # started rendering 500,001 frames
+    (["--video", "--camera", "top"], "unknown camera 'top'"),
+    (["--rerun-connect", "not-an-addr"], "not a viewer address"),   # took 21-27 s and coloured log lines
+    (["--rerun-connect", "127.0.0.1:1"], "no Rerun viewer listens at 127.0.0.1:1"),
+    (["--config", "a_folder"], "is a folder"),                       # said "config file not found"
+    (["--config", "/dev/null"], "not a regular file"),
+    (["--model", "bad.xml"], "Line number=3: XMLElement name=body"),  # MuJoCo's second line was dropped
+    (["--out", "not_a_run"], "holds files that are not a run"),
+]
+
+
+@pytest.mark.parametrize("args, needle", RUN_BAD_INPUT, ids=[" ".join(a) for a, _ in RUN_BAD_INPUT])
+def test_run_bad_input_is_one_line_exit_2_nothing_written(inputs, args, needle):
+    folder, before = inputs
+    if "--out" not in args:
+        args = args + ["--out", "run"]
+    proc = script("run.py", *args, "--quiet", cwd=folder)
+    lines = stderr_lines(proc)
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert needle in lines[0] and lines[0].startswith("run.py: error: ")
+    assert_nothing_written(folder, before)
+
+
+def test_rerun_spawn_without_a_display_says_so_before_running(inputs):
+    folder, before = inputs
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = script("run.py", "--rerun-spawn", "--out", "run", "--quiet", cwd=folder, env=env, timeout=20)
+    lines = stderr_lines(proc)
+    assert proc.returncode == 2 and len(lines) == 1 and "no display" in lines[0], proc.stderr
+    assert_nothing_written(folder, before)
+
+
+@pytest.mark.parametrize("cls, needle", [
+    ("Boom", "ZeroDivisionError: float division by zero (ctrls.py:8)"),  # the user's file and line
+    ("Shape", "returned shape (2,)"),
+    ("Scalar", "returned shape ()"),
+    ("Text", "could not convert string to float"),
+])
+def test_failing_user_controller_leaves_no_run_folder(inputs, cls, needle):
+    folder, before = inputs
+    proc = script("run.py", "--ctrl", f"ctrls.py:{cls}", "--duration", "0.2", "--out", "run", "--quiet", cwd=folder)
+    lines = stderr_lines(proc)
+    assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+    assert_nothing_written(folder, before)
+
+
+def test_ctrl_c_during_the_run_is_one_line_exit_130_nothing_half_written(inputs):
+    folder, before = inputs
+    proc = script("run.py", "--ctrl", "ctrls.py:Interrupt", "--duration", "0.2", "--out", "run", "--quiet",
+                  cwd=folder)
+    lines = stderr_lines(proc)
+    assert proc.returncode == 130 and len(lines) == 1 and "interrupted" in lines[0], proc.stderr
+    assert_nothing_written(folder, before)
+
+
+def test_ctrl_c_keeps_the_controllers_runs_that_finished(tmp_path, capsys, monkeypatch):
+    real = cli.simulate
+
+    def interrupted_at_absmc(controller, *args, **kwargs):
+        if controller.name == "absmc":
+            raise KeyboardInterrupt
+        return real(controller, *args, **kwargs)
+
+    monkeypatch.setattr(cli, "simulate", interrupted_at_absmc)
+    out = tmp_path / "all"
+    code = cli.main(["--ctrl", "all", "--duration", "0.1", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 130 and len(err) == 1 and "kept the finished runs (pid, bsmc)" in err[0]
+    assert sorted(p.name for p in out.iterdir()) == ["bsmc", "pid", "summary.json"]
+    assert set(json.loads((out / "summary.json").read_text())) == {"pid", "bsmc"}
+    assert RunResult.load(out / "bsmc").controller == "bsmc"
+    assert [p.name for p in tmp_path.iterdir()] == ["all"]  # no staging folder left
+
+
+def test_a_run_replaces_an_earlier_run_folder_whole(tmp_path, capsys):
+    out = tmp_path / "X"  # as left by an earlier `--ctrl all --rerun` run
+    for sub in ("pid", "bsmc", "absmc"):
+        (out / sub).mkdir(parents=True)
+        (out / sub / "metrics.json").write_text("{}")
+    (out / "summary.json").write_text("{}")
+    (out / "run.rrd").write_text("old")
+    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(out), "--quiet"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "series.npz"]
+    assert [p.name for p in tmp_path.iterdir()] == ["X"]
+    from hydromj.report import find_runs
+
+    assert find_runs([out]) == [out]  # report.py X tabulates this run alone
+
+
+def test_compiling_message_on_a_cold_numba_cache(tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run.py"), "--ctrl", "pid", "--duration", "0.1",
+                             "--out", str(tmp_path / "run")], cwd=tmp_path, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    try:
+        first = proc.stdout.readline()  # printed before numba starts compiling
+    finally:
+        proc.kill()
+        proc.wait()
+    assert first.startswith("compiling (first run only")
+
+
+def test_no_compiling_message_on_a_warm_cache(tmp_path, capsys):
+    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(tmp_path / "a"), "--quiet"]) == 0  # warms it
+    capsys.readouterr()
+    proc = script("run.py", "--ctrl", "pid", "--duration", "0.1", "--out", "b", cwd=tmp_path)
+    assert proc.returncode == 0 and "compiling" not in proc.stdout, proc.stdout
+
+
+def test_help_shows_model_and_the_limits(tmp_path):
+    proc = script("run.py", "--help", cwd=tmp_path)
+    assert proc.returncode == 0
+    text = " ".join(proc.stdout.split())
+    assert "--model FILE.xml" in text and "up to 200 N" in text and "at least 10 control periods" in text
+    assert "replacing an earlier run's folder" in text
+
+
+# ------------------------------------------------------------------ sweep.py, endurance.py, report.py
+
+def test_sweep_out_that_cannot_be_made_is_one_line_exit_2(tmp_path):
+    proc = script("sweep.py", str(ROOT / "examples" / "robustness.toml"), "--out", "/proc/x", "--serial",
+                  "--quiet", cwd=tmp_path)
+    lines = stderr_lines(proc)
+    assert proc.returncode == 2 and len(lines) == 1 and "cannot write the study folder /proc/x" in lines[0], \
+        proc.stderr
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--ctrl", "ctrls.py:Boom", "--duration", "50"], "ZeroDivisionError"),  # was a traceback, exit 1
+    (["--duration", "40"], "at least 4 periods of 10.01 s (40.03 s), got 40"),  # said the minimum was 40.0 s
+    (["--ctrl", "all", "--duration", "10"], "at least 4 periods"),        # 'all' was listed but refused
+    (["--ctrl", "pid,bsmc", "--duration", "10"], "at least 4 periods"),   # comma-separated, as run.py's --ctrl
+    (["--ctrl", "pid,nosuch"], "unknown controller 'nosuch'"),
+    (["--duration", "1e9"], "needs about"),                               # memory estimated, not allocated
+])
+def test_endurance_bad_input_is_one_line_exit_2(inputs, args, needle):
+    folder, before = inputs
+    proc = script("endurance.py", *args, "--quiet", cwd=folder)
+    lines = stderr_lines(proc)
+    assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+    assert_nothing_written(folder, before)
+
+
+def saved_run(folder: Path) -> Path:
+    t = np.arange(11) * 0.01
+    z = np.zeros((11, 3))
+    RunResult("pid", "exp", time=t, reference=z, reference_velocity=z, position=z, velocity=z, head_pressure=z,
+              rod_pressure=z, actuator_force=z, torque=z, command=z, payload=np.zeros(11),
+              meta={"ctrl_dt": 0.01}).save(folder)
+    return folder
+
+
+@pytest.mark.parametrize("damage, needle", [
+    ("metrics", "metrics.json: not valid JSON"),  # was a bare JSON error without the file
+    ("series", "series.npz: corrupt"),             # was an allow_pickle hint
+    ("out_file", "exists and is not a folder"),    # was [Errno 17]
+    ("no_args", "the following arguments are required: RUN_DIR"),  # was two lines of usage
+])
+def test_report_bad_input_is_one_line_exit_2(tmp_path, damage, needle):
+    run = saved_run(tmp_path / "run")
+    args = [str(run)]
+    if damage == "metrics":
+        (run / "metrics.json").write_text("{not json")
+    elif damage == "series":
+        (run / "series.npz").write_bytes(b"PK\x03\x04 truncated")
+    elif damage == "out_file":
+        (tmp_path / "a_file").write_text("x")
+        args += ["--out", str(tmp_path / "a_file")]
+    else:
+        args = []
+    before = sorted(p.name for p in run.iterdir())
+    proc = script("report.py", *args, cwd=tmp_path)
+    lines = stderr_lines(proc)
+    assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+    assert "allow_pickle" not in lines[0]
+    assert sorted(p.name for p in run.iterdir()) == before
