@@ -222,3 +222,19 @@ def test_unwritable_run_folder_is_one_line_exit_2(tmp_path, capsys):
     blocker.write_text("x")
     code, _, stderr = run_main(["--ctrl", "pid", "--duration", "0.1", "--out", str(blocker / "sub"), "--quiet"], capsys)
     assert code == 2 and len(stderr.strip().splitlines()) == 1 and "cannot create the run folder" in stderr
+
+
+def test_table_columns_stay_apart_for_wide_values():
+    """--ctrl-dt 1.0 once printed 128.23701759937.034: a wide value switches to %g, a space always separates."""
+    t = np.arange(301) * 0.01
+    n = len(t)
+    z = np.zeros((n, 3))
+    err = np.tile(np.deg2rad([128.237017, 87.0, 60.0]), (n, 1))
+    cmd = np.tile([3.7e6, -1.2e5, 9.99e9], (n, 1))
+    cmd[::2] *= -1
+    r = RunResult("absmc", "sim", t, z, z, err, z, z, z, z, z, cmd, np.zeros(n))
+    lines = cli.format_table({"absmc": r}).splitlines()
+    assert [len(line.split()) for line in lines[2:]] == [10, 9, 9]  # name, joint and 8 numbers, each apart
+    for line in lines[2:]:
+        for field in line.split()[-8:]:
+            float(field)  # every field is one number

@@ -341,3 +341,71 @@ def test_ideal_valve_opens_at_once():
     plant.set_valve_commands([1.5, -0.5, 0.25])
     plant.step(3)
     assert np.array_equal(plant.valve_openings, [1.5, -0.5, 0.25])
+
+
+@pytest.mark.parametrize("engine", ["python", "native"])
+def test_a_new_command_acts_on_the_next_step(engine):
+    """The pressures two steps after a command are eqs 5-7 applied by hand from the pre-command state with
+    that command (a valve that opens one step late, in both engines alike, is off by about 2 bar)."""
+    plant = Plant(engine=engine)
+    plant.reset()
+    cfg = plant.config
+    rows = hydraulics.actuator_parameters(cfg.hydraulics, cfg.leakage.enabled)
+    u = np.array([4.0, -4.0, 0.5])
+    p_head, p_rod = plant.head_pressures, plant.rod_pressures  # the pre-command state
+    late_head, late_rod = p_head.copy(), p_rod.copy()  # the same steps with the opening one step late
+    plant.set_valve_commands(u)
+    for k in range(2):
+        plant.step(1)
+        x, xd = plant.actuator_positions, plant.actuator_velocities  # where the step's motion ends
+        for j in range(3):
+            late_head[j], late_rod[j] = hydraulics.step_chamber_pressures(
+                x[j], xd[j], late_head[j], late_rod[j], u[j] if k else 0.0, cfg.sim.physics_dt, *rows[j])
+            p_head[j], p_rod[j] = hydraulics.step_chamber_pressures(x[j], xd[j], p_head[j], p_rod[j], u[j],
+                                                                    cfg.sim.physics_dt, *rows[j])
+    plant.update_pressures()
+    assert np.abs(late_head - p_head).max() > 1e5  # the test tells the two timings apart (> 1 bar)
+    np.testing.assert_allclose(plant.head_pressures, p_head, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(plant.rod_pressures, p_rod, rtol=1e-12, atol=0)
+
+
+# ----------------------------------------------------------------------------- the API refuses nonsense
+
+
+def test_non_finite_or_misshapen_valve_commands_are_refused():
+    plant = Plant()
+    for u in ([np.nan, 0.0, 0.0], [0.0, np.inf, 0.0], [1.0, 2.0]):
+        with pytest.raises(ValueError, match="three finite voltages"):
+            plant.set_valve_commands(u)
+    assert np.array_equal(plant.valve_commands, [0.0, 0.0, 0.0])  # nothing was held
+    assert not warnings_raised(plant)
+
+
+@pytest.mark.parametrize("nstep", [0, -5, 2.5])
+def test_step_needs_a_whole_positive_number_of_steps(nstep):
+    plant = Plant()
+    with pytest.raises(ValueError, match="at least 1"):
+        plant.step(nstep)
+    assert plant.time == 0.0
+
+
+def test_reset_outside_the_joint_ranges_is_refused_with_the_range():
+    plant = Plant()
+    with pytest.raises(ValueError, match=r"q0\[1\] = 5 rad is outside joint 2's range \[-1.5, 1.5\] rad"):
+        plant.reset(q0=[0.0, 5.0, 5.0])
+    with pytest.raises(ValueError, match="joint 3's range"):
+        plant.reset(q0=[0.0, 0.3, 0.0])
+    with pytest.raises(ValueError, match="outside"):
+        plant.reset(q0=[np.nan, 0.3, 0.8])
+
+
+def test_time_is_the_step_count_times_the_step():
+    plant = Plant()
+    plant.reset()
+    for _ in range(100):
+        plant.step(100)
+    assert plant.data.time != 1.0  # MuJoCo's sum of 10000 steps of 1e-4 (0.9999999999999062)
+    assert plant.time == 1.0
+    plant.reset(time=0.5)
+    plant.step(5000)
+    assert plant.time == 0.5 + 5000 * plant.config.sim.physics_dt

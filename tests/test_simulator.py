@@ -210,3 +210,48 @@ def test_valve_openings_are_logged_after_the_limit(loop):
     assert np.abs(r.valve_opening[1:]).max() <= 4.0
     # with an ideal spool the opening is the previous instant's command, clipped
     np.testing.assert_array_equal(r.valve_opening[1:], np.clip(r.command[:-1], -4.0, 4.0))
+
+
+# ----------------------------------------------------------------------------- the rate given once, limits
+
+
+def test_controller_given_by_class_or_name_takes_the_config_rate():
+    """The control period is given once: simulate builds a class or a name for config.sim.ctrl_dt."""
+    cfg = PlantConfig().replace(**{"sim.ctrl_dt": 0.005})
+
+    class Zero(Controller):
+        name = "zero"
+
+        def step(self, t, reference, measurements):
+            return np.zeros(3)
+
+    by_class = simulate(Zero, get_scenario("exp"), cfg, duration=0.1)
+    assert by_class.controller == "zero" and len(by_class.time) == 21 and by_class.meta["ctrl_dt"] == 0.005
+    by_name = simulate("pid", get_scenario("exp"), cfg, duration=0.1)
+    built = simulate(make_controller("pid", NominalModel.from_config(cfg), 0.005), get_scenario("exp"), cfg,
+                     duration=0.1)
+    for name in RunResult.SERIES:
+        assert np.array_equal(getattr(by_name, name), getattr(built, name)), name
+    with pytest.raises(TypeError, match="Controller subclass or a name"):
+        simulate(object, get_scenario("exp"), cfg, duration=0.1)
+
+
+def test_a_run_too_large_for_memory_is_refused_before_allocating():
+    from hydromj.simulator import RunTooLarge, check_run_size
+
+    check_run_size(600.0, 1e-4)  # endurance-sized at the paper's rate: 6e6 rows, fits
+    with pytest.raises(RunTooLarge, match="needs about"):
+        pid_run(1e9)
+
+
+def test_max_error_after_1s_of_a_shorter_run_is_nan_and_printed_n_a():
+    """Not silently the whole run's maximum under the 'after 1 s' label."""
+    from hydromj.cli import format_table
+
+    r = pid_run(0.5)
+    m = r.metrics()
+    assert not m["after_1s"]
+    assert np.all(np.isnan(m["max_error_after_1s_deg"])) and np.all(np.isnan(m["rms_error_after_1s_deg"]))
+    assert np.all(np.isfinite(m["rms_error_deg"]))
+    rows = format_table({"pid": r}).splitlines()[2:]
+    assert all(row.split()[-8 + 0] == "n/a" and row.split()[-6] == "n/a" for row in rows), rows
