@@ -184,3 +184,32 @@ def test_recording_leaves_the_control_callback_alone(runs, tmp_path):
     before = mujoco.get_mjcb_control()
     recording.save_rrd(runs["pid"], tmp_path / "one.rrd")
     assert mujoco.get_mjcb_control() is before
+
+
+def test_ctrl_c_while_saving_leaves_no_file_under_the_final_name(runs, tmp_path, monkeypatch):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(recording, "log_runs", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        recording.save_rrd(runs["pid"], tmp_path / "run.rrd")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_viewer_address_is_checked_in_a_second(monkeypatch):
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        sock.listen()
+        port = sock.getsockname()[1]
+        assert recording.viewer_problem(connect=f"127.0.0.1:{port}") == ""
+        assert recording.viewer_problem(connect=f"rerun+http://127.0.0.1:{port}/proxy") == ""
+    assert "no Rerun viewer listens" in recording.viewer_problem(connect=f"127.0.0.1:{port}")
+    assert "not a viewer address" in recording.viewer_problem(connect="host:port")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(recording.sys, "platform", "linux")
+    assert "no display" in recording.viewer_problem(spawn=True)
+    monkeypatch.setenv("DISPLAY", ":0")
+    assert recording.viewer_problem(spawn=True) == ""

@@ -164,7 +164,10 @@ def test_ctrl_c_keeps_the_controllers_runs_that_finished(tmp_path, capsys, monke
 
     monkeypatch.setattr(cli, "simulate", interrupted_at_absmc)
     out = tmp_path / "all"
-    code = cli.main(["--ctrl", "all", "--duration", "0.1", "--out", str(out), "--quiet"])
+    try:
+        code = cli.main(["--ctrl", "all", "--duration", "0.1", "--out", str(out), "--quiet"])
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C escaped run.py's main as a traceback")
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 130 and len(err) == 1 and "kept the finished runs (pid, bsmc)" in err[0]
     assert sorted(p.name for p in out.iterdir()) == ["bsmc", "pid", "summary.json"]

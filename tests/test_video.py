@@ -100,3 +100,13 @@ def test_bad_sizes_are_refused(run, tmp_path):
         render_video(run, tmp_path / "x.mp4", width=161, height=120)
     with pytest.raises(ValueError, match="camera"):
         ArmRenderer(Replay(), W, H, camera="nope")
+
+
+def test_ctrl_c_during_a_video_leaves_no_file_under_the_final_name(run, tmp_path):
+    def interrupt_after_two_frames(done, total):
+        if done == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        render_video(run, tmp_path / "run.mp4", width=W, height=H, fps=FPS, progress=interrupt_after_two_frames)
+    assert list(tmp_path.iterdir()) == []  # neither a truncated run.mp4 nor its partial file
