@@ -68,7 +68,11 @@ def controller_class(spec: str) -> type[Controller]:
 
 
 def check_finite_gains(name: str, gains: dict) -> None:
-    """ValueError naming the first gain that is a number (or holds numbers) that is not finite."""
+    """ValueError naming the first gain that is a number (or holds numbers) that is not finite.
+
+    The command lines check the gains of config files with it; :func:`make_controller` does not,
+    so a test can still drive a run to a non-finite command on purpose.
+    """
     for key, value in gains.items():
         values = value if isinstance(value, (list, tuple)) else [value]
         for v in values:
@@ -77,10 +81,8 @@ def check_finite_gains(name: str, gains: dict) -> None:
 
 
 def make_controller(spec: str, nominal, dt: float, preset: str | None = None, **gains) -> Controller:
-    """Build a controller by name or spec with its preset (default: chosen by ``dt``); gains must be finite."""
-    cls = controller_class(spec)
-    check_finite_gains(cls.name, gains)
-    return cls(nominal, dt, preset=preset, **gains)
+    """Build a controller by name or spec with its preset (default: chosen by ``dt``)."""
+    return controller_class(spec)(nominal, dt, preset=preset, **gains)
 
 
 __all__ = ["Controller", "FunctionController", "PID", "BSMC", "ABSMC", "REGISTRY", "PAPER_CONTROLLERS", "ControllerLoadError", "make_controller",
