@@ -32,6 +32,7 @@ from .plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model
 from .scenarios import SCENARIOS, get_scenario, parse_payload_schedule
 from .simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, check_run_size, simulate
 from .nominal import NominalModel
+from . import simulator
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 RENDERS = REPO_ROOT / "renders"
@@ -518,6 +519,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
         print(f"run.py: error: cannot create the run folder {plan.out}: {exc.strerror}", file=sys.stderr)
         return 2
     results: dict[str, RunResult] = {}
+    simulator.FATAL_CLEANUPS.append(staging.discard)  # a fatal MuJoCo error in the compiled loop exits at once
     try:
         try:
             execute(plan, quiet=args.quiet, folder=staging.path, results=results)
@@ -542,6 +544,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
     except BaseException:
         staging.discard()
         raise
+    finally:
+        simulator.FATAL_CLEANUPS.remove(staging.discard)
     print(describe(plan, results))
     print(format_table(results))
     status = 0

@@ -239,7 +239,11 @@ class Plant:
         d.userdata[UD_SPOOL] = 0.0
         d.userdata[UD_LAST_TIME] = time
         self._install()
-        mujoco.mj_forward(m, d)
+        try:
+            mujoco.mj_forward(m, d)
+        except mujoco.FatalError as exc:  # e.g. <size memory> too small for this model's constraints
+            lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+            raise ModelError(f"MuJoCo cannot simulate this model: {' '.join(lines[:2])}") from None
 
     # ------------------------------------------------------------------ stepping
 

@@ -22,6 +22,7 @@ import dataclasses
 import json
 import math
 import os
+import sys
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -409,6 +410,60 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
 
 _SYMBOLS: dict[str, int] = {}
 
+#: Run (and cleared) when a fatal MuJoCo error ends the process inside the compiled loop, where it
+#: cannot be raised; a command line adds the removal of its half-written run folder.
+FATAL_CLEANUPS: list[Callable[[], None]] = []
+
+
+def _one_line(message: str) -> str:
+    """MuJoCo's error in one line: its first two lines (what failed, then where or how to fix it)."""
+    return " ".join([line.strip() for line in message.splitlines() if line.strip()][:2])
+
+
+def _fatal_in_compiled_loop(message: bytes) -> None:
+    """mju_user_error while the compiled loop runs: MuJoCo cannot continue and numba frames cannot
+    carry an exception, so say it in one line, clean up and exit (instead of MuJoCo's default:
+    print, write MUJOCO_LOG.TXT into the current folder and exit 1)."""
+    for cleanup in FATAL_CLEANUPS:
+        try:
+            cleanup()
+        except Exception:  # noqa: BLE001 - exiting anyway
+            pass
+    text = _one_line(message.decode(errors="replace"))
+    when = f" at t = {_FATAL_TIME[0][0]:.4f} s" if _FATAL_TIME else ""
+    sys.stderr.write(f"{Path(sys.argv[0]).name or 'python'}: error: MuJoCo failed in the compiled loop{when}: "
+                     f"{text}\n")
+    sys.stderr.flush()
+    os._exit(2)
+
+
+_FATAL_HANDLER = ctypes.CFUNCTYPE(None, ctypes.c_char_p)(_fatal_in_compiled_loop)
+_FATAL_TIME: list[np.ndarray] = []  # the running mjData's time, for the message
+
+
+class _FatalErrorsExit:
+    """Installs :func:`_fatal_in_compiled_loop` as MuJoCo's global error handler while the compiled
+    loop runs (the Python bindings' own per-call handler takes precedence everywhere else)."""
+
+    def __init__(self, time_view: np.ndarray):
+        self.time_view = time_view
+        folder = Path(mujoco.__file__).resolve().parent
+        libs = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib")) + \
+            sorted(folder.glob("mujoco*.dll"))
+        self.slot = ctypes.c_void_p.in_dll(ctypes.CDLL(str(libs[0])), "mju_user_error") if libs else None
+        self.handler = ctypes.cast(_FATAL_HANDLER, ctypes.c_void_p).value
+
+    def __enter__(self):
+        if self.slot is not None:
+            self.previous, self.slot.value = self.slot.value, self.handler
+            _FATAL_TIME[:] = [self.time_view]
+        return self
+
+    def __exit__(self, *exc):
+        if self.slot is not None:
+            self.slot.value = self.previous
+            _FATAL_TIME.clear()
+
 
 def _libmujoco_address(name: str) -> int:
     folder = Path(mujoco.__file__).resolve().parent
@@ -521,6 +576,7 @@ def _simulate_compiled(run, controller, scenario, config, plant, log, n, ctrl_dt
     sig_log = np.full((n, sum(k for _, k in names)), np.nan)
     changes = _payload_change_instants(config.payload.schedule, n, ctrl_dt)
     chunk = max(1, -(-n // CHUNKS))
+    fatal_errors_exit = _FatalErrorsExit(run.time)
     status, message = "ok", ""
     k = 0
     while k < n:
@@ -531,7 +587,8 @@ def _simulate_compiled(run, controller, scenario, config, plant, log, n, ctrl_dt
                 plant.set_payload(new_payload)
                 payload = new_payload
         stop = min(k + chunk, n, changes[0] if changes else n)
-        k_next, code = run.run(k, stop, n, ctrl_dt, substeps, payload, ref_arrays, a, sig_log)
+        with fatal_errors_exit:
+            k_next, code = run.run(k, stop, n, ctrl_dt, substeps, payload, ref_arrays, a, sig_log)
         log.k = k_next
         if progress is not None:
             progress(k_next, n)
@@ -608,7 +665,10 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
         if k == n - 1:
             break
         plant.set_valve_commands(u)
-        plant.step(substeps)
+        try:
+            plant.step(substeps)
+        except mujoco.FatalError as exc:  # e.g. the model's <size memory> too small for the constraints now active
+            raise _plant.ModelError(f"MuJoCo failed after t = {t:.4f} s: {_one_line(str(exc))}") from None
         message = "" if watch.ok() else check_state(plant, t + ctrl_dt)
         if message:
             status = "diverged"

@@ -279,3 +279,50 @@ def test_report_bad_input_is_one_line_exit_2(tmp_path, damage, needle):
     assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
     assert "allow_pickle" not in lines[0]
     assert sorted(p.name for p in run.iterdir()) == before
+
+
+def small_arena_model(folder: Path) -> Path | None:
+    """scene.xml with the smallest <size memory> that holds the arm at its start, if that is too small
+    for joints 1 and 2 at their limits (two more constraint rows): then a run into the limits overflows."""
+    import re
+    import shutil
+
+    import mujoco
+
+    from hydromj.plant import ModelError, Plant
+
+    xml = (ROOT / "models" / "hydro3dof.xml").read_text()
+    shutil.copy(ROOT / "models" / "scene.xml", folder / "scene.xml")
+    for memory in range(2000, 8001, 100):
+        (folder / "hydro3dof.xml").write_text(re.sub(r"<size ", f'<size memory="{memory}" ', xml, count=1))
+        try:
+            plant = Plant(model_path=folder / "scene.xml", engine="python")
+        except ModelError:
+            continue
+        plant.set_joint_state([1.55, -1.55, 0.8])
+        try:
+            mujoco.mj_forward(plant.model, plant.data)
+        except mujoco.FatalError:
+            return folder / "scene.xml"
+        return None
+    return None
+
+
+@pytest.mark.parametrize("engine, where", [("native", "in the compiled loop at t = "), ("python", "after t = ")])
+def test_a_fatal_mujoco_error_mid_run_is_one_line_exit_2_nothing_written(tmp_path, engine, where):
+    """MuJoCo's default for a fatal error is to print, write MUJOCO_LOG.TXT here and exit; inside the
+    compiled loop it cannot be raised as an exception either."""
+    model_dir = tmp_path / "model"
+    model_dir.mkdir()
+    model = small_arena_model(model_dir)
+    if model is None:
+        pytest.skip("no <size memory> holds the start but not the joint limits for this model")
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "into_limits.toml").write_text("[controller.pid]\nkp = [-200.0, -200.0, 15.0]\nki = [0.0, 0.0, 8.0]\n")
+    proc = script("run.py", "--ctrl", "pid", "--scenario", "exp", "--model", str(model), "--config", "into_limits.toml",
+                  "--duration", "2", "--engine", engine, "--out", "run", "--quiet", cwd=work)
+    lines = stderr_lines(proc)
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert "MuJoCo failed " + where in lines[0] and "increase <size memory" in lines[0]
+    assert os.listdir(work) == ["into_limits.toml"]  # no run folder, no staging folder, no MUJOCO_LOG.TXT
