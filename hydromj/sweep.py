@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from . import study as S
-from .cli import OneLineParser, UsageError, positive_float, positive_int
+from .cli import OneLineParser, UsageError, check_duration, positive_float, positive_int
 from .params import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -100,6 +100,7 @@ def main(argv=None) -> int:
             cases = S.plan(study)
         except ConfigError as exc:
             raise UsageError(str(exc)) from None
+        check_duration(study.duration, study.base.sim.ctrl_dt)  # run.py's limits, before any case runs
         out = Path(args.out) if args.out else ROOT / "renders" / "studies" / study.name
         if out.exists() and not out.is_dir():
             raise UsageError(f"--out {out} exists and is not a folder")

@@ -230,6 +230,16 @@ def test_sweep_out_that_cannot_be_made_is_one_line_exit_2(tmp_path):
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.parametrize("args, needle", [(["--duration", "1e9"], "at most 3600 s"),
+                                          (["--duration", "0.01"], "at least 10 control periods")])
+def test_sweep_duration_out_of_bounds_is_one_line_exit_2(tmp_path, args, needle):
+    proc = script("sweep.py", str(ROOT / "examples" / "robustness.toml"), *args, "--out", "study", "--serial",
+                  "--quiet", cwd=tmp_path)
+    lines = stderr_lines(proc)
+    assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+    assert os.listdir(tmp_path) == []
+
+
 @pytest.mark.parametrize("args, needle", [
     (["--ctrl", "ctrls.py:Boom", "--duration", "50"], "ZeroDivisionError"),  # was a traceback, exit 1
     (["--duration", "40"], "at least 4 periods of 10.01 s (40.03 s), got 40"),  # said the minimum was 40.0 s
