@@ -81,32 +81,36 @@ def assert_nothing_written(folder: Path, before: list[str]) -> None:
     assert os.listdir(folder / "not_a_run") == ["notes.txt"]
 
 
+# (arguments, the message); the first of each kind runs run.py as a subprocess, its variants (IN_PROCESS)
+# call cli.main in this process, which is the same code without the interpreter's start-up.
 RUN_BAD_INPUT = [
     (["--duration", "1e9"], "at most 3600 s"),                       # was a 26-line _ArrayMemoryError
     (["--duration", "1e5"], "at most 3600 s"),                       # ran silently for hours
     (["--duration", "1e-9"], "at least 10 control periods"),         # one sample reported as 'ok'
-    (["--duration", "0.05"], "at least 10 control periods"),
     (["--ctrl-dt", "30"], "at most 0.05 s"),                         # longer than the run
     (["--ctrl-dt", "1.0", "--duration", "5"], "at most 0.05 s"),    # 'ok' with 60-87 deg of error
-    (["--config", "slow.toml"], "at most 0.05 s"),
     (["--payload", "1e308"], "at most 200 N"),                       # ran, wrote MUJOCO_LOG.TXT, tabulated nan
     (["--payload-schedule", "0:0,5:1e308"], "200 N limit"),
-    (["--config", "heavy.toml"], "200 N limit"),
     (["--config", "nan_gain.toml", "--ctrl", "bsmc"], "gain 'k2' must be finite"),
-    (["--config", "inf_gain.toml", "--ctrl", "pid"], "gain 'kp' must be finite"),
     (["--payload-schedule", ""], "empty"),                           # meant the scenario's schedule
     (["--payload-schedule", "0:0,0:20"], "given twice"),
     (["--payload-schedule", "5:20,0:0"], "out of order"),
     (["--camera", "top"], "only apply with --video"),                # was ignored silently
-    (["--fps", "60"], "only apply with --video"),
     (["--video", "--fps", "1e6"], "at most 120"),                    # started rendering 500,001 frames
-    (["--video", "--camera", "top"], "unknown camera 'top'"),
     (["--rerun-connect", "not-an-addr"], "not a viewer address"),   # took 21-27 s and coloured log lines
-    (["--rerun-connect", "127.0.0.1:1"], "no Rerun viewer listens at 127.0.0.1:1"),
     (["--config", "a_folder"], "is a folder"),                       # said "config file not found"
     (["--config", "/dev/null"], "not a regular file"),
     (["--model", "bad.xml"], "Line number=3: XMLElement name=body"),  # MuJoCo's second line was dropped
     (["--out", "not_a_run"], "holds files that are not a run"),
+]
+IN_PROCESS = [
+    (["--duration", "0.05"], "at least 10 control periods"),
+    (["--config", "slow.toml"], "at most 0.05 s"),
+    (["--config", "heavy.toml"], "200 N limit"),
+    (["--config", "inf_gain.toml", "--ctrl", "pid"], "gain 'kp' must be finite"),
+    (["--fps", "60"], "only apply with --video"),
+    (["--video", "--camera", "top"], "unknown camera 'top'"),
+    (["--rerun-connect", "127.0.0.1:1"], "no Rerun viewer listens at 127.0.0.1:1"),
 ]
 
 
@@ -119,6 +123,16 @@ def test_run_bad_input_is_one_line_exit_2_nothing_written(inputs, args, needle):
     lines = stderr_lines(proc)
     assert proc.returncode == 2 and len(lines) == 1, proc.stderr
     assert needle in lines[0] and lines[0].startswith("run.py: error: ")
+    assert_nothing_written(folder, before)
+
+
+@pytest.mark.parametrize("args, needle", IN_PROCESS, ids=[" ".join(a) for a, _ in IN_PROCESS])
+def test_run_bad_input_variants_in_process(inputs, args, needle, capsys, monkeypatch):
+    folder, before = inputs
+    monkeypatch.chdir(folder)
+    assert cli.main(args + ["--out", "run", "--quiet"]) == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and needle in lines[0] and lines[0].startswith("run.py: error: "), lines
     assert_nothing_written(folder, before)
 
 
