@@ -18,9 +18,7 @@ import dataclasses
 import json
 import math
 import os
-import shutil
 import sys
-import tempfile
 from pathlib import Path
 from typing import Sequence
 
@@ -33,6 +31,7 @@ from .scenarios import SCENARIOS, get_scenario, parse_payload_schedule
 from .simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, check_run_size, simulate
 from .nominal import NominalModel
 from . import simulator
+from .run_folder import Staging, out_folder_problem
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 RENDERS = REPO_ROOT / "renders"
@@ -272,52 +271,11 @@ def check_duration(duration: float, ctrl_dt: float) -> None:
         raise UsageError(str(exc)) from None
 
 
-def _is_run_folder(folder: Path) -> bool:
-    return (folder / "metrics.json").is_file() or (folder / "summary.json").is_file()
-
-
 def check_out_folder(out: Path) -> None:
     """UsageError unless ``out`` is new, an empty folder, or an earlier run's folder (which a run replaces)."""
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not _is_run_folder(out):
-        raise UsageError(f"--out {out} holds files that are not a run (no metrics.json or summary.json); "
-                         "choose a new or empty folder")
-
-
-class _Staging:
-    """A fresh hidden folder next to the run folder; :meth:`commit` moves it into place.
-
-    Folders created above it are removed again by :meth:`discard` when they are left empty.
-    """
-
-    def __init__(self, out: Path):
-        self.out = out
-        self.created = []
-        parent = out.absolute().parent
-        while not parent.exists():
-            self.created.append(parent)
-            parent = parent.parent
-        out.absolute().parent.mkdir(parents=True, exist_ok=True)
-        self.path = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.absolute().parent))
-
-    def commit(self) -> None:
-        """Replace ``out`` (an earlier run or empty folder, if any) with the staged folder."""
-        old = None
-        if self.out.is_dir():
-            old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.old-", dir=self.path.parent))
-            os.replace(self.out, old / "run")
-        os.replace(self.path, self.out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-
-    def discard(self) -> None:
-        shutil.rmtree(self.path, ignore_errors=True)
-        for folder in self.created:  # innermost first
-            try:
-                folder.rmdir()
-            except OSError:
-                break
+    problem = out_folder_problem(out)
+    if problem:
+        raise UsageError(problem)
 
 
 def _kernels_cached() -> bool:
@@ -514,7 +472,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
         print(f"run.py: error: {exc}", file=sys.stderr)
         return 2
     try:
-        staging = _Staging(plan.out)
+        staging = Staging(plan.out)
     except OSError as exc:
         print(f"run.py: error: cannot create the run folder {plan.out}: {exc.strerror}", file=sys.stderr)
         return 2
