@@ -18,6 +18,7 @@ import dataclasses
 import json
 import math
 import os
+import shutil
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -482,7 +483,10 @@ def _main(argv: Sequence[str] | None = None) -> int:
         try:
             execute(plan, quiet=args.quiet, folder=staging.path, results=results)
         except KeyboardInterrupt:
-            if results:  # the controllers' runs that finished are kept
+            if results:  # the controllers' runs that finished are kept, not one interrupted while saving
+                for entry in staging.path.iterdir():
+                    if entry.name not in results:
+                        shutil.rmtree(entry, ignore_errors=True)
                 if len(plan.controllers) > 1:
                     write_summary(results, staging.path)
                 staging.commit()

@@ -176,6 +176,15 @@ def test_ctrl_c_keeps_the_controllers_runs_that_finished(tmp_path, capsys, monke
             raise KeyboardInterrupt
         return real(controller, *args, **kwargs)
 
+    real_save = RunResult.save
+
+    def interrupted_while_saving_bsmc(self, folder):
+        if self.controller == "bsmc":
+            (Path(folder) / "series.npz").parent.mkdir(parents=True)
+            (Path(folder) / "series.npz").write_text("half")
+            raise KeyboardInterrupt
+        return real_save(self, folder)
+
     monkeypatch.setattr(cli, "simulate", interrupted_at_absmc)
     out = tmp_path / "all"
     try:
@@ -188,6 +197,11 @@ def test_ctrl_c_keeps_the_controllers_runs_that_finished(tmp_path, capsys, monke
     assert set(json.loads((out / "summary.json").read_text())) == {"pid", "bsmc"}
     assert RunResult.load(out / "bsmc").controller == "bsmc"
     assert [p.name for p in tmp_path.iterdir()] == ["all"]  # no staging folder left
+    # interrupted while saving the second run: the first is kept, not the half-saved second
+    monkeypatch.setattr(RunResult, "save", interrupted_while_saving_bsmc)
+    assert cli.main(["--ctrl", "all", "--duration", "0.1", "--out", str(out), "--quiet"]) == 130
+    assert "kept the finished runs (pid)" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["pid", "summary.json"]
 
 
 def test_a_run_replaces_an_earlier_run_folder_whole(tmp_path, capsys):
@@ -350,3 +364,23 @@ def test_a_fatal_mujoco_error_mid_run_is_one_line_exit_2_nothing_written(tmp_pat
     assert proc.returncode == 2 and len(lines) == 1, proc.stderr
     assert "MuJoCo failed " + where in lines[0] and "increase <size memory" in lines[0]
     assert os.listdir(work) == ["into_limits.toml"]  # no run folder, no staging folder, no MUJOCO_LOG.TXT
+
+
+def test_a_real_sigint_mid_run_is_one_line_exit_130_nothing_written(tmp_path):
+    """The signal itself, sent once the run folder is staged (the simulation is running)."""
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run.py"), "--ctrl", "pid", "--ctrl-dt", "1e-4",
+                             "--duration", "60", "--out", "run", "--quiet"], cwd=tmp_path, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while not any(p.name.startswith(".run.partial-") for p in tmp_path.iterdir()):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert proc.returncode == 130 and lines == ["run.py: interrupted; nothing saved"], err
+    assert os.listdir(tmp_path) == []
