@@ -6,7 +6,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
 
-from hydromj.cli import main  # noqa: E402
-
 if __name__ == "__main__":
+    try:  # Ctrl-C while the imports load (about a second) is one line too
+        from hydromj.cli import main
+    except KeyboardInterrupt:
+        print("run.py: interrupted", file=sys.stderr)
+        sys.exit(130)
     sys.exit(main())
