@@ -7,9 +7,11 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
 
 if __name__ == "__main__":
-    try:  # Ctrl-C while the imports load (about a second) is one line too
+    try:  # Ctrl-C anywhere, the imports included, is one line (main says more where it can)
         from hydromj.cli import main
+
+        status = main()
     except KeyboardInterrupt:
         print("run.py: interrupted", file=sys.stderr)
-        sys.exit(130)
-    sys.exit(main())
+        status = 130
+    sys.exit(status)
