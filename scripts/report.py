@@ -6,7 +6,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
 
-from hydromj.report import main  # noqa: E402
-
 if __name__ == "__main__":
-    sys.exit(main())
+    try:  # Ctrl-C anywhere, the imports included, is one line (main says more where it can)
+        from hydromj.report import main
+
+        status = main()
+    except KeyboardInterrupt:
+        print("report.py: interrupted", file=sys.stderr)
+        status = 130
+    sys.exit(status)

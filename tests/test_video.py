@@ -121,3 +121,13 @@ def test_render_frames_returns_the_video_frames_in_memory(run, renderer):
     assert not close(frames[5, :, :W], frames[5, :, W:])
     wide = render_frames(run, width=2048, height=64, fps=2.0)  # wider than the model's 1920 buffer
     assert wide.shape == (4, 64, 2048, 3) and wide.std() > 0
+
+
+def test_ctrl_c_during_a_video_leaves_no_file_under_the_final_name(run, tmp_path):
+    def interrupt_after_two_frames(done, total):
+        if done == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        render_video(run, tmp_path / "run.mp4", width=W, height=H, fps=FPS, progress=interrupt_after_two_frames)
+    assert list(tmp_path.iterdir()) == []  # neither a truncated run.mp4 nor its partial file
