@@ -83,15 +83,23 @@ def test_readme_command_runs(command, comment, tmp_path):
     else:
         assert proc.returncode == 0, proc.stderr
     if Path(words[1]).name == "sweep.py":
-        assert "| payload.newtons \\ leakage_scale |" in proc.stdout  # the table, as the README shows it
+        assert "| controller | leakage_scale | payload.newtons | friction.enabled | status |" in proc.stdout  # the table
 
 
-def test_readme_python_example_runs():
-    (code,) = blocks("python")
+#: Python blocks that need what the project does not install (shown for users of that package).
+NOT_RUN = ("stable_baselines3",)
+
+
+@pytest.mark.parametrize("index", range(len(blocks("python"))))
+def test_readme_python_example_runs(index):
+    code = blocks("python")[index]
+    if any(name in code for name in NOT_RUN):
+        pytest.skip("needs a package the project does not depend on (the README says it is not run)")
     code = re.sub(r"duration=\d+(\.\d*)?", "duration=0.3", code)
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert "rms_error_after_1s_deg" in proc.stdout
+    if "simulate(" in code:
+        assert "rms_error_after_1s_deg" in proc.stdout
 
 
 def test_readme_config_example_loads(tmp_path):
