@@ -1,50 +1,52 @@
-"""A report of saved runs: PNG figures like the paper's Figures 4-8 and ``report.md``.
+"""A report of saved runs: figures in the paper's manner (:mod:`hydromj.figures`) and ``report.md``.
 
 Built from run folders alone (``series.npz`` + ``metrics.json``, found
-recursively under the given paths); nothing is simulated. Angles are drawn in
-degrees, torques in N m, valve commands in V.
+recursively under the given paths); nothing is simulated. Runs are listed and
+drawn in :mod:`hydromj.style`'s order (PID, BSMC, ABSMC, then others), the
+order of the CLI's table. Angles are in degrees, torques in N m, valve
+commands in V.
 
-Figures (one row per joint, every controller overlaid):
-
-=====================  ==========================================  ==============
-file                   content                                     paper
-=====================  ==========================================  ==============
-joint_responses.png    reference and measured joint angles         Fig. 4
-joint_errors.png       tracking error q - q_d                      Fig. 5
-joint_errors_zoom.png  the same without runs whose error is 10x      Fig. 5
-                       the best's (only drawn when some are, e.g. PID)
-torque_responses.png   desired (signal ``torque_desired``) and     Fig. 6
-                       actual joint torques
-torque_errors.png      desired - actual torque                     Fig. 7
-control_signals.png    valve commands                              Fig. 8
-=====================  ==========================================  ==============
-
-The torque figures need a controller that logs ``torque_desired``; without
-one they show the actual torques only (and the torque-error figure is left out).
+``report.md`` leads with the RMS error after the first second (the run starts
+at rest while the reference already moves, so the first second is a start-up
+transient that dominates whole-run figures), then every metric of
+:data:`hydromj.metrics.JOINT_METRICS` in that order, then each figure with one
+sentence saying what it shows. Figures are PNG (default), PDF or SVG.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
 
+from .figures import FIGURE_KEYS, FORMATS, PLOTS, desired_torque, dwarfing_runs, error_unit, figure_title, save_figure
+from .metrics import JOINT_METRICS, TRANSIENT_S
 from .simulator import METRICS_FILE, RAD2DEG, RunResult
+from .style import colors_for, display_name, order_key
+
+__all__ = ["build_report", "find_runs", "label_runs", "metrics_table", "headline_table", "main", "FIGURES",
+           "METRIC_LABELS", "REPORT_FILE", "DEFAULT_DPI"]
 
 DESIRED_TORQUE = "torque_desired"
-COLORS = {"pid": "tab:blue", "bsmc": "tab:green", "absmc": "tab:red"}
-PALETTE = ["tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:cyan"]
-FIGURES = {
-    "joint_responses": "Joint responses (Fig. 4)",
-    "joint_errors": "Joint errors (Fig. 5)",
-    "joint_errors_zoom": "Joint errors without the runs that dwarf the others (Fig. 5, zoomed)",
-    "torque_responses": "Torque responses (Fig. 6)",
-    "torque_errors": "Torque errors (Fig. 7)",
-    "control_signals": "Control signals (Fig. 8)",
-}
+#: Figure file stem -> what it shows.
+FIGURES = dict(FIGURE_KEYS)
 REPORT_FILE = "report.md"
+DEFAULT_DPI = 150
+#: Column heads of the metrics (those not named here show their key).
+METRIC_LABELS = {
+    "rms_error_after_1s_deg": "RMS error after 1 s [deg]",
+    "rms_error_deg": "RMS error, whole run [deg]",
+    "max_error_after_1s_deg": "max abs error after 1 s [deg]",
+    "command_increment_rms_V": "command increment RMS after 1 s [V]",
+    "command_reversal_fraction": "command reversals after 1 s [fraction of steps]",
+    "torque_increment_rms_Nm": "torque increment RMS after 1 s [N m]",
+    "rms_command_V": "RMS command [V]",
+    "peak_command_V": "peak command [V]",
+    "peak_command_after_1s_V": "peak command after 1 s [V]",
+}
 
 
 def find_runs(paths: Iterable[str | Path]) -> list[Path]:
@@ -67,134 +69,28 @@ def label_runs(folders: Sequence[Path], runs: Sequence[RunResult]) -> list[str]:
     return [n if names.count(n) == 1 else f"{n} ({f.name})" for n, f in zip(names, folders)]
 
 
-def _colors(runs: Sequence[RunResult]) -> list[str]:
-    out, spare = [], iter(PALETTE * 10)
-    seen: set[str] = set()
-    for r in runs:
-        c = COLORS.get(r.controller)
-        out.append(next(spare) if c is None or r.controller in seen else c)
-        seen.add(r.controller)
-    return out
+def _num(value: float, digits: int = 3) -> str:
+    return "n/a" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
 
 
-def _figure(title: str, ylabel: str):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True, constrained_layout=True)
-    fig.suptitle(title)
-    for j, ax in enumerate(axes):
-        ax.set_ylabel(f"joint {j + 1} {ylabel}")
-        ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("time [s]")
-    return fig, axes
-
-
-def _save(fig, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    for ax in fig.axes:
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7, loc="upper right", ncol=2)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
-
-
-def plot_joint_responses(runs, labels, colors, path: Path) -> Path:
-    fig, axes = _figure(FIGURES["joint_responses"], "[deg]")
-    for j, ax in enumerate(axes):
-        ax.plot(runs[0].time, runs[0].reference[:, j] * RAD2DEG, "k--", lw=1.2, label="reference")
-        for r, lab, c in zip(runs, labels, colors):
-            ax.plot(r.time, r.position[:, j] * RAD2DEG, color=c, lw=1.0, label=lab)
-    return _save(fig, path)
-
-
-def plot_joint_errors(runs, labels, colors, path: Path) -> Path:
-    fig, axes = _figure(FIGURES["joint_errors"], "error [deg]")
-    for j, ax in enumerate(axes):
-        for r, lab, c in zip(runs, labels, colors):
-            ax.plot(r.time, r.error[:, j] * RAD2DEG, color=c, lw=1.0, label=lab)
-    return _save(fig, path)
-
-
-def dwarfing_runs(runs, factor: float = 10.0) -> list[int]:
-    """Indices of runs whose worst-joint RMS error is over ``factor`` times the best run's (e.g. PID)."""
-    worst = [max(r.metrics()["rms_error_deg"]) if len(r.time) else np.inf for r in runs]
-    best = min(worst)
-    return [i for i, w in enumerate(worst) if best > 0 and w > factor * best]
-
-
-def plot_joint_errors_zoom(runs, labels, colors, path: Path) -> Path | None:
-    """The error figure again without the runs that dwarf the others; None when none do."""
-    drop = set(dwarfing_runs(runs))
-    if not drop or len(drop) == len(runs):
-        return None
-    keep = [i for i in range(len(runs)) if i not in drop]
-    fig, axes = _figure(FIGURES["joint_errors_zoom"], "error [deg]")
-    for j, ax in enumerate(axes):
-        for i in keep:
-            ax.plot(runs[i].time, runs[i].error[:, j] * RAD2DEG, color=colors[i], lw=1.0, label=labels[i])
-    return _save(fig, path)
-
-
-def _desired(r: RunResult) -> np.ndarray | None:
-    d = r.signals.get(DESIRED_TORQUE)
-    return d if d is not None and np.shape(d) == np.shape(r.torque) else None
-
-
-def plot_torque_responses(runs, labels, colors, path: Path) -> Path:
-    fig, axes = _figure(FIGURES["torque_responses"], "torque [N m]")
-    for j, ax in enumerate(axes):
-        for r, lab, c in zip(runs, labels, colors):
-            d = _desired(r)
-            if d is not None:
-                ax.plot(r.time, d[:, j], color=c, lw=1.0, ls="--", label=f"{lab} desired")
-            ax.plot(r.time, r.torque[:, j], color=c, lw=1.0, label=f"{lab} actual")
-    return _save(fig, path)
-
-
-def plot_torque_errors(runs, labels, colors, path: Path) -> Path | None:
-    have = [(r, lab, c) for r, lab, c in zip(runs, labels, colors) if _desired(r) is not None]
-    if not have:
-        return None
-    fig, axes = _figure(FIGURES["torque_errors"], "desired - actual [N m]")
-    for j, ax in enumerate(axes):
-        for r, lab, c in have:
-            ax.plot(r.time, _desired(r)[:, j] - r.torque[:, j], color=c, lw=1.0, label=lab)
-    return _save(fig, path)
-
-
-def plot_control_signals(runs, labels, colors, path: Path) -> Path:
-    fig, axes = _figure(FIGURES["control_signals"], "command [V]")
-    for j, ax in enumerate(axes):
-        for r, lab, c in zip(runs, labels, colors):
-            ax.plot(r.time, r.command[:, j], color=c, lw=1.0, label=lab)
-    return _save(fig, path)
-
-
-PLOTS = {
-    "joint_responses": plot_joint_responses,
-    "joint_errors": plot_joint_errors,
-    "joint_errors_zoom": plot_joint_errors_zoom,
-    "torque_responses": plot_torque_responses,
-    "torque_errors": plot_torque_errors,
-    "control_signals": plot_control_signals,
-}
+def headline_table(labels: Sequence[str], runs: Sequence[RunResult]) -> str:
+    """Markdown: the RMS error after the first second per joint (deg), one line per run."""
+    lines = ["| run | status | joint 1 | joint 2 | joint 3 |", "|---|---|---:|---:|---:|"]
+    for lab, r in zip(labels, runs):
+        v = r.metrics()["rms_error_after_1s_deg"]
+        lines.append(f"| {display_name(lab)} | {r.status} | " + " | ".join(_num(x) for x in v) + " |")
+    return "\n".join(lines)
 
 
 def metrics_table(labels: Sequence[str], runs: Sequence[RunResult]) -> str:
-    """Markdown table of the per-joint metrics (degrees, volts)."""
-    lines = ["| run | status | joint | RMS error [deg] | max abs error after 1 s [deg] | RMS command [V] | peak command [V] |",
-             "|---|---|---:|---:|---:|---:|---:|"]
+    """Markdown table of every per-joint metric, in :data:`~hydromj.metrics.JOINT_METRICS` order."""
+    head = [METRIC_LABELS.get(k, k) for k in JOINT_METRICS]
+    lines = ["| run | joint | " + " | ".join(head) + " |", "|---|---:|" + "---:|" * len(head)]
     for lab, r in zip(labels, runs):
         m = r.metrics()
         for j in range(3):
-            lines.append(f"| {lab if j == 0 else ''} | {r.status if j == 0 else ''} | {j + 1} "
-                         f"| {m['rms_error_deg'][j]:.4f} | {m['max_error_after_1s_deg'][j]:.4f} "
-                         f"| {m['rms_command_V'][j]:.3f} | {m['peak_command_V'][j]:.3f} |")
+            cells = " | ".join(_num(m[k][j], 4) for k in JOINT_METRICS)
+            lines.append(f"| {display_name(lab) if j == 0 else ''} | {j + 1} | {cells} |")
     return "\n".join(lines)
 
 
@@ -207,29 +103,86 @@ def _payload_text(r: RunResult) -> str:
     return ", ".join(f"{n:g} N from {t:g} s" for t, n in sched)
 
 
-def build_report(paths: Iterable[str | Path], out: str | Path | None = None) -> Path:
+def _per_joint(values: Sequence[float], unit: str) -> str:
+    return "/".join(_num(v) for v in values) + f" {unit}"
+
+
+def describe_figure(key: str, runs: Sequence[RunResult], labels: Sequence[str]) -> str:
+    """One sentence saying what figure ``key`` shows for these runs (with their own numbers)."""
+    names = ", ".join(display_name(lab) for lab in labels)
+    if key == "joint_responses":
+        return f"Reference (black, dashed) and measured joint angles of {names}, one row per joint."
+    if key == "joint_errors":
+        peaks = [(float(np.max(np.abs(r.error[:, j]))) * RAD2DEG, lab, j) for r, lab in zip(runs, labels)
+                 for j in range(3) if len(r.time)]
+        top, lab, j = max(peaks)
+        return (f"Tracking error q - q_d over the whole run, start-up included: the largest, {_num(top)} deg "
+                f"({display_name(lab)}, joint {j + 1}), sets the scale.")
+    if key == "joint_errors_after_1s":
+        drop = set(dwarfing_runs(runs))
+        keep = [i for i in range(len(runs)) if i not in drop] or list(range(len(runs)))
+        late = [float(np.max(np.abs(runs[i].error[runs[i].time >= TRANSIENT_S]))) * RAD2DEG for i in keep]
+        unit, _ = error_unit(max(late))
+        rms = "; ".join(f"{display_name(labels[i])} "
+                        f"{_per_joint(runs[i].metrics()['rms_error_after_1s_deg'], 'deg')}" for i in keep)
+        left = (f"; {', '.join(display_name(labels[i]) for i in sorted(drop))} left out (over 10 times the "
+                "best run's error)") if drop - set(keep) else ""
+        return (f"The error after the first {TRANSIENT_S:g} s, each joint on its own scale in {unit}, so the "
+                f"steady tracking can be compared (RMS, joints 1/2/3: {rms}){left}.")
+    if key == "torque_responses":
+        have = [display_name(lab) for r, lab in zip(runs, labels) if desired_torque(r) is not None]
+        if not have:
+            return f"Actual joint torques (from the chamber pressures), one panel per controller ({names})."
+        return (f"Desired torque of the virtual control (dashed) against the actual torque from the chamber "
+                f"pressures, one panel per controller ({names}; desired torque logged by {', '.join(have)}).")
+    if key == "torque_errors":
+        parts = []
+        for r, lab in zip(runs, labels):
+            d = desired_torque(r)
+            if d is not None:
+                e = d - r.torque
+                parts.append(f"{display_name(lab)} {_per_joint(np.sqrt(np.mean(e**2, axis=0)), 'N m')}")
+        return f"Desired minus actual torque, one panel per controller (RMS, joints 1/2/3: {'; '.join(parts)})."
+    if key == "control_signals":
+        parts = [f"{display_name(lab)} {_per_joint(r.metrics()['command_increment_rms_V'], 'V')}"
+                 for r, lab in zip(runs, labels)]
+        return (f"Valve commands, one panel per controller; their step-to-step increment RMS after "
+                f"{TRANSIENT_S:g} s (chatter), joints 1/2/3: {'; '.join(parts)}.")
+    return FIGURES.get(key, key)
+
+
+def build_report(paths: Iterable[str | Path], out: str | Path | None = None, *, fmt: str = "png",
+                 dpi: float = DEFAULT_DPI) -> Path:
     """Draw the figures and write ``report.md`` for the runs at or under ``paths``; returns report.md's path.
 
-    ``out`` defaults to the first path given.
+    ``out`` defaults to the first path given; ``fmt`` is png, pdf or svg; ``dpi`` applies to png.
     """
+    if fmt not in FORMATS:
+        raise ValueError(f"figure format must be one of {', '.join(FORMATS)}, got '{fmt}'")
+    if not (dpi > 0 and math.isfinite(dpi)):
+        raise ValueError(f"dpi must be a positive number, got {dpi}")
     paths = [Path(p) for p in paths]
     if not paths:
         raise ValueError("no run folder given")
     folders = find_runs(paths)
     if not folders:
         raise FileNotFoundError(f"no run folder (holding {METRICS_FILE}) under {', '.join(map(str, paths))}")
-    runs = [RunResult.load(f) for f in folders]
+    loaded = [RunResult.load(f) for f in folders]
+    order = sorted(range(len(loaded)), key=lambda i: order_key(loaded[i].controller))  # stable: others as found
+    folders, runs = [folders[i] for i in order], [loaded[i] for i in order]
     out = Path(out) if out is not None else paths[0]
     out.mkdir(parents=True, exist_ok=True)
-    labels, colors = label_runs(folders, runs), _colors(runs)
+    labels, colors = label_runs(folders, runs), colors_for([r.controller for r in runs])
     drawn: dict[str, Path] = {}
+    titles: dict[str, str] = {}
     for key, plot in PLOTS.items():
-        p = plot(runs, labels, colors, out / f"{key}.png")
-        if p is not None:
-            drawn[key] = p
+        fig = plot(runs, labels, colors)
+        if fig is not None:
+            titles[key] = figure_title(key, runs).replace("\n", ", ")
+            drawn[key] = save_figure(fig, out / f"{key}.{fmt}", dpi)
 
     doc = ["# Tracking report", ""]
-    scen = sorted({r.scenario for r in runs})
+    scen = list(dict.fromkeys(r.scenario for r in runs))
     doc.append(f"Scenario{'s' if len(scen) > 1 else ''}: {', '.join(scen)}. Built from saved runs "
                "(series.npz, metrics.json); angles in degrees, errors are q - q_d.")
     doc += ["", "## Runs", "", "| run | controller | scenario | duration [s] | control period [ms] | payload | folder |",
@@ -237,14 +190,21 @@ def build_report(paths: Iterable[str | Path], out: str | Path | None = None) -> 
     for lab, r, f in zip(labels, runs, folders):
         dt = r.meta.get("ctrl_dt") if r.meta else None
         rel = _relative(f, out)
-        doc.append(f"| {lab} | {r.controller} | {r.scenario} | {r.metrics()['duration_s']:g} "
+        doc.append(f"| {display_name(lab)} | {r.controller} | {r.scenario} | {r.metrics()['duration_s']:g} "
                    f"| {dt * 1e3 if dt else float('nan'):g} | {_payload_text(r)} | `{rel}` |")
-    diverged = [(lab, r) for lab, r in zip(labels, runs) if r.status != "ok"]
-    if diverged:
-        doc += [""] + [f"- **{lab} diverged**: {r.message}" for lab, r in diverged]
-    doc += ["", "## Metrics", "", metrics_table(labels, runs), "", "## Figures", ""]
+    failed = [(lab, r) for lab, r in zip(labels, runs) if r.status != "ok"]
+    if failed:
+        doc += [""] + [f"- **{display_name(lab)}: {r.status}**: {r.message}" for lab, r in failed]
+    doc += ["", f"## Tracking after the first {TRANSIENT_S:g} s", "",
+            f"RMS error q - q_d after the first {TRANSIENT_S:g} s [deg]. The first second is left out because a "
+            "run starts at rest while the reference already moves: that start-up transient dominates any "
+            "whole-run figure (the whole-run RMS is in the next table).", "", headline_table(labels, runs),
+            "", "## All metrics", "",
+            "Per joint, in the order of the command line's table; \"after 1 s\" figures leave out the start-up "
+            "transient, n/a where a run is shorter.", "", metrics_table(labels, runs), "", "## Figures", ""]
     for key, p in drawn.items():
-        doc += [f"### {FIGURES[key]}", "", f"![{FIGURES[key]}]({_relative(p, out)})", ""]
+        doc += [f"### {titles[key]}", "", describe_figure(key, runs, labels), "",
+                f"![{FIGURES[key]}]({_relative(p, out)})", ""]
     if "torque_errors" not in drawn:
         doc += [f"No run logs `{DESIRED_TORQUE}`, so there is no torque-error figure "
                 "and the torque figure shows actual torques only.", ""]
@@ -260,6 +220,12 @@ def _relative(path: Path, base: Path) -> str:
         return str(Path(path).resolve())
 
 
+def _positive_dpi(text: str) -> float:
+    from .cli import positive_float
+
+    return positive_float(text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     import argparse
 
@@ -268,14 +234,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR",
                    help="run folders, or folders above them (searched for metrics.json)")
     p.add_argument("--out", metavar="DIR", help="where the figures and report.md go (default: the first RUN_DIR)")
+    p.add_argument("--format", choices=FORMATS, default="png", help="figure file format (default: png)")
+    p.add_argument("--dpi", type=_positive_dpi, default=DEFAULT_DPI,
+                   help=f"resolution of png figures (default: {DEFAULT_DPI})")
     args = p.parse_args(argv)
     try:
-        report = build_report(args.run_dirs, args.out)
+        report = build_report(args.run_dirs, args.out, fmt=args.format, dpi=args.dpi)
     except (FileNotFoundError, ValueError, KeyError, OSError) as exc:
         print(f"report.py: error: {exc}", file=sys.stderr)
         return 2
     print(f"wrote {report}")
     return 0
-
-
-__all__ = ["build_report", "find_runs", "metrics_table", "main", "FIGURES"]
