@@ -1,4 +1,4 @@
-"""The report builds from saved runs alone: figures like the paper's Figs. 4-8 and report.md."""
+"""The report builds from saved runs alone: figures in the paper's manner and report.md, in the CLI's order."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from hydromj import report
+from hydromj import figures, report, style
 from hydromj.scenarios import get_scenario
 from hydromj.simulator import RunResult
 
@@ -61,17 +61,54 @@ def test_report_from_saved_runs_alone(saved, tmp_path, monkeypatch):
     assert md == out / "report.md"
     text = md.read_text()
     for key in report.FIGURES:
-        if key == "joint_errors_zoom":  # drawn only when one run dwarfs the others (tested below)
-            continue
         png = out / f"{key}.png"
         assert png.is_file() and png.stat().st_size > 5000, key
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"({key}.png)" in text
-    # the metrics table carries every run's numbers (degrees)
+    # the headline table: RMS after 1 s per joint, and every metric in JOINT_METRICS order
+    from hydromj.metrics import JOINT_METRICS
+
     for name, r in runs.items():
         m = r.metrics()
-        assert f"| {name} | ok | 1 | {m['rms_error_deg'][0]:.4f} |" in text
-    assert "| bsmc |" in text
+        assert f"| {name.upper()} | ok | " + " | ".join(f"{v:.3g}" for v in m["rms_error_after_1s_deg"]) + " |" in text
+        assert f"| {name.upper()} | 1 | " + " | ".join(f"{m[k][0]:.4g}" for k in JOINT_METRICS) + " |" in text
+    heads = [report.METRIC_LABELS[k] for k in JOINT_METRICS]
+    assert all(text.index(a) < text.index(b) for a, b in zip(heads, heads[1:]))
+    assert "start-up transient" in text and text.index("after the first 1 s") < text.index("## All metrics")
+    assert "| BSMC |" in text
+    # one sentence per figure, between its heading and its image
+    for key in report.FIGURES:
+        block = text.split(f"({key}.png)")[0].rsplit("### ", 1)[1]
+        sentence = block.split("\n\n")[1]
+        assert sentence.endswith(".") and sentence.count(". ") == 0 and len(sentence) > 30, (key, sentence)
+
+
+def test_runs_in_the_clis_order_whatever_the_folders(tmp_path):
+    """Folders sort absmc, bsmc, pid; the report lists and draws pid, bsmc, absmc (hydromj.style)."""
+    for name, lag in (("absmc", 0.02), ("bsmc", 0.03), ("pid", 0.3)):
+        synthetic(name, lag, name != "pid").save(tmp_path / "all" / name)
+    text = report.build_report([tmp_path / "all"], tmp_path / "out").read_text()
+    runs_table = text.split("## Runs")[1].split("##")[0]
+    order = [ln.split("|")[1].strip() for ln in runs_table.splitlines() if ln.startswith("| ") and "controller" not in ln]
+    assert order == ["PID", "BSMC", "ABSMC"]
+    headline = text.split("## Tracking after")[1].split("##")[0]
+    assert [ln.split("|")[1].strip() for ln in headline.splitlines() if ln.startswith("| ") and "status" not in ln] \
+        == ["PID", "BSMC", "ABSMC"]
+
+
+def test_formats_and_dpi_from_the_command_line(saved, tmp_path):
+    all_dir, _, _ = saved
+    assert report.main([str(all_dir), "--out", str(tmp_path / "svg"), "--format", "svg"]) == 0
+    assert (tmp_path / "svg" / "joint_errors.svg").read_bytes()[:5] == b"<?xml"
+    assert "(joint_errors.svg)" in (tmp_path / "svg" / "report.md").read_text()
+    assert report.main([str(all_dir), "--out", str(tmp_path / "pdf"), "--format", "pdf", "--dpi", "72"]) == 0
+    assert (tmp_path / "pdf" / "control_signals.pdf").read_bytes()[:4] == b"%PDF"
+    import matplotlib.image as mpimg
+
+    report.main([str(all_dir), "--out", str(tmp_path / "lo"), "--dpi", "40"])
+    report.main([str(all_dir), "--out", str(tmp_path / "hi"), "--dpi", "80"])
+    lo, hi = (mpimg.imread(tmp_path / d / "joint_errors.png").shape for d in ("lo", "hi"))
+    assert hi[0] == pytest.approx(2 * lo[0], abs=2)
 
 
 def test_without_desired_torque_there_is_no_torque_error_figure(saved, tmp_path):
@@ -104,12 +141,14 @@ def test_run_py_outputs_after_the_run(tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
-def test_zoomed_error_figure_leaves_out_the_runs_that_dwarf_the_others(tmp_path):
+def test_after_1s_figure_leaves_out_the_runs_that_dwarf_the_others(tmp_path):
     runs = [synthetic("pid", 0.5, False), synthetic("bsmc", 0.01, True), synthetic("absmc", 0.012, True)]
     assert report.dwarfing_runs(runs) == [0]  # the PID-like run is 50 times the best
-    path = report.plot_joint_errors_zoom(runs, ["pid", "bsmc", "absmc"], ["b", "g", "r"], tmp_path / "z.png")
-    assert path is not None and path.is_file() and path.stat().st_size > 5000
-    # comparable runs only: nothing to zoom
+    fig = figures.plot_joint_errors_after_1s(runs, ["pid", "bsmc", "absmc"], style.colors_for(["pid", "bsmc", "absmc"]))
+    assert [ln.get_label() for ln in fig.axes[0].get_lines()] == ["BSMC", "ABSMC"]
+    figures._pyplot().close(fig)
+    # comparable runs only: every run is drawn
     assert report.dwarfing_runs(runs[1:]) == []
-    assert report.plot_joint_errors_zoom(runs[1:], ["bsmc", "absmc"], ["g", "r"], tmp_path / "y.png") is None
-    assert not (tmp_path / "y.png").exists()
+    fig = figures.plot_joint_errors_after_1s(runs[1:], ["bsmc", "absmc"], ["g", "r"])
+    assert len(fig.axes[0].get_lines()) == 2
+    figures._pyplot().close(fig)

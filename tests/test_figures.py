@@ -1,0 +1,175 @@
+"""Figures in the paper's manner: rendered and checked through their artists (order, colours, scales, titles,
+labels that never overlap)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from hydromj import figures, style
+from hydromj.scenarios import get_scenario
+from hydromj.simulator import RAD2DEG, RunResult
+
+
+def synthetic(controller: str, steady_deg: float, scenario: str = "sim", payload: float = 20.0,
+              duration: float = 2.0, spike_deg: float = 5.0) -> RunResult:
+    """A run whose error is a start-up spike decaying within 0.3 s, then a steady ripple of ``steady_deg``."""
+    ref = get_scenario(scenario).reference
+    t = np.arange(int(round(duration / 0.01)) + 1) * 0.01
+    q_d = np.array([ref(x).position for x in t])
+    err_deg = spike_deg * np.exp(-t / 0.05)[:, None] + steady_deg * np.sin(2 * np.pi * t)[:, None] * [1, 2, 3]
+    q = q_d + err_deg / RAD2DEG
+    tau = np.sin(t)[:, None] * np.array([10.0, 20.0, 5.0])
+    z = np.zeros_like(q)
+    signals = {"torque_desired": tau * 1.1} if controller != "pid" else {}
+    return RunResult(controller, scenario, time=t, reference=q_d, reference_velocity=z, position=q, velocity=z,
+                     head_pressure=z + 5e6, rod_pressure=z + 4e6, actuator_force=tau, torque=tau,
+                     command=np.cos(t)[:, None] * np.array([1.0, 2.0, 3.0]), payload=np.full(len(t), payload),
+                     signals=signals, meta={"ctrl_dt": 0.01})
+
+
+@pytest.fixture(scope="module")
+def trio():
+    runs = [synthetic("pid", 2.0), synthetic("bsmc", 0.004), synthetic("absmc", 0.002)]
+    names = [r.controller for r in runs]
+    return runs, names, style.colors_for(names)
+
+
+def _texts(fig):
+    """Every text a drawn figure shows (titles, axis labels, tick labels in view, legends) with its extent."""
+    renderer = fig.canvas.get_renderer()
+    texts = [fig._suptitle] if fig._suptitle is not None else []
+    for leg in fig.legends:
+        texts += leg.get_texts()
+    for ax in fig.axes:
+        texts += [ax.title, ax._left_title, ax._right_title, ax.xaxis.label, ax.yaxis.label,
+                  ax.xaxis.get_offset_text(), ax.yaxis.get_offset_text()]
+        for axis, k in ((ax.xaxis, 0), (ax.yaxis, 1)):
+            lo, hi = sorted(axis.get_view_interval())
+            span = hi - lo
+            texts += [t for t in axis.get_ticklabels() if lo - 1e-9 * span <= t.get_position()[k] <= hi + 1e-9 * span]
+        if ax.get_legend() is not None:
+            texts += ax.get_legend().get_texts()
+    out = []
+    for t in texts:
+        if t.get_visible() and t.get_text().strip():
+            bb = t.get_window_extent(renderer)
+            if bb.width > 0 and bb.height > 0:
+                out.append((t.get_text(), bb))
+    return out
+
+
+def assert_no_overlapping_labels(fig):
+    fig.canvas.draw()
+    texts = _texts(fig)
+    assert len(texts) > 10
+    width, height = fig.canvas.get_width_height()
+    for text, bb in texts:
+        assert bb.x0 >= -1 and bb.y0 >= -1 and bb.x1 <= width + 1 and bb.y1 <= height + 1, f"'{text}' cut off"
+    for (ta, a), (tb, b) in itertools.combinations(texts, 2):
+        assert not a.overlaps(b), f"'{ta}' overlaps '{tb}'"
+
+
+def test_the_overlap_check_sees_colliding_labels():
+    plt = figures._pyplot()
+    fig, axes = plt.subplots(3, 3, figsize=(4, 3))  # no layout engine: long labels run into the neighbours
+    for ax in axes.flat:
+        ax.set_ylabel("a long label that needs room [N m]")
+        ax.set_title("a title as long as the panel is wide, or longer")
+    with pytest.raises(AssertionError, match="overlaps|cut off"):
+        assert_no_overlapping_labels(fig)
+    plt.close(fig)
+
+
+@pytest.mark.parametrize("key", list(figures.PLOTS))
+def test_no_label_overlaps_any_other(trio, key):
+    runs, names, colors = trio
+    fig = figures.PLOTS[key](runs, names, colors)
+    assert fig is not None
+    assert_no_overlapping_labels(fig)
+    figures._pyplot().close(fig)
+
+
+def test_overlaid_lines_in_the_fixed_order_and_colours(trio):
+    runs, names, colors = trio
+    fig = figures.plot_joint_errors(runs, names, colors)
+    for ax in fig.axes:
+        lines = ax.get_lines()
+        assert [ln.get_label() for ln in lines] == ["PID", "BSMC", "ABSMC"]  # ABSMC drawn last, on top
+        got = [ln.get_color() for ln in lines]
+        assert got == [style.CONTROLLER_COLORS[n] for n in names] and len(set(got)) == 3
+        widths = [ln.get_linewidth() for ln in lines]
+        assert widths == sorted(widths, reverse=True)  # the ones beneath are wider, so they show around the top
+    figures._pyplot().close(fig)
+
+
+def test_one_panel_per_controller_like_the_papers_subfigures(trio):
+    runs, names, colors = trio
+    fig = figures.plot_control_signals(runs, names, colors)
+    titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+    assert titles == ["(a) PID", "(b) BSMC", "(c) ABSMC"]
+    assert len(fig.axes) == 9
+    # each panel holds only its controller's curve, in its colour
+    for c, name in enumerate(names):
+        for j in range(3):
+            ax = fig.axes[3 * j + c]
+            (line,) = ax.get_lines()
+            assert line.get_color() == style.CONTROLLER_COLORS[name]
+            np.testing.assert_array_equal(line.get_ydata(), runs[c].command[:, j])
+    figures._pyplot().close(fig)
+    # torque errors: only the controllers that log a desired torque
+    fig = figures.plot_torque_errors(runs, names, colors)
+    assert [ax.get_title() for ax in fig.axes if ax.get_title()] == ["(a) BSMC", "(b) ABSMC"]
+    figures._pyplot().close(fig)
+
+
+def test_errors_after_the_first_second_on_their_own_scale(trio):
+    runs, names, colors = trio
+    whole = figures.plot_joint_errors(runs, names, colors)
+    late = figures.plot_joint_errors_after_1s(runs, names, colors)
+    assert "left out" in late._suptitle.get_text() and "PID (x" in late._suptitle.get_text()
+    for j in range(3):
+        ax = late.axes[j]
+        assert ax.get_ylabel().endswith("[m°]")  # 0.002-0.012 deg: millidegrees
+        labels = [ln.get_label() for ln in ax.get_lines()]
+        assert labels == ["BSMC", "ABSMC"]  # PID dwarfs them and is left out
+        assert min(ln.get_xdata().min() for ln in ax.get_lines()) >= 1.0
+        lo, hi = ax.get_ylim()
+        steady = 0.004 * (j + 1) * 1e3  # BSMC's ripple amplitude in m°
+        assert hi - lo < 4 * steady  # the scale is the steady error's, not the 5 deg start-up spike's
+        wlo, whi = whole.axes[j].get_ylim()
+        assert (whi - wlo) > 100 * (hi - lo) / 1e3
+    figures._pyplot().close(whole)
+    figures._pyplot().close(late)
+    short = [synthetic("bsmc", 0.01, duration=0.8)]
+    assert figures.plot_joint_errors_after_1s(short, ["bsmc"], ["k"]) is None
+
+
+@pytest.mark.parametrize("scenario,payload,key,number", [
+    ("sim", 20.0, "torque_errors", "Fig. 7"), ("sim", 20.0, "joint_responses", "Fig. 4"),
+    ("exp", 0.0, "joint_errors", "Fig. 11"), ("exp", 20.0, "joint_errors", "Fig. 13"),
+    ("exp", 0.0, "control_signals", "Fig. 12"), ("exp", 20.0, "control_signals", "Fig. 14"),
+    ("exp", 0.0, "joint_responses", "Fig. 10")])
+def test_titles_name_the_papers_figure_for_the_scenario(scenario, payload, key, number):
+    title = figures.figure_title(key, [synthetic("bsmc", 0.01, scenario=scenario, payload=payload)])
+    assert number in title and ("Section 4.1" if scenario == "sim" else "Section 4.2") in title
+    exp_torque = figures.figure_title("torque_responses", [synthetic("bsmc", 0.01, scenario="exp")])
+    assert "not in the paper's Section 4.2" in exp_torque
+
+
+def test_formats_and_resolution(trio, tmp_path):
+    runs, names, colors = trio
+    sizes = {}
+    for fmt, magic in (("png", b"\x89PNG"), ("pdf", b"%PDF"), ("svg", b"<?xml")):
+        p = figures.save_figure(figures.plot_joint_responses(runs, names, colors), tmp_path / f"f.{fmt}", dpi=50)
+        assert p.read_bytes()[:len(magic)] == magic
+    import matplotlib.image as mpimg
+
+    for dpi in (50, 100):
+        p = figures.save_figure(figures.plot_joint_responses(runs, names, colors), tmp_path / f"d{dpi}.png", dpi)
+        sizes[dpi] = mpimg.imread(p).shape[:2]
+    assert sizes[100][0] == pytest.approx(2 * sizes[50][0], abs=2)
+    with pytest.raises(ValueError, match="format"):
+        figures.save_figure(figures.plot_joint_responses(runs, names, colors), tmp_path / "f.gif")
