@@ -23,6 +23,7 @@ from .params import ConfigError, PlantConfig, load_config, read_toml, read_toml_
 from .plant import DEFAULT_MODEL, ENGINES, ModelError, Plant
 from .scenarios import SCENARIOS, get_scenario, parse_payload_schedule
 from .simulator import RAD2DEG, ControllerError, RunResult, simulate
+from .style import ordered_names
 from .nominal import NominalModel
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -119,6 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     shown.add_argument("--width", type=positive_int, default=640, help="video width per panel in pixels (default: 640)")
     shown.add_argument("--height", type=positive_int, default=480, help="video height in pixels (default: 480)")
     shown.add_argument("--fps", type=positive_float, default=30.0, help="video frame rate (default: 30)")
+    shown.add_argument("--shadows", action="store_true", help="video with shadows and reflections (slower)")
     shown.add_argument("--report", action="store_true",
                        help="write figures like the paper's Figs. 4-8 and report.md into the run folder")
     return p
@@ -185,7 +187,7 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
         schedule = config.payload.schedule or ((0.0, config.payload.newtons),)
         payload_label = f"{schedule[0][1]:g}N" if len(schedule) == 1 else "custom"
     ctrl = args.ctrl
-    names = list(PAPER_CONTROLLERS) if ctrl == "all" else [canonical_name(ctrl)]
+    names = ordered_names(PAPER_CONTROLLERS) if ctrl == "all" else [canonical_name(ctrl)]
     gains: dict[str, dict] = {}
     nominal = NominalModel.from_config(config)
     for table_name, table in controller_tables.items():  # every table is checked, used or not
@@ -352,7 +354,8 @@ def publish(args: argparse.Namespace, plan: RunPlan, results: dict[str, RunResul
         update, close = _progress_bar("video", args.quiet, unit="frame")
         try:
             path = render_video(results, plan.out / "run.mp4", camera=args.camera, width=args.width,
-                                height=args.height, fps=args.fps, model_path=plan.model, progress=update)
+                                height=args.height, fps=args.fps, model_path=plan.model, progress=update,
+                                shadows=args.shadows)
             close()
             print(f"video: {path}")
         except (RuntimeError, ValueError, OSError) as exc:
