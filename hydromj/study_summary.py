@@ -15,8 +15,9 @@ from typing import Any
 import numpy as np
 
 from .study_spec import Study
+from .style import colors_for, display_name, order_key, ordered_names
 
-__all__ = ["summary_markdown", "plot_summary", "worst_joint_rms", "SUMMARY_PNG", "SUMMARY_MD"]
+__all__ = ["summary_markdown", "plot_summary", "summary_figure", "worst_joint_rms", "spans_decades", "SUMMARY_PNG", "SUMMARY_MD"]
 
 SUMMARY_PNG = "summary.png"
 SUMMARY_MD = "summary.md"
@@ -49,7 +50,7 @@ def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
     keys = list(study.grid)
     if len(keys) == 2 and not study.montecarlo:
         k1, k2 = keys
-        for ctrl in study.controllers:
+        for ctrl in ordered_names(study.controllers):
             sub = [r for r in rows if r["controller"] == ctrl]
             table = {(_fmt(r.get(k1)), _fmt(r.get(k2))): cell(r) for r in sub}
             lines.append(f"**{ctrl}** ({k1} down, {k2} across)")
@@ -62,6 +63,7 @@ def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
             lines.append("")
         return "\n".join(lines)
     varied = study.varied_keys
+    rows = sorted(rows, key=lambda r: order_key(r["controller"]))  # stable: plan order within a controller
     head = ["controller"] + varied + ["status", "RMS err >1s j1", "j2", "j3"]
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "---|" * len(head))
@@ -76,12 +78,34 @@ def _as_col(value: Any) -> Any:
     return value if isinstance(value, (int, float, str, bool)) else json.dumps(value)
 
 
+def spans_decades(values, decades: float = 1.0) -> bool:
+    """Whether the positive finite ``values`` span at least ``decades`` powers of ten (then a log axis
+    shows them all; a linear one flattens the small ones to zero)."""
+    v = np.asarray([x for x in values if isinstance(x, (int, float)) and np.isfinite(x) and x > 0], float)
+    return len(v) >= 2 and float(np.log10(v.max() / v.min())) >= decades
+
+
 def plot_summary(study: Study, rows: list[dict[str, Any]], path: Path) -> Path:
+    """Draw :func:`summary_figure` into ``path`` (PNG, written atomically)."""
+    import matplotlib.pyplot as plt
+
+    fig = summary_figure(study, rows)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def summary_figure(study: Study, rows: list[dict[str, Any]]):
     """RMS error per joint against each varied numeric key, one line per controller (PNG).
 
     A grid key's line is the mean over the other keys' values and the dashed
     line the worst case; Monte Carlo keys are scatter plots. Failed runs are
-    left out of the lines and counted in the legend.
+    left out of the lines and counted in the legend. Controllers come in
+    :mod:`hydromj.style`'s order and colours; a joint's axis is logarithmic
+    where its values span a decade or more (PID against the sliding-mode
+    controllers, typically).
     """
     import matplotlib
 
@@ -94,12 +118,13 @@ def plot_summary(study: Study, rows: list[dict[str, Any]], path: Path) -> Path:
                and any(r.get(k) is not None for r in rows)]
     ncol = max(1, len(numeric))
     fig, axes = plt.subplots(3, ncol, figsize=(4.2 * ncol, 8), squeeze=False, sharey="row")
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for ci, ctrl in enumerate(study.controllers):
+    controllers = ordered_names(study.controllers)
+    colors = colors_for(controllers)
+    for ci, ctrl in enumerate(controllers):
         sub = [r for r in rows if r["controller"] == ctrl]
         bad = sum(r["status"] != "ok" for r in sub)
-        label = ctrl + (f" ({bad} failed)" if bad else "")
-        color = colors[ci % len(colors)]
+        label = display_name(ctrl) + (f" ({bad} failed)" if bad else "")
+        color = colors[ci]
         ok = [r for r in sub if r["status"] == "ok"]
         for col in range(ncol):
             for j in range(3):
@@ -124,15 +149,14 @@ def plot_summary(study: Study, rows: list[dict[str, Any]], path: Path) -> Path:
                 if j == 2:
                     ax.set_xlabel(key)
     for j in range(3):
-        axes[j, 0].set_ylabel(f"joint {j + 1} RMS error [deg]")
+        axes[j, 0].set_ylabel(f"joint {j + 1} RMS error after 1 s [deg]")
+        shown = [r[f"rms_error_after_1s_deg_j{j + 1}"] for r in rows if r["status"] == "ok"]
+        if spans_decades(shown):
+            axes[j, 0].set_yscale("log")  # the row shares its y axis
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"{study.name}: {study.scenario}, {study.duration:g} s, ctrl_dt {study.base.sim.ctrl_dt:g} s "
                  "(solid: mean over the other keys, dashed: worst)", fontsize=9)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    return fig

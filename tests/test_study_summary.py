@@ -1,0 +1,50 @@
+"""Study summaries: controllers in the fixed order and colours, a log axis where the errors span decades."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hydromj import style
+from hydromj.study_spec import study_from_dict
+from hydromj.study_summary import plot_summary, spans_decades, summary_figure, summary_markdown
+
+
+def _rows(study, rms):
+    rows = []
+    for ctrl in study.controllers:
+        for n in study.grid["payload.newtons"]:
+            row = {"controller": ctrl, "payload.newtons": n, "status": "ok"}
+            for j in (1, 2, 3):
+                row[f"rms_error_after_1s_deg_j{j}"] = rms[ctrl] * j * (1 + n / 100)
+            rows.append(row)
+    return rows
+
+
+def test_log_axis_where_the_errors_span_decades(tmp_path):
+    study = study_from_dict({"controllers": ["absmc", "pid", "bsmc"], "scenario": "exp", "duration": 2.0,
+                             "grid": {"payload.newtons": [0, 20, 40]}})
+    rows = _rows(study, {"pid": 5.0, "bsmc": 0.01, "absmc": 0.004})
+    fig = summary_figure(study, rows)
+    for ax in fig.axes:
+        assert ax.get_yscale() == "log"
+        lines = ax.get_lines()
+        assert [ln.get_color() for ln in lines] == [style.CONTROLLER_COLORS[c] for c in ("pid", "bsmc", "absmc")]
+        lo, hi = ax.get_ylim()
+        smallest = min(np.min(ln.get_ydata()) for ln in lines)
+        assert lo < smallest  # ABSMC's line is on the axis, not flattened at zero
+    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == ["PID", "BSMC", "ABSMC"]
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    # comparable values: a linear axis
+    fig = summary_figure(study, _rows(study, {"pid": 0.02, "bsmc": 0.01, "absmc": 0.015}))
+    assert all(ax.get_yscale() == "linear" for ax in fig.axes)
+    plt.close(fig)
+    assert plot_summary(study, rows, tmp_path / "summary.png").read_bytes()[:4] == b"\x89PNG"
+    md = summary_markdown(study, rows)
+    assert md.index("| pid |") < md.index("| bsmc |") < md.index("| absmc |")
+
+
+def test_spans_decades():
+    assert spans_decades([0.001, 0.5, 2.0]) and not spans_decades([1.0, 5.0])
+    assert not spans_decades([0.0, np.nan, 3.0])  # zeros and NaN are not on a log axis
