@@ -5,7 +5,21 @@ A video is made by *replaying* a run's logged joint positions on a model and an
 ``mj_forward``/``mj_step``, so the process-global hydraulics callback of a
 :class:`~hydromj.plant.Plant` is never triggered and the simulation is never
 touched). The reference pose is drawn as a translucent ghost arm so the
-tracking error shows.
+tracking error shows; the ghost is a slightly larger skin (every geom grown by
+:data:`GHOST_GROWTH`), so where it coincides with the arm it lies just outside
+the arm's surfaces and tints them evenly instead of z-fighting.
+
+The view looks along the named camera (``iso`` by default: the side of the
+arm's plane that shows the joint-3 cylinder) from a distance fitted to the
+space the arm and the reference sweep over the run (:func:`fit_view`). Each
+panel carries :class:`hydromj.video_overlay.Overlay`: the controller (in its
+:mod:`hydromj.style` colour and order), the time, the error per joint in
+m° or degrees, and, where the error is below a pixel, a magnified inset.
+
+Frames are rendered in ``workers`` processes (chunks of consecutive frames,
+each encoded on its own and joined without re-encoding), one llvmpipe thread
+each; a panel whose pose and time did not change since the previous frame
+(a run that stopped early) is not rendered again.
 
 Rendering is off-screen: ``MUJOCO_GL=egl`` by default (Mesa's llvmpipe on a
 CPU-only machine), ``osmesa`` as a fallback. The GL context is made here
@@ -21,6 +35,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # before any GL context is made
 
 import math
 import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -30,13 +47,24 @@ import numpy as np
 from .params import PlantConfig, config_from_dict
 from .nominal import linkage_coordinates
 from .plant import DEFAULT_MODEL, JOINTS, MODELS_DIR, load_model
-from .simulator import RunResult, named_runs
+from .simulator import RAD2DEG, RunResult, named_runs
+from .style import colors_for, display_name, order_key
+from .video_overlay import Overlay, nice_ceiling
+
+__all__ = ["Replay", "ArmRenderer", "View", "render_video", "fit_view", "frame_times", "run_config", "GHOST_RGBA",
+           "GHOST_GROWTH", "pixel_angle_deg"]
 
 #: The arm without floor, light or cameras (what the Rerun recording shows).
 ARM_MODEL = MODELS_DIR / "hydro3dof.xml"
 #: Colour of the reference ("ghost") arm: pale cyan, translucent.
 GHOST_RGBA = (0.55, 0.9, 1.0, 0.3)
+#: The ghost's skin: every geom grown by this fraction plus this many metres (outside the arm's surfaces).
+GHOST_GROWTH = (0.03, 0.002)
 DEFAULT_CAMERA = "iso"
+#: Share of the frame the fitted view leaves around the swept arm (each side).
+FRAME_MARGIN = 0.06
+#: Frames per chunk of parallel rendering (each chunk is encoded on its own).
+CHUNK_FRAMES = 60
 DEFAULT_WIDTH, DEFAULT_HEIGHT, DEFAULT_FPS = 640, 480, 30.0
 GL_BACKENDS = ("egl", "osmesa")
 
@@ -129,11 +157,94 @@ def _gl_context(width: int, height: int):
     raise RuntimeError("no off-screen OpenGL backend works (" + "; ".join(errors) + ")")
 
 
+@dataclass(frozen=True)
+class View:
+    """A free camera: looking at ``lookat`` (m) from ``distance`` (m), ``azimuth`` and ``elevation`` (deg)."""
+
+    lookat: tuple[float, float, float]
+    distance: float
+    azimuth: float
+    elevation: float
+
+    def apply(self, camera: mujoco.MjvCamera) -> None:
+        camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        camera.lookat[:] = self.lookat
+        camera.distance, camera.azimuth, camera.elevation = self.distance, self.azimuth, self.elevation
+
+
+def _camera_forward(model: mujoco.MjModel, camera: str) -> np.ndarray:
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_camlight(model, data)
+    cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+    if cam < 0:
+        raise ValueError(f"unknown camera '{camera}' (choose from: {', '.join(camera_names(model))}, free)")
+    return -data.cam_xmat[cam].reshape(3, 3)[:, 2]  # a MuJoCo camera looks along its -z
+
+
+def swept_points(replay: Replay, poses: Sequence[np.ndarray], most: int = 60) -> np.ndarray:
+    """Corners (k, 3) of the arm's geoms' bounding boxes (not the world's) at up to ``most`` of ``poses``."""
+    m = replay.model
+    geoms = np.flatnonzero(m.geom_bodyid > 0)
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    local = m.geom_aabb[geoms, None, :3] + signs[None] * m.geom_aabb[geoms, None, 3:]  # (g, 8, 3)
+    qs = np.concatenate([np.asarray(p, float) for p in poses])
+    qs = qs[np.linspace(0, len(qs) - 1, min(most, len(qs))).astype(int)] if len(qs) else np.zeros((1, 3))
+    data = mujoco.MjData(m)
+    out = []
+    for q in qs:
+        d = replay.pose(q, data)
+        rot = d.geom_xmat[geoms].reshape(-1, 3, 3)
+        out.append((np.einsum("gij,gkj->gki", rot, local) + d.geom_xpos[geoms, None, :]).reshape(-1, 3))
+    return np.concatenate(out)
+
+
+def fit_view(replay: Replay, camera: str, poses: Sequence[np.ndarray], width: int, height: int,
+             margin: float = FRAME_MARGIN) -> View:
+    """The free view along ``camera``'s direction that just holds the arm at every pose of ``poses``.
+
+    The look-at point centres the swept geoms' projection; the distance is the
+    least at which every corner of every geom's bounding box projects inside
+    the frame less ``margin`` on each side (vertical field of view from the
+    model, horizontal from the aspect ratio).
+    """
+    m = replay.model
+    fwd = _camera_forward(m, camera)
+    fwd = fwd / np.linalg.norm(fwd)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right = right / np.linalg.norm(right) if np.linalg.norm(right) > 1e-9 else np.array([1.0, 0.0, 0.0])
+    up = np.cross(right, fwd)
+    pts = swept_points(replay, poses)
+    basis = np.stack([right, up])
+    flat = pts @ basis.T
+    centre = pts.mean(axis=0)
+    lookat = centre + ((flat.max(axis=0) + flat.min(axis=0)) / 2 - centre @ basis.T) @ basis
+    rel = pts - lookat
+    ty = math.tan(math.radians(m.vis.global_.fovy) / 2) * (1 - 2 * margin)
+    tx = ty * width / height
+    x, y, z = rel @ right, rel @ up, rel @ fwd
+    dist = float(np.max(np.maximum(np.abs(x) / tx, np.abs(y) / ty) - z))
+    azimuth = math.degrees(math.atan2(fwd[1], fwd[0]))
+    elevation = math.degrees(math.asin(float(np.clip(fwd[2], -1, 1))))
+    return View(tuple(float(v) for v in lookat), dist, azimuth, elevation)
+
+
+def pixel_angle_deg(model: mujoco.MjModel, view: View, height: int, lever: float = 0.7) -> float:
+    """The joint rotation (deg) that moves a point ``lever`` metres from the joint by one pixel at the
+    view's distance: errors below it do not show in the pose."""
+    pixel = 2 * view.distance * math.tan(math.radians(model.vis.global_.fovy) / 2) / height
+    return math.degrees(pixel / lever)
+
+
 class ArmRenderer:
-    """Renders the arm at a pose, optionally with a translucent ghost at another pose."""
+    """Renders the arm at a pose, optionally with a translucent ghost (a slightly larger skin) at another.
+
+    ``camera`` is a camera of the model, or ``free`` (MuJoCo's default free
+    camera); ``view`` (a :class:`View`, e.g. from :func:`fit_view`) overrides both.
+    """
 
     def __init__(self, replay: Replay, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
-                 camera: str = DEFAULT_CAMERA, shadows: bool = False):
+                 camera: str = DEFAULT_CAMERA, shadows: bool = False, view: View | None = None):
         m = replay.model
         if width > m.vis.global_.offwidth or height > m.vis.global_.offheight:
             raise ValueError(f"frame {width}x{height} exceeds the model's off-screen buffer "
@@ -141,7 +252,9 @@ class ArmRenderer:
         self.replay, self.width, self.height = replay, int(width), int(height)
         self.ghost_data = mujoco.MjData(m)
         self.camera = mujoco.MjvCamera()
-        if camera == "free":
+        if view is not None:
+            view.apply(self.camera)
+        elif camera == "free":
             self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
             mujoco.mjv_defaultFreeCamera(m, self.camera)
         else:
@@ -160,11 +273,12 @@ class ArmRenderer:
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.context)
         self.viewport = mujoco.MjrRect(0, 0, self.width, self.height)
         self._rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        self._sub = np.empty(self.height * self.width * 3, dtype=np.uint8)
+        self._background: np.ndarray | None = None
 
-    def render(self, q, q_ghost=None, label: str = "", label2: str = "") -> np.ndarray:
-        """One RGB frame (height, width, 3) of the arm at ``q`` and the ghost at ``q_ghost``."""
+    def _update(self, q, q_ghost) -> None:
+        """The scene at ``q``, with the ghost at ``q_ghost`` as a slightly larger translucent skin."""
         m = self.replay.model
-        self._gl.make_current()
         d = self.replay.pose(q)
         mujoco.mjv_updateScene(m, d, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, self.scene)
         if q_ghost is not None:
@@ -172,16 +286,98 @@ class ArmRenderer:
             self.replay.pose(q_ghost, self.ghost_data)
             mujoco.mjv_addGeoms(m, self.ghost_data, self.option, self.pert, mujoco.mjtCatBit.mjCAT_DYNAMIC,
                                 self.scene)
+            grow, margin = GHOST_GROWTH
             for i in range(n0, self.scene.ngeom):
                 g = self.scene.geoms[i]
+                g.size[:] = np.asarray(g.size) * (1.0 + grow) + margin
                 g.rgba[:] = GHOST_RGBA
                 g.matid = -1
+
+    def render(self, q, q_ghost=None, label: str = "", label2: str = "") -> np.ndarray:
+        """One RGB frame (height, width, 3) of the arm at ``q`` and the ghost at ``q_ghost``
+        (``label``/``label2``: an optional text in MuJoCo's own overlay font).
+
+        Without shadows (nothing the arm does changes the rest of the picture)
+        only the rectangle around the arm and the ghost is rendered, through a
+        frustum cut to it, and pasted on the background rendered once.
+        """
+        self._gl.make_current()
+        if label or label2 or not self._background_ok():
+            return self._render_full(q, q_ghost, label, label2)
+        if self._background is None:
+            self._background = self._render_background()
+        self._update(q, q_ghost)
+        rect = self._arm_rect(q, q_ghost)
+        if rect is None:
+            mujoco.mjr_render(self.viewport, self.scene, self.context)
+            mujoco.mjr_readPixels(self._rgb, None, self.viewport, self.context)
+            return self._rgb[::-1].copy()
+        x0, y0, x1, y1 = rect
+        cams = [self.scene.camera[0], self.scene.camera[1]]
+        bottom, top, center = cams[0].frustum_bottom, cams[0].frustum_top, cams[0].frustum_center
+        pix = (top - bottom) / self.height  # one pixel at the near plane
+        left = center - pix * self.width / 2
+        for c in cams:
+            c.frustum_bottom, c.frustum_top = bottom + y0 * pix, bottom + y1 * pix
+            c.frustum_center = left + (x0 + x1) / 2 * pix
+        sub = mujoco.MjrRect(0, 0, x1 - x0, y1 - y0)
+        mujoco.mjr_render(sub, self.scene, self.context)
+        out = self._background.copy()
+        buf = self._sub[: (y1 - y0) * (x1 - x0) * 3].reshape(y1 - y0, x1 - x0, 3)
+        mujoco.mjr_readPixels(buf, None, sub, self.context)
+        out[self.height - y1: self.height - y0, x0:x1] = buf[::-1]
+        return out
+
+    def _render_full(self, q, q_ghost, label: str = "", label2: str = "") -> np.ndarray:
+        self._update(q, q_ghost)
         mujoco.mjr_render(self.viewport, self.scene, self.context)
         if label or label2:
             mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT, self.viewport,
                                label, label2, self.context)
         mujoco.mjr_readPixels(self._rgb, None, self.viewport, self.context)
         return self._rgb[::-1].copy()
+
+    def _background_ok(self) -> bool:
+        """Whether the picture outside the arm is the same in every frame: no shadows or reflections, and
+        the arm's geoms in groups of their own (hidden to render the background)."""
+        m = self.replay.model
+        if self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] or self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION]:
+            return False
+        arm = set(m.geom_group[m.geom_bodyid > 0].tolist())
+        return not arm & set(m.geom_group[m.geom_bodyid == 0].tolist())
+
+    def _render_background(self) -> np.ndarray:
+        m = self.replay.model
+        arm_groups = set(m.geom_group[m.geom_bodyid > 0].tolist())
+        saved = np.array(self.option.geomgroup)
+        for g in arm_groups:
+            self.option.geomgroup[g] = 0
+        try:
+            return self._render_full(np.zeros(len(JOINTS)), None)
+        finally:
+            self.option.geomgroup[:] = saved
+
+    def _arm_rect(self, q, q_ghost, pad: int = 3):
+        """The pixel rectangle (x0, y0, x1, y1; GL's bottom-left origin) holding the arm and the ghost, from
+        their geoms' bounding boxes; None when it is most of the frame anyway."""
+        c0, c1 = self.scene.camera[0], self.scene.camera[1]
+        pos = (np.asarray(c0.pos) + np.asarray(c1.pos)) / 2
+        fwd, up = np.asarray(c0.forward, float), np.asarray(c0.up, float)
+        right = np.cross(fwd, up)
+        poses = [q] if q_ghost is None else [q, q_ghost]
+        pts = swept_points(self.replay, [np.asarray(poses, float)]) - pos
+        depth = pts @ fwd
+        if np.any(depth <= c0.frustum_near):
+            return None
+        near, bottom, top, center = c0.frustum_near, c0.frustum_bottom, c0.frustum_top, c0.frustum_center
+        pix = (top - bottom) / self.height
+        x = ((pts @ right) / depth * near - (center - pix * self.width / 2)) / pix
+        y = ((pts @ up) / depth * near - bottom) / pix
+        x0, x1 = max(0, int(np.floor(x.min())) - pad), min(self.width, int(np.ceil(x.max())) + pad)
+        y0, y1 = max(0, int(np.floor(y.min())) - pad), min(self.height, int(np.ceil(y.max())) + pad)
+        if x1 <= x0 or y1 <= y0 or (x1 - x0) * (y1 - y0) > 0.8 * self.width * self.height:
+            return None
+        return x0, y0, x1, y1
 
     def close(self) -> None:
         if self._gl is not None:
@@ -212,47 +408,240 @@ def _ensure_ffmpeg():
     return mediapy
 
 
+def _ffmpeg_exe() -> str:
+    exe = shutil.which("ffmpeg")
+    if exe is None:
+        import imageio_ffmpeg
+
+        exe = imageio_ffmpeg.get_ffmpeg_exe()
+    return exe
+
+
+@dataclass
+class _Job:
+    """What a worker needs to render frames [start, stop) of every panel into ``path``."""
+
+    config: PlantConfig
+    model_path: str
+    camera: str
+    view: View | None
+    width: int
+    height: int
+    fps: float
+    shadows: bool
+    ghost: bool
+    overlays: list[Overlay]
+    times: np.ndarray  # (panels, frames): the instant each panel shows
+    q: np.ndarray  # (panels, frames, 3) rad
+    q_ref: np.ndarray  # (panels, frames, 3) rad
+    path: str
+    threads: int = 0  # ffmpeg and llvmpipe threads (0: their defaults)
+
+
+_WORKER: dict = {}
+
+
+def _renderer_for(job: _Job) -> ArmRenderer:
+    """One renderer per worker process and setting (a GL context is costly to make)."""
+    key = (job.model_path, job.camera, job.view, job.width, job.height, job.shadows, repr(job.config))
+    r = _WORKER.get("renderer")
+    if _WORKER.get("key") != key:
+        if r is not None:
+            r.close()
+        r = ArmRenderer(Replay(job.config, job.model_path), job.width, job.height, job.camera, job.shadows, job.view)
+        _WORKER.update(key=key, renderer=r)
+    return r
+
+
+def _render_chunk(job: _Job, progress=None, first: int = 0, total: int = 0) -> int:
+    """Render and encode one chunk of frames; returns the number of frames written."""
+    mediapy = _ensure_ffmpeg()
+    renderer = _renderer_for(job)
+    npanel, nframe = job.times.shape
+    args = ["-preset", "veryfast"] + (["-threads", str(job.threads)] if job.threads else [])
+    last: list = [None] * npanel
+    with mediapy.VideoWriter(job.path, shape=(job.height, job.width * npanel), fps=job.fps,
+                             ffmpeg_args=args) as writer:
+        for k in range(nframe):
+            panels = []
+            for p in range(npanel):
+                state = (job.times[p, k], job.q[p, k].tobytes(), job.q_ref[p, k].tobytes())
+                if last[p] is not None and last[p][0] == state:  # nothing moved: the same picture
+                    panels.append(last[p][1])
+                    continue
+                rgb = renderer.render(job.q[p, k], job.q_ref[p, k] if job.ghost else None)
+                err = (job.q[p, k] - job.q_ref[p, k]) * RAD2DEG
+                img = job.overlays[p].draw(rgb, float(job.times[p, k]), err)
+                last[p] = (state, img)
+                panels.append(img)
+            writer.add_image(np.concatenate(panels, axis=1))
+            if progress is not None:
+                progress(first + k + 1, total)
+    return nframe
+
+
+def _worker_main(jobs_file: str) -> None:
+    """A rendering process: render the pickled chunks, printing each one's frame count as it is done."""
+    import pickle
+    import sys
+
+    with open(jobs_file, "rb") as fh:
+        jobs = pickle.load(fh)
+    for job in jobs:
+        print(_render_chunk(job), flush=True)
+    sys.stdout.flush()
+
+
+def _join_segments(parts: Sequence[Path], path: Path) -> None:
+    """Concatenate H.264 segments of one encoding into ``path`` without re-encoding."""
+    listing = path.with_name(f".{path.name}.parts.txt")
+    listing.write_text("".join(f"file '{p.resolve()}'\n" for p in parts))
+    try:
+        proc = subprocess.run([_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "concat", "-safe", "0", "-i",
+                               str(listing), "-c", "copy", "-movflags", "+faststart", str(path)],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"ffmpeg could not join the video segments: {proc.stderr.strip().splitlines()[-1:]}")
+    finally:
+        listing.unlink(missing_ok=True)
+
+
+def default_workers(frames: int) -> int:
+    """Worker processes for ``frames`` frames: one per core, none for a video of one chunk or less."""
+    return 1 if frames <= CHUNK_FRAMES else max(1, min(os.cpu_count() or 1, math.ceil(frames / CHUNK_FRAMES)))
+
+
 def render_video(results: RunResult | Mapping[str, RunResult] | Sequence[RunResult], path: str | Path, *,
                  camera: str = DEFAULT_CAMERA, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
-                 fps: float = DEFAULT_FPS, ghost: bool = True, shadows: bool = False,
+                 fps: float = DEFAULT_FPS, ghost: bool = True, shadows: bool = False, fit: bool = True,
+                 inset: bool | None = None, workers: int | None = None,
                  model_path: str | Path = DEFAULT_MODEL, progress=None) -> Path:
     """Write an mp4 of one run, or of several side by side (each panel ``width`` x ``height``).
 
-    Frames are at :func:`frame_times` of the first run; every panel shows its
-    arm at the logged position and, with ``ghost``, the reference as a
-    translucent arm, labelled with the controller, the time and the error.
-    ``progress(done, total)`` is called after every frame.
+    Frames are at :func:`frame_times` of the first run; panels come in
+    :mod:`hydromj.style`'s order. Every panel shows its arm at the logged
+    position and, with ``ghost``, the reference as a translucent skin, with the
+    controller's name, the time and the error per joint. ``fit``: frame the
+    space the arms sweep (:func:`fit_view`) along ``camera``'s direction
+    (otherwise the camera as the model has it). ``inset``: the magnified error
+    bars; None shows them on the panels whose error after the first second is
+    below a pixel (:func:`pixel_angle_deg`). ``workers``: rendering processes
+    (default: :func:`default_workers`; 1 renders here). ``progress(done,
+    total)`` is called as frames are done.
     """
     runs = named_runs(results)
     if not runs:
         raise ValueError("no run to render")
+    runs = sorted(runs, key=lambda nr: order_key(nr[0]))
     if width <= 0 or height <= 0 or width % 2 or height % 2:
         raise ValueError(f"frame size must be positive and even (H.264), got {width}x{height}")
     if not (fps > 0 and math.isfinite(fps)):
         raise ValueError(f"fps must be positive, got {fps}")
-    mediapy = _ensure_ffmpeg()
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    _ensure_ffmpeg()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     first = runs[0][1]
     times = frame_times(first.time, fps)
-    tracks = []
-    for name, r in runs:
-        at = np.clip(times, r.time[0], r.time[-1]) if len(r.time) else times
-        tracks.append((name, at, sample(r.time, r.position, at), sample(r.time, r.reference, at)))
-    replay = Replay(run_config(first), model_path)
-    with ArmRenderer(replay, width, height, camera, shadows) as renderer, \
-            mediapy.VideoWriter(path, shape=(height, width * len(runs)), fps=fps,
-                                 ffmpeg_args=["-preset", "veryfast"]) as writer:
-        for k, t in enumerate(times):
-            panels = []
-            for name, at, q, qr in tracks:
-                err = np.abs(q[k] - qr[k]) * 180.0 / math.pi
-                label2 = f"t = {at[k]:5.2f} s   |e| = {err[0]:.1f} {err[1]:.1f} {err[2]:.1f} deg"
-                panels.append(renderer.render(q[k], qr[k] if ghost else None, name.upper(), label2))
-            writer.add_image(np.concatenate(panels, axis=1))
-            if progress is not None:
-                progress(k + 1, len(times))
+    at, qs, qrs = [], [], []
+    for _, r in runs:
+        a = np.clip(times, r.time[0], r.time[-1]) if len(r.time) else times
+        at.append(a)
+        qs.append(sample(r.time, r.position, a))
+        qrs.append(sample(r.time, r.reference, a))
+    config = run_config(first)
+    replay = Replay(config, model_path)
+    if camera != "free":
+        _camera_forward(replay.model, camera)  # an unknown camera fails here, before anything is written
+    view = fit_view(replay, camera, qs + qrs, width, height) if fit and camera != "free" else None
+    overlays = _overlays(runs, qs, qrs, at, replay.model, view, width, height, inset)
+    n = len(times)
+    nworkers = default_workers(n) if workers is None else min(workers, n)
+    job = dict(config=config, model_path=str(model_path), camera=camera, view=view, width=width, height=height,
+               fps=fps, shadows=shadows, ghost=ghost, overlays=overlays)
+    at, qs, qrs = np.stack(at), np.stack(qs), np.stack(qrs)
+    if nworkers <= 1:
+        _render_chunk(_Job(times=at, q=qs, q_ref=qrs, path=str(path), **job), progress, 0, n)
+        return path
+    return _render_parallel(job, at, qs, qrs, path, nworkers, progress)
+
+
+def _overlays(runs, qs, qrs, at, model, view, width, height, inset) -> list[Overlay]:
+    """One overlay per panel; the inset's per-joint full scale is shared by the panels that show it."""
+    names = [n for n, _ in runs]
+    colors = colors_for([r.controller if n == r.controller else n for n, r in runs])
+    late_max = []
+    for q, qr, a in zip(qs, qrs, at):
+        late = a >= a[0] + 1.0
+        e = np.abs(q - qr)[late] * RAD2DEG if late.any() else np.abs(q - qr) * RAD2DEG
+        late_max.append(e.max(axis=0) if len(e) else np.zeros(3))
+    if inset is None:
+        threshold = pixel_angle_deg(model, view, height) if view is not None else 0.0
+        shows = [float(m.max()) < threshold for m in late_max]
+    else:
+        shows = [bool(inset)] * len(runs)
+    scale = None
+    if any(shows):
+        peak = np.max([m for m, s in zip(late_max, shows) if s], axis=0)
+        scale = tuple(nice_ceiling(float(v)) for v in peak)
+    return [Overlay(display_name(n), c, width, height, scale if s else None) for n, c, s in zip(names, colors, shows)]
+
+
+def _render_parallel(job: dict, at, qs, qrs, path: Path, nworkers: int, progress) -> Path:
+    """Chunks of frames in ``nworkers`` fresh Python processes (one llvmpipe thread each), joined in order.
+
+    Plain subprocesses rather than multiprocessing: nothing of the caller's
+    ``__main__`` is imported again, and no GL state is forked.
+    """
+    import pickle
+    import sys
+
+    n = at.shape[1]
+    size = max(1, min(CHUNK_FRAMES, math.ceil(n / nworkers)))
+    bounds = [(k, min(k + size, n)) for k in range(0, n, size)]
+    env = dict(os.environ, LP_NUM_THREADS="1",
+               PYTHONPATH=os.pathsep.join([str(Path(__file__).resolve().parent.parent)]
+                                          + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])))
+    with tempfile.TemporaryDirectory(prefix=f".{path.name}.", dir=path.parent) as tmp:
+        parts = [Path(tmp) / f"part{i:05d}.mp4" for i in range(len(bounds))]
+        jobs = [_Job(times=at[:, a:b], q=qs[:, a:b], q_ref=qrs[:, a:b], path=str(p), threads=1, **job)
+                for (a, b), p in zip(bounds, parts)]
+        procs = []
+        for w in range(nworkers):
+            jobs_file = Path(tmp) / f"jobs{w}.pkl"
+            jobs_file.write_bytes(pickle.dumps(jobs[w::nworkers]))  # interleaved: the workers finish together
+            procs.append(subprocess.Popen([sys.executable, "-c", "import sys; from hydromj.video import "
+                                           "_worker_main; _worker_main(sys.argv[1])", str(jobs_file)],
+                                          env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+        done = 0
+        try:
+            import selectors
+
+            sel = selectors.DefaultSelector()
+            for proc in procs:
+                sel.register(proc.stdout, selectors.EVENT_READ)
+            open_ = len(procs)
+            while open_:
+                for key, _ in sel.select():
+                    line = key.fileobj.readline()
+                    if not line:
+                        sel.unregister(key.fileobj)
+                        open_ -= 1
+                        continue
+                    done += int(line)
+                    if progress is not None:
+                        progress(done, n)
+            for proc in procs:
+                err = proc.stderr.read()
+                if proc.wait() != 0:
+                    raise RuntimeError(f"a video worker failed: {(err.strip().splitlines() or ['?'])[-1]}")
+        finally:
+            for proc in procs:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
+        tmp_out = Path(tmp) / path.name
+        _join_segments(parts, tmp_out)
+        os.replace(tmp_out, path)
     return path
-
-
-__all__ = ["Replay", "ArmRenderer", "render_video", "frame_times", "run_config", "GHOST_RGBA"]

@@ -21,6 +21,7 @@
     <geom name="floor" size="0 0 0.05" type="plane" material="groundplane" contype="0" conaffinity="0"/>
     <camera name="front" pos="0.35 -1.9 0.95" xyaxes="1 0 0 0 0.12 1"/>
     <camera name="side" pos="1.9 0.35 0.95" xyaxes="0 1 0 -0.12 0 1"/>
-    <camera name="iso" pos="1.3 -1.05 1.45" xyaxes="0.63 0.777 0 -0.30 0.243 0.922"/>
+    <!-- on the cylinder's side (+y) of the arm's plane, so link 2 does not hide it -->
+    <camera name="iso" pos="1.35 1.2 1.4" xyaxes="-0.737 0.676 0 -0.234 -0.255 0.938"/>
   </worldbody>
 </mujoco>
