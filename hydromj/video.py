@@ -328,7 +328,7 @@ class ArmRenderer:
         out[self.height - y1: self.height - y0, x0:x1] = buf[::-1]
         return out
 
-    def _render_full(self, q, q_ghost, label: str = "", label2: str = "") -> np.ndarray:
+    def _render_full(self, q, q_ghost=None, label: str = "", label2: str = "") -> np.ndarray:
         self._update(q, q_ghost)
         mujoco.mjr_render(self.viewport, self.scene, self.context)
         if label or label2:

@@ -70,50 +70,67 @@ class Overlay:
     height: int
     inset_scale_deg: tuple[float, float, float] | None = None
 
-    def _fonts(self) -> tuple:
-        """Large, normal and small fonts for the frame height (cached; fonts do not pickle, overlays do)."""
-        base = max(10, int(round(self.height / 30)))
-        return _font(int(base * 1.35)), _font(base), _font(max(8, int(base * 0.8)))
+    def _layout(self):
+        """Fonts, padding, line heights and the fixed sizes of the text box and the inset (cached per frame
+        size: fonts do not pickle, overlays do)."""
+        return _layout(self.width, self.height, self.name)
 
     def draw(self, rgb: np.ndarray, t: float, err_deg: np.ndarray) -> np.ndarray:
-        """``rgb`` (height, width, 3) with the overlay at time ``t`` (s) and signed errors ``err_deg`` (3,)."""
+        """``rgb`` (height, width, 3) with the overlay at time ``t`` (s) and signed errors ``err_deg`` (3,).
+
+        Only the overlay's own boxes go through Pillow; ``rgb`` is written in place and returned.
+        """
         from PIL import Image, ImageDraw
 
-        img = Image.fromarray(rgb)
-        draw = ImageDraw.Draw(img, "RGBA")
-        big, normal, small = self._fonts()
-        pad = max(3, self.height // 80)
+        (big, normal, small), pad, line_h, (tw, th), (iw, ih) = self._layout()
+        rgb = np.ascontiguousarray(rgb)
+        box = Image.fromarray(rgb[:th, :tw])
+        draw = ImageDraw.Draw(box, "RGBA")
+        draw.rectangle((0, 0, tw, th), fill=(0, 0, 0, 140))
         lines = [(self.name, big, _rgb(self.color)), (f"t = {t:5.2f} s", normal, (235, 235, 235))]
         lines += [(f"e{j + 1} {format_error(float(e))}", normal, (235, 235, 235)) for j, e in enumerate(err_deg)]
-        boxes = [draw.textbbox((0, 0), text, font=f) for text, f, _ in lines]
-        w = max(b[2] for b in boxes) + 2 * pad
-        h = sum(b[3] + pad // 2 for b in boxes) + 2 * pad
-        draw.rectangle((0, 0, w, h), fill=(0, 0, 0, 140))
         y = pad
-        for (text, f, col), b in zip(lines, boxes):
+        for (text, f, col), h in zip(lines, line_h):
             draw.text((pad, y), text, font=f, fill=col)
-            y += b[3] + pad // 2
+            y += h
+        rgb[:th, :tw] = np.asarray(box)
         if self.inset_scale_deg is not None:
-            self._inset(draw, err_deg, small, pad)
-        return np.asarray(img)
+            x0, y0 = self.width - iw - pad, self.height - ih - pad
+            inset = Image.fromarray(rgb[y0:y0 + ih, x0:x0 + iw])
+            self._inset(ImageDraw.Draw(inset, "RGBA"), err_deg, small, pad, iw, ih)
+            rgb[y0:y0 + ih, x0:x0 + iw] = np.asarray(inset)
+        return rgb
 
-    def _inset(self, draw, err_deg, font, pad) -> None:
+    def _inset(self, draw, err_deg, font, pad, iw, ih) -> None:
         """Signed bars, one per joint, each on its joint's full scale (shared by the panels)."""
-        iw, row = int(self.width * 0.42), max(12, self.height // 16)
-        ih = 4 * row + 2 * pad
-        x0, y0 = self.width - iw - pad, self.height - ih - pad
-        draw.rectangle((x0, y0, x0 + iw, y0 + ih), fill=(0, 0, 0, 150))
-        draw.text((x0 + pad, y0 + pad), "error, magnified (bar: ± full scale)", font=font, fill=(220, 220, 220))
-        label_w = int(iw * 0.42)
-        bx0, bx1 = x0 + label_w, x0 + iw - pad
-        mid = (bx0 + bx1) / 2
-        half = (bx1 - bx0) / 2
+        row = (ih - 2 * pad) // 4
+        draw.rectangle((0, 0, iw, ih), fill=(0, 0, 0, 150))
+        draw.text((pad, pad), "error, magnified (bar: ± full scale)", font=font, fill=(220, 220, 220))
+        bx0, bx1 = int(iw * 0.42), iw - pad
+        mid, half = (bx0 + bx1) / 2, (bx1 - bx0) / 2
         for j, (e, scale) in enumerate(zip(err_deg, self.inset_scale_deg)):
-            y = y0 + pad + (j + 1) * row
-            draw.text((x0 + pad, y), f"j{j + 1} ±{format_error(scale).lstrip('+')}", font=font, fill=(220, 220, 220))
+            y = pad + (j + 1) * row
+            draw.text((pad, y), f"j{j + 1} ±{format_error(scale).lstrip('+')}", font=font, fill=(220, 220, 220))
             draw.line((mid, y + 1, mid, y + row - 3), fill=(200, 200, 200), width=1)
             frac = float(np.clip(e / scale, -1.0, 1.0)) if scale > 0 and math.isfinite(e) else 0.0
             end = mid + frac * half
             draw.rectangle((min(mid, end), y + 3, max(mid, end), y + row - 5), fill=_rgb(self.color))
             if abs(e) > scale:  # beyond full scale: a white tick at the end
                 draw.rectangle((end - 1, y + 1, end + 1, y + row - 3), fill=(255, 255, 255))
+
+
+@lru_cache(maxsize=8)
+def _layout(width: int, height: int, name: str):
+    from PIL import Image, ImageDraw
+
+    base = max(10, int(round(height / 30)))
+    fonts = (_font(int(base * 1.35)), _font(base), _font(max(8, int(base * 0.8))))
+    pad = max(3, height // 80)
+    probe = ImageDraw.Draw(Image.new("RGB", (8, 8)))
+    widest = [name, "t = 888.88 s", "e1 -888.88 m°", "e1 -888.88°"]
+    sizes = [probe.textbbox((0, 0), text, font=f) for text, f in zip(widest, (fonts[0], fonts[1], fonts[1], fonts[1]))]
+    line_h = [sizes[0][3] + pad // 2] + [sizes[1][3] + pad // 2] * 4
+    tw = min(width, max(b[2] for b in sizes) + 2 * pad)
+    th = min(height, sum(line_h) + 2 * pad)
+    iw, ih = min(width - 2 * pad, int(width * 0.42)), min(height - th - 2 * pad, 4 * max(12, height // 16) + 2 * pad)
+    return fonts, pad, line_h, (tw, th), (max(1, iw), max(1, ih))
