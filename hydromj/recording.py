@@ -7,6 +7,14 @@ replayed from the logged joint positions (:class:`hydromj.video.Replay`,
 kinematics only) and drawn with ``rerun-loader-mjcf``; the reference pose is a
 translucent ghost arm.
 
+Controllers come in :mod:`hydromj.style`'s order and colours; every series is
+named with its unit (``BSMC q1 [deg]``; the reference is ``reference``), head
+pressures in the controller's colour and rod pressures in a lighter shade of it.
+The blueprint's 3D views look at the space the arm and the payload sweep over
+the run (from the model's geometry, :func:`hydromj.video.swept_points`) along
+the video's default camera, and each plot's legend sits in the corner its
+curves leave free.
+
 Entity layout, per controller ``c`` (``pid``, ``bsmc``, ``absmc``, ...) and joint ``j`` = 1..3::
 
     /c/joint<j>/reference, position, error      deg
@@ -26,6 +34,7 @@ Open a saved recording with ``rerun run.rrd`` (``pip install rerun-sdk`` ships t
 from __future__ import annotations
 
 import contextlib
+import copy
 import math
 from pathlib import Path
 from typing import Iterator, Sequence
@@ -35,8 +44,13 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from .plant import DEFAULT_MODEL, load_model
 from .simulator import RunResult, named_runs
-from .video import ARM_MODEL, GHOST_RGBA, Replay, run_config
+from .style import color_of, display_name, order_key, rgb255
+from .render import ARM_MODEL, DEFAULT_CAMERA, GHOST_RGBA, Replay, camera_forward, run_config, swept_points
+
+__all__ = ["save_rrd", "stream", "log_runs", "log_run", "blueprint", "signal_components", "TIMELINE",
+           "JOINT_SERIES", "viewer_url", "scene_eye", "legend_corner", "series_name", "REFERENCE_NAME"]
 
 TIMELINE = "sim_time"
 APP_ID = "hydromj"
@@ -51,26 +65,43 @@ JOINT_SERIES = {
     "position": ("q", "deg", lambda r: r.position * RAD2DEG),
     "error": ("e", "deg", lambda r: r.error * RAD2DEG),
     "torque": ("tau", "N m", lambda r: r.torque),
-    "head_pressure": ("P1", "bar", lambda r: r.head_pressure * PA2BAR),
-    "rod_pressure": ("P2", "bar", lambda r: r.rod_pressure * PA2BAR),
+    "head_pressure": ("head pressure P1", "bar", lambda r: r.head_pressure * PA2BAR),
+    "rod_pressure": ("rod pressure P2", "bar", lambda r: r.rod_pressure * PA2BAR),
     "command": ("u", "V", lambda r: r.command),
 }
 DESIRED_TORQUE = "torque_desired"
-
-#: Line colours per controller (others cycle through PALETTE); the reference is grey.
-COLORS = {"pid": (31, 119, 180), "bsmc": (44, 160, 44), "absmc": (214, 39, 40)}
-PALETTE = [(148, 103, 189), (255, 127, 14), (140, 86, 75), (227, 119, 194), (23, 190, 207)]
+#: The name of the reference series (the same for every controller).
+REFERENCE_NAME = "reference"
+#: The reference's line colour (grey).
 REFERENCE_COLOR = (90, 90, 90)
+#: Opacity of the ghost (reference) arm in the 3D views.
+GHOST_OPACITY = 0.45
 
 
 # ---------------------------------------------------------------------- helpers
 
 def _as_runs(results) -> dict[str, RunResult]:
-    return dict(named_runs(results))
+    """The runs by entity prefix, in :mod:`hydromj.style`'s order."""
+    return dict(sorted(named_runs(results), key=lambda nr: order_key(nr[0])))
 
 
 def _color(name: str, index: int) -> tuple[int, int, int]:
-    return COLORS.get(name, PALETTE[index % len(PALETTE)])
+    return rgb255(color_of(name, index))
+
+
+def _lighter(color, share: float = 0.55) -> tuple[int, int, int]:
+    """``color`` mixed with white (the rod pressure beside the head pressure's full colour)."""
+    return tuple(int(round(c + (255 - c) * share)) for c in color)
+
+
+def series_name(prefix: str, leaf: str, joint: int) -> str:
+    """A series' legend name, with its unit: ``reference``, ``BSMC q1 [deg]``, ``BSMC rod pressure P2 [bar]``."""
+    if leaf == "reference":
+        return REFERENCE_NAME
+    label, unit, _ = JOINT_SERIES[leaf]
+    if leaf in ("head_pressure", "rod_pressure"):
+        return f"{display_name(prefix)} {label} [{unit}]"
+    return f"{display_name(prefix)} {label}{joint} [{unit}]"
 
 
 def signal_components(name: str, values: np.ndarray) -> list[tuple[str, np.ndarray]]:
@@ -116,21 +147,22 @@ def log_run(rec: rr.RecordingStream, result: RunResult, prefix: str, color=(31, 
             arm: bool = True) -> None:
     """Send one run's series, signals and (with ``arm``) its 3D replay to ``rec`` under ``/<prefix>``."""
     times = rr.TimeColumn(TIMELINE, duration=np.asarray(result.time, float))
+    shade = {"reference": REFERENCE_COLOR, "rod_pressure": _lighter(color)}
     for leaf, (label, unit, get) in JOINT_SERIES.items():
         values = get(result)
         for j in range(3):
-            c = REFERENCE_COLOR if leaf == "reference" else color
-            _scalars(rec, f"/{prefix}/joint{j + 1}/{leaf}", times, values[:, j],
-                     f"{prefix} {label}{j + 1} [{unit}]", c)
+            _scalars(rec, f"/{prefix}/joint{j + 1}/{leaf}", times, values[:, j], series_name(prefix, leaf, j + 1),
+                     shade.get(leaf, color))
     desired = result.signals.get(DESIRED_TORQUE)
+    who = display_name(prefix)
     if desired is not None and np.shape(desired) == np.shape(result.torque):
         for j in range(3):
             _scalars(rec, f"/{prefix}/joint{j + 1}/torque_error", times, desired[:, j] - result.torque[:, j],
-                     f"{prefix} tau_d{j + 1} - tau{j + 1} [N m]", color)
-    _scalars(rec, f"/{prefix}/payload", times, result.payload, f"{prefix} payload [N]", color)
+                     f"{who} tau_d{j + 1} - tau{j + 1} [N m]", color)
+    _scalars(rec, f"/{prefix}/payload", times, result.payload, f"{who} payload [N]", color)
     for name, values in result.signals.items():
         for sub, column in signal_components(name, values):
-            _scalars(rec, f"/{prefix}/signals/{sub}", times, column, f"{prefix} {sub}", color)
+            _scalars(rec, f"/{prefix}/signals/{sub}", times, column, f"{who} {sub}", color)
     if arm:
         log_arm(rec, result, f"/{prefix}/scene")
 
@@ -144,8 +176,9 @@ def log_arm(rec: rr.RecordingStream, result: RunResult, root: str) -> None:
     idx = np.arange(0, len(result.time), stride)
     times = rr.TimeColumn(TIMELINE, duration=np.asarray(result.time[idx], float))
     rec.set_time(TIMELINE, duration=float(result.time[0]) if len(result.time) else 0.0)
-    for leaf, qs, opacity in (("arm", result.position, None), ("reference", result.reference, GHOST_RGBA[3])):
-        logger = mjcf.MJCFLogger(replay.model, entity_path_prefix=f"{root}/{leaf}".lstrip("/"), opacity=opacity)
+    for leaf, qs, opacity in (("arm", result.position, None), ("reference", result.reference, GHOST_OPACITY)):
+        model = replay.model if opacity is None else _ghost_model(replay.model)
+        logger = mjcf.MJCFLogger(model, entity_path_prefix=f"{root}/{leaf}".lstrip("/"), opacity=opacity)
         with _no_control_callback():
             logger.log_model(recording=rec)
         xpos, xquat = replay.body_poses(qs[idx])
@@ -159,6 +192,15 @@ def log_arm(rec: rr.RecordingStream, result: RunResult, root: str) -> None:
     rec.reset_time()
 
 
+def _ghost_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of ``model`` whose geoms are all the ghost's pale cyan (no materials): the reference arm then
+    stands out from the arm instead of being a fainter copy of it."""
+    ghost = copy.copy(model)
+    ghost.geom_matid[:] = -1
+    ghost.geom_rgba[:] = (*GHOST_RGBA[:3], 1.0)
+    return ghost
+
+
 def log_runs(rec: rr.RecordingStream, results, arm: bool = True) -> dict[str, RunResult]:
     """Send every run to ``rec``, each under ``/<controller>``; returns the runs by entity prefix."""
     runs = _as_runs(results)
@@ -169,28 +211,84 @@ def log_runs(rec: rr.RecordingStream, results, arm: bool = True) -> dict[str, Ru
 
 # ---------------------------------------------------------------------- blueprint
 
+def scene_eye(results, camera: str = DEFAULT_CAMERA, fov_deg: float = 40.0):
+    """Eye position and look target (m, world) that hold the arm and payload over every run: the sphere
+    around the space their geoms sweep (arm and reference), seen along the video's ``camera``."""
+    runs = _as_runs(results)
+    first = next(iter(runs.values()))
+    replay = Replay(run_config(first), ARM_MODEL)
+    poses = [r.position for r in runs.values()] + [r.reference for r in runs.values()]
+    pts = swept_points(replay, poses)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = (lo + hi) / 2
+    radius = float(np.linalg.norm(pts - centre, axis=1).max())
+    forward = camera_forward(load_model(DEFAULT_MODEL), camera)
+    distance = radius / math.sin(math.radians(fov_deg) / 2)
+    return centre - distance * forward / np.linalg.norm(forward), centre
+
+
+def legend_corner(curves: Sequence[tuple[np.ndarray, np.ndarray]], share: float = 0.3) -> rrb.Corner2D:
+    """The corner of a plot that its curves ((time, values) pairs, auto-scaled together) cross least."""
+    curves = [(np.asarray(t, float), np.asarray(v, float)) for t, v in curves if len(t)]
+    corners = {rrb.Corner2D.RightTop: (1, 1), rrb.Corner2D.LeftTop: (0, 1), rrb.Corner2D.RightBottom: (1, 0),
+               rrb.Corner2D.LeftBottom: (0, 0)}
+    if not curves:
+        return rrb.Corner2D.RightTop
+    t_all = np.concatenate([t for t, _ in curves])
+    v_all = np.concatenate([v for _, v in curves])
+    finite = np.isfinite(v_all)
+    t_lo, t_hi = t_all.min(), t_all.max()
+    v_lo, v_hi = (v_all[finite].min(), v_all[finite].max()) if finite.any() else (0.0, 1.0)
+    x = (t_all - t_lo) / ((t_hi - t_lo) or 1.0)
+    y = (v_all - v_lo) / ((v_hi - v_lo) or 1.0)
+
+    def crossing(cx, cy):
+        inx = x >= 1 - share if cx else x <= share
+        iny = y >= 1 - share if cy else y <= share
+        return int(np.sum(inx & iny & finite))
+
+    return min(corners, key=lambda c: crossing(*corners[c]))  # ties: the first, right top
+
+
 def blueprint(results) -> rrb.Blueprint:
     """Tabs like the paper's figures (joint responses, errors, torques, torque errors, commands,
     pressures, payload and signals), one 3D view per controller beside them."""
     runs = _as_runs(results)
     names = list(runs)
 
+    def curves(paths: Sequence[tuple[str, str, int]]):
+        out = []
+        for n, leaf, j in paths:
+            r = runs[n]
+            if leaf in JOINT_SERIES:
+                out.append((r.time, JOINT_SERIES[leaf][2](r)[:, j - 1]))
+            elif leaf == "torque_error" and DESIRED_TORQUE in r.signals:
+                out.append((r.time, r.signals[DESIRED_TORQUE][:, j - 1] - r.torque[:, j - 1]))
+            elif leaf == DESIRED_TORQUE and DESIRED_TORQUE in r.signals:
+                out.append((r.time, r.signals[DESIRED_TORQUE][:, j - 1]))
+        return out
+
     def per_joint(title: str, leaves: Sequence[str], reference: bool = False, desired: bool = False):
         views = []
         for j in range(1, 4):
-            contents = [f"/{n}/joint{j}/{leaf}" for n in names for leaf in leaves]
+            shown = [(n, leaf, j) for n in names for leaf in leaves]
+            contents = [f"/{n}/joint{j}/{leaf}" for n, leaf, _ in shown]
             if reference:
                 contents.insert(0, f"/{names[0]}/joint{j}/reference")
+                shown.insert(0, (names[0], "reference", j))
             if desired:
-                contents += [f"/{n}/signals/{DESIRED_TORQUE}/joint{j}" for n in names
-                             if DESIRED_TORQUE in runs[n].signals]
-            views.append(rrb.TimeSeriesView(name=f"{title}: joint {j}", origin="/", contents=contents))
+                have = [n for n in names if DESIRED_TORQUE in runs[n].signals]
+                contents += [f"/{n}/signals/{DESIRED_TORQUE}/joint{j}" for n in have]
+                shown += [(n, DESIRED_TORQUE, j) for n in have]
+            views.append(rrb.TimeSeriesView(name=f"{title}: joint {j}", origin="/", contents=contents,
+                                            plot_legend=rrb.PlotLegend(legend_corner(curves(shown)))))
         return rrb.Vertical(*views, name=title)
 
     signal_names = sorted({s for r in runs.values() for s in r.signals if s != DESIRED_TORQUE})
     signal_views = [rrb.TimeSeriesView(name=s, origin="/", contents=[f"/{n}/signals/{s}/**" for n in names])
                     for s in signal_names]
-    payload = rrb.TimeSeriesView(name="payload [N]", origin="/", contents=[f"/{n}/payload" for n in names])
+    payload = rrb.TimeSeriesView(name="payload [N]", origin="/", contents=[f"/{n}/payload" for n in names],
+                                 plot_legend=rrb.PlotLegend(legend_corner([(r.time, r.payload) for r in runs.values()])))
     tabs = [
         per_joint("Joint responses [deg]", ["position"], reference=True),
         per_joint("Joint errors [deg]", ["error"]),
@@ -200,7 +298,10 @@ def blueprint(results) -> rrb.Blueprint:
         per_joint("Pressures [bar]", ["head_pressure", "rod_pressure"]),
         rrb.Grid(payload, *signal_views, name="Payload and signals"),
     ]
-    scenes = [rrb.Spatial3DView(name=f"{n} (ghost: reference)", origin=f"/{n}/scene") for n in names]
+    eye, target = scene_eye(runs)
+    controls = rrb.EyeControls3D(position=eye.tolist(), look_target=target.tolist(), eye_up=[0.0, 0.0, 1.0])
+    scenes = [rrb.Spatial3DView(name=f"{display_name(n)} (ghost: reference)", origin=f"/{n}/scene",
+                                eye_controls=controls) for n in names]
     return rrb.Blueprint(
         rrb.Horizontal(rrb.Tabs(*tabs), rrb.Vertical(*scenes), column_shares=[3, 2]),
         collapse_panels=False,
@@ -254,5 +355,3 @@ def viewer_url(addr: str) -> str:
     return f"rerun+http://{addr}/proxy"
 
 
-__all__ = ["save_rrd", "stream", "log_runs", "log_run", "blueprint", "signal_components", "TIMELINE",
-           "JOINT_SERIES", "viewer_url"]

@@ -13,7 +13,11 @@ Sections:
    per physics step), as the ratio of its wall time to bare stepping of the same number of
    physics steps; the line says which loop and engine ran;
 3. the logging (rerun .rrd) and video overheads of one 20 s run, where hydromj.recording and
-   hydromj.video exist, as ratios to bare stepping of that run.
+   hydromj.video exist, as ratios to bare stepping of that run;
+4. the three-panel video of ``--ctrl all`` (640x480 per panel, 30 fps): today's renderer against
+   the method before it (one process, every panel rendered whole in every frame), wall and CPU
+   time of the whole 20 s video (``--panels-seconds``; quick: a 3 s clip, whose worker start-up weighs
+   more), including the worker processes' CPU time. This section alone takes ~2-4 min.
 
 Timings take the best of a few repeats (the least disturbed by other processes).
 """
@@ -88,6 +92,8 @@ def main(argv=None) -> int:
     ap.add_argument("--paper-duration", type=positive_float, help="seconds simulated at the paper's rate (default 20, quick 2)")
     ap.add_argument("--video-seconds", type=positive_float, default=None,
                     help="seconds of the run rendered for the video overhead (default 2, quick 1)")
+    ap.add_argument("--panels-seconds", type=positive_float, default=None,
+                    help="seconds of the three-panel video rendered in section 4 (default 20, quick 3)")
     args = ap.parse_args(argv)
     args.video_seconds = args.video_seconds or (1.0 if args.quick else 2.0)
     repeats = 3 if args.quick else 5
@@ -208,7 +214,73 @@ def main(argv=None) -> int:
                           f"   (a {clip:g} s clip rendered, scaled to 20 s)")
                 except Exception as exc:
                     print(f"   {'video':<34}failed: {type(exc).__name__}: {str(exc).splitlines()[0]}")
+
+    # ---------------------------------------------------------------- the three-panel video
+    seconds = args.panels_seconds or (3.0 if args.quick else 20.0)
+    print(f"\n4. three-panel video of --ctrl all, 640x480 a panel, 30 fps, {seconds:g} s of it")
+    if len(results) < 2:
+        print("   fewer than two runs")
+        return 0
+    clips = {n: clip_run(r, seconds) for n, r in results.items()}
+    with tempfile.TemporaryDirectory() as tmp:
+        from hydromj import video
+
+        def legacy():
+            legacy_video(clips, Path(tmp) / "legacy.mp4")
+
+        def current():
+            video.render_video(clips, Path(tmp) / "current.mp4")
+
+        timings, cpus = {}, {}
+        for name, fn in (("before (serial, whole panels)", legacy), ("now (defaults)", current)):
+            wall, cpu = best_wall_cpu(fn, 1)
+            timings[name], cpus[name] = wall, cpu
+            print(f"   {name:<34}{wall:8.2f} s   (CPU {cpu:.1f} s; "
+                  f"{len(video.frame_times(next(iter(clips.values())).time, 30.0)) * len(clips) / wall:.1f} "
+                  "panel frames/s)")
+        first, second = timings.values()
+        cpu_first, cpu_second = cpus.values()
+        print(f"   {'speed-up':<34}{first / second:8.2f}x wall, {cpu_first / cpu_second:.2f}x CPU  ({os.cpu_count()} CPUs; "
+              f"{video.default_workers(int(seconds * 30) + 1)} worker processes)")
     return 0
+
+
+def best_wall_cpu(fn, repeats: int) -> tuple[float, float]:
+    """Best wall time of ``fn`` and the CPU time (this process and its children) of that repeat."""
+    import resource
+
+    best = (float("inf"), float("nan"))
+    for _ in range(repeats):
+        r0, c0, t0 = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
+        fn()
+        wall = time.perf_counter() - t0
+        r1, c1 = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = sum(getattr(b, f) - getattr(a, f) for a, b in ((r0, r1), (c0, c1)) for f in ("ru_utime", "ru_stime"))
+        if wall < best[0]:
+            best = (wall, cpu)
+    return best
+
+
+def legacy_video(runs: dict, path: Path, width: int = 640, height: int = 480, fps: float = 30.0) -> None:
+    """The video as it was made before issue 13, for the ratio: one process, every panel of every frame
+    rendered whole (fixed iso camera, MuJoCo's overlay text)."""
+    import numpy as np
+
+    from hydromj import video
+
+    mediapy = video._ensure_ffmpeg()
+    first = next(iter(runs.values()))
+    times = video.frame_times(first.time, fps)
+    tracks = []
+    for name, r in runs.items():
+        at = np.clip(times, r.time[0], r.time[-1])
+        tracks.append((name, at, video.sample(r.time, r.position, at), video.sample(r.time, r.reference, at)))
+    with video.ArmRenderer(video.Replay(video.run_config(first)), width, height, "iso") as renderer, \
+            mediapy.VideoWriter(path, shape=(height, width * len(runs)), fps=fps,
+                                ffmpeg_args=["-preset", "veryfast"]) as writer:
+        for k in range(len(times)):
+            writer.add_image(np.concatenate([renderer._render_full(q[k], qr[k], name.upper(), f"t = {at[k]:5.2f} s")
+                                             for name, at, q, qr in tracks], axis=1))
 
 
 if __name__ == "__main__":

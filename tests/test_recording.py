@@ -184,3 +184,105 @@ def test_recording_leaves_the_control_callback_alone(runs, tmp_path):
     before = mujoco.get_mjcb_control()
     recording.save_rrd(runs["pid"], tmp_path / "one.rrd")
     assert mujoco.get_mjcb_control() is before
+
+
+def _blueprint_rows(path):
+    """Blueprint components by view entity: {entity: {component: value}} (as logged, first row)."""
+    reader = rrc.RrdReader(str(path))
+    rows: dict[str, dict] = collections.defaultdict(dict)
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        batch = chunk.to_record_batch()
+        if len(batch) == 0:
+            continue
+        for f in batch.schema:
+            if ":" in f.name:
+                rows[str(chunk.entity_path)][f.name] = batch.column(f.name).to_pylist()[0]
+    return rows
+
+
+@pytest.fixture(scope="module")
+def three(runs):
+    """Three runs given out of order (absmc, pid, bsmc)."""
+    return {"absmc": runs["absmc"], "pid": runs["pid"], "bsmc": _run("bsmc")}
+
+
+def test_3d_views_frame_the_arm_and_payload_and_come_in_the_fixed_order(three, tmp_path):
+    path = recording.save_rrd(three, tmp_path / "three.rrd", arm=False)
+    rows = _blueprint_rows(path)
+    scenes = {p: r["ViewBlueprint:display_name"][0] for p, r in rows.items()
+              if r.get("ViewBlueprint:class_identifier") == ["3D"]}
+    (column,) = [r["ContainerBlueprint:contents"] for r in rows.values()
+                 if set("/" + c for c in r.get("ContainerBlueprint:contents", [])) == set(scenes)]
+    assert [scenes["/" + c] for c in column] == ["PID (ghost: reference)", "BSMC (ghost: reference)",
+                                                 "ABSMC (ghost: reference)"]
+    eyes = [r for p, r in rows.items() if p.endswith("EyeControls3D")]
+    assert len(eyes) == 3
+    replay = Replay(model_path=ARM_MODEL)
+    from hydromj.video import swept_points
+
+    pts = swept_points(replay, [r.position for r in three.values()] + [r.reference for r in three.values()])
+    for e in eyes:
+        eye = np.array(e["EyeControls3D:position"][0])
+        target = np.array(e["EyeControls3D:look_target"][0])
+        assert e["EyeControls3D:eye_up"][0] == [0.0, 0.0, 1.0]
+        axis = (target - eye) / np.linalg.norm(target - eye)
+        rays = (pts - eye) / np.linalg.norm(pts - eye, axis=1)[:, None]
+        angles = np.degrees(np.arccos(np.clip(rays @ axis, -1, 1)))
+        assert angles.max() <= 20.0 + 1e-6  # every corner of every geom in a 40 deg view: nothing cropped
+        assert angles.max() > 8.0  # and the arm is not a speck in the middle
+        # the payload (top of the arm) in particular
+        payload_top = max(pts[:, 2])
+        assert payload_top > target[2]
+
+
+def test_series_names_units_colours_and_legends(three, tmp_path):
+    path = recording.save_rrd(three, tmp_path / "names.rrd", arm=False)
+    _, static = read_rrd(path)
+
+    def series(entity):
+        batch = static[entity][0]
+        cols = {f.name: batch.column(i).to_pylist()[0] for i, f in enumerate(batch.schema)}
+        return cols["SeriesLines:names"][0], cols["SeriesLines:colors"][0]
+
+    assert series("/pid/joint1/reference")[0] == "reference"
+    head, head_c = series("/bsmc/joint2/head_pressure")
+    rod, rod_c = series("/bsmc/joint2/rod_pressure")
+    assert head == "BSMC head pressure P1 [bar]" and rod == "BSMC rod pressure P2 [bar]"
+    assert head_c != rod_c
+    assert series("/absmc/joint3/position")[0] == "ABSMC q3 [deg]"
+    colours = {series(f"/{n}/joint1/position")[1] for n in three}
+    assert len(colours) == 3
+    rows = _blueprint_rows(path)
+    corners = [r["PlotLegend:corner"] for r in rows.values() if "PlotLegend:corner" in r]
+    assert len(corners) >= 18  # every per-joint plot places its legend
+
+
+def test_legend_goes_to_the_corner_the_curves_leave_free():
+    import rerun.blueprint as rrb
+
+    t = np.linspace(0, 10, 200)
+    rising = [(t, t)]  # from bottom left to top right: the other two corners are free
+    assert recording.legend_corner(rising) in (rrb.Corner2D.LeftTop, rrb.Corner2D.RightBottom)
+    high_right = [(t, np.where(t > 5, 10.0, 0.0)), (t, np.full_like(t, 5.0))]
+    assert recording.legend_corner(high_right) != rrb.Corner2D.RightTop
+    assert recording.legend_corner([]) == rrb.Corner2D.RightTop
+
+
+def test_the_ghost_is_one_pale_translucent_colour_apart_from_the_arm(runs, tmp_path):
+    from hydromj.video import GHOST_RGBA
+
+    path = recording.save_rrd(runs["pid"], tmp_path / "ghost.rrd")
+    colours = collections.defaultdict(set)
+    for chunk in rrc.RrdReader(str(path)).stream():
+        p = str(chunk.entity_path)
+        if "/visual_geometries/" not in p:
+            continue
+        batch = chunk.to_record_batch()
+        for f in batch.schema:
+            if f.name.endswith(":colors"):
+                for c in batch.column(f.name).to_pylist()[0]:
+                    colours["reference" if "/scene/reference/" in p else "arm"].add(c)
+    want = (*[round(v * 255) for v in GHOST_RGBA[:3]], round(recording.GHOST_OPACITY * 255))
+    got = {((c >> 24) & 255, (c >> 16) & 255, (c >> 8) & 255, c & 255) for c in colours["reference"]}
+    assert got and all(max(abs(a - b) for a, b in zip(g, want)) <= 1 for g in got), got
+    assert len(colours["arm"]) > 3 and not colours["arm"] & colours["reference"]

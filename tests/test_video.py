@@ -11,7 +11,7 @@ import pytest
 
 from hydromj.scenarios import get_scenario
 from hydromj.simulator import RunResult
-from hydromj import style, video
+from hydromj import render, style, video
 from hydromj.video import GHOST_RGBA, ArmRenderer, Replay, fit_view, frame_times, render_video
 from hydromj.video_overlay import Overlay, format_error, nice_ceiling
 
@@ -135,7 +135,7 @@ def test_a_coinciding_ghost_tints_the_whole_arm_evenly_instead_of_z_fighting():
 
 def test_the_skin_is_what_stops_the_z_fighting(monkeypatch):
     """Without the growth the same test fails: the ghost coincides with the arm and z-fights."""
-    monkeypatch.setattr(video, "GHOST_GROWTH", (0.0, 0.0))
+    monkeypatch.setattr(render, "GHOST_GROWTH", (0.0, 0.0))
     with ArmRenderer(_without_pedestal(), 320, 240, camera="front") as r:
         q = np.array([0.2, 0.4, 0.8])
         bare = r.render(q)
