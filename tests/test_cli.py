@@ -222,3 +222,13 @@ def test_unwritable_run_folder_is_one_line_exit_2(tmp_path, capsys):
     blocker.write_text("x")
     code, _, stderr = run_main(["--ctrl", "pid", "--duration", "0.1", "--out", str(blocker / "sub"), "--quiet"], capsys)
     assert code == 2 and len(stderr.strip().splitlines()) == 1 and "cannot create the run folder" in stderr
+
+
+def test_all_runs_in_the_fixed_order_and_the_shadows_flag():
+    from hydromj.cli import build_parser, plan_from_args
+    from hydromj.style import CONTROLLER_ORDER
+
+    args = build_parser().parse_args(["--ctrl", "all", "--duration", "0.1", "--shadows"])
+    assert args.shadows is True
+    assert plan_from_args(args).controllers == list(CONTROLLER_ORDER)
+    assert build_parser().parse_args([]).shadows is False
