@@ -36,7 +36,7 @@ from .style import REFERENCE_COLOR, display_name
 
 __all__ = ["FIGURE_KEYS", "FORMATS", "paper_figure", "figure_title", "dwarfing_runs", "plot_joint_responses",
            "plot_joint_errors", "plot_joint_errors_after_1s", "plot_torque_responses", "plot_torque_errors",
-           "plot_control_signals", "save_figure", "PLOTS", "DESIRED_TORQUE", "error_unit"]
+           "plot_control_signals", "save_figure", "PLOTS", "DESIRED_TORQUE", "error_unit", "after_1s_runs"]
 
 DESIRED_TORQUE = "torque_desired"
 FORMATS = ("png", "pdf", "svg")
@@ -204,20 +204,30 @@ def dwarfing_runs(runs, factor: float = 10.0) -> list[int]:
     return [i for i, w in enumerate(worst) if 0 < best < math.inf and w > factor * best]
 
 
+def after_1s_runs(runs) -> tuple[list[int], list[int]]:
+    """(indices drawn, indices left out because they dwarf the others) of the after-1 s error figure; both
+    empty when no run lasts past the first second."""
+    long_enough = [i for i, r in enumerate(runs) if np.sum(r.time >= TRANSIENT_S) >= 2]
+    if not long_enough:
+        return [], []
+    drop = set(dwarfing_runs(runs))
+    keep = [i for i in long_enough if i not in drop] or long_enough
+    return keep, sorted(drop - set(keep))
+
+
 def plot_joint_errors_after_1s(runs, labels, colors):
     """The errors after the first second, each joint on its own scale (m° when small), without the runs
     that dwarf the others (named in the title); None when no run lasts past the first second."""
-    late = [r.time >= TRANSIENT_S for r in runs]
-    if not any(m.sum() >= 2 for m in late):
+    keep, dropped = after_1s_runs(runs)
+    if not keep:
         return None
-    drop = set(dwarfing_runs(runs))
-    keep = [i for i in range(len(runs)) if i not in drop and late[i].sum() >= 2] or list(range(len(runs)))
-    peak = max(float(np.max(np.abs(runs[i].error[late[i]]))) * RAD2DEG for i in keep if late[i].any())
+    late = [r.time >= TRANSIENT_S for r in runs]
+    peak = max(float(np.max(np.abs(runs[i].error[late[i]]))) * RAD2DEG for i in keep)
     unit, factor = error_unit(peak)
     note = ""
-    if drop - set(keep):
+    if dropped:
         best = min(_late_rms(runs[i]) for i in keep)
-        left = ", ".join(f"{display_name(labels[i])} (x{_late_rms(runs[i]) / best:.0f})" for i in sorted(drop))
+        left = ", ".join(f"{display_name(labels[i])} (x{_late_rms(runs[i]) / best:.0f})" for i in dropped)
         note = f"left out (worst-joint RMS after {TRANSIENT_S:g} s, times the best run's): {left}"
     fig, axes = _overlay_figure("joint_errors_after_1s", runs, f"error [{unit}]", note)
     widths = _widths(len(keep))

@@ -22,7 +22,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .figures import FIGURE_KEYS, FORMATS, PLOTS, desired_torque, dwarfing_runs, error_unit, figure_title, save_figure
+from .figures import (FIGURE_KEYS, FORMATS, PLOTS, after_1s_runs, desired_torque, error_unit,
+                      figure_title, save_figure)
 from .metrics import JOINT_METRICS, TRANSIENT_S
 from .simulator import METRICS_FILE, RAD2DEG, RunResult
 from .style import colors_for, display_name, order_key
@@ -119,14 +120,13 @@ def describe_figure(key: str, runs: Sequence[RunResult], labels: Sequence[str]) 
         return (f"Tracking error q - q_d over the whole run, start-up included: the largest, {_num(top)} deg "
                 f"({display_name(lab)}, joint {j + 1}), sets the scale.")
     if key == "joint_errors_after_1s":
-        drop = set(dwarfing_runs(runs))
-        keep = [i for i in range(len(runs)) if i not in drop] or list(range(len(runs)))
+        keep, dropped = after_1s_runs(runs)
         late = [float(np.max(np.abs(runs[i].error[runs[i].time >= TRANSIENT_S]))) * RAD2DEG for i in keep]
         unit, _ = error_unit(max(late))
         rms = "; ".join(f"{display_name(labels[i])} "
                         f"{_per_joint(runs[i].metrics()['rms_error_after_1s_deg'], 'deg')}" for i in keep)
-        left = (f"; {', '.join(display_name(labels[i]) for i in sorted(drop))} left out (over 10 times the "
-                "best run's error)") if drop - set(keep) else ""
+        left = (f"; {', '.join(display_name(labels[i]) for i in dropped)} left out (over 10 times the "
+                "best run's error)") if dropped else ""
         return (f"The error after the first {TRANSIENT_S:g} s, each joint on its own scale in {unit}, so the "
                 f"steady tracking can be compared (RMS, joints 1/2/3: {rms}){left}.")
     if key == "torque_responses":

@@ -143,12 +143,20 @@ def test_run_py_outputs_after_the_run(tmp_path, capsys):
 
 def test_after_1s_figure_leaves_out_the_runs_that_dwarf_the_others(tmp_path):
     runs = [synthetic("pid", 0.5, False), synthetic("bsmc", 0.01, True), synthetic("absmc", 0.012, True)]
-    assert report.dwarfing_runs(runs) == [0]  # the PID-like run is 50 times the best
+    assert figures.dwarfing_runs(runs) == [0]  # the PID-like run is 50 times the best
     fig = figures.plot_joint_errors_after_1s(runs, ["pid", "bsmc", "absmc"], style.colors_for(["pid", "bsmc", "absmc"]))
     assert [ln.get_label() for ln in fig.axes[0].get_lines()] == ["BSMC", "ABSMC"]
     figures._pyplot().close(fig)
     # comparable runs only: every run is drawn
-    assert report.dwarfing_runs(runs[1:]) == []
+    assert figures.dwarfing_runs(runs[1:]) == []
     fig = figures.plot_joint_errors_after_1s(runs[1:], ["bsmc", "absmc"], ["g", "r"])
     assert len(fig.axes[0].get_lines()) == 2
     figures._pyplot().close(fig)
+
+
+def test_a_run_shorter_than_a_second_among_longer_ones(tmp_path):
+    for name, lag, d in (("pid", 0.3, 2.0), ("bsmc", 0.02, 0.5), ("absmc", 0.01, 2.0)):
+        synthetic(name, lag, name != "pid", duration=d).save(tmp_path / "mix" / name)
+    text = report.build_report([tmp_path / "mix"], tmp_path / "out").read_text()
+    assert "| BSMC | ok | n/a | n/a | n/a |" in text
+    assert (tmp_path / "out" / "joint_errors_after_1s.png").is_file()
