@@ -159,10 +159,11 @@ def camera_forward(model: mujoco.MjModel, camera: str) -> np.ndarray:
     return -data.cam_xmat[cam].reshape(3, 3)[:, 2]  # a MuJoCo camera looks along its -z
 
 
-def swept_points(replay: Replay, poses: Sequence[np.ndarray], most: int = 60) -> np.ndarray:
-    """Corners (k, 3) of the arm's geoms' bounding boxes (not the world's) at up to ``most`` of ``poses``."""
+def swept_points(replay: Replay, poses: Sequence[np.ndarray], most: int = 60, geoms=None) -> np.ndarray:
+    """Corners (k, 3) of the bounding boxes of ``geoms`` (default: the arm's, the pedestal included, not the
+    world's) at up to ``most`` of ``poses``."""
     m = replay.model
-    geoms = np.flatnonzero(m.geom_bodyid > 0)
+    geoms = np.flatnonzero(m.geom_bodyid > 0) if geoms is None else np.asarray(geoms)
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
     local = m.geom_aabb[geoms, None, :3] + signs[None] * m.geom_aabb[geoms, None, 3:]  # (g, 8, 3)
     qs = np.concatenate([np.asarray(p, float) for p in poses])
@@ -196,9 +197,15 @@ def fit_view(replay: Replay, camera: str, poses: Sequence[np.ndarray], width: in
     flat = pts @ basis.T
     centre = pts.mean(axis=0)
     lookat = centre + ((flat.max(axis=0) + flat.min(axis=0)) / 2 - centre @ basis.T) @ basis
-    rel = pts - lookat
     ty = math.tan(math.radians(m.vis.global_.fovy) / 2) * (1 - 2 * margin)
     tx = ty * width / height
+    for _ in range(4):  # centre the perspective projection: near parts look larger than far ones
+        rel = pts - lookat
+        x, y, z = rel @ right, rel @ up, rel @ fwd
+        dist = float(np.max(np.maximum(np.abs(x) / tx, np.abs(y) / ty) - z))
+        u, v = x / (dist + z), y / (dist + z)
+        lookat = lookat + dist * ((u.max() + u.min()) / 2 * right + (v.max() + v.min()) / 2 * up)
+    rel = pts - lookat
     x, y, z = rel @ right, rel @ up, rel @ fwd
     dist = float(np.max(np.maximum(np.abs(x) / tx, np.abs(y) / ty) - z))
     azimuth = math.degrees(math.atan2(fwd[1], fwd[0]))
@@ -252,6 +259,7 @@ class ArmRenderer:
         self._rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
         self._sub = np.empty(self.height * self.width * 3, dtype=np.uint8)
         self._background: np.ndarray | None = None
+        self._moving = np.flatnonzero(m.body_weldid[m.geom_bodyid] != 0)  # geoms that move with a joint
 
     def _update(self, q, q_ghost) -> None:
         """The scene at ``q``, with the ghost at ``q_ghost`` as a slightly larger translucent skin."""
@@ -315,24 +323,21 @@ class ArmRenderer:
         return self._rgb[::-1].copy()
 
     def _background_ok(self) -> bool:
-        """Whether the picture outside the arm is the same in every frame: no shadows or reflections, and
-        the arm's geoms in groups of their own (hidden to render the background)."""
-        m = self.replay.model
-        if self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] or self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION]:
-            return False
-        arm = set(m.geom_group[m.geom_bodyid > 0].tolist())
-        return not arm & set(m.geom_group[m.geom_bodyid == 0].tolist())
+        """Whether the picture outside the moving arm is the same in every frame: no shadows or reflections."""
+        flags = self.scene.flags
+        return not (flags[mujoco.mjtRndFlag.mjRND_SHADOW] or flags[mujoco.mjtRndFlag.mjRND_REFLECTION])
 
     def _render_background(self) -> np.ndarray:
-        m = self.replay.model
-        arm_groups = set(m.geom_group[m.geom_bodyid > 0].tolist())
-        saved = np.array(self.option.geomgroup)
-        for g in arm_groups:
-            self.option.geomgroup[g] = 0
-        try:
-            return self._render_full(np.zeros(len(JOINTS)), None)
-        finally:
-            self.option.geomgroup[:] = saved
+        """The picture without the moving geoms (the floor, the sky, the pedestal): made fully transparent."""
+        self._update(np.zeros(len(JOINTS)), None)
+        moving = set(self._moving.tolist())
+        for i in range(self.scene.ngeom):
+            g = self.scene.geoms[i]
+            if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.objid in moving:
+                g.rgba[3] = 0.0
+        mujoco.mjr_render(self.viewport, self.scene, self.context)
+        mujoco.mjr_readPixels(self._rgb, None, self.viewport, self.context)
+        return self._rgb[::-1].copy()
 
     def _arm_rect(self, q, q_ghost, pad: int = 3):
         """The pixel rectangle (x0, y0, x1, y1; GL's bottom-left origin) holding the arm and the ghost, from
@@ -342,7 +347,7 @@ class ArmRenderer:
         fwd, up = np.asarray(c0.forward, float), np.asarray(c0.up, float)
         right = np.cross(fwd, up)
         poses = [q] if q_ghost is None else [q, q_ghost]
-        pts = swept_points(self.replay, [np.asarray(poses, float)]) - pos
+        pts = swept_points(self.replay, [np.asarray(poses, float)], geoms=self._moving) - pos
         depth = pts @ fwd
         if np.any(depth <= c0.frustum_near):
             return None

@@ -95,7 +95,7 @@ class Overlay:
             y += h
         rgb[:th, :tw] = np.asarray(box)
         if self.inset_scale_deg is not None:
-            x0, y0 = self.width - iw - pad, self.height - ih - pad
+            x0, y0 = pad, self.height - ih - pad  # bottom left: the fitted arm stands right of the centre
             inset = Image.fromarray(rgb[y0:y0 + ih, x0:x0 + iw])
             self._inset(ImageDraw.Draw(inset, "RGBA"), err_deg, small, pad, iw, ih)
             rgb[y0:y0 + ih, x0:x0 + iw] = np.asarray(inset)

@@ -110,15 +110,22 @@ def test_framing_fits_the_arms_reach():
     replay = Replay()
     view = fit_view(replay, "iso", [run.position, run.reference], 320, 240)
     with ArmRenderer(replay, 320, 240, view=view) as r:
+        r._update(run.position[0], None)
+        cam = r.scene.camera[0]
+        pos = (np.asarray(cam.pos) + np.asarray(r.scene.camera[1].pos)) / 2
+        fwd, up = np.asarray(cam.forward, float), np.asarray(cam.up, float)
+        pts = render.swept_points(replay, [run.position, run.reference], most=400) - pos
+        pix = (cam.frustum_top - cam.frustum_bottom) / 240
+        x = (pts @ np.cross(fwd, up)) / (pts @ fwd) * cam.frustum_near / pix + 160
+        y = (pts @ up) / (pts @ fwd) * cam.frustum_near / pix + 120
+        # every corner of every geom at every pose is in the frame, and the swept arm fills it in one direction
+        assert x.min() > 0 and x.max() < 320 and y.min() > 0 and y.max() < 240
+        assert max(np.ptp(x) / 320, np.ptp(y) / 240) > 0.85
+        # and what is drawn matches: the moving arm's pixels stay off the frame's edges
         background = r._render_background()
-        rows, cols = np.zeros(240, bool), np.zeros(320, bool)
-        for q in run.position[::10]:
-            m = _mask(r._render_full(q), background)
-            rows |= m.any(axis=1)
-            cols |= m.any(axis=0)
-    # the swept arm fills the frame (up to the margin) in one direction, and is cut off in none
-    assert max(rows.mean(), cols.mean()) > 0.7
-    assert not (rows[0] or rows[-1] or cols[0] or cols[-1])
+        for q in run.position[::30]:
+            m = np.abs(r._render_full(q).astype(int) - background).sum(axis=2) > 30
+            assert m.sum() > 100 and not (m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any())
 
 
 def test_shadows_change_the_picture():
