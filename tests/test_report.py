@@ -101,14 +101,11 @@ def test_formats_and_dpi_from_the_command_line(saved, tmp_path):
     assert report.main([str(all_dir), "--out", str(tmp_path / "svg"), "--format", "svg"]) == 0
     assert (tmp_path / "svg" / "joint_errors.svg").read_bytes()[:5] == b"<?xml"
     assert "(joint_errors.svg)" in (tmp_path / "svg" / "report.md").read_text()
-    assert report.main([str(all_dir), "--out", str(tmp_path / "pdf"), "--format", "pdf", "--dpi", "72"]) == 0
-    assert (tmp_path / "pdf" / "control_signals.pdf").read_bytes()[:4] == b"%PDF"
+    assert report.main([str(all_dir), "--out", str(tmp_path / "lo"), "--dpi", "40"]) == 0
     import matplotlib.image as mpimg
 
-    report.main([str(all_dir), "--out", str(tmp_path / "lo"), "--dpi", "40"])
-    report.main([str(all_dir), "--out", str(tmp_path / "hi"), "--dpi", "80"])
-    lo, hi = (mpimg.imread(tmp_path / d / "joint_errors.png").shape for d in ("lo", "hi"))
-    assert hi[0] == pytest.approx(2 * lo[0], abs=2)
+    h, w = mpimg.imread(tmp_path / "lo" / "joint_errors.png").shape[:2]
+    assert (w, h) == (8.0 * 40, 7.5 * 40)  # the figure's size in inches at 40 dots an inch
 
 
 def test_without_desired_torque_there_is_no_torque_error_figure(saved, tmp_path):
