@@ -259,6 +259,7 @@ class ArmRenderer:
         self._rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
         self._sub = np.empty(self.height * self.width * 3, dtype=np.uint8)
         self._background: np.ndarray | None = None
+        self._background_key: tuple | None = None
         self._moving = np.flatnonzero(m.body_weldid[m.geom_bodyid] != 0)  # geoms that move with a joint
 
     def _update(self, q, q_ghost) -> None:
@@ -289,8 +290,9 @@ class ArmRenderer:
         self._gl.make_current()
         if label or label2 or not self._background_ok():
             return self._render_full(q, q_ghost, label, label2)
-        if self._background is None:
-            self._background = self._render_background()
+        key = self._view_key()
+        if self._background is None or self._background_key != key:  # the camera or the options moved
+            self._background, self._background_key = self._render_background(), key
         self._update(q, q_ghost)
         rect = self._arm_rect(q, q_ghost)
         if rect is None:
@@ -321,6 +323,13 @@ class ArmRenderer:
                                label, label2, self.context)
         mujoco.mjr_readPixels(self._rgb, None, self.viewport, self.context)
         return self._rgb[::-1].copy()
+
+    def _view_key(self) -> tuple:
+        """What the background depends on: the camera, the visualisation options and the render flags."""
+        c = self.camera
+        return (int(c.type), int(c.fixedcamid), tuple(c.lookat), float(c.distance), float(c.azimuth),
+                float(c.elevation), bytes(np.asarray(self.option.geomgroup, np.uint8)),
+                bytes(np.asarray(self.option.flags, np.uint8)), bytes(np.asarray(self.scene.flags, np.uint8)))
 
     def _background_ok(self) -> bool:
         """Whether the picture outside the moving arm is the same in every frame: no shadows or reflections."""

@@ -135,3 +135,11 @@ def test_shadows_change_the_picture():
     with ArmRenderer(Replay(), 160, 120, shadows=True) as r:
         shaded = r.render(q)
     assert _mask(plain, shaded, 20).sum() > 50
+
+
+def test_the_background_follows_a_moved_camera():
+    with ArmRenderer(Replay(), 160, 120, camera="free") as r:
+        q = np.array([0.1, 0.5, 0.7])
+        r.render(q)
+        r.camera.azimuth += 40.0
+        np.testing.assert_allclose(r.render(q).astype(int), r._render_full(q).astype(int), atol=8)
