@@ -39,7 +39,7 @@ from .simulator import RAD2DEG, RunResult, named_runs
 from .style import colors_for, display_name, order_key
 from .video_overlay import Overlay, nice_ceiling
 
-__all__ = ["render_video", "frame_times", "sample", "default_workers", "Replay", "ArmRenderer", "View", "fit_view",
+__all__ = ["render_video", "render_frames", "frame_times", "sample", "default_workers", "Replay", "ArmRenderer", "View", "fit_view",
            "swept_points", "pixel_angle_deg", "run_config", "camera_names", "GHOST_RGBA", "GHOST_GROWTH",
            "ARM_MODEL", "DEFAULT_CAMERA"]
 
@@ -113,33 +113,43 @@ def _renderer_for(job: _Job) -> ArmRenderer:
     if _WORKER.get("key") != key:
         if r is not None:
             r.close()
-        r = ArmRenderer(Replay(job.config, job.model_path), job.width, job.height, job.camera, job.shadows, job.view)
+        replay = Replay(job.config, job.model_path)
+        vis = replay.model.vis.global_  # a frame larger than the model's off-screen buffer enlarges it
+        vis.offwidth, vis.offheight = max(vis.offwidth, job.width), max(vis.offheight, job.height)
+        r = ArmRenderer(replay, job.width, job.height, job.camera, job.shadows, job.view)
         _WORKER.update(key=key, renderer=r)
     return r
+
+
+def _frames(job: _Job):
+    """Every frame of the job's chunk (all panels side by side, overlays drawn), in order."""
+    renderer = _renderer_for(job)
+    npanel, nframe = job.times.shape
+    last: list = [None] * npanel
+    for k in range(nframe):
+        panels = []
+        for p in range(npanel):
+            state = (job.times[p, k], job.q[p, k].tobytes(), job.q_ref[p, k].tobytes())
+            if last[p] is not None and last[p][0] == state:  # nothing moved: the same picture
+                panels.append(last[p][1])
+                continue
+            rgb = renderer.render(job.q[p, k], job.q_ref[p, k] if job.ghost else None)
+            err = (job.q[p, k] - job.q_ref[p, k]) * RAD2DEG
+            img = job.overlays[p].draw(rgb, float(job.times[p, k]), err)
+            last[p] = (state, img)
+            panels.append(img)
+        yield np.concatenate(panels, axis=1)
 
 
 def _render_chunk(job: _Job, progress=None, first: int = 0, total: int = 0) -> int:
     """Render and encode one chunk of frames; returns the number of frames written."""
     mediapy = _ensure_ffmpeg()
-    renderer = _renderer_for(job)
     npanel, nframe = job.times.shape
     args = ["-preset", "veryfast"] + (["-threads", str(job.threads)] if job.threads else [])
-    last: list = [None] * npanel
     with mediapy.VideoWriter(job.path, shape=(job.height, job.width * npanel), fps=job.fps,
                              ffmpeg_args=args) as writer:
-        for k in range(nframe):
-            panels = []
-            for p in range(npanel):
-                state = (job.times[p, k], job.q[p, k].tobytes(), job.q_ref[p, k].tobytes())
-                if last[p] is not None and last[p][0] == state:  # nothing moved: the same picture
-                    panels.append(last[p][1])
-                    continue
-                rgb = renderer.render(job.q[p, k], job.q_ref[p, k] if job.ghost else None)
-                err = (job.q[p, k] - job.q_ref[p, k]) * RAD2DEG
-                img = job.overlays[p].draw(rgb, float(job.times[p, k]), err)
-                last[p] = (state, img)
-                panels.append(img)
-            writer.add_image(np.concatenate(panels, axis=1))
+        for k, frame in enumerate(_frames(job)):
+            writer.add_image(frame)
             if progress is not None:
                 progress(first + k + 1, total)
     return nframe
@@ -194,19 +204,54 @@ def render_video(results: RunResult | Mapping[str, RunResult] | Sequence[RunResu
     (default: :func:`default_workers`; 1 renders here). ``progress(done,
     total)`` is called as frames are done.
     """
+    if width <= 0 or height <= 0 or width % 2 or height % 2:
+        raise ValueError(f"frame size must be positive and even (H.264), got {width}x{height}")
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    job, at, qs, qrs = _plan(results, camera, width, height, fps, ghost, shadows, fit, inset, model_path)
+    _ensure_ffmpeg()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    n = at.shape[1]
+    nworkers = default_workers(n) if workers is None else min(workers, n)
+    if nworkers <= 1:
+        _render_chunk(_Job(times=at, q=qs, q_ref=qrs, path=str(path), **job), progress, 0, n)
+        return path
+    return _render_parallel(job, at, qs, qrs, path, nworkers, progress)
+
+
+def render_frames(results: RunResult | Mapping[str, RunResult] | Sequence[RunResult], *,
+                  camera: str = DEFAULT_CAMERA, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
+                  fps: float = DEFAULT_FPS, ghost: bool = True, shadows: bool = False, fit: bool = True,
+                  inset: bool | None = None, model_path: str | Path = DEFAULT_MODEL, progress=None) -> np.ndarray:
+    """The frames :func:`render_video` would write, as a ``(frames, height, width * runs, 3)`` uint8 array.
+
+    For notebooks, with nothing written to disk: ``mediapy.show_video(render_frames(result), fps=30)``.
+    A 20 s run at 30 fps and 640x480 is about 550 MB of frames; pass a smaller size or fps, or a clipped
+    run, for long runs. A frame larger than the model's off-screen buffer enlarges the buffer. Rendered
+    in this process.
+    """
+    if width <= 0 or height <= 0:
+        raise ValueError(f"need a positive frame size and fps, got {width}x{height} at {fps}")
+    job, at, qs, qrs = _plan(results, camera, width, height, fps, ghost, shadows, fit, inset, model_path)
+    n = at.shape[1]
+    frames = np.empty((n, height, width * at.shape[0], 3), dtype=np.uint8)
+    for k, frame in enumerate(_frames(_Job(times=at, q=qs, q_ref=qrs, path="", **job))):
+        frames[k] = frame
+        if progress is not None:
+            progress(k + 1, n)
+    return frames
+
+
+def _plan(results, camera, width, height, fps, ghost, shadows, fit, inset, model_path):
+    """What every frame needs: the job's settings, and per panel the instants, poses and reference poses
+    ((panels, frames) and (panels, frames, 3) arrays), panels in style order."""
     runs = named_runs(results)
     if not runs:
         raise ValueError("no run to render")
     runs = sorted(runs, key=lambda nr: order_key(nr[0]))
-    if width <= 0 or height <= 0 or width % 2 or height % 2:
-        raise ValueError(f"frame size must be positive and even (H.264), got {width}x{height}")
     if not (fps > 0 and math.isfinite(fps)):
         raise ValueError(f"fps must be positive, got {fps}")
-    if workers is not None and workers < 1:
-        raise ValueError(f"workers must be at least 1, got {workers}")
-    _ensure_ffmpeg()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     first = runs[0][1]
     times = frame_times(first.time, fps)
     at, qs, qrs = [], [], []
@@ -221,15 +266,9 @@ def render_video(results: RunResult | Mapping[str, RunResult] | Sequence[RunResu
         camera_forward(replay.model, camera)  # an unknown camera fails here, before anything is written
     view = fit_view(replay, camera, qs + qrs, width, height) if fit and camera != "free" else None
     overlays = _overlays(runs, qs, qrs, at, replay.model, view, width, height, inset)
-    n = len(times)
-    nworkers = default_workers(n) if workers is None else min(workers, n)
     job = dict(config=config, model_path=str(model_path), camera=camera, view=view, width=width, height=height,
                fps=fps, shadows=shadows, ghost=ghost, overlays=overlays)
-    at, qs, qrs = np.stack(at), np.stack(qs), np.stack(qrs)
-    if nworkers <= 1:
-        _render_chunk(_Job(times=at, q=qs, q_ref=qrs, path=str(path), **job), progress, 0, n)
-        return path
-    return _render_parallel(job, at, qs, qrs, path, nworkers, progress)
+    return job, np.stack(at), np.stack(qs), np.stack(qrs)
 
 
 def _overlays(runs, qs, qrs, at, model, view, width, height, inset) -> list[Overlay]:

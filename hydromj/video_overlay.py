@@ -94,7 +94,7 @@ class Overlay:
             draw.text((pad, y), text, font=f, fill=col)
             y += h
         rgb[:th, :tw] = np.asarray(box)
-        if self.inset_scale_deg is not None:
+        if self.inset_scale_deg is not None and ih >= 40 and iw >= 120:  # (no room for it in tiny frames)
             x0, y0 = pad, self.height - ih - pad  # bottom left: the fitted arm stands right of the centre
             inset = Image.fromarray(rgb[y0:y0 + ih, x0:x0 + iw])
             self._inset(ImageDraw.Draw(inset, "RGBA"), err_deg, small, pad, iw, ih)

@@ -14,7 +14,10 @@ Sections:
    physics steps; the line says which loop and engine ran;
 3. the logging (rerun .rrd) and video overheads of one 20 s run, where hydromj.recording and
    hydromj.video exist, as ratios to bare stepping of that run;
-4. the three-panel video of ``--ctrl all`` (640x480 per panel, 30 fps): today's renderer against
+4. the Gymnasium environment (hydromj.envs) at 10 ms: env steps per second of one env and of a
+   sync vector of 8 (direct valve actions, and a zero residual on BSMC), as the ratio of the wall
+   time to bare stepping of the same physics steps;
+5. the three-panel video of ``--ctrl all`` (640x480 per panel, 30 fps): today's renderer against
    the method before it (one process, every panel rendered whole in every frame), wall and CPU
    time of the whole 20 s video (``--panels-seconds``; quick: a 3 s clip, whose worker start-up weighs
    more), including the worker processes' CPU time. This section alone takes ~2-4 min.
@@ -93,7 +96,7 @@ def main(argv=None) -> int:
     ap.add_argument("--video-seconds", type=positive_float, default=None,
                     help="seconds of the run rendered for the video overhead (default 2, quick 1)")
     ap.add_argument("--panels-seconds", type=positive_float, default=None,
-                    help="seconds of the three-panel video rendered in section 4 (default 20, quick 3)")
+                    help="seconds of the three-panel video rendered in section 5 (default 20, quick 3)")
     args = ap.parse_args(argv)
     args.video_seconds = args.video_seconds or (1.0 if args.quick else 2.0)
     repeats = 3 if args.quick else 5
@@ -215,9 +218,12 @@ def main(argv=None) -> int:
                 except Exception as exc:
                     print(f"   {'video':<34}failed: {type(exc).__name__}: {str(exc).splitlines()[0]}")
 
+    # ---------------------------------------------------------------- gymnasium environment
+    env_section(bare_step, repeats)
+
     # ---------------------------------------------------------------- the three-panel video
     seconds = args.panels_seconds or (3.0 if args.quick else 20.0)
-    print(f"\n4. three-panel video of --ctrl all, 640x480 a panel, 30 fps, {seconds:g} s of it")
+    print(f"\n5. three-panel video of --ctrl all, 640x480 a panel, 30 fps, {seconds:g} s of it")
     if len(results) < 2:
         print("   fewer than two runs")
         return 0
@@ -243,6 +249,43 @@ def main(argv=None) -> int:
         print(f"   {'speed-up':<34}{first / second:8.2f}x wall, {cpu_first / cpu_second:.2f}x CPU  ({os.cpu_count()} CPUs; "
               f"{video.default_workers(int(seconds * 30) + 1)} worker processes)")
     return 0
+
+
+def env_section(bare_step, repeats: int, seconds: float = 2.0) -> None:
+    """Section 4: env steps/s at 10 ms, one env and a sync vector of 8, as ratios to bare stepping."""
+    try:
+        import gymnasium as gym
+        import numpy as np
+
+        import hydromj.envs  # noqa: F401 - registers the ids
+    except Exception as exc:  # another part of the project; may be absent
+        print(f"\n4. gymnasium environment: not available ({type(exc).__name__}: {exc})")
+        return
+    print(f"\n4. gymnasium environment 'hydromj/HydroArm-v0', {seconds:g} s episodes at 10 ms "
+          "(ratio to bare stepping of as many physics steps)")
+    for base in (None, "bsmc"):
+        for num_envs in (1, 8):
+            env = (gym.make("hydromj/HydroArm-v0", base=base, duration=seconds).unwrapped if num_envs == 1 else
+                   gym.make_vec("hydromj/HydroArm-v0", num_envs=num_envs, vectorization_mode="sync", base=base,
+                                duration=seconds))
+            steps = int(round(seconds / 0.01))
+            action = np.zeros((num_envs, 3) if num_envs > 1 else 3, np.float32)
+
+            def episode():
+                env.reset(seed=0)
+                for _ in range(steps):
+                    env.step(action)
+
+            episode()  # warm-up
+            wall = best_time(episode, repeats)
+            bare = bare_step()  # again, next to the run: other processes change both alike
+            substeps = int(round(0.01 / PlantConfig().sim.physics_dt))
+            ratio = wall / (steps * num_envs * substeps * bare)
+            label = (f"{'one env' if num_envs == 1 else f'sync vector of {num_envs}'}, "
+                     f"{'zero residual on ' + base if base else 'direct actions'}")
+            print(f"   {label:<40}{steps * num_envs / wall:6.0f} env steps/s {ratio:6.2f}x"
+                  f"   ({wall / steps * 1e6:.0f} us per {'vector ' if num_envs > 1 else ''}step)")
+            env.close()
 
 
 def best_wall_cpu(fn, repeats: int) -> tuple[float, float]:

@@ -77,15 +77,15 @@ def test_run_saves_series_and_metrics_and_prints_table(tmp_path, capsys):
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["meta"]["config"]["hydraulics"]["bulk_modulus"] == 1.25e9
     # the printed RMS error of joint 1 is the saved one
-    assert f"{doc['metrics']['rms_error_deg'][0]:.4f}" in stdout
+    assert f"{doc['metrics']['rms_error_deg'][0]:.4g}" in stdout
 
 
 def test_config_file_reaches_the_plant_and_controller(tmp_path, capsys):
     cfg = tmp_path / "rig.toml"
     cfg.write_text("[hydraulics]\nbulk_modulus = 1.0e9\n[controller.pid]\nkp = [10.0, 10.0, 10.0]\n")
     out = tmp_path / "run"
-    code, _, _ = run_main(["--ctrl", "pid", "--config", str(cfg), "--duration", "0.2", "--out", str(out),
-                           "--quiet"], capsys)
+    code, _, _ = run_main(["--ctrl", "pid", "--preset", "paper", "--config", str(cfg), "--duration", "0.2",
+                           "--out", str(out), "--quiet"], capsys)
     assert code == 0
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["meta"]["config"]["hydraulics"]["bulk_modulus"] == 1.0e9

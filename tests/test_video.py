@@ -173,3 +173,19 @@ def test_panels_in_the_fixed_order_and_unchanged_panels_not_rendered_again(run, 
     pid_green = np.array(style.rgb255(style.CONTROLLER_COLORS["pid"]))
     left, right = frames[0, :30, :W // 2].astype(int), frames[0, :30, W: W + W // 2].astype(int)
     assert (np.abs(left - pid_green).sum(axis=2) < 90).sum() > (np.abs(right - pid_green).sum(axis=2) < 90).sum()
+
+
+def test_render_frames_returns_the_video_frames_in_memory(run, tmp_path):
+    from hydromj.video import render_frames
+
+    other = dataclasses.replace(run, controller="other", position=run.reference.copy())
+    runs = {"pid": run, "other": other}
+    frames = render_frames(runs, width=W, height=H, fps=FPS)
+    assert frames.shape == (16, H, 2 * W, 3) and frames.dtype == np.uint8
+    # what render_video writes, up to the encoder's loss
+    written, _ = read_frames(render_video(runs, tmp_path / "same.mp4", width=W, height=H, fps=FPS, workers=1))
+    assert np.abs(written.astype(int) - frames).mean() < 3.0
+    assert np.abs(frames[5, :, :W].astype(int) - frames[5, :, W:]).mean() > 1.0  # the panels differ
+    wide = render_frames(run, width=2048, height=64, fps=2.0)  # wider than the model's 1920 buffer
+    assert wide.shape == (4, 64, 2048, 3) and wide.std() > 0
+
