@@ -143,7 +143,7 @@ def _legend_below(fig, handles=None, labels=None) -> None:
 
 def _widths(n: int) -> list[float]:
     """Line widths for n overlaid runs: the first widest, so later (thinner, on top) lines leave it visible."""
-    return [1.0 + 0.7 * (n - 1 - i) for i in range(n)]
+    return [1.0 + 0.5 * (n - 1 - i) for i in range(n)]
 
 
 def error_unit(max_abs_deg: float) -> tuple[str, float]:
