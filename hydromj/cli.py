@@ -30,6 +30,7 @@ from .params import MAX_PAYLOAD_N, ConfigError, PlantConfig, load_config, read_t
 from .plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model
 from .scenarios import SCENARIOS, get_scenario, parse_payload_schedule
 from .simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, check_run_size, simulate
+from .style import ordered_names
 from .nominal import NominalModel
 from . import simulator
 from .run_folder import Staging, out_folder_problem
@@ -147,6 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     shown.add_argument("--width", type=positive_int, help="video width per panel in pixels (default: 640)")
     shown.add_argument("--height", type=positive_int, help="video height in pixels (default: 480)")
     shown.add_argument("--fps", type=positive_float, help=f"video frame rate, at most {MAX_FPS:g} (default: 30)")
+    shown.add_argument("--shadows", action="store_true", help="video with shadows and reflections (slower)")
     shown.add_argument("--report", action="store_true",
                        help="write figures like the paper's Figs. 4-8 and report.md into the run folder")
     return p
@@ -215,7 +217,7 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
         schedule = config.payload.schedule or ((0.0, config.payload.newtons),)
         payload_label = f"{schedule[0][1]:g}N" if len(schedule) == 1 else "custom"
     ctrl = args.ctrl
-    names = list(PAPER_CONTROLLERS) if ctrl == "all" else [canonical_name(ctrl)]
+    names = ordered_names(PAPER_CONTROLLERS) if ctrl == "all" else [canonical_name(ctrl)]
     gains: dict[str, dict] = {}
     nominal = NominalModel.from_config(config)
     for table_name, table in controller_tables.items():  # every table is checked, used or not
@@ -439,7 +441,8 @@ def publish(args: argparse.Namespace, plan: RunPlan, results: dict[str, RunResul
         update, close = _progress_bar("video", args.quiet, unit="frame")
         try:
             path = render_video(results, plan.out / "run.mp4", camera=args.camera, width=args.width,
-                                height=args.height, fps=args.fps, model_path=plan.model, progress=update)
+                                height=args.height, fps=args.fps, model_path=plan.model, progress=update,
+                                shadows=args.shadows)
             close()
             print(f"video: {path}")
         except (RuntimeError, ValueError, OSError) as exc:

@@ -238,3 +238,13 @@ def test_table_columns_stay_apart_for_wide_values():
     for line in lines[2:]:
         for field in line.split()[-8:]:
             float(field)  # every field is one number
+
+
+def test_all_runs_in_the_fixed_order_and_the_shadows_flag():
+    from hydromj.cli import build_parser, plan_from_args
+    from hydromj.style import CONTROLLER_ORDER
+
+    args = build_parser().parse_args(["--ctrl", "all", "--duration", "0.1", "--shadows"])
+    assert args.shadows is True
+    assert plan_from_args(args).controllers == list(CONTROLLER_ORDER)
+    assert build_parser().parse_args([]).shadows is False

@@ -1,4 +1,5 @@
-"""Headless video: frame count and size, frames not blank and moving, the reference ghost visible."""
+"""Headless video: frames, the ghost (visible, never z-fighting), the overlay and inset, the framing, the camera
+that shows the cylinder, shadows, and the shortcuts (worker processes, the arm's rectangle, unchanged panels)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,9 @@ import pytest
 
 from hydromj.scenarios import get_scenario
 from hydromj.simulator import RunResult
-from hydromj.video import GHOST_RGBA, ArmRenderer, Replay, frame_times, render_video
+from hydromj import style, video
+from hydromj.video import ArmRenderer, Replay, fit_view, frame_times, render_video
+from hydromj.video_overlay import Overlay, format_error, nice_ceiling
 
 import imageio_ffmpeg  # noqa: E402
 
@@ -49,6 +52,10 @@ def renderer():
     r.close()
 
 
+def _mask(a, b, threshold=30):
+    return np.abs(a.astype(int) - b.astype(int)).sum(axis=2) > threshold
+
+
 def test_frame_times():
     t = np.arange(0, 151) * 0.01
     np.testing.assert_allclose(frame_times(t, 10.0), np.arange(16) / 10.0)
@@ -77,24 +84,6 @@ def test_side_by_side_for_several_runs(run, tmp_path, renderer):
     assert frames.shape == (16, H, 2 * W, 3)
 
 
-def test_ghost_is_visible_where_the_error_is_large(renderer):
-    renderer = ArmRenderer(Replay(), 320, 240, camera="front")
-    q = np.array([0.0, 0.35, 0.9])
-    off = q + np.array([0.5, -0.4, 0.5])  # a large tracking error
-    bare = renderer.render(q).astype(int)
-    same = renderer.render(q, q).astype(int)
-    far = renderer.render(q, off).astype(int)
-    on_arm = np.abs(same - bare).sum(axis=2) > 30  # a coinciding ghost only tints the arm itself
-    changed = np.abs(far - bare).sum(axis=2) > 30
-    assert (changed & ~on_arm).sum() > 150, (changed & ~on_arm).sum()  # an offset ghost shows beside the arm
-    # where it shows, the ghost tints the frame toward its pale cyan
-    mask = np.abs(far - bare).sum(axis=2) > 30
-    tint = (far[mask] - bare[mask]).mean(axis=0)
-    ghost = np.array(GHOST_RGBA[:3]) * 255
-    assert np.dot(tint, ghost - ghost.mean()) > 0
-    renderer.close()
-
-
 def test_bad_sizes_are_refused(run, tmp_path):
     with pytest.raises(ValueError, match="even"):
         render_video(run, tmp_path / "x.mp4", width=161, height=120)
@@ -102,23 +91,101 @@ def test_bad_sizes_are_refused(run, tmp_path):
         ArmRenderer(Replay(), W, H, camera="nope")
 
 
-def test_render_frames_returns_the_video_frames_in_memory(run, renderer):
+def test_error_units_fit_the_error():
+    assert format_error(0.00271) == "+2.71 m°"
+    assert format_error(-0.0999) == "-99.90 m°"
+    assert format_error(1.25) == "+1.25°" and format_error(-0.1) == "-0.10°"
+    assert [nice_ceiling(v) for v in (0.0031, 0.02, 0.021, 7.0)] == [0.005, 0.02, 0.05, 10.0]
+
+
+def test_overlay_text_is_present_and_changes_with_time_and_error():
+    grey = np.full((240, 320, 3), 128, np.uint8)
+    ov = Overlay("BSMC", style.CONTROLLER_COLORS["bsmc"], 320, 240, (0.005, 0.02, 0.05))
+    a = ov.draw(grey.copy(), 1.0, np.array([0.001, 0.002, 0.003]))
+    b = ov.draw(grey.copy(), 2.5, np.array([0.001, 0.002, 0.003]))
+    c = ov.draw(grey.copy(), 1.0, np.array([-0.004, 0.002, 0.003]))
+    assert _mask(a, grey).sum() > 500  # a text box
+    assert 0 < _mask(a, b).sum() < 0.1 * 320 * 240  # the time changes a little of it
+    assert _mask(a, c).sum() > 20  # so does the error (text and inset bar)
+    name_color = np.array(style.rgb255(style.CONTROLLER_COLORS["bsmc"]))
+    assert (np.abs(a[:40, :80].astype(int) - name_color).sum(axis=2) < 60).sum() > 10  # the name, in its colour
+    no_inset = Overlay("BSMC", "#E69F00", 320, 240, None).draw(grey.copy(), 1.0, np.zeros(3))
+    assert _mask(no_inset[120:], grey[120:]).sum() == 0  # the inset only where asked for
+
+
+def test_video_overlay_changes_between_frames(run, tmp_path):
+    path = render_video(run, tmp_path / "o.mp4", width=W, height=H, fps=FPS, workers=1)
+    frames, _ = read_frames(path)
+    from hydromj.video_overlay import _layout
+
+    tw, th = _layout(W, H, "PID")[3]
+    box = frames[:, :th, :tw].astype(int)  # the top-left text box: dark, with bright text
+    assert (box.sum(axis=3) > 450).sum(axis=(1, 2)).min() > 20
+    assert all(_mask(box[k], box[k + 5], 60).sum() > 5 for k in range(0, len(box) - 5, 5))  # time and error
+
+
+def test_inset_only_where_the_error_is_below_a_pixel():
+    big, small = synthetic_run(duration=1.5, lag=0.2), synthetic_run(duration=1.5, lag=0.0005)
+    small = dataclasses.replace(small, controller="absmc")
+    replay = Replay()
+    runs = [("pid", big), ("absmc", small)]
+    qs = [r.position for _, r in runs]
+    qrs = [r.reference for _, r in runs]
+    ats = [r.time for _, r in runs]
+    view = fit_view(replay, "iso", qs + qrs, W, H)
+    overlays = video._overlays(runs, qs, qrs, ats, replay.model, view, H, H, None)
+    assert overlays[0].inset_scale_deg is None and overlays[1].inset_scale_deg is not None
+    late = np.abs(small.error[small.time >= 1.0]).max(axis=0) * 180 / np.pi
+    assert all(s >= e for s, e in zip(overlays[1].inset_scale_deg, late))  # the bars' full scale holds the error
+    forced = video._overlays(runs, qs, qrs, ats, replay.model, view, W, H, False)
+    assert all(o.inset_scale_deg is None for o in forced)
+
+
+def test_worker_processes_give_the_same_video(run, tmp_path):
+    one = render_video(run, tmp_path / "one.mp4", width=W, height=H, fps=FPS, workers=1)
+    calls = []
+    two = render_video(run, tmp_path / "two.mp4", width=W, height=H, fps=FPS, workers=2,
+                       progress=lambda d, t: calls.append((d, t)))
+    a, _ = read_frames(one)
+    b, _ = read_frames(two)
+    assert a.shape == b.shape
+    assert np.abs(a.astype(int) - b).mean() < 2.0
+    assert calls and calls[-1] == (len(a), len(a))
+    assert not list(tmp_path.glob(".two.mp4*"))  # the segments are gone
+
+
+def test_panels_in_the_fixed_order_and_unchanged_panels_not_rendered_again(run, tmp_path, monkeypatch):
+    short = dataclasses.replace(run, controller="absmc", **{k: getattr(run, k)[:51] for k in ("time", "position",
+                                "reference", "reference_velocity", "velocity", "head_pressure", "rod_pressure",
+                                "actuator_force", "torque", "command", "payload")})
+    count = {"n": 0}
+    real = ArmRenderer.render
+
+    def counting(self, *a, **k):
+        count["n"] += 1
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(ArmRenderer, "render", counting)
+    path = render_video({"absmc": short, "pid": run}, tmp_path / "p.mp4", width=W, height=H, fps=FPS, workers=1)
+    n = len(frame_times(run.time, FPS))
+    assert count["n"] == n + len(frame_times(short.time, FPS))  # the stopped run's panel is reused
+    frames, _ = read_frames(path)
+    pid_green = np.array(style.rgb255(style.CONTROLLER_COLORS["pid"]))
+    left, right = frames[0, :30, :W // 2].astype(int), frames[0, :30, W: W + W // 2].astype(int)
+    assert (np.abs(left - pid_green).sum(axis=2) < 90).sum() > (np.abs(right - pid_green).sum(axis=2) < 90).sum()
+
+
+def test_render_frames_returns_the_video_frames_in_memory(run, tmp_path):
     from hydromj.video import render_frames
 
     other = dataclasses.replace(run, controller="other", position=run.reference.copy())
-    frames = render_frames({"pid": run, "other": other}, width=W, height=H, fps=FPS)
+    runs = {"pid": run, "other": other}
+    frames = render_frames(runs, width=W, height=H, fps=FPS)
     assert frames.shape == (16, H, 2 * W, 3) and frames.dtype == np.uint8
-    # panel k of frame 5 is what the renderer draws at that instant's pose, ghost and label
-    t = frame_times(run.time, FPS)[5]
-    q = np.array([np.interp(t, run.time, run.position[:, j]) for j in range(3)])
-    qr = np.array([np.interp(t, run.time, run.reference[:, j]) for j in range(3)])
-    err = np.abs(q - qr) * 180.0 / np.pi
-    label2 = f"t = {t:5.2f} s   |e| = {err[0]:.1f} {err[1]:.1f} {err[2]:.1f} deg"
-    close = lambda a, b: np.abs(a.astype(int) - b).max() <= 2  # noqa: E731 (llvmpipe's blending varies by 1)
-    assert close(frames[5, :, :W], renderer.render(q, qr, "PID", label2))
-    assert close(frames[5, :, W:], renderer.render(qr, qr, "OTHER", label2.replace(
-        f"{err[0]:.1f} {err[1]:.1f} {err[2]:.1f}", "0.0 0.0 0.0")))
-    assert not close(frames[5, :, :W], frames[5, :, W:])
+    # what render_video writes, up to the encoder's loss
+    written, _ = read_frames(render_video(runs, tmp_path / "same.mp4", width=W, height=H, fps=FPS, workers=1))
+    assert np.abs(written.astype(int) - frames).mean() < 3.0
+    assert np.abs(frames[5, :, :W].astype(int) - frames[5, :, W:]).mean() > 1.0  # the panels differ
     wide = render_frames(run, width=2048, height=64, fps=2.0)  # wider than the model's 1920 buffer
     assert wide.shape == (4, 64, 2048, 3) and wide.std() > 0
 
