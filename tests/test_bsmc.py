@@ -85,11 +85,26 @@ def test_hand_computed_first_and_second_step(preset):
     # the raw x3d, or the command filter's rate (its state advanced from rest at the first x3d)
     z3, z1 = e30 * dt, (m0.joint_positions - REF.position) * dt
     if filtered:
-        used, rate = np.zeros(3), np.zeros(3)
-        for j in range(3):
-            phi, gamma = command_filter(float(_p(p, "x3d_filter_hz")[j]), dt)
-            used[j], rate[j] = phi @ np.array([raw0[j], 0.0]) + gamma * raw0[j]
-        u1, *_ = expected_command(p, m1, REF, rate, z3, z1, x3d_used=used)
+        def advance(used, rate, raw):
+            out_u, out_r = np.zeros(3), np.zeros(3)
+            for j in range(3):
+                phi, gamma = command_filter(float(_p(p, "x3d_filter_hz")[j]), dt)
+                out_u[j], out_r[j] = phi @ np.array([used[j], rate[j]]) + gamma * raw[j]
+            return out_u, out_r
+
+        used1, rate1 = advance(raw0, np.zeros(3), raw0)   # started at rest on its input: still at rest
+        u1, _, raw1, e31, *_ = expected_command(p, m1, REF, rate1, z3, z1, x3d_used=used1)
+        np.testing.assert_allclose(c.step(dt, REF, m1), u1, rtol=1e-9)
+        # third step: the filter has seen a new input, its rate is what dx3d now is
+        used2, rate2 = advance(used1, rate1, raw1)
+        assert np.all(np.abs(rate2) > 0)
+        m2 = state(2)
+        z3b, z1b = z3 + e31 * dt, z1 + (m1.joint_positions - REF.position) * dt
+        u2, *_ = expected_command(p, m2, REF, rate2, z3b, z1b, x3d_used=used2)
+        np.testing.assert_allclose(c.step(2 * dt, REF, m2), u2, rtol=1e-9)
+        c.reset()
+        np.testing.assert_allclose(c.step(0.0, REF, m0), u0, rtol=1e-10)
+        return
     else:
         _, _, raw1, *_ = expected_command(p, m1, REF, np.zeros(3), z3, z1)
         u1, *_ = expected_command(p, m1, REF, (raw1 - raw0) / dt, z3, z1)
