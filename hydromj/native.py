@@ -44,15 +44,23 @@ import numpy as np
 
 from . import hydraulics
 from . import plant as _plant
+from .layout import Layout
 
 # userdata layout: the plant's (one home: hydromj.plant), as plain ints for the compiled code
 UD_SIZE, UD_LAST, UD_VALVE0, UD_SPOOL0 = _plant.UD_SIZE, _plant.UD_LAST_TIME, _plant.UD_VALVE.start, _plant.UD_SPOOL.start
+UD_HEAD0, UD_ROD0 = _plant.UD_HEAD.start, _plant.UD_ROD.start
 NSLOTS = 64
 ROW = 64  # 8-byte words per table row
-# word indices inside a row
-W_KEY, W_TIME, W_QPOS, W_QVEL, W_CTRL, W_USERDATA = 0, 1, 2, 3, 4, 5
-W_QADR, W_VADR, W_DT, W_LIMIT, W_SPOOL, W_PARAMS = 6, 9, 12, 13, 14, 16
 NPARAM = 12
+#: A row of the table: the mjData's address (the key), byte offsets of its fields, the actuated joints'
+#: addresses, the step, valve limit and spool gain, then 3 x NPARAM actuator parameters.
+ROW_LAYOUT = Layout("NativeRow", [("key", 1), ("time", 1), ("qpos", 1), ("qvel", 1), ("ctrl", 1), ("userdata", 1),
+                                  ("qadr", 3), ("vadr", 3), ("dt", 1), ("limit", 1), ("spool_gain", 1),
+                                  ("spare", 1), ("params", 3 * NPARAM)])
+_W = ROW_LAYOUT.at
+W_KEY, W_TIME, W_QPOS, W_QVEL, W_CTRL, W_USERDATA = _W.key, _W.time, _W.qpos, _W.qvel, _W.ctrl, _W.userdata
+W_QADR, W_VADR, W_DT, W_LIMIT, W_SPOOL, W_PARAMS = _W.qadr, _W.vadr, _W.dt, _W.limit, _W.spool_gain, _W.params
+assert ROW_LAYOUT.size <= ROW
 TABLE_SYMBOL = "hydromj_native_table_v1"
 
 #: Rows of (int64 words); floats are stored through a float64 view of the same buffer.
@@ -165,15 +173,16 @@ if numba is not None:
                 xdot = _load_f64(qvel + 8 * _load_i64(row + 8 * (W_VADR + j)))
                 r = p + 8 * NPARAM * j
                 p1, p2 = _step_chamber_pressures(
-                    x, xdot, _load_f64(ud + 8 * j), _load_f64(ud + 8 * (3 + j)), u, dt,
+                    x, xdot, _load_f64(ud + 8 * (UD_HEAD0 + j)), _load_f64(ud + 8 * (UD_ROD0 + j)), u, dt,
                     _load_f64(r), _load_f64(r + 8), _load_f64(r + 16), _load_f64(r + 24), _load_f64(r + 32),
                     _load_f64(r + 40), _load_f64(r + 48), _load_f64(r + 56), _load_f64(r + 64),
                     _load_f64(r + 72), _load_f64(r + 80), _load_f64(r + 88))
-                _store_f64(ud + 8 * j, p1)
-                _store_f64(ud + 8 * (3 + j), p2)
+                _store_f64(ud + 8 * (UD_HEAD0 + j), p1)
+                _store_f64(ud + 8 * (UD_ROD0 + j), p2)
         for j in range(3):
             r = p + 8 * NPARAM * j
-            _store_f64(ctrl + 8 * j, _load_f64(r) * _load_f64(ud + 8 * j) - _load_f64(r + 8) * _load_f64(ud + 8 * (3 + j)))
+            _store_f64(ctrl + 8 * j, _load_f64(r) * _load_f64(ud + 8 * (UD_HEAD0 + j))
+                       - _load_f64(r + 8) * _load_f64(ud + 8 * (UD_ROD0 + j)))
 
 
 _CFUNC = None

@@ -25,16 +25,26 @@ import numpy as np
 
 from . import hydraulics as _hydraulics
 from ._jit import kernel
+from .layout import Layout
 from .params import ArmParams, HydraulicParams, PlantConfig
 
-# Layout of the constants array (nominal_constants): scalars, then one triple per actuator.
-C_M2, C_M3, C_L2, C_L3, C_G, C_D0, C_D1, C_D2, C_BETA, C_PS, C_PR = range(11)
-C_A1, C_A2, C_V10, C_V20, C_KQ1, C_KQ2 = 11, 14, 17, 20, 23, 26
-N_CONSTANTS = 29
+#: Layout of the constants array (nominal_constants): scalars, then one triple per actuator.
+CONSTANTS = Layout("NominalConstants", [
+    ("m2", 1), ("m3", 1), ("l2", 1), ("l3", 1), ("g", 1), ("d0", 1), ("d1", 1), ("d2", 1),
+    ("beta", 1), ("ps", 1), ("pr", 1),
+    ("a1", 3), ("a2", 3), ("v10", 3), ("v20", 3), ("kq1", 3), ("kq2", 3)])
+_C = CONSTANTS.at
+C_M2, C_M3, C_L2, C_L3, C_G, C_D0, C_D1, C_D2, C_BETA, C_PS, C_PR = (
+    _C.m2, _C.m3, _C.l2, _C.l3, _C.g, _C.d0, _C.d1, _C.d2, _C.beta, _C.ps, _C.pr)
+C_A1, C_A2, C_V10, C_V20, C_KQ1, C_KQ2 = _C.a1, _C.a2, _C.v10, _C.v20, _C.kq1, _C.kq2
+N_CONSTANTS = CONSTANTS.size
 
-# Layout of the terms array (nominal_terms_into): M0 and C0 row-major 3x3, then 3-vectors.
-T_M, T_C, T_G, T_J, T_F1, T_K1, T_K2, T_XA = 0, 9, 18, 21, 24, 27, 30, 33
-N_TERMS = 36
+#: Layout of the terms array (nominal_terms_into): M0 and C0 row-major 3x3, then 3-vectors.
+TERMS = Layout("NominalTerms", [("M", 9), ("C", 9), ("G", 3), ("J", 3), ("F1", 3), ("kappa1", 3),
+                                ("kappa2", 3), ("x_a", 3)])
+_T = TERMS.at
+T_M, T_C, T_G, T_J, T_F1, T_K1, T_K2, T_XA = _T.M, _T.C, _T.G, _T.J, _T.F1, _T.kappa1, _T.kappa2, _T.x_a
+N_TERMS = TERMS.size
 
 
 @kernel

@@ -23,6 +23,7 @@ import numpy as np
 from . import hydraulics
 from .measurements import Measurements
 from .nominal import cylinder_jacobian, linkage_coordinates
+from .layout import Layout
 from .model_params import apply_arm, apply_joint_friction
 from .params import PlantConfig
 
@@ -30,12 +31,16 @@ MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 DEFAULT_MODEL = MODELS_DIR / "scene.xml"
 
 # userdata layout (models/hydro3dof.xml documents the same)
-UD_HEAD = slice(0, 3)
-UD_ROD = slice(3, 6)
-UD_VALVE = slice(6, 9)
-UD_LAST_TIME = 9
-UD_SPOOL = slice(10, 13)
-UD_SIZE = 13
+#: mjData.userdata: head and rod chamber pressures (Pa), held valve commands (V), the time of the last
+#: pressure update (s), the valve spools' openings (V). models/hydro3dof.xml sizes it.
+USERDATA = Layout("Userdata", [("head", 3), ("rod", 3), ("valve", 3), ("last_time", 1), ("spool", 3)])
+_U = USERDATA.at
+UD_HEAD = slice(_U.head, _U.head + 3)
+UD_ROD = slice(_U.rod, _U.rod + 3)
+UD_VALVE = slice(_U.valve, _U.valve + 3)
+UD_LAST_TIME = _U.last_time
+UD_SPOOL = slice(_U.spool, _U.spool + 3)
+UD_SIZE = USERDATA.size
 
 JOINTS = ("joint1", "joint2", "joint3")
 #: The MuJoCo joint that carries each actuator's x_a (joint 3's is the slide).
@@ -95,6 +100,7 @@ def make_python_callback(model: mujoco.MjModel, cfg: PlantConfig):
     qadr, vadr, dt, limit, spool_gain = c["qadr"], c["vadr"], c["dt"], c["limit"], c["spool_gain"]
     step = hydraulics.step_chamber_pressures
     opening = hydraulics.valve_opening
+    head, rod, valve, spool = _U.head, _U.rod, _U.valve, _U.spool
 
     def control_callback(m, d):
         ud = d.userdata
@@ -103,13 +109,13 @@ def make_python_callback(model: mujoco.MjModel, cfg: PlantConfig):
             ud[UD_LAST_TIME] = d.time
             qpos, qvel = d.qpos, d.qvel
             for j in range(3):
-                u = opening(ud[10 + j], ud[6 + j], limit, spool_gain)
-                ud[10 + j] = u
-                p1, p2 = step(qpos[qadr[j]], qvel[vadr[j]], ud[j], ud[3 + j], u, dt, *rows[j])
-                ud[j] = p1
-                ud[3 + j] = p2
+                u = opening(ud[spool + j], ud[valve + j], limit, spool_gain)
+                ud[spool + j] = u
+                p1, p2 = step(qpos[qadr[j]], qvel[vadr[j]], ud[head + j], ud[rod + j], u, dt, *rows[j])
+                ud[head + j] = p1
+                ud[rod + j] = p2
         for j in range(3):
-            ctrl[j] = rows[j][0] * ud[j] - rows[j][1] * ud[3 + j]
+            ctrl[j] = rows[j][0] * ud[head + j] - rows[j][1] * ud[rod + j]
 
     return control_callback
 

@@ -55,7 +55,7 @@ from . import bsmc as _b
 from .bsmc import BSMC, FAST_DT, PAPER_BSMC, TUNED_10MS_BSMC, TUNED_1E4_BSMC
 from ..nominal import C_PR, C_PS
 from .base import X
-from .layout import Layout
+from ..layout import Layout
 
 N_NODES = 10
 KERNEL_ABSMC = 3

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..measurements import Measurements, Reference
 from ..nominal import NominalModel
-from .layout import Layout
+from ..layout import Layout
 
 
 #: Inputs of a kernel: measurements, then the reference, three entries each.

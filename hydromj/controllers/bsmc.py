@@ -42,7 +42,7 @@ F2 depends on sign(u) (eq 7); F2 > 0, so sign(u) = sign of the bracket in (21)
 and F2 is evaluated with that sign. Table 2's c1 and c2 are lam1 and lam2.
 
 The step is the kernel :func:`bsmc_step` over flat arrays whose layouts are the
-:class:`~hydromj.controllers.layout.Layout` tables below; its pieces are shared
+:class:`~hydromj.layout.Layout` tables below; its pieces are shared
 with ABSMC's kernel. Gains are read at :meth:`BSMC.reset`.
 """
 
@@ -56,7 +56,7 @@ from .._jit import kernel
 from ..nominal import (C_KQ1, C_KQ2, C_PR, C_PS, C_A1, C_A2, N_CONSTANTS, T_C, T_F1, T_G, T_J, T_K1, T_K2, T_M,
                        N_TERMS, nominal_terms_into, valve_gain)
 from .base import X, KernelController
-from .layout import Layout
+from ..layout import Layout
 
 KERNEL_BSMC = 2
 

@@ -26,7 +26,7 @@ import numpy as np
 from .._jit import kernel
 from ..nominal import C_KQ1, C_KQ2, C_PR, C_PS, N_CONSTANTS, N_TERMS, T_F1, T_K1, T_K2, nominal_terms_into, valve_gain
 from .base import X, KernelController
-from .layout import Layout
+from ..layout import Layout
 
 KERNEL_PID = 1
 GAINS = Layout("PidGains", [("kp", 3), ("ki", 3), ("kd", 3), ("u_max", 3), ("feedforward", 1), ("dt", 1),

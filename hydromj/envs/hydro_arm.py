@@ -28,7 +28,7 @@ from ..params import PlantConfig, schedule_value
 from ..plant import Plant
 from ..scenarios import Scenario, get_scenario
 from ..sensors import Sensors
-from ..simulator import _StateWatch, check_state
+from ..state_checks import StateWatch as _StateWatch, check_state
 from . import randomization
 
 __all__ = ["HydroArmEnv", "OBSERVATION", "OBS_INDEX", "DEFAULT_MAX_VOLTAGE", "BASES"]
