@@ -131,7 +131,9 @@ def main(argv=None) -> int:
         if plant.engine != engine:
             print(f"   plant, {engine} engine: not available")
             continue
-        plant.set_valve_commands([0.5, -0.5, 0.5])
+        # gentle commands that keep the arm away from the folded-upright pose for the whole timing, where
+        # joint 1's inertia vanishes and its oil column's mode outruns the 1e-4 s step (README, Speed)
+        plant.set_valve_commands([0.3, -0.3, 0.0])
         plant.step(100)
         per = best_time(lambda: plant.step(batch), repeats) / batch
         n1 = batch // 10
