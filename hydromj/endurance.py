@@ -86,17 +86,18 @@ def boundedness_problems(stats: dict[str, np.ndarray], growth: float = 1.5, pres
 
 
 def run(controller: str, duration: float = 600.0, payload: float = 20.0, ctrl_dt: float = 0.01,
-        seed: int = 0, progress=None, overrides: dict | None = None) -> RunResult:
+        seed: int = 0, progress=None, overrides: dict | None = None, config=None) -> RunResult:
     """A long run of ``controller`` on the Section 4.2 trajectory (period 10 s) with a constant payload.
 
-    ``overrides``: dotted config keys over Table 1 (e.g. ``{"leakage.enabled": False}``).
+    ``config``: the plant configuration (Table 1 by default); ``overrides``: dotted config keys over it
+    (e.g. ``{"leakage.enabled": False}``).
     """
     from .controllers import make_controller
     from .params import PlantConfig
     from .scenarios import get_scenario
     from .simulator import simulate
 
-    cfg = PlantConfig().replace(**{"sim.ctrl_dt": ctrl_dt, **(overrides or {})})
+    cfg = (config or PlantConfig()).replace(**{"sim.ctrl_dt": ctrl_dt, **(overrides or {})})
     ctrl = make_controller(controller, NominalModel.from_config(cfg), ctrl_dt)
     return simulate(ctrl, get_scenario("exp"), cfg, duration=duration, payload_schedule=((0.0, payload),),
                     seed=seed, progress=progress)
@@ -126,9 +127,17 @@ def main(argv=None) -> int:
                              "path/file.py:ClassName, or several separated by commas (default: all)")
     parser.add_argument("--duration", type=positive_float, default=600.0, help="simulated seconds (default: 600)")
     parser.add_argument("--payload", type=_payload, default=20.0, help="constant payload in N (default: 20)")
+    parser.add_argument("--config", metavar="FILE.toml",
+                        help="plant parameters over Table 1, e.g. examples/no_leakage.toml for the leakage-off check")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     try:
         args = parser.parse_args(argv)
+        from .params import ConfigError, load_config
+
+        try:
+            args.plant_config = load_config(args.config)
+        except ConfigError as exc:
+            raise UsageError(str(exc)) from None
         names = [n.strip() for n in args.ctrl.split(",")] if args.ctrl != "all" else list(PAPER_CONTROLLERS)
         if not all(names):
             raise UsageError(f"--ctrl: empty controller name in '{args.ctrl}'")
@@ -161,7 +170,7 @@ def _run_all(names, args, period, _progress_bar) -> int:
     for name in names:
         update, close = _progress_bar(name, args.quiet)
         try:
-            result = run(name, args.duration, args.payload, progress=update)
+            result = run(name, args.duration, args.payload, progress=update, config=args.plant_config)
         finally:
             close()
         if result.status != "ok":
