@@ -38,6 +38,14 @@ Switching robust gains (42), per joint and loop:
 All adaptive states are integrated by forward Euler at the control period,
 after the command of the step is formed from the current estimates.
 
+The tuned presets (``SAMPLED_ADAPT``, docs/paper-notes.md and docs/ablation.md) run these laws on
+BSMC's sampled-data loops, where the force loop is open: the position network and the switching
+gains are off (the ablation found them inert there) and the torque-loop networks become a valve
+offset in volts (``state_inputs = 1``: inputs the reference state q_d - q_home and qd_d), adapted on
+s1 (``learn_on_s1``) only while the joint is within ``learn_error_max`` of the reference, with the
+weights projected to ``|W| <= weight_max2``. No network learns on a step whose command is at the
+valve limit.
+
 The step is the kernel :func:`absmc_step` (BSMC's pieces plus the networks and
 laws above, over flat arrays); :func:`rbf_forward`, :func:`rbf_rates` and
 :func:`switching_gain_rate` are the same laws in numpy form for whole stacks.

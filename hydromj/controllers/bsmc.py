@@ -28,13 +28,20 @@ derivation and the measurements):
 - v = x2s: the valve's flow feed-forward for the *desired* velocity. e3 then
   obeys de3/dt = F1 s1 + ..., the oil spring's passive coupling, which cancels
   s1^T J e3 when V2 weights e3 by the hydraulic compliance J/|F1|; the cross
-  term is dropped (c = 0).
+  term is dropped (c = 0). In general v = x2s + kappa_v s1 (kappa_v = 1: the
+  measured velocity; at 1e-4 s joint 3 uses -0.5, damping through the valve).
 - dx3d from a critically damped second-order command filter on x3d (command-
   filtered backstepping): x3d is replaced by the filter's output and dx3d by
   its rate, so no difference of the switching term reaches the valve.
-- K2 Ts and lam1 Ts well below 1, a boundary layer psi1 wide enough that the
-  switching term's gain eta1/psi1 is a sampled loop's gain.
-- an integral sliding surface (lam_i) for the steady load the nominal model does not know.
+- the force loop left open at 10 ms (K2 = lam2 = eta2 = 0: its sampled gain would be K2 Ts where the
+  chambers hold their oil and K2 tau_leak where the leak drains them, and no K2 fits both); lam1 Ts
+  well below 1 and a boundary layer psi1 wide enough that eta1/psi1 is a sampled loop's gain.
+- integral action for the steady flow disturbance the nominal model does not know (the leakage a held
+  load drives, flow-gain errors): an integral sliding surface (lam_i) on joints 1-2 and, on joint 3,
+  whose flow gain |F1|/F2 varies tenfold along the stroke, an integral on the valve command in volts
+  (ki_valve).
+- F2 floored at a fraction of its full-drop value (f2_floor), so a pressure sample near supply or
+  tank never turns an ordinary bracket into kilovolts.
 - the command limited to the valve's +-u_max with conditional integration
   (z1 and z3 hold while the command is at the limit): no wind-up.
 
