@@ -63,7 +63,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
 
-    env = gym.make("hydromj/HydroArm-v0", base="pid", payload=20.0, duration=args.duration)
+    env = gym.make("hydromj/HydroArm-v0", base="pid", preset="paper", payload=20.0, duration=args.duration)
     rng = np.random.default_rng(args.seed)
     mean, std = np.zeros(6), np.full(6, 1.0)
     start = time.perf_counter()

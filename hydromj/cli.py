@@ -26,7 +26,7 @@ from typing import Sequence
 os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering for --video (hydromj.video also falls back to osmesa)
 
 from .controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, check_finite_gains, controller_class
-from .params import MAX_PAYLOAD_N, ConfigError, PlantConfig, load_config, read_toml, read_toml_section
+from .params import MAX_CTRL_DT, MAX_PAYLOAD_N, ConfigError, PlantConfig, load_config, read_toml, read_toml_section
 from .plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model
 from .scenarios import SCENARIOS, get_scenario, parse_payload_schedule
 from .simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, check_run_size, simulate
@@ -108,7 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
                "  earlier run's folder; an --out holding anything else is refused. Ctrl-C exits 130 and\n"
                "  keeps the runs that had finished.\n"
                f"Limits: --payload up to {MAX_PAYLOAD_N:g} N, --duration up to {MAX_DURATION_S:g} s and at least\n"
-               f"  {MIN_CONTROL_PERIODS} control periods, --ctrl-dt up to 0.05 s, --fps up to {MAX_FPS:g}.",
+               f"  {MIN_CONTROL_PERIODS} control periods, --ctrl-dt up to {MAX_CTRL_DT:g} s, --fps up to {MAX_FPS:g}.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--ctrl", default="absmc",
@@ -283,12 +283,12 @@ def check_out_folder(out: Path) -> None:
 
 def _kernels_cached() -> bool:
     """Whether numba's disk cache holds the compiled run loop (else the first run compiles for seconds)."""
-    from . import _jit, simulator
+    from . import _jit, compiled_loop
 
     if not _jit.ENABLED:
         return True
     try:
-        index = Path(simulator._run_instants._cache._cache_file._index_path)
+        index = Path(compiled_loop._run_instants._cache._cache_file._index_path)
     except AttributeError:  # another numba's internals: say nothing rather than something wrong
         return True
     return any(index.parent.glob(f"{index.stem}.*.nbc"))  # compiled code, not just the (flushed) index
@@ -347,7 +347,7 @@ def write_summary(results: dict[str, RunResult], folder: Path) -> None:
 
 
 def _cell(value: float, width: int, digits: int) -> str:
-    """A right-aligned number that never runs into its neighbour (wide values switch to %g)."""
+    """A right-aligned number in significant digits that never runs into its neighbour (wide ones go to %e)."""
     if value != value:  # NaN: a figure that does not apply (e.g. after 1 s in a shorter run)
         text = "n/a"
     else:

@@ -26,7 +26,7 @@ from . import plant as _plant
 from .controllers import absmc as _absmc
 from .controllers import bsmc as _bsmc
 from .controllers import pid as _pid
-from .controllers.base import Controller, compiled_kernel
+from .controllers.base import X, Controller, compiled_kernel
 from .layout import Layout
 from .params import PlantConfig
 from .plant import Plant
@@ -94,13 +94,13 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
         if time[0] > ud[ud_last]:
             _hydraulics_control(model, data)
         for j in range(3):
-            x[j] = qpos[idx[I.qpos + j]]
-            x[3 + j] = qvel[idx[I.dof + j]]
-            x[6 + j] = ud[ud_head + j]
-            x[9 + j] = ud[ud_rod + j]
-            x[12 + j] = ref_pos[k, j]
-            x[15 + j] = ref_vel[k, j]
-            x[18 + j] = ref_acc[k, j]
+            x[X.q + j] = qpos[idx[I.qpos + j]]
+            x[X.qd + j] = qvel[idx[I.dof + j]]
+            x[X.p_head + j] = ud[ud_head + j]
+            x[X.p_rod + j] = ud[ud_rod + j]
+            x[X.q_ref + j] = ref_pos[k, j]
+            x[X.qd_ref + j] = ref_vel[k, j]
+            x[X.qdd_ref + j] = ref_acc[k, j]
         _controller_step(kind, g, s, w, x, u, sig)
         o_time[k] = t
         o_load[k] = payload
@@ -110,10 +110,10 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
         gz = site_xpos[ga, 2] - site_xpos[gb, 2]
         o_gap[k] = math.sqrt(gx * gx + gy * gy + gz * gz)  # Plant.linkage_gap's operations
         for j in range(3):
-            o_pos[k, j] = x[j]
-            o_vel[k, j] = x[3 + j]
-            o_p1[k, j] = x[6 + j]
-            o_p2[k, j] = x[9 + j]
+            o_pos[k, j] = x[X.q + j]
+            o_vel[k, j] = x[X.qd + j]
+            o_p1[k, j] = x[X.p_head + j]
+            o_p2[k, j] = x[X.p_rod + j]
             o_cmd[k, j] = u[j]
             o_open[k, j] = ud[ud_spool + j]  # Plant.valve_openings after the pending update
         for i in range(nsig):
@@ -149,11 +149,6 @@ _SYMBOLS: dict[str, int] = {}
 FATAL_CLEANUPS: list[Callable[[], None]] = []
 
 
-def _one_line(message: str) -> str:
-    """MuJoCo's error in one line: its first two lines (what failed, then where or how to fix it)."""
-    return " ".join([line.strip() for line in message.splitlines() if line.strip()][:2])
-
-
 def _fatal_in_compiled_loop(message: bytes) -> None:
     """mju_user_error while the compiled loop runs: MuJoCo cannot continue and numba frames cannot
     carry an exception, so say it in one line, clean up and exit (instead of MuJoCo's default:
@@ -163,7 +158,7 @@ def _fatal_in_compiled_loop(message: bytes) -> None:
             cleanup()
         except Exception:  # noqa: BLE001 - exiting anyway
             pass
-    text = _one_line(message.decode(errors="replace"))
+    text = _plant.mujoco_message(message.decode(errors="replace"))
     when = f" at t = {_FATAL_TIME[0][0]:.4f} s" if _FATAL_TIME else ""
     sys.stderr.write(f"{Path(sys.argv[0]).name or 'python'}: error: MuJoCo failed in the compiled loop{when}: "
                      f"{text}\n")
@@ -348,5 +343,3 @@ def simulate_compiled(run, controller, scenario, config, plant, log, n, ctrl_dt,
         i += size
     return status, message
 
-
-_CompiledRun = CompiledRun

@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .params import HydraulicParams
 
@@ -237,6 +236,8 @@ def leak_holding_point(force: float, row) -> tuple[float, float, float] | None:
     leak or neither side gives a solution (then the valve null with
     :func:`hold_pressures` is the steady state, or as close to one as there is).
     """
+    from scipy.optimize import brentq  # only here: the pressure step itself needs no scipy
+
     a1, a2, k1, k2, v10, v20, ps, pr, beta, leak, lam, p_cav = (float(v) for v in row)
 
     def unit_flows(p2: float, side: float):

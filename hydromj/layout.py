@@ -73,9 +73,8 @@ class Layout:
             raise ValueError(f"{self.name}: missing {', '.join(missing)}")
         out = np.zeros(self.size)
         for name, size in self.fields:
-            block = np.broadcast_to(np.asarray(values[name], dtype=float).ravel() if np.ndim(values[name]) else
-                                    np.asarray(values[name], dtype=float), (size,))
-            out[self.offset(name):self.offset(name) + size] = block
+            block = np.asarray(values[name], dtype=float).ravel()  # a scalar broadcasts to the field's size
+            out[self.offset(name):self.offset(name) + size] = np.broadcast_to(block, (size,))
         return out
 
     def describe(self) -> str:

@@ -86,11 +86,14 @@ def run_metrics(time: np.ndarray, error: np.ndarray, command: np.ndarray, torque
     }
 
 
-def status_for(status: str, metrics: dict) -> str:
-    """``tracking lost`` for an otherwise ok run whose max error after 1 s exceeds the threshold."""
+def status_for(status: str, message: str, metrics: dict) -> tuple[str, str]:
+    """(status, message): ``tracking lost`` and the joint that lost it for an otherwise ok run whose max error
+    after 1 s exceeds :data:`TRACKING_LOST_DEG`; any other run's status and message unchanged."""
     if status != "ok":
-        return status
-    worst = metrics["max_error_after_1s_deg"]
-    if any(math.isfinite(v) and v > TRACKING_LOST_DEG for v in worst):
-        return "tracking lost"
-    return status
+        return status, message
+    worst = [v if math.isfinite(v) else -math.inf for v in metrics["max_error_after_1s_deg"]]
+    j = int(np.argmax(worst))
+    if worst[j] > TRACKING_LOST_DEG:
+        return "tracking lost", (f"tracking lost: max error after 1 s {worst[j]:.1f} deg on joint {j + 1} "
+                                 f"(threshold {TRACKING_LOST_DEG:g} deg)")
+    return status, message

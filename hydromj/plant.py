@@ -30,7 +30,6 @@ from .params import PlantConfig
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 DEFAULT_MODEL = MODELS_DIR / "scene.xml"
 
-# userdata layout (models/hydro3dof.xml documents the same)
 #: mjData.userdata: head and rod chamber pressures (Pa), held valve commands (V), the time of the last
 #: pressure update (s), the valve spools' openings (V). models/hydro3dof.xml sizes it.
 USERDATA = Layout("Userdata", [("head", 3), ("rod", 3), ("valve", 3), ("last_time", 1), ("spool", 3)])
@@ -49,6 +48,11 @@ ACTUATED_JOINTS = ("joint1", "joint2", "cylinder")
 ENGINES = ("native", "python")
 
 
+def mujoco_message(text: str) -> str:
+    """A MuJoCo error in one line: its first two lines (what failed, then the element and line or the fix)."""
+    return " ".join([line.strip() for line in text.splitlines() if line.strip()][:2])
+
+
 class ModelError(RuntimeError):
     """The MJCF model cannot be used for this plant."""
 
@@ -62,9 +66,8 @@ def load_model(path: str | Path = DEFAULT_MODEL) -> mujoco.MjModel:
     mujoco.set_mjcb_control(None)  # compiling with a Python callback installed fails
     try:
         model = mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as exc:  # MuJoCo's first line names the error, the second the element and line
-        lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
-        raise ModelError(f"{path}: {' '.join(lines[:2])}") from None
+    except ValueError as exc:
+        raise ModelError(f"{path}: {mujoco_message(str(exc))}") from None
     finally:
         mujoco.set_mjcb_control(previous)
     if model.nuserdata < UD_SIZE:
@@ -252,8 +255,7 @@ class Plant:
         try:
             mujoco.mj_forward(m, d)
         except mujoco.FatalError as exc:  # e.g. <size memory> too small for this model's constraints
-            lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
-            raise ModelError(f"MuJoCo cannot simulate this model: {' '.join(lines[:2])}") from None
+            raise ModelError(f"MuJoCo cannot simulate this model: {mujoco_message(str(exc))}") from None
 
     # ------------------------------------------------------------------ stepping
 

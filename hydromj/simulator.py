@@ -26,11 +26,10 @@ import numpy as np
 
 from . import _jit, hydraulics
 from . import plant as _plant
-from . import compiled_loop as _compiled
-from .compiled_loop import FATAL_CLEANUPS, CompiledRun, _one_line, compiled_loop_unavailable, simulate_compiled
+from .compiled_loop import FATAL_CLEANUPS, CompiledRun, compiled_loop_unavailable, simulate_compiled
 from .controllers.base import Controller
 from .measurements import Reference
-from .metrics import TRACKING_LOST_DEG, status_for
+from .metrics import status_for
 from .nominal import cylinder_jacobian
 from .params import PlantConfig, to_dict
 from .plant import Plant
@@ -42,8 +41,6 @@ from .state_checks import GAP_LIMIT, VELOCITY_LIMIT, StateWatch, check_state
 __all__ = ["simulate", "RunResult", "named_runs", "check_state", "ControllerError", "RunTooLarge",
            "check_run_size", "compiled_loop_unavailable", "VELOCITY_LIMIT", "GAP_LIMIT", "SERIES_FILE",
            "METRICS_FILE", "RAD2DEG", "FATAL_CLEANUPS"]
-_run_instants = _compiled._run_instants  # numba's cache of the compiled loop (the CLI reads where it lives)
-_StateWatch = StateWatch
 
 RAD2DEG = 180.0 / math.pi
 
@@ -202,7 +199,7 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
         try:
             plant.step(substeps)
         except mujoco.FatalError as exc:  # e.g. the model's <size memory> too small for the constraints now active
-            raise _plant.ModelError(f"MuJoCo failed after t = {t:.4f} s: {_one_line(str(exc))}") from None
+            raise _plant.ModelError(f"MuJoCo failed after t = {t:.4f} s: {_plant.mujoco_message(str(exc))}") from None
         message = "" if watch.ok() else check_state(plant, t + ctrl_dt)
         if message:
             status = "diverged"
@@ -309,11 +306,5 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
             "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config)}
     result = RunResult(controller.name, scenario.name, signals=signals, status=status, message=message,
                        meta=meta, **arrays)
-    lost = status_for(status, result.metrics())
-    if lost != status:
-        worst = result.metrics()["max_error_after_1s_deg"]
-        j = int(np.nanargmax(worst))
-        result.status = lost
-        result.message = (f"tracking lost: max error after 1 s {worst[j]:.1f} deg on joint {j + 1} "
-                          f"(threshold {TRACKING_LOST_DEG:g} deg)")
+    result.status, result.message = status_for(status, message, result.metrics())
     return result

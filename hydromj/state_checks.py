@@ -11,7 +11,7 @@ import math
 
 import mujoco
 
-from .plant import Plant
+from .plant import UD_HEAD, UD_ROD, Plant
 
 __all__ = ["check_state", "StateWatch", "VELOCITY_LIMIT", "GAP_LIMIT"]
 
@@ -67,6 +67,7 @@ class StateWatch:
         self.jq, self.jv = [int(i) for i in plant._jq], [int(i) for i in plant._jv]
         self.sites = int(plant._rod_end), int(plant._rod_anchor)
         self.relief = plant.config.hydraulics.relief_pressure
+        self.chambers = [*range(UD_HEAD.start, UD_HEAD.stop), *range(UD_ROD.start, UD_ROD.stop)]
         self.gap2 = (GAP_LIMIT * (1.0 - 1e-9)) ** 2  # margin for norm()'s rounding
 
     def ok(self) -> bool:
@@ -81,12 +82,10 @@ class StateWatch:
             if not abs(qd[i]) <= VELOCITY_LIMIT:
                 return False
         relief = self.relief
-        for i in range(6):
+        for i in self.chambers:
             if not abs(ud[i]) <= relief:
                 return False
         a, b = self.site_xpos[self.sites[0]].tolist(), self.site_xpos[self.sites[1]].tolist()
         dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
         return dx * dx + dy * dy + dz * dz <= self.gap2
 
-
-_StateWatch = StateWatch  # the name the environment and older code use

@@ -22,7 +22,9 @@ def test_600s_run_stays_bounded(name):
 def test_600s_without_leakage_stays_bounded(name):
     """Without the leakage that damps the oil columns the sampled-data loops stay bounded over 600 s,
     and the torque-loop network's weights with them (they drifted without bound in the paper's form)."""
-    result = endurance.run(name, duration=600.0, overrides={"leakage.enabled": False})
+    from hydromj import PlantConfig
+
+    result = endurance.run(name, duration=600.0, config=PlantConfig().replace(**{"leakage.enabled": False}))
     assert result.status == "ok", result.message
     stats = endurance.period_statistics(result, endurance.reference_period())
     assert endurance.boundedness_problems(stats) == []

@@ -60,9 +60,8 @@ import numpy as np
 
 from .._jit import kernel
 from . import bsmc as _b
-from .bsmc import BSMC, FAST_DT, PAPER_BSMC, TUNED_10MS_BSMC, TUNED_1E4_BSMC
-from ..nominal import C_PR, C_PS
-from .base import X
+from .bsmc import BSMC, PAPER_BSMC, TUNED_10MS_BSMC, TUNED_1E4_BSMC
+from .base import FAST_DT, X
 from ..layout import Layout
 
 N_NODES = 10
@@ -254,11 +253,7 @@ def absmc_step(g, s, w, x, u, sig):
         s[S.d1_hat + j] = rbf_row(g, s, w, j, w[_b.W.e + j], w[_b.W.de + j], sig[Y.s1 + j])
     _b.desired_force(g, s, w, x, sig, s[S.d1_hat:S.d1_hat + 3], s[S.eta:S.eta + 3])
     for j in range(3):
-        mode = g[G.state_inputs]
-        if mode == 2.0:  # the chamber pressures about mid-supply, and the reference velocity
-            mid = 0.5 * (g[_b.G.nominal + C_PS] + g[_b.G.nominal + C_PR])
-            s[S.d2_hat + j] = rbf_row(g, s, w, 3 + j, x[X.p_head + j] - mid, x[X.p_rod + j] - mid, x[X.qd_ref + j])
-        elif mode == 1.0:
+        if g[G.state_inputs] != 0.0:
             s[S.d2_hat + j] = rbf_row(g, s, w, 3 + j, x[X.q_ref + j] - g[G.input_offset + j], x[X.qd_ref + j], 0.0)
         else:
             s[S.d2_hat + j] = rbf_row(g, s, w, 3 + j, sig[Y.force_error + j], sig[Y.s2 + j], 0.0)
@@ -334,7 +329,7 @@ class ABSMC(BSMC):
             centre_max=p["centre_max"], sigma_min=p["sigma_min"], sigma_max=p["sigma_max"],
             state_inputs=float(p["state_inputs"]), learn_on_s1=float(p["learn_on_s1"]),
             input_offset=p["input_offset"], learn_error_max=p["learn_error_max"])
-        if p["state_inputs"]:  # three inputs: scale2 is (q, qd, s1) for every joint
+        if p["state_inputs"]:  # scale2 is (q_d - q0, qd_d, unused) for every joint's torque-loop network
             values["inv_scale"][9:] = np.tile(1.0 / np.broadcast_to(np.asarray(p["scale2"], float), (3,)), 3)
         return values
 

@@ -24,8 +24,15 @@ from ..layout import Layout
 INPUTS = Layout("Inputs", [("q", 3), ("qd", 3), ("p_head", 3), ("p_rod", 3), ("q_ref", 3), ("qd_ref", 3),
                            ("qdd_ref", 3)])
 X = INPUTS.at
-X_Q, X_QD, X_P1, X_P2, X_QR, X_QDR, X_QDDR = X.q, X.qd, X.p_head, X.p_rod, X.q_ref, X.qd_ref, X.qdd_ref
-N_INPUTS = INPUTS.size
+#: Below this control period (s) a controller's default preset is its ``tuned-1e-4`` one (one update
+#: per physics step, as in the paper's simulation); at or above it, ``tuned-10ms`` (the rig).
+FAST_DT = 1e-3
+
+
+def command_limit(u_max, nominal: NominalModel) -> np.ndarray:
+    """The per-joint command limit (V): a controller's ``u_max``, and never more than the rig's valve limit."""
+    u_max = np.broadcast_to(np.asarray(u_max, dtype=float), (3,))
+    return np.minimum(u_max, nominal.valve_limit) if nominal.valve_limit > 0 else u_max.copy()
 
 
 class Controller:
@@ -124,7 +131,7 @@ class KernelController(Controller):
     SIGNALS: tuple[tuple[str, int], ...] = ()
 
     def _init_buffers(self) -> None:
-        self._x = np.zeros(N_INPUTS)
+        self._x = np.zeros(INPUTS.size)
         self._u = np.zeros(3)
         self._sig = np.zeros(sum(n for _, n in self.SIGNALS))
         self._stepped = False
@@ -135,13 +142,11 @@ class KernelController(Controller):
 
     def step(self, t, reference, measurements):
         x = self._x
-        x[X_Q:X_Q + 3] = measurements.joint_positions
-        x[X_QD:X_QD + 3] = measurements.joint_velocities
-        x[X_P1:X_P1 + 3] = measurements.head_pressures
-        x[X_P2:X_P2 + 3] = measurements.rod_pressures
-        x[X_QR:X_QR + 3] = reference.position
-        x[X_QDR:X_QDR + 3] = reference.velocity
-        x[X_QDDR:X_QDDR + 3] = reference.acceleration
+        for name, value in (("q", measurements.joint_positions), ("qd", measurements.joint_velocities),
+                            ("p_head", measurements.head_pressures), ("p_rod", measurements.rod_pressures),
+                            ("q_ref", reference.position), ("qd_ref", reference.velocity),
+                            ("qdd_ref", reference.acceleration)):
+            INPUTS.view(x, name)[:] = value
         type(self).KERNEL(self._g, self._s, self._w, x, self._u, self._sig)
         self._stepped = True
         return self._u.copy()

@@ -60,9 +60,10 @@ import math
 import numpy as np
 
 from .._jit import kernel
+from ..nominal import NominalModel
 from ..nominal import (C_KQ1, C_KQ2, C_PR, C_PS, C_A1, C_A2, N_CONSTANTS, T_C, T_F1, T_G, T_J, T_K1, T_K2, T_M,
                        N_TERMS, nominal_terms_into, valve_gain)
-from .base import X, KernelController
+from .base import FAST_DT, X, KernelController, command_limit
 from ..layout import Layout
 
 KERNEL_BSMC = 2
@@ -251,10 +252,9 @@ TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(30.0, 30.0, 60.0), lam_i=(300.0, 300.0,
 TUNED_1E4_BSMC = dict(TUNED_10MS_BSMC, lam1=(30.0, 30.0, 150.0), ki_valve=(0.0, 0.0, 300.0),
                       kappa_v=(0.0, 0.0, -0.5), x3d_filter_hz=50.0)
 
-FAST_DT = 1e-3
 
 
-def bsmc_gains(params: dict, dt: float, nominal_consts: np.ndarray, valve_limit: float = 0.0) -> dict:
+def bsmc_gains(params: dict, dt: float, nominal: NominalModel) -> dict:
     """The values of :data:`GAINS` from a parameter dict (also checks the choices)."""
     hz = np.broadcast_to(np.asarray(params["x3d_filter_hz"], dtype=float), (3,))
     if np.any(hz < 0) or (np.any(hz > 0) and not np.all(hz > 0)):
@@ -265,10 +265,9 @@ def bsmc_gains(params: dict, dt: float, nominal_consts: np.ndarray, valve_limit:
             p, q = command_filter(float(hz[j]), dt)
             phi[j], gamma[j] = p.ravel(), q
     values = {k: params[k] for k in GAIN_NAMES}
-    if valve_limit > 0:  # the rig's valves saturate there: never ask for more
-        values["u_max"] = np.minimum(values["u_max"], valve_limit)
+    values["u_max"] = command_limit(params["u_max"], nominal)  # never more than the rig's valves give
     values.update(cross=float(params["cross_term"]), filtered=float(np.all(hz > 0)),
-                  filter_phi=phi.ravel(), filter_gamma=gamma.ravel(), dt=dt, nominal=nominal_consts)
+                  filter_phi=phi.ravel(), filter_gamma=gamma.ravel(), dt=dt, nominal=nominal.consts)
     return values
 
 
@@ -302,7 +301,7 @@ class BSMC(KernelController):
         self.z1 = STATE.view(self._s, "z1")
 
     def _gain_values(self) -> dict:
-        return bsmc_gains(self.params, self.dt, self.nominal.consts, self.nominal.valve_limit)
+        return bsmc_gains(self.params, self.dt, self.nominal)
 
     def signals(self):
         return super().signals() if self._stepped else {}

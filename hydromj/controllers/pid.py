@@ -8,7 +8,7 @@ command that gives the reference velocity through the nominal flow gain,
 
     u_ff = -F1 qd_d / F2(sign of qd_d)     (eq 9 solved for u at zero force rate)
 
-plus PI gains raised to a stated margin at the control period, with conditional
+plus PI gains of the order of BSMC's sampled position loop, with conditional
 integration (the integral holds while the command is at the limit and the error
 would push it further), so it does not wind up.
 
@@ -25,7 +25,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..nominal import C_KQ1, C_KQ2, C_PR, C_PS, N_CONSTANTS, N_TERMS, T_F1, T_K1, T_K2, nominal_terms_into, valve_gain
-from .base import X, KernelController
+from .base import FAST_DT, X, KernelController, command_limit
 from ..layout import Layout
 
 KERNEL_PID = 1
@@ -74,8 +74,9 @@ def pid_step(g, s, w, x, u, sig):
 #: Table 2, PID, verbatim.
 PAPER_PID = {"kp": (60.0, 24.0, 15.0), "ki": (32.0, 10.0, 8.0), "kd": (0.4, 0.2, 0.1),
              "u_max": math.inf, "feedforward": 0.0}
-#: The fair baseline at 10 ms (docs/paper-notes.md: flow feed-forward, then Kp raised to a
-#: 60 deg phase margin of the sampled position loop, Ki a decade below the crossover).
+#: The fair baseline (docs/paper-notes.md): flow feed-forward, Kp of the order of BSMC's equivalent position
+#: gain lam1 |F1| / F2 (about 900 and 22 V/rad at mid pressures) where the robustness matrix passes, Ki = 5 Kp
+#: (the integral's zero at 5 rad/s, below the 30-60 rad/s crossover), no Kd. The same gains at 1e-4 s.
 TUNED_10MS_PID = {"kp": (600.0, 600.0, 22.0), "ki": (3000.0, 3000.0, 110.0), "kd": (0.0, 0.0, 0.0),
                   "u_max": math.inf, "feedforward": 1.0}
 TUNED_1E4_PID = dict(TUNED_10MS_PID)
@@ -93,14 +94,13 @@ class PID(KernelController):
 
     @classmethod
     def default_preset(cls, dt: float) -> str:
-        return "tuned-1e-4" if dt < 1e-3 else "tuned-10ms"
+        return "tuned-1e-4" if dt < FAST_DT else "tuned-10ms"
 
     def reset(self) -> None:
         p = self.params
         self._init_buffers()
-        values = {k: np.broadcast_to(np.asarray(p[k], dtype=float), (3,)) for k in ("kp", "ki", "kd", "u_max")}
-        limit = self.nominal.valve_limit
-        values["u_max"] = np.minimum(values["u_max"], limit if limit > 0 else math.inf)
+        values = {k: np.broadcast_to(np.asarray(p[k], dtype=float), (3,)) for k in ("kp", "ki", "kd")}
+        values["u_max"] = command_limit(p["u_max"], self.nominal)
         self._g = GAINS.pack(values, feedforward=float(p["feedforward"]), dt=self.dt, nominal=self.nominal.consts)
         self._s = np.zeros(STATE.size)
         self._w = np.zeros(WORK.size)

@@ -28,7 +28,7 @@ from ..params import PlantConfig, schedule_value
 from ..plant import Plant
 from ..scenarios import Scenario, get_scenario
 from ..sensors import Sensors
-from ..state_checks import StateWatch as _StateWatch, check_state
+from ..state_checks import StateWatch, check_state
 from . import randomization
 
 __all__ = ["HydroArmEnv", "OBSERVATION", "OBS_INDEX", "DEFAULT_MAX_VOLTAGE", "BASES"]
@@ -95,9 +95,9 @@ class HydroArmEnv(gym.Env, EzPickle):
       a 1 V jump as much as a 1 mrad error.
 
     A step that ends in divergence adds $-$`termination_penalty` (default 1e5, ten times the return of
-    PID's whole 20 s episode on `exp`, about -9e3), so that dying early does not pay. `info` holds each
-    term (`reward_tracking`, `reward_effort`, `reward_rate`). Returns of whole `exp` episodes with a zero
-    residual: PID -9278, BSMC -0.275, ABSMC -0.244.
+    Table 2's PID over a whole 20 s episode on `exp`, about -9e3), so that dying early does not pay.
+    `info` holds each term (`reward_tracking`, `reward_effort`, `reward_rate`). Returns of whole `exp`
+    episodes with a zero residual: PID `paper` -9285, the tuned PID -1.09, BSMC -1.01, ABSMC -0.71.
 
     ## Starting State
     At rest at the reference's start $q_d(0)$ plus the drawn `initial_offset` (if randomised), the
@@ -279,7 +279,7 @@ class HydroArmEnv(gym.Env, EzPickle):
         if self.controller is not None:
             self.controller.reset()
         self._sensors = Sensors(self.config.sensors, rng)
-        self._watch = _StateWatch(self.plant)
+        self._watch = StateWatch(self.plant)
         self._k = 0
         self._done = False
         self._u_prev = np.zeros(3)

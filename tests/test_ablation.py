@@ -1,0 +1,101 @@
+"""Ablation studies (hydromj.ablation, scripts/ablation.py): file checks, runs, the table, the command line."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydromj.ablation import ablation_markdown, load_ablation, run_ablation
+from hydromj.ablation_cli import main
+from hydromj.params import ConfigError
+
+ROOT = Path(__file__).resolve().parent.parent
+SMALL = '''
+name = "small"
+duration = 3.0
+rates = [0.01]
+cases = [["exp", 20]]
+
+[variants."BSMC + integral"]
+controller = "bsmc"
+
+[variants.BSMC]
+controller = "bsmc"
+gains = { lam_i = 0.0, ki_valve = 0.0 }
+'''
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    path = tmp_path_factory.mktemp("abl") / "small.toml"
+    path.write_text(SMALL)
+    study = load_ablation(path)
+    return path, study, run_ablation(study)
+
+
+def test_the_shipped_study_loads():
+    study = load_ablation(ROOT / "examples" / "ablation.toml")
+    assert len(study.variants) == 8 and study.rates == (0.01, 1e-4)
+    assert ("sim", -1.0) in study.cases and ("exp", 40.0) in study.cases
+
+
+@pytest.mark.parametrize("text, match", [
+    ('name = "x"\n', "no \\[variants"),
+    ('[variants.a]\ngains = {}\n', "needs controller"),
+    ('[variants.a]\ncontroller = "nope"\n', "unknown controller"),
+    ('cases = [["moon", 0]]\n[variants.a]\ncontroller = "pid"\n', "each case"),
+    ('duration = 0.5\n[variants.a]\ncontroller = "pid"\n', "duration above 1 s"),
+    ('colour = 1\n[variants.a]\ncontroller = "pid"\n', "unknown key 'colour'"),
+])
+def test_bad_files_are_one_line_errors(tmp_path, text, match):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=match) as info:
+        load_ablation(path)
+    assert "\n" not in str(info.value)
+
+
+def test_rows_measure_each_variant_and_the_integral_matters(small):
+    _, study, rows = small
+    assert [(r["variant"], r["scenario"], r["payload"]) for r in rows] == [
+        ("BSMC + integral", "exp", 20.0), ("BSMC", "exp", 20.0)]
+    with_i, without = (np.asarray(r["rms_error_after_1s_deg"]) for r in rows)
+    assert all(r["status"] == "ok" for r in rows)
+    # without its integral action BSMC leaves the leakage's steady flow uncorrected on joint 3
+    assert without[2] > 3.0 * with_i[2]
+
+
+def test_the_table_names_every_variant_with_its_ratio(small):
+    _, study, rows = small
+    text = ablation_markdown(study, rows)
+    assert "**Control every 10 ms**" in text and "| variant | exp 20 N | ratio max / min |" in text
+    line = next(l for l in text.splitlines() if l.startswith("| BSMC |"))
+    ratio_max = float(line.split("|")[-2].split("/")[0])
+    rms = np.asarray(rows[1]["rms_error_after_1s_deg"]) / np.asarray(rows[0]["rms_error_after_1s_deg"])
+    assert ratio_max == pytest.approx(rms.max(), abs=0.01)
+    assert next(l for l in text.splitlines() if l.startswith("| BSMC + integral |")).endswith("1.00 / 1.00 |")
+
+
+def test_command_line_writes_the_table_and_refuses_bad_input(small, tmp_path, capsys):
+    path, _, _ = small
+    out = tmp_path / "table.md"
+    assert main([str(path), "--out", str(out), "--quiet", "--duration", "2"]) == 0
+    assert out.read_text().startswith("Ablation `small`: 2 s runs")
+    assert "| BSMC |" in capsys.readouterr().out
+    assert not list(tmp_path.glob(".*partial"))
+    assert main([str(path), "--out", str(tmp_path / "missing" / "t.md")]) == 2
+    assert main([str(path), "--duration", "0.5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("ablation.py: error:") for line in err)
+    assert not (tmp_path / "missing").exists()
+
+
+def test_script_is_one_line_and_exit_2_on_a_missing_file(tmp_path):
+    proc = subprocess.run([sys.executable, "scripts/ablation.py", str(tmp_path / "none.toml")], cwd=ROOT,
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert "not found" in proc.stderr and proc.stdout == ""
