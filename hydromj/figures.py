@@ -164,28 +164,29 @@ def save_figure(fig, path: str | Path, dpi: float = 150) -> Path:
 
 # ---------------------------------------------------------------------------- overlaid figures
 
-def plot_joint_responses(runs, labels, colors):
-    """Reference (black, dashed) and every run's joint angles, one row per joint."""
-    fig, axes = _overlay_figure("joint_responses", runs, "angle [deg]")
+def _plot_overlaid(name, runs, labels, colors, ylabel, series, reference=False):
+    """Every run's ``series(run)`` (rad, drawn in degrees), one row per joint, the reference dashed if asked."""
+    fig, axes = _overlay_figure(name, runs, ylabel)
     widths = _widths(len(runs))
     for j, ax in enumerate(axes):
         for r, lab, c, w in zip(runs, labels, colors, widths):
-            ax.plot(r.time, r.position[:, j] * RAD2DEG, color=c, lw=w, label=display_name(lab))
-        ax.plot(runs[0].time, runs[0].reference[:, j] * RAD2DEG, color=REFERENCE_COLOR, ls="--", lw=0.9,
-                label="reference")
+            ax.plot(r.time, series(r)[:, j] * RAD2DEG, color=c, lw=w, label=display_name(lab))
+        if reference:
+            ax.plot(runs[0].time, runs[0].reference[:, j] * RAD2DEG, color=REFERENCE_COLOR, ls="--", lw=0.9,
+                    label="reference")
     _legend_below(fig)
     return fig
+
+
+def plot_joint_responses(runs, labels, colors):
+    """Reference (black, dashed) and every run's joint angles, one row per joint."""
+    return _plot_overlaid("joint_responses", runs, labels, colors, "angle [deg]", lambda r: r.position,
+                          reference=True)
 
 
 def plot_joint_errors(runs, labels, colors):
     """Every run's tracking error q - q_d over the whole run, start-up included."""
-    fig, axes = _overlay_figure("joint_errors", runs, "error [deg]")
-    widths = _widths(len(runs))
-    for j, ax in enumerate(axes):
-        for r, lab, c, w in zip(runs, labels, colors, widths):
-            ax.plot(r.time, r.error[:, j] * RAD2DEG, color=c, lw=w, label=display_name(lab))
-    _legend_below(fig)
-    return fig
+    return _plot_overlaid("joint_errors", runs, labels, colors, "error [deg]", lambda r: r.error)
 
 
 def _late_rms(r: RunResult) -> float:

@@ -87,9 +87,6 @@ def signature(cfg: PlantConfig) -> np.ndarray:
     return np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in out])
 
 
-#: Leaves that act only where the signature cannot see them, with the test that shows it.
-DOCUMENTED = {}
-
 BASE = PlantConfig()
 KEYS = [k for k, _ in leaves(BASE)]
 
@@ -107,4 +104,7 @@ def test_every_leaf_changes_behaviour(key, base_signature):
 
 
 def test_the_leaf_list_is_complete():
-    assert len(KEYS) >= 40 and set(DOCUMENTED) <= set(KEYS)
+    """Every section of PlantConfig is walked (a leaf the walk missed would go unchecked)."""
+    assert len(KEYS) >= 40
+    assert {k.split(".")[0] for k in KEYS} == {f.name for f in dataclasses.fields(PlantConfig)}
+    assert len(KEYS) == sum(len(dataclasses.fields(getattr(BASE, f.name))) for f in dataclasses.fields(PlantConfig))
