@@ -33,8 +33,9 @@ ENABLED = numba is not None
 
 _PACKAGE = Path(__file__).resolve().parent
 #: Every file that defines a kernel; a change to any invalidates all their caches.
-KERNEL_SOURCES = ("_jit.py", "nominal.py", "controllers/base.py", "controllers/pid.py", "controllers/bsmc.py",
-                  "controllers/absmc.py", "simulator.py", "plant.py")  # plant.py: the UD_* layout the loop reads
+KERNEL_SOURCES = ("_jit.py", "physics/linkage.py", "controllers/nominal.py", "controllers/base.py",
+                  "controllers/pid.py", "controllers/bsmc.py", "controllers/absmc.py", "sim/simulator.py",
+                  "physics/callback.py")  # physics/callback.py: the UD_* layout the loop reads
 STAMP_NAME = "hydromj-kernels.stamp"
 
 _stamp: str | None = None

@@ -113,7 +113,7 @@ class FrictionParams:
 
     The sign function is regularised only below ``velocity_band``: in steady
     motion the Coulomb term is b_c * min(1, |qdot| / velocity_band) * sign(qdot),
-    the same band on every joint and in every pose (see hydromj.plant and
+    the same band on every joint and in every pose (see hydromj.physics.plant and
     docs/paper-notes.md).
     """
 

@@ -14,7 +14,7 @@
   side of the links along the hinge axes, which does not change the planar geometry.
 
   Actuator forces are written every physics step by the hydraulics callback
-  (hydromj.plant); the chamber pressures live in userdata.
+  (hydromj.physics.plant); the chamber pressures live in userdata.
 -->
 <mujoco model="hydro3dof">
   <compiler angle="radian" autolimits="true"/>
@@ -83,7 +83,7 @@
             <site name="rod_anchor" pos="0 0.06 0.036" size="0.006" group="4"/>
             <site name="tool" pos="0 0 0.2" size="0.01" group="4"/>
             <body name="payload" pos="0 0 0.2">
-              <!-- The payload's mass is set at run time from newtons (hydromj.plant). -->
+              <!-- The payload's mass is set at run time from newtons (hydromj.physics.plant). -->
               <inertial pos="0 0 0" mass="1e-6" diaginertia="1e-10 1e-10 1e-10"/>
               <geom name="payload" type="box" size="0.04 0.04 0.03" pos="0 0 0.06" material="payload"/>
             </body>

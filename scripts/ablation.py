@@ -6,7 +6,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
 
-from hydromj.ablation_cli import main  # noqa: E402
+from hydromj.cli.ablation import main  # noqa: E402
 
 if __name__ == "__main__":
     sys.exit(main())

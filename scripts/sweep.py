@@ -8,7 +8,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a ch
 
 if __name__ == "__main__":
     try:  # Ctrl-C anywhere, the imports included, is one line (main says more where it can)
-        from hydromj.sweep import main
+        from hydromj.cli.sweep import main
 
         status = main()
     except KeyboardInterrupt:

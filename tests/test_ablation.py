@@ -1,4 +1,4 @@
-"""Ablation studies (hydromj.ablation, scripts/ablation.py): file checks, runs, the table, the command line."""
+"""Ablation studies (hydromj.studies.ablation, scripts/ablation.py): file checks, runs, the table, the command line."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydromj.ablation import ablation_markdown, load_ablation, run_ablation
-from hydromj.ablation_cli import main
+from hydromj.studies.ablation import ablation_markdown, load_ablation, run_ablation
+from hydromj.cli.ablation import main
 from hydromj.params import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -11,8 +11,8 @@ from hydromj.controllers.bsmc import BSMC
 from hydromj.measurements import Measurements, Reference
 from hydromj.params import PlantConfig, SimParams
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import simulate
-from hydromj.nominal import NominalModel
+from hydromj.sim.simulator import simulate
+from hydromj.controllers.nominal import NominalModel
 
 CFG = PlantConfig()
 NOM = NominalModel.from_config(CFG)

@@ -8,11 +8,11 @@ import pytest
 from hydromj.controllers import make_controller
 from hydromj.controllers.bsmc import BSMC
 from hydromj.measurements import Measurements, Reference
-from hydromj.nominal import nominal_terms
+from hydromj.controllers.nominal import nominal_terms
 from hydromj.params import PlantConfig, SimParams
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import simulate
-from hydromj.nominal import NominalModel
+from hydromj.sim.simulator import simulate
+from hydromj.controllers.nominal import NominalModel
 
 CFG = PlantConfig()
 NOM = NominalModel.from_config(CFG)
@@ -143,7 +143,7 @@ def test_cross_term_carries_jacobian_transpose():
 
 
 def appendix_terms(q, qd):
-    """M0, C0, G0, J, F1 and F2 written out independently of hydromj.nominal (Appendix A/B, eq 9)."""
+    """M0, C0, G0, J, F1 and F2 written out independently of hydromj.controllers.nominal (Appendix A/B, eq 9)."""
     a, h = CFG.arm, CFG.hydraulics
     _, m2, m3 = a.link_masses
     l2, l3, g = a.l2, a.l3, a.gravity

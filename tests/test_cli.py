@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydromj import cli
-from hydromj.simulator import RunResult
+from hydromj.cli import run as cli
+from hydromj.sim.simulator import RunResult
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -241,8 +241,8 @@ def test_table_columns_stay_apart_for_wide_values():
 
 
 def test_all_runs_in_the_fixed_order_and_the_shadows_flag():
-    from hydromj.cli import build_parser, plan_from_args
-    from hydromj.style import CONTROLLER_ORDER
+    from hydromj.cli.run import build_parser, plan_from_args
+    from hydromj.outputs.style import CONTROLLER_ORDER
 
     args = build_parser().parse_args(["--ctrl", "all", "--duration", "0.1", "--shadows"])
     assert args.shadows is True

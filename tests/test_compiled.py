@@ -13,10 +13,10 @@ from hydromj import _jit
 from hydromj.controllers import PID, make_controller
 from hydromj.controllers.base import compiled_kernel
 from hydromj.measurements import Measurements, Reference
-from hydromj.nominal import NominalModel
+from hydromj.controllers.nominal import NominalModel
 from hydromj.params import PlantConfig
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import simulate
+from hydromj.sim.simulator import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -28,7 +28,7 @@ from hydromj import _jit
 from hydromj.controllers import make_controller
 from hydromj.measurements import Measurements, Reference
 from hydromj.params import PlantConfig
-from hydromj.nominal import NominalModel
+from hydromj.controllers.nominal import NominalModel
 
 out = {"jit": _jit.ENABLED}
 nom = NominalModel.from_config(PlantConfig())
@@ -114,8 +114,8 @@ def test_cold_start_in_a_fresh_process_is_quick():
               "from hydromj.controllers import make_controller\n"
               "from hydromj.params import PlantConfig\n"
               "from hydromj.scenarios import get_scenario\n"
-              "from hydromj.nominal import NominalModel\n"
-              "from hydromj.simulator import simulate\n"
+              "from hydromj.controllers.nominal import NominalModel\n"
+              "from hydromj.sim.simulator import simulate\n"
               "cfg = PlantConfig().replace(**{'sim.ctrl_dt': 1e-4})\n"
               "r = simulate(make_controller('absmc', NominalModel.from_config(cfg), 1e-4), get_scenario('sim'), cfg, duration=0.01)\n"
               "print(r.meta['loop'], time.perf_counter() - t0)\n")

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from hydromj import endurance
+from hydromj.cli import endurance as endurance_cli
+from hydromj.studies import endurance
 from hydromj.controllers import PAPER_CONTROLLERS
 
 
@@ -68,6 +69,6 @@ def test_growth_and_drift_are_caught(key, change, needle):
                                           (["--duration", "10"], "at least 4 periods"),
                                           (["--payload", "-3"], "non-negative")])
 def test_bad_input_is_one_line_exit_2(capsys, args, needle):
-    assert endurance.main(args) == 2
+    assert endurance_cli.main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0]

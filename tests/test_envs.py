@@ -15,10 +15,10 @@ from gymnasium.utils.env_checker import check_env
 import hydromj.envs
 from hydromj.controllers import make_controller
 from hydromj.envs import HydroArmEnv
-from hydromj.nominal import NominalModel
+from hydromj.controllers.nominal import NominalModel
 from hydromj.params import PlantConfig
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import simulate
+from hydromj.sim.simulator import simulate
 
 NOISY = PlantConfig().replace(**{"sensors.encoder_resolution": 2 * np.pi / 4096, "sensors.velocity_noise": 1e-3,
                                  "sensors.pressure_noise": 1e4})
@@ -256,7 +256,7 @@ def test_the_learning_example_improves_on_pid(capsys):
 def test_importing_and_stepping_sets_up_no_rendering():
     code = ("import os, sys, gymnasium as gym, hydromj.envs\n"
             "env = gym.make('hydromj/HydroArm-v0'); env.reset(seed=0); env.step(env.action_space.sample())\n"
-            "assert 'hydromj.video' not in sys.modules and 'MUJOCO_GL' not in os.environ\n"
+            "assert 'hydromj.outputs.video' not in sys.modules and 'MUJOCO_GL' not in os.environ\n"
             "assert not [m for m in sys.modules if m.startswith(('OpenGL', 'mujoco.egl', 'mujoco.osmesa'))]\n")
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=Path(__file__).resolve().parent.parent)

@@ -17,8 +17,8 @@ from hydromj import NominalModel, Plant, PlantConfig
 from hydromj.controllers import make_controller
 from hydromj.measurements import Measurements
 from hydromj.scenarios import get_scenario
-from hydromj.sensors import Sensors
-from hydromj.simulator import check_state, simulate
+from hydromj.physics.sensors import Sensors
+from hydromj.sim.simulator import check_state, simulate
 
 #: Leaves whose default is 0 / off / empty get a value that switches them on.
 SWITCH_ON = {

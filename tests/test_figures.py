@@ -8,9 +8,9 @@ import itertools
 import numpy as np
 import pytest
 
-from hydromj import figures, style
+from hydromj.outputs import figures, style
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import RAD2DEG, RunResult
+from hydromj.sim.simulator import RAD2DEG, RunResult
 
 
 def synthetic(controller: str, steady_deg: float, scenario: str = "sim", payload: float = 20.0,

@@ -6,11 +6,11 @@ import pyarrow.parquet as pq
 import pytest
 
 from hydromj.controllers import make_controller
-from hydromj.frames import read_parquet_meta
-from hydromj.nominal import NominalModel
+from hydromj.sim.frames import read_parquet_meta
+from hydromj.controllers.nominal import NominalModel
 from hydromj.params import PlantConfig
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import RunResult, simulate
+from hydromj.sim.simulator import RunResult, simulate
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""hydromj.hydraulics: eqs 5-7 and 48 on their own, no MuJoCo."""
+"""hydromj.physics.hydraulics: eqs 5-7 and 48 on their own, no MuJoCo."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from hydromj import hydraulics as hy
+from hydromj.physics import hydraulics as hy
 from hydromj.params import BAR, HydraulicParams
 
 H = HydraulicParams()

@@ -1,4 +1,4 @@
-"""hydromj.linearize: the linear model against the nonlinear plant it was taken from.
+"""hydromj.analysis.linearize: the linear model against the nonlinear plant it was taken from.
 
 The plant is driven in the time domain (an initial pressure and velocity offset, or a valve
 step) and observed at the physics rate; the measurements are compared with the linear model.
@@ -13,9 +13,11 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from hydromj import Plant, PlantConfig, hydraulics, linearize
-from hydromj.linearize import LinearModel, modes
-from hydromj.plant import UD_HEAD, UD_ROD
+from hydromj import Plant, PlantConfig
+from hydromj.physics import hydraulics
+from hydromj import linearize
+from hydromj.analysis.linearize import LinearModel, modes
+from hydromj.physics.callback import UD_HEAD, UD_ROD
 
 DEG = math.pi / 180
 POSES = [np.array([0.0, 40.0, 50.0]) * DEG,  # the sim scenario's start
@@ -308,7 +310,7 @@ def test_leaves_the_control_callback_as_it_was():
 def test_statespace_without_python_control_says_what_to_install(monkeypatch):
     import importlib
 
-    module = importlib.import_module("hydromj.linearize")  # (hydromj.linearize is the function)
+    module = importlib.import_module("hydromj.analysis.linearize")  # (hydromj.linearize is the function)
     monkeypatch.setattr(module, "_control", lambda: None)
     with pytest.raises(ImportError, match=r"pip install hydromj\[control\]"):
         linearize(None, POSES[0]).to_statespace()

@@ -1,9 +1,9 @@
-"""hydromj.metrics: the 'after the first second' window, exactly."""
+"""hydromj.sim.metrics: the 'after the first second' window, exactly."""
 
 import numpy as np
 import pytest
 
-from hydromj.metrics import TRANSIENT_S, run_metrics
+from hydromj.sim.metrics import TRANSIENT_S, run_metrics
 
 
 def spike_at(k_spike: int, n: int = 201, dt: float = 0.01):

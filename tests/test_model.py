@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from hydromj import NominalModel, PlantConfig
-from hydromj.nominal import cylinder_jacobian, cylinder_position
-from hydromj.plant import DEFAULT_MODEL, MODELS_DIR, load_model
+from hydromj.physics.linkage import cylinder_jacobian, cylinder_position
+from hydromj.physics.plant import DEFAULT_MODEL, MODELS_DIR, load_model
 from physics_helpers import LIGHT, forward, full_mass_matrix, joint_dofs, make_plant, warnings_raised
 
 CFG = PlantConfig()
@@ -202,7 +202,7 @@ def test_lightest_accepted_linkage_is_stable_and_lighter_is_refused():
     """At MIN_LINKAGE_MASS, 1 s of random valve commands with friction and leakage on: the pin holds
     (gap under 1 um) and no warning; lighter linkages are refused with a one-line error."""
     from hydromj.params import ConfigError, MIN_LINKAGE_MASS
-    from hydromj.simulator import check_state
+    from hydromj.sim.simulator import check_state
 
     plant = make_plant(light=LIGHT, light_payload=True)
     assert LIGHT == MIN_LINKAGE_MASS

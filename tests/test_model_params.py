@@ -1,4 +1,4 @@
-"""hydromj.model_params: the config written into the compiled model, checked with MuJoCo's own quantities."""
+"""hydromj.physics.model_params: the config written into the compiled model, checked with MuJoCo's own quantities."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from hydromj import Plant, PlantConfig
-from hydromj.model_params import FRICTION_RATE_DT
-from hydromj.nominal import cylinder_position
+from hydromj.physics.model_params import FRICTION_RATE_DT
+from hydromj.physics.linkage import cylinder_position
 
 
 def friction_rows(plant):

@@ -1,4 +1,4 @@
-"""hydromj.modes and scripts/modes.py: the coupled modes along the trajectories, the table, the plot."""
+"""hydromj.analysis.modes and scripts/modes.py: the coupled modes along the trajectories, the table, the plot."""
 
 from __future__ import annotations
 
@@ -10,15 +10,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydromj import PlantConfig, linearize
-from hydromj import modes as hm
-from hydromj.linearize import LinearModel
+from hydromj import PlantConfig
+from hydromj import linearize
+from hydromj.analysis import modes as hm
+from hydromj.cli import modes as modes_cli
+from hydromj.analysis.linearize import LinearModel
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def run_main(args, capsys):
-    code = hm.main(args)
+    code = modes_cli.main(args)
     out = capsys.readouterr()
     return code, out.out, out.err
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from hydromj.params import PlantConfig
-from hydromj.plant import Plant
+from hydromj.physics.plant import Plant
 
 import numba  # noqa: E402,F401  (a declared dependency: missing it must fail, not skip)
-from hydromj import native  # noqa: E402
+from hydromj.physics import native  # noqa: E402
 
 
 def _config() -> PlantConfig:

@@ -1,4 +1,4 @@
-"""hydromj.nominal: M0, C0, G0 (Appendix A), h, J (Appendix B), F1, F2 (eq 9), checked from first principles."""
+"""hydromj.controllers.nominal: M0, C0, G0 (Appendix A), h, J (Appendix B), F1, F2 (eq 9), checked from first principles."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from hydromj import NominalModel, PlantConfig, hydraulics
-from hydromj.nominal import (cylinder_jacobian, cylinder_jacobian_rate, cylinder_position,
+from hydromj import NominalModel, PlantConfig
+from hydromj.physics import hydraulics
+from hydromj.controllers.nominal import (cylinder_jacobian, cylinder_jacobian_rate, cylinder_position,
                              hydraulic_natural_frequencies, linkage_length, theta3_from_cylinder)
 from physics_helpers import LIGHT, make_plant
 

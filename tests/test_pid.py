@@ -7,7 +7,7 @@ from hydromj.controllers import make_controller
 from hydromj.controllers.pid import PID
 from hydromj.measurements import Measurements, Reference
 from hydromj.params import PlantConfig
-from hydromj.nominal import NominalModel
+from hydromj.controllers.nominal import NominalModel
 
 
 NOM = NominalModel.from_config(PlantConfig())

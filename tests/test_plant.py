@@ -1,4 +1,4 @@
-"""hydromj.plant: the MuJoCo arm with its hydraulics callback, against physics and an independent integration."""
+"""hydromj.physics.plant: the MuJoCo arm with its hydraulics callback, against physics and an independent integration."""
 
 from __future__ import annotations
 
@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hydromj import NominalModel, hydraulics
-from hydromj.plant import ACTUATED_JOINTS, UD_HEAD, UD_LAST_TIME, Plant
+from hydromj import NominalModel
+from hydromj.physics import hydraulics
+from hydromj.physics.callback import ACTUATED_JOINTS, UD_HEAD, UD_LAST_TIME
+from hydromj.physics.plant import Plant
 from physics_helpers import LIGHT, forward, make_plant, warnings_raised
 
 CLOSED = {"friction.enabled": False, "leakage.enabled": False}

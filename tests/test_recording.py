@@ -11,14 +11,14 @@ import pytest
 
 import rerun.chunk as rrc  # noqa: E402
 
-from hydromj import recording  # noqa: E402
+from hydromj.outputs import recording  # noqa: E402
 from hydromj.controllers import make_controller  # noqa: E402
 from hydromj.params import PlantConfig  # noqa: E402
-from hydromj.plant import Plant  # noqa: E402
+from hydromj.physics.plant import Plant  # noqa: E402
 from hydromj.scenarios import get_scenario  # noqa: E402
-from hydromj.simulator import RunResult, simulate  # noqa: E402
-from hydromj.video import ARM_MODEL, Replay  # noqa: E402
-from hydromj.nominal import NominalModel
+from hydromj.sim.simulator import RunResult, simulate  # noqa: E402
+from hydromj.outputs.video import ARM_MODEL, Replay  # noqa: E402
+from hydromj.controllers.nominal import NominalModel
 
 DEG = 180.0 / math.pi
 
@@ -247,7 +247,7 @@ def test_3d_views_frame_the_arm_and_payload_and_come_in_the_fixed_order(three, t
     eyes = [r for p, r in rows.items() if p.endswith("EyeControls3D")]
     assert len(eyes) == 3
     replay = Replay(model_path=ARM_MODEL)
-    from hydromj.video import swept_points
+    from hydromj.outputs.video import swept_points
 
     pts = swept_points(replay, [r.position for r in three.values()] + [r.reference for r in three.values()])
     for e in eyes:
@@ -298,7 +298,7 @@ def test_legend_goes_to_the_corner_the_curves_leave_free():
 
 
 def test_the_ghost_is_one_pale_translucent_colour_apart_from_the_arm(runs, tmp_path):
-    from hydromj.video import GHOST_RGBA
+    from hydromj.outputs.video import GHOST_RGBA
 
     path = recording.save_rrd(runs["pid"], tmp_path / "ghost.rrd")
     colours = collections.defaultdict(set)

@@ -1,4 +1,4 @@
-"""The 3D picture (hydromj.render): the ghost (visible when apart, a skin that never z-fights when not), the arm's rectangle
+"""The 3D picture (hydromj.outputs.render): the ghost (visible when apart, a skin that never z-fights when not), the arm's rectangle
 rendered over a cached background matching a full render, the default camera showing the cylinder, the
 framing fitted to the arm's reach, shadows."""
 
@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydromj import render
-from hydromj.render import GHOST_RGBA, ArmRenderer, Replay, fit_view
+from hydromj.outputs import render
+from hydromj.outputs.render import GHOST_RGBA, ArmRenderer, Replay, fit_view
 
 from test_video import synthetic_run
 

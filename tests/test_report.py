@@ -7,9 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from hydromj import figures, report, style
+from hydromj.cli import report as report_cli
+from hydromj.outputs import figures, report, style
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import RunResult
+from hydromj.sim.simulator import RunResult
 
 import matplotlib  # noqa: E402,F401
 
@@ -50,7 +51,7 @@ def test_finds_run_folders_recursively(saved):
 
 def test_report_from_saved_runs_alone(saved, tmp_path, monkeypatch):
     all_dir, single, runs = saved
-    import hydromj.simulator as sim
+    import hydromj.sim.simulator as sim
 
     def no_simulation(*a, **k):
         raise AssertionError("the report must not simulate")
@@ -66,7 +67,7 @@ def test_report_from_saved_runs_alone(saved, tmp_path, monkeypatch):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"({key}.png)" in text
     # the headline table: RMS after 1 s per joint, and every metric in JOINT_METRICS order
-    from hydromj.metrics import JOINT_METRICS
+    from hydromj.sim.metrics import JOINT_METRICS
 
     for name, r in runs.items():
         m = r.metrics()
@@ -84,7 +85,7 @@ def test_report_from_saved_runs_alone(saved, tmp_path, monkeypatch):
 
 
 def test_runs_in_the_clis_order_whatever_the_folders(tmp_path):
-    """Folders sort absmc, bsmc, pid; the report lists and draws pid, bsmc, absmc (hydromj.style)."""
+    """Folders sort absmc, bsmc, pid; the report lists and draws pid, bsmc, absmc (hydromj.outputs.style)."""
     for name, lag in (("absmc", 0.02), ("bsmc", 0.03), ("pid", 0.3)):
         synthetic(name, lag, name != "pid").save(tmp_path / "all" / name)
     text = report.build_report([tmp_path / "all"], tmp_path / "out").read_text()
@@ -98,10 +99,10 @@ def test_runs_in_the_clis_order_whatever_the_folders(tmp_path):
 
 def test_formats_and_dpi_from_the_command_line(saved, tmp_path):
     all_dir, _, _ = saved
-    assert report.main([str(all_dir), "--out", str(tmp_path / "svg"), "--format", "svg"]) == 0
+    assert report_cli.main([str(all_dir), "--out", str(tmp_path / "svg"), "--format", "svg"]) == 0
     assert (tmp_path / "svg" / "joint_errors.svg").read_bytes()[:5] == b"<?xml"
     assert "(joint_errors.svg)" in (tmp_path / "svg" / "report.md").read_text()
-    assert report.main([str(all_dir), "--out", str(tmp_path / "lo"), "--dpi", "40"]) == 0
+    assert report_cli.main([str(all_dir), "--out", str(tmp_path / "lo"), "--dpi", "40"]) == 0
     import matplotlib.image as mpimg
 
     h, w = mpimg.imread(tmp_path / "lo" / "joint_errors.png").shape[:2]
@@ -117,14 +118,14 @@ def test_without_desired_torque_there_is_no_torque_error_figure(saved, tmp_path)
 
 def test_script_entry_point(saved, capsys):
     all_dir, _, _ = saved
-    assert report.main([str(all_dir)]) == 0
+    assert report_cli.main([str(all_dir)]) == 0
     assert (all_dir / "report.md").is_file()
-    assert report.main([str(all_dir / "nothing_here")]) == 2
+    assert report_cli.main([str(all_dir / "nothing_here")]) == 2
 
 
 def test_run_py_outputs_after_the_run(tmp_path, capsys):
     """scripts/run.py --rerun --video --report writes run.rrd, run.mp4 and report.md into the run folder."""
-    from hydromj.cli import main
+    from hydromj.cli.run import main
 
     out = tmp_path / "run"
     code = main(["--ctrl", "pid", "--duration", "0.3", "--quiet", "--out", str(out), "--rerun", "--video",

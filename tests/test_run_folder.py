@@ -1,6 +1,6 @@
-"""hydromj.run_folder: a run folder is written whole or not at all, and never over a user's files."""
+"""hydromj.sim.run_folder: a run folder is written whole or not at all, and never over a user's files."""
 
-from hydromj.run_folder import Staging, out_folder_problem
+from hydromj.sim.run_folder import Staging, out_folder_problem
 
 
 def test_commit_replaces_an_earlier_run_whole(tmp_path):

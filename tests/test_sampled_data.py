@@ -16,9 +16,9 @@ import pytest
 from hydromj import NominalModel, PlantConfig
 from hydromj.controllers import make_controller
 from hydromj.controllers.base import Controller
-from hydromj.metrics import TRACKING_LOST_DEG
+from hydromj.sim.metrics import TRACKING_LOST_DEG
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import simulate
+from hydromj.sim.simulator import simulate
 
 CONTROLLERS = ("pid", "bsmc", "absmc")
 LEAK = np.array(PlantConfig().hydraulics.leakage_coeff)
@@ -123,7 +123,7 @@ def test_tracking_lost_is_reported_and_not_ok():
 
 
 def test_tracking_lost_exits_1_from_the_command_line(tmp_path, capsys):
-    from hydromj.cli import main
+    from hydromj.cli.run import main
 
     path = tmp_path / "away.py"
     path.write_text("import numpy as np\nfrom hydromj.controllers import Controller\n"

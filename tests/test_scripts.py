@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydromj import cli
-from hydromj.simulator import RunResult
+from hydromj.cli import run as cli
+from hydromj.sim.simulator import RunResult
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -214,7 +214,7 @@ def test_a_run_replaces_an_earlier_run_folder_whole(tmp_path, capsys):
     assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(out), "--quiet"]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "series.npz"]
     assert [p.name for p in tmp_path.iterdir()] == ["X"]
-    from hydromj.report import find_runs
+    from hydromj.outputs.report import find_runs
 
     assert find_runs([out]) == [out]  # report.py X tabulates this run alone
 
@@ -327,7 +327,7 @@ def small_arena_model(folder: Path) -> Path | None:
 
     import mujoco
 
-    from hydromj.plant import ModelError, Plant
+    from hydromj.physics.plant import ModelError, Plant
 
     xml = (ROOT / "models" / "hydro3dof.xml").read_text()
     shutil.copy(ROOT / "models" / "scene.xml", folder / "scene.xml")

@@ -4,7 +4,7 @@ import numpy as np
 
 from hydromj.measurements import Measurements
 from hydromj.params import SensorParams
-from hydromj.sensors import Sensors
+from hydromj.physics.sensors import Sensors
 
 
 def true_measurements():

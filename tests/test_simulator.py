@@ -6,8 +6,8 @@ import pytest
 from hydromj.controllers import Controller, make_controller
 from hydromj.params import PlantConfig
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import RunResult, simulate
-from hydromj.nominal import NominalModel
+from hydromj.sim.simulator import RunResult, simulate
+from hydromj.controllers.nominal import NominalModel
 
 
 def pid_run(duration=0.5, **kwargs):
@@ -238,7 +238,7 @@ def test_controller_given_by_class_or_name_takes_the_config_rate():
 
 
 def test_a_run_too_large_for_memory_is_refused_before_allocating():
-    from hydromj.simulator import RunTooLarge, check_run_size
+    from hydromj.sim.simulator import RunTooLarge, check_run_size
 
     check_run_size(600.0, 1e-4)  # endurance-sized at the paper's rate: 6e6 rows, fits
     with pytest.raises(RunTooLarge, match="needs about"):
@@ -247,7 +247,7 @@ def test_a_run_too_large_for_memory_is_refused_before_allocating():
 
 def test_max_error_after_1s_of_a_shorter_run_is_nan_and_printed_n_a():
     """Not silently the whole run's maximum under the 'after 1 s' label."""
-    from hydromj.cli import format_table
+    from hydromj.cli.run import format_table
 
     r = pid_run(0.5)
     m = r.metrics()

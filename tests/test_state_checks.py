@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from hydromj import Plant, PlantConfig
-from hydromj.plant import UD_HEAD, UD_ROD
-from hydromj.state_checks import GAP_LIMIT, VELOCITY_LIMIT, StateWatch, check_state
+from hydromj.physics.plant import UD_HEAD, UD_ROD
+from hydromj.sim.state_checks import GAP_LIMIT, VELOCITY_LIMIT, StateWatch, check_state
 
 
 @pytest.fixture()

@@ -15,7 +15,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from hydromj import study as S  # noqa: E402
+from hydromj import studies as S  # noqa: E402
 from hydromj.params import PlantConfig  # noqa: E402
 
 SWEEP = ROOT / "scripts" / "sweep.py"

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydromj import style
-from hydromj.study_spec import study_from_dict
-from hydromj.study_summary import plot_summary, spans_decades, summary_figure, summary_markdown
+from hydromj.outputs import style
+from hydromj.studies.spec import study_from_dict
+from hydromj.studies.summary import plot_summary, spans_decades, summary_figure, summary_markdown
 
 
 def _rows(study, rms):

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from hydromj.scenarios import get_scenario
-from hydromj.simulator import RunResult
-from hydromj import style, video
-from hydromj.video import ArmRenderer, Replay, fit_view, frame_times, render_video
-from hydromj.video_overlay import Overlay, format_error, nice_ceiling
+from hydromj.sim.simulator import RunResult
+from hydromj.outputs import style, video
+from hydromj.outputs.video import ArmRenderer, Replay, fit_view, frame_times, render_video
+from hydromj.outputs.overlay import Overlay, format_error, nice_ceiling
 
 import imageio_ffmpeg  # noqa: E402
 
@@ -116,7 +116,7 @@ def test_overlay_text_is_present_and_changes_with_time_and_error():
 def test_video_overlay_changes_between_frames(run, tmp_path):
     path = render_video(run, tmp_path / "o.mp4", width=W, height=H, fps=FPS, workers=1)
     frames, _ = read_frames(path)
-    from hydromj.video_overlay import _layout
+    from hydromj.outputs.overlay import _layout
 
     tw, th = _layout(W, H, "PID")[3]
     box = frames[:, :th, :tw].astype(int)  # the top-left text box: dark, with bright text
@@ -176,7 +176,7 @@ def test_panels_in_the_fixed_order_and_unchanged_panels_not_rendered_again(run, 
 
 
 def test_render_frames_returns_the_video_frames_in_memory(run, tmp_path):
-    from hydromj.video import render_frames
+    from hydromj.outputs.video import render_frames
 
     other = dataclasses.replace(run, controller="other", position=run.reference.copy())
     runs = {"pid": run, "other": other}

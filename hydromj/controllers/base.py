@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..measurements import Measurements, Reference
-from ..nominal import NominalModel
+from .nominal import NominalModel
 from ..layout import Layout
 
 

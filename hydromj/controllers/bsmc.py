@@ -60,8 +60,8 @@ import math
 import numpy as np
 
 from .._jit import kernel
-from ..nominal import NominalModel
-from ..nominal import (C_KQ1, C_KQ2, C_PR, C_PS, C_A1, C_A2, N_CONSTANTS, T_C, T_F1, T_G, T_J, T_K1, T_K2, T_M,
+from .nominal import NominalModel
+from .nominal import (C_KQ1, C_KQ2, C_PR, C_PS, C_A1, C_A2, N_CONSTANTS, T_C, T_F1, T_G, T_J, T_K1, T_K2, T_M,
                        N_TERMS, nominal_terms_into, valve_gain)
 from .base import FAST_DT, X, KernelController, command_limit
 from ..layout import Layout

@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from .._jit import kernel
-from ..nominal import C_KQ1, C_KQ2, C_PR, C_PS, N_CONSTANTS, N_TERMS, T_F1, T_K1, T_K2, nominal_terms_into, valve_gain
+from .nominal import C_KQ1, C_KQ2, C_PR, C_PS, N_CONSTANTS, N_TERMS, T_F1, T_K1, T_K2, nominal_terms_into, valve_gain
 from .base import FAST_DT, X, KernelController, command_limit
 from ..layout import Layout
 

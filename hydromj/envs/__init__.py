@@ -6,6 +6,9 @@
 - ``hydromj/HydroArmExp-v0`` and ``hydromj/HydroArmSim-v0``: the same per scenario (4.2 and 4.1),
 
 each with ``max_episode_steps`` for the scenario's 20 s at 10 ms. Nothing here sets up rendering.
+
+Layer: environments. May import every layer below it (down to outputs, for ``rgb_array``);
+never studies or command lines.
 """
 
 from __future__ import annotations

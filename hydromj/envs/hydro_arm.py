@@ -1,6 +1,6 @@
 """``HydroArmEnv``: the 3-DOF electro-hydraulic arm as a Gymnasium environment.
 
-A plain :class:`gymnasium.Env` holding a :class:`~hydromj.plant.Plant` and a
+A plain :class:`gymnasium.Env` holding a :class:`~hydromj.physics.plant.Plant` and a
 :class:`~hydromj.scenarios.Scenario` (not ``MujocoEnv``: its action space reads
 ``ctrlrange`` and its ``do_simulation`` writes ``data.ctrl``, which the hydraulics
 callback owns, and ``mj_resetData``/``set_state(qpos, qvel)`` would wipe the
@@ -23,12 +23,12 @@ from gymnasium.utils import EzPickle
 
 from ..controllers import make_controller
 from ..measurements import Reference
-from ..nominal import NominalModel
+from ..controllers.nominal import NominalModel
 from ..params import PlantConfig, schedule_value
-from ..plant import Plant
+from ..physics.plant import Plant
 from ..scenarios import Scenario, get_scenario
-from ..sensors import Sensors
-from ..state_checks import StateWatch, check_state
+from ..physics.sensors import Sensors
+from ..sim.state_checks import StateWatch, check_state
 from . import randomization
 
 __all__ = ["HydroArmEnv", "OBSERVATION", "OBS_INDEX", "DEFAULT_MAX_VOLTAGE", "BASES"]
@@ -107,7 +107,7 @@ class HydroArmEnv(gym.Env, EzPickle):
 
     ## Episode End
     ### Termination
-    When the simulator's divergence checks (`hydromj.simulator.check_state`: MuJoCo instability, a
+    When the simulator's divergence checks (`hydromj.sim.simulator.check_state`: MuJoCo instability, a
     non-finite state, a chamber pressure above relief, |q_dot| > 20 rad/s, the linkage pin open by more
     than 1 mm) fail after a step, or the base controller's command is not finite. `info["reason"]`
     names the time and the joint; the observation is then the last finite one (never NaN).
@@ -339,7 +339,7 @@ class HydroArmEnv(gym.Env, EzPickle):
             gym.logger.warn("render() called without render_mode='rgb_array'")
             return None
         if self._renderer is None:
-            from .. import video  # rendering is set up only when a frame is asked for
+            from ..outputs import video  # rendering is set up only when a frame is asked for
 
             replay = video.Replay(self.config)
             vis = replay.model.vis.global_

@@ -1,0 +1,111 @@
+"""The command lines' shared pieces: one-line argument errors, number types, run limits and the progress bar.
+
+Every command line (run, report, sweep, endurance, ablation, modes, bench) parses with
+:class:`OneLineParser` and these types, so one input gets one rule and one message
+wherever it is typed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from ..params import MAX_PAYLOAD_N
+from ..sim.run_folder import out_folder_problem
+from ..sim.simulator import RunTooLarge, check_run_size
+
+#: The longest run (simulated s) run.py accepts; endurance.py's 600 s runs fit ten minutes of wall time.
+MAX_DURATION_S = 3600.0
+
+
+#: The fewest control periods a run must cover: fewer give figures of a sample or two.
+MIN_CONTROL_PERIODS = 10
+
+
+#: Exit status after Ctrl-C (128 + SIGINT), as a shell reports it.
+EXIT_INTERRUPTED = 130
+
+
+class UsageError(Exception):
+    """Bad command-line input: printed as one line, exit status 2."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors raise UsageError (printed as one line) instead of exiting."""
+
+    def error(self, message: str):  # one line, not argparse's usage block
+        raise UsageError(message)
+
+
+def _number(text: str, cast, minimum, strict: bool, what: str, rule: str):
+    """Parse ``text`` with ``cast`` and check it is finite and above (``strict``) or at ``minimum``."""
+    try:
+        value = cast(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not {what}") from None
+    if not (math.isfinite(value) and (value > minimum if strict else value >= minimum)):
+        raise argparse.ArgumentTypeError(f"must be {rule}, got {text}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a positive finite number."""
+    return _number(text, float, 0.0, True, "a number", "a positive finite number")
+
+
+def positive_int(text: str) -> int:
+    """argparse type: a whole number of at least 1."""
+    return _number(text, int, 0, True, "a whole number", "positive")
+
+
+def nonneg_int(text: str) -> int:
+    """argparse type: a whole number of at least 0."""
+    return _number(text, int, 0, False, "a whole number", "non-negative")
+
+
+def payload_newtons(text: str) -> float:
+    """argparse type: a payload in newtons, finite, non-negative and at most MAX_PAYLOAD_N."""
+    value = _number(text, float, 0.0, False, "a number of newtons", "a finite, non-negative weight in newtons")
+    if value > MAX_PAYLOAD_N:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_PAYLOAD_N:g} N, got {text}")
+    return value
+
+
+def check_duration(duration: float, ctrl_dt: float) -> None:
+    """UsageError for a run too short to mean anything, too long to wait for, or too large for memory."""
+    if duration > MAX_DURATION_S:
+        raise UsageError(f"--duration must be at most {MAX_DURATION_S:g} s, got {duration:g}")
+    if duration < MIN_CONTROL_PERIODS * ctrl_dt * (1 - 1e-9):
+        raise UsageError(f"--duration must cover at least {MIN_CONTROL_PERIODS} control periods "
+                         f"({MIN_CONTROL_PERIODS * ctrl_dt:g} s at {ctrl_dt:g} s), got {duration:g}")
+    try:
+        check_run_size(duration, ctrl_dt, signal_width=64)  # room for a controller's signals
+    except RunTooLarge as exc:
+        raise UsageError(str(exc)) from None
+
+
+def check_out_folder(out: Path) -> None:
+    """UsageError unless ``out`` is new, an empty folder, or an earlier run's folder (which a run replaces)."""
+    problem = out_folder_problem(out)
+    if problem:
+        raise UsageError(problem)
+
+
+def progress_bar(label: str, quiet: bool, unit: str = "step"):
+    """A tqdm bar on stderr fed as ``update(done, total)``, and its closer (both no-ops when quiet)."""
+    if quiet:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=None, desc=label, unit=unit, file=sys.stderr, mininterval=0.5, leave=False)
+
+    def update(done: int, total: int) -> None:
+        if bar.total is None:
+            bar.total = total
+        if done == total or done % 10 == 0:
+            bar.n = done
+            bar.refresh()
+
+    return update, bar.close

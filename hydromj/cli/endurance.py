@@ -1,0 +1,87 @@
+"""Command line of ``scripts/endurance.py``: long runs that check tracking and adaptive states stay bounded."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from ..controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, controller_class
+from ..params import ConfigError, load_config
+from ..physics.plant import ModelError
+from ..sim.simulator import ControllerError, RunTooLarge, check_run_size
+from ..studies.endurance import boundedness_problems, period_statistics, reference_period, run
+from .common import EXIT_INTERRUPTED, OneLineParser, UsageError, payload_newtons, positive_float, progress_bar
+
+
+def main(argv=None) -> int:
+    parser = OneLineParser(prog="endurance.py", description=(
+        "Run controllers for a long time on the Section 4.2 trajectory (period 10 s) and report, comparing the "
+        "last quarter of the periods with the second, whether tracking error, chamber pressures, the linkage gap "
+        "and adaptive states stay bounded. Use at least 600 s: in shorter runs the adaptive states are still "
+        "learning and read as growth."))
+    parser.add_argument("--ctrl", default="all",
+                        help="all (the three), one of pid, bsmc, absmc (or abmsc), a user controller as "
+                             "path/file.py:ClassName, or several separated by commas (default: all)")
+    parser.add_argument("--duration", type=positive_float, default=600.0, help="simulated seconds (default: 600)")
+    parser.add_argument("--payload", type=payload_newtons, default=20.0, help="constant payload in N (default: 20)")
+    parser.add_argument("--config", metavar="FILE.toml",
+                        help="plant parameters over Table 1, e.g. examples/no_leakage.toml for the leakage-off check")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    try:
+        args = parser.parse_args(argv)
+        try:
+            args.plant_config = load_config(args.config)
+        except ConfigError as exc:
+            raise UsageError(str(exc)) from None
+        names = [n.strip() for n in args.ctrl.split(",")] if args.ctrl != "all" else list(PAPER_CONTROLLERS)
+        if not all(names):
+            raise UsageError(f"--ctrl: empty controller name in '{args.ctrl}'")
+        for name in names:
+            controller_class(name)
+        names = [canonical_name(n) for n in names]
+        period = reference_period()
+        minimum = math.ceil(4 * period * 100) / 100  # shown as it is compared: 40.02 s, not a rounded 40.0
+        if args.duration < 4 * period:
+            raise UsageError(f"--duration must cover at least 4 periods of {period:.4g} s ({minimum:.2f} s), "
+                             f"got {args.duration:g}")
+        check_run_size(args.duration, 0.01, signal_width=64)
+    except (UsageError, ControllerLoadError, RunTooLarge) as exc:
+        print(f"endurance.py: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        return _run_all(names, args, period, progress_bar)
+    except (ControllerError, ModelError) as exc:
+        print(f"endurance.py: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("endurance.py: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _run_all(names, args, period, progress_bar) -> int:
+    status = 0
+    print(f"{'controller':<10} {'periods':>7} {'RMS err 2nd q. [deg]':>28} {'RMS err last q. [deg]':>28} "
+          f"{'P drift [bar]':>13} {'gap max [um]':>12}  verdict")
+    for name in names:
+        update, close = progress_bar(name, args.quiet)
+        try:
+            result = run(name, args.duration, args.payload, progress=update, config=args.plant_config)
+        finally:
+            close()
+        if result.status != "ok":
+            print(f"{name:<10} diverged: {result.message}")
+            status = 1
+            continue
+        stats = period_statistics(result, period)
+        n = len(stats["rms_error_deg"])
+        early, late = stats["rms_error_deg"][n // 4:n // 2].mean(0), stats["rms_error_deg"][-(n // 4):].mean(0)
+        drift = max(np.abs(stats[k][-(n // 4):].mean(0) - stats[k][n // 4:n // 2].mean(0)).max()
+                    for k in ("head_pressure_mean_bar", "rod_pressure_mean_bar"))
+        problems = boundedness_problems(stats)
+        fmt = lambda v: "/".join(f"{x:.4f}" for x in v)  # noqa: E731
+        print(f"{name:<10} {n:>7} {fmt(early):>28} {fmt(late):>28} {drift:>13.3f} "
+              f"{stats['linkage_gap_max_um'].max():>12.3f}  {'bounded' if not problems else '; '.join(problems)}")
+        status = status or (1 if problems else 0)
+    return status

@@ -1,0 +1,80 @@
+"""Command line of ``scripts/report.py``: figures like the paper's and report.md for saved run folders.
+
+Every unreadable run folder, bad option or unwritable output is one line and exit status 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from ..outputs.figures import FORMATS
+from ..outputs.report import DEFAULT_DPI, build_report, find_runs
+from ..sim.simulator import METRICS_FILE, RunResult
+from .common import OneLineParser, UsageError, positive_float
+
+
+def _positive_dpi(text: str) -> float:
+    return positive_float(text)
+
+
+def _check_loadable(folders: Sequence[Path]) -> None:
+    """ValueError naming the file of the first run folder that cannot be read back."""
+    import json
+    import zipfile
+
+    from ..sim.simulator import SERIES_FILE
+
+    for folder in folders:
+        metrics, series = Path(folder) / METRICS_FILE, Path(folder) / SERIES_FILE
+        try:
+            doc = json.loads(metrics.read_text())
+            missing = [k for k in ("controller", "scenario", "status", "message", "meta") if k not in doc]
+            if missing:
+                raise ValueError(f"{metrics}: not a run's metrics file (no '{missing[0]}')")
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{metrics}: not valid JSON ({exc})") from None
+        except UnicodeDecodeError:
+            raise ValueError(f"{metrics}: not a text file") from None
+        except TypeError:  # valid JSON but not an object
+            raise ValueError(f"{metrics}: not a run's metrics file") from None
+        if not series.is_file():
+            raise ValueError(f"{series}: missing (a run folder holds {METRICS_FILE} and {SERIES_FILE})")
+        try:
+            RunResult.load(folder)
+        except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile):  # np.load's many ways to fail
+            raise ValueError(f"{series}: corrupt or not a saved series (run the simulation again)") from None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = OneLineParser(prog="report.py", description="Figures like the paper's Figs. 4-8 and report.md "
+                                                    "for saved runs (no simulation).")
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR",
+                   help="run folders, or folders above them (searched for metrics.json)")
+    p.add_argument("--out", metavar="DIR", help="where the figures and report.md go (default: the first RUN_DIR)")
+    p.add_argument("--format", choices=FORMATS, default="png", help="figure file format (default: png)")
+    p.add_argument("--dpi", type=_positive_dpi, default=DEFAULT_DPI,
+                   help=f"resolution of png figures (default: {DEFAULT_DPI})")
+    try:
+        args = p.parse_args(argv)
+        out = Path(args.out) if args.out else None
+        if out is not None and out.exists() and not out.is_dir():
+            raise UsageError(f"--out {out} exists and is not a folder")
+        for path in map(Path, args.run_dirs):
+            if not path.exists():
+                raise UsageError(f"no such folder: {path}")
+        folders = find_runs([Path(d) for d in args.run_dirs])
+        if not folders:
+            raise UsageError(f"no run folder (holding {METRICS_FILE}) under {', '.join(args.run_dirs)}")
+        _check_loadable(folders)
+        report = build_report(args.run_dirs, args.out, fmt=args.format, dpi=args.dpi)
+    except (UsageError, FileNotFoundError, ValueError, KeyError) as exc:
+        print(f"report.py: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"report.py: error: cannot write the report: {exc.strerror or exc}"
+              + (f": {exc.filename}" if exc.filename else ""), file=sys.stderr)
+        return 2
+    print(f"wrote {report}")
+    return 0

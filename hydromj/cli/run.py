@@ -1,0 +1,447 @@
+"""Command line of ``scripts/run.py``: run controllers on a scenario, print and save the results.
+
+Bad input (an unknown controller, a negative payload, a broken config file, a
+missing model...) is reported in one line with exit status 2 before anything is
+written. A run that diverges keeps what it logged, says where, and exits 1.
+
+A run is written into a fresh hidden folder next to ``--out`` and moved into
+place when it is done, replacing an earlier run there (a folder holding
+``metrics.json`` or ``summary.json``); a folder holding anything else is refused.
+A run that fails leaves nothing; Ctrl-C is one line, exit 130, and keeps the
+controllers' runs that had finished.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import shutil
+import sys
+from pathlib import Path
+from typing import Sequence
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering for --video (hydromj.outputs.video also falls back to osmesa)
+
+from ..controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, check_finite_gains, controller_class
+from ..params import MAX_CTRL_DT, MAX_PAYLOAD_N, ConfigError, PlantConfig, load_config, read_toml, read_toml_section
+from ..physics.plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model
+from ..scenarios import SCENARIOS, get_scenario, parse_payload_schedule
+from ..sim.simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, check_run_size, simulate
+from ..outputs.style import ordered_names
+from ..controllers.nominal import NominalModel
+from ..sim import simulator
+from ..sim.run_folder import Staging, out_folder_problem
+from .common import (EXIT_INTERRUPTED, MAX_DURATION_S, MIN_CONTROL_PERIODS, OneLineParser, UsageError,  # noqa: F401
+                     check_duration, check_out_folder, nonneg_int, payload_newtons, positive_float, positive_int,
+                     progress_bar)
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+RENDERS = REPO_ROOT / "renders"
+#: The highest video frame rate accepted (frames are drawn from the logged control instants).
+MAX_FPS = 120.0
+#: Video defaults (the options are None when not given, so that giving one without --video is an error).
+VIDEO_DEFAULTS = {"camera": "iso", "width": 640, "height": 480, "fps": 30.0}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = OneLineParser(
+        prog="run.py",
+        description="Simulate the 3-DOF electro-hydraulic arm under PID, BSMC or ABSMC and report tracking.",
+        epilog="Examples:\n"
+               "  python scripts/run.py --ctrl abmsc --payload 20\n"
+               "  python scripts/run.py --ctrl all --scenario exp --payload 20 --duration 10\n"
+               "  python scripts/run.py --ctrl bsmc --ctrl-dt 1e-4 --duration 2\n"
+               "  python scripts/run.py --ctrl my_ctrl.py:MyController\n"
+               "Outputs go to --out (default renders/<scenario>_<ctrl>_<payload>_<rate>/):\n"
+               "  series.npz (time series, SI units) and metrics.json (per-joint metrics, metadata).\n"
+               "  The run is written into a fresh folder and moved into place when done, replacing an\n"
+               "  earlier run's folder; an --out holding anything else is refused. Ctrl-C exits 130 and\n"
+               "  keeps the runs that had finished.\n"
+               f"Limits: --payload up to {MAX_PAYLOAD_N:g} N, --duration up to {MAX_DURATION_S:g} s and at least\n"
+               f"  {MIN_CONTROL_PERIODS} control periods, --ctrl-dt up to {MAX_CTRL_DT:g} s, --fps up to {MAX_FPS:g}.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--ctrl", default="absmc",
+                   help="pid, bsmc, absmc (or abmsc), all (the three on one scenario), "
+                        "or a user controller as path/file.py:ClassName or module:ClassName (default: absmc)")
+    p.add_argument("--scenario", default="sim", choices=sorted(SCENARIOS),
+                   help="sim: Section 4.1 with a payload schedule; exp: Section 4.2 (default: sim)")
+    load = p.add_mutually_exclusive_group()
+    load.add_argument("--payload", type=payload_newtons, metavar="N",
+                      help="constant payload in newtons, overriding the scenario's schedule")
+    load.add_argument("--payload-schedule", metavar="T:N,...",
+                      help="payload schedule as time_s:newtons pairs, e.g. 0:0,5:20,10:40")
+    p.add_argument("--duration", type=positive_float, metavar="S", help="simulated seconds (default: 20)")
+    p.add_argument("--ctrl-dt", type=positive_float, metavar="S",
+                   help="control period in s: 0.01 is the rig's rate (default), 1e-4 the paper's simulation")
+    p.add_argument("--preset", help="controller gain preset (default: chosen for the control rate; "
+                                    "'paper' is Table 2 verbatim)")
+    p.add_argument("--config", metavar="FILE.toml", help="TOML file over the Table 1 defaults "
+                                                         "(plant sections, and [controller.<name>] gains)")
+    p.add_argument("--model", default=str(DEFAULT_MODEL), metavar="FILE.xml",
+                   help="MJCF model of the arm (default: models/scene.xml)")
+    p.add_argument("--out", metavar="DIR", help="run folder (default: a named folder under renders/)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of every random source (default: 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--engine", choices=ENGINES, default="native",
+                   help="hydraulics callback: native (numba, compiled; falls back to python with a warning "
+                        "where it cannot run) or python (the readable reference) (default: native)")
+    shown = p.add_argument_group("outputs after the run (replayed from the saved series)")
+    shown.add_argument("--rerun", action="store_true", help="save a Rerun recording <run folder>/run.rrd")
+    shown.add_argument("--rerun-spawn", action="store_true", help="stream the recording to a newly spawned Rerun viewer")
+    shown.add_argument("--rerun-connect", metavar="ADDR",
+                       help="stream the recording to a running viewer (HOST:PORT or rerun+http://HOST:PORT/proxy)")
+    shown.add_argument("--video", action="store_true",
+                       help="render <run folder>/run.mp4 (off-screen, MUJOCO_GL=egl by default; "
+                            "with --ctrl all the controllers side by side)")
+    shown.add_argument("--camera", help="video camera: front, side, iso or free (default: iso)")
+    shown.add_argument("--width", type=positive_int, help="video width per panel in pixels (default: 640)")
+    shown.add_argument("--height", type=positive_int, help="video height in pixels (default: 480)")
+    shown.add_argument("--fps", type=positive_float, help=f"video frame rate, at most {MAX_FPS:g} (default: 30)")
+    shown.add_argument("--shadows", action="store_true", help="video with shadows and reflections (slower)")
+    shown.add_argument("--report", action="store_true",
+                       help="write figures like the paper's Figs. 4-8 and report.md into the run folder")
+    return p
+
+
+@dataclasses.dataclass
+class RunPlan:
+    """Everything validated, nothing written yet."""
+
+    controllers: list[str]
+    config: PlantConfig
+    scenario_name: str
+    duration: float
+    payload_schedule: tuple | None
+    gains: dict[str, dict]
+    preset: str | None
+    out: Path
+    seed: int
+    model: Path
+    engine: str = "native"
+
+
+def _default_out(ctrl: str, scenario: str, payload_label: str, ctrl_dt: float, preset: str | None = None) -> Path:
+    safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in Path(canonical_name(ctrl).split(":")[-1]).name)
+    rate = f"{ctrl_dt * 1e3:g}ms"
+    suffix = f"_{preset}" if preset else ""  # a named preset gets its own folder, not the default's
+    return RENDERS / f"{scenario}_{safe}_{payload_label}_{rate}{suffix}"
+
+
+def _config_tables(path) -> dict:
+    """The top-level tables of a config file (already validated by load_config), or {} without one."""
+    return {} if path is None else read_toml(path, "config file")
+
+
+def plan_from_args(args: argparse.Namespace) -> RunPlan:
+    """Validate every input; raise UsageError with a one-line message."""
+    try:
+        config = load_config(args.config)
+        controller_tables = read_toml_section(args.config, "controller")
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+    if args.ctrl_dt is not None:
+        try:
+            config = config.replace(**{"sim.ctrl_dt": args.ctrl_dt})
+        except ConfigError as exc:
+            raise UsageError(f"--ctrl-dt: {exc}") from None
+    model = Path(args.model)
+    try:
+        load_model(model)  # a malformed model is bad input, found before anything is written
+    except ModelError as exc:
+        raise UsageError(str(exc)) from None
+    scenario = get_scenario(args.scenario)
+    schedule = None
+    payload_label = "sched" if args.scenario == "sim" else "0N"
+    if args.payload is not None:
+        schedule = ((0.0, args.payload),)
+        payload_label = f"{args.payload:g}N"
+    elif args.payload_schedule is not None:  # "" is an error, not the scenario's schedule
+        try:
+            schedule = parse_payload_schedule(args.payload_schedule)
+        except ValueError as exc:
+            raise UsageError(f"--payload-schedule: {exc}") from None
+        payload_label = "custom"
+    elif "payload" in _config_tables(args.config):
+        # a [payload] table in the config file applies, even "newtons = 0"
+        schedule = config.payload.schedule or ((0.0, config.payload.newtons),)
+        payload_label = f"{schedule[0][1]:g}N" if len(schedule) == 1 else "custom"
+    ctrl = args.ctrl
+    names = ordered_names(PAPER_CONTROLLERS) if ctrl == "all" else [canonical_name(ctrl)]
+    gains: dict[str, dict] = {}
+    nominal = NominalModel.from_config(config)
+    for table_name, table in controller_tables.items():  # every table is checked, used or not
+        try:
+            cls = controller_class(table_name)
+        except ControllerLoadError:
+            raise UsageError(f"{args.config}: [controller.{table_name}]: unknown controller "
+                             f"(choose from: {', '.join(PAPER_CONTROLLERS)})") from None
+        if not isinstance(table, dict):
+            raise UsageError(f"{args.config}: [controller.{table_name}] must be a table")
+        try:
+            check_finite_gains(cls.name, table)
+            cls(nominal, config.sim.ctrl_dt, **table)
+        except (ValueError, TypeError) as exc:
+            raise UsageError(f"{args.config}: [controller.{table_name}]: {str(exc).splitlines()[0]}") from None
+    for name in names:
+        try:
+            cls = controller_class(name)
+        except ControllerLoadError as exc:
+            raise UsageError(str(exc)) from None
+        table = controller_tables.get(cls.name, {})
+        if not isinstance(table, dict):
+            raise UsageError(f"{args.config}: [controller.{cls.name}] must be a table")
+        gains[name] = table
+        preset = args.preset
+        if preset is not None and preset not in cls.PRESETS:
+            if ctrl == "all":
+                preset = None  # a preset named for one controller leaves the others on their default
+            else:
+                raise UsageError(f"{cls.name}: unknown preset '{preset}' (choose from: {', '.join(cls.PRESETS)})")
+        try:
+            cls(nominal, config.sim.ctrl_dt, preset=preset, **table)  # builds cleanly, or says why
+        except (ValueError, TypeError) as exc:
+            raise UsageError(str(exc).splitlines()[0]) from None
+    duration = args.duration if args.duration is not None else scenario.duration
+    check_duration(duration, config.sim.ctrl_dt)
+    out = Path(args.out) if args.out else _default_out(ctrl, args.scenario, payload_label, config.sim.ctrl_dt,
+                                                       args.preset)
+    check_out_folder(out)
+    return RunPlan(names, config, args.scenario, duration, schedule, gains, args.preset, out, args.seed, model,
+                   engine=args.engine)
+
+
+def _kernels_cached() -> bool:
+    """Whether numba's disk cache holds the compiled run loop (else the first run compiles for seconds)."""
+    from .. import _jit
+    from ..sim import compiled_loop
+
+    if not _jit.ENABLED:
+        return True
+    try:
+        index = Path(compiled_loop._run_instants._cache._cache_file._index_path)
+    except AttributeError:  # another numba's internals: say nothing rather than something wrong
+        return True
+    return any(index.parent.glob(f"{index.stem}.*.nbc"))  # compiled code, not just the (flushed) index
+
+
+def execute(plan: RunPlan, quiet: bool = False, folder: Path | None = None,
+            results: dict[str, RunResult] | None = None) -> dict[str, RunResult]:
+    """Run every controller of the plan; save each run under ``folder`` (default ``plan.out``); return the
+    results by controller name (also filled into ``results`` as each run finishes, when given)."""
+    folder = plan.out if folder is None else Path(folder)
+    scenario = get_scenario(plan.scenario_name)
+    nominal = NominalModel.from_config(plan.config)
+    results = {} if results is None else results
+    if not quiet and not _kernels_cached():
+        print("compiling (first run only, a few seconds)...", flush=True)
+    plant = Plant(plan.config, plan.model, engine=plan.engine)
+    for name in plan.controllers:
+        cls = controller_class(name)
+        preset = plan.preset if (plan.preset in cls.PRESETS) else None
+        controller = cls(nominal, plan.config.sim.ctrl_dt, preset=preset, **plan.gains[name])
+        update, close = progress_bar(f"{controller.name} {plan.scenario_name}", quiet)
+        try:
+            result = simulate(controller, scenario, plan.config, duration=plan.duration,
+                              payload_schedule=plan.payload_schedule, plant=plant, progress=update, seed=plan.seed)
+        finally:
+            close()
+        result.save(folder / controller.name if len(plan.controllers) > 1 else folder)
+        results[controller.name] = result
+    if len(plan.controllers) > 1:
+        write_summary(results, folder)
+    return results
+
+
+def write_summary(results: dict[str, RunResult], folder: Path) -> None:
+    """``summary.json``: status, message and metrics of each controller's run."""
+    summary = {n: {"status": r.status, "message": r.message, "metrics": r.metrics()} for n, r in results.items()}
+    (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+
+
+def _cell(value: float, width: int, digits: int) -> str:
+    """A right-aligned number in significant digits that never runs into its neighbour (wide ones go to %e)."""
+    if value != value:  # NaN: a figure that does not apply (e.g. after 1 s in a shorter run)
+        text = "n/a"
+    else:
+        text = f"{value:.{digits}g}"  # significant digits: milli-degree errors stay readable
+        if len(text) >= width:
+            text = f"{value:.2e}"
+    return " " + text.rjust(width - 1)
+
+
+def format_table(results: dict[str, RunResult]) -> str:
+    """Per-joint comparison table: the after-1 s RMS error (the headline), whole-run RMS, max after 1 s,
+    chatter (command increment RMS, fraction of sign reversals) and command RMS and peak."""
+    cols = [("RMS>1s [deg]", "rms_error_after_1s_deg", 4), ("RMS all [deg]", "rms_error_deg", 4),
+            ("max>1s [deg]", "max_error_after_1s_deg", 4), ("dU rms [V]", "command_increment_rms_V", 3),
+            ("dU rev", "command_reversal_fraction", 2), ("dTq [N m]", "torque_increment_rms_Nm", 3),
+            ("RMS u [V]", "rms_command_V", 4), ("peak u [V]", "peak_command_V", 4)]
+    widths = [max(len(h) + 2, 10) for h, _, _ in cols]
+    head = f"{'controller':<12}{'joint':>6}" + "".join(h.rjust(w) for (h, _, _), w in zip(cols, widths))
+    lines = [head, "-" * len(head)]
+    for name, r in results.items():
+        m = r.metrics()
+        for j in range(3):
+            row = f"{name if j == 0 else '':<12}{j + 1:>6}"
+            row += "".join(_cell(m[key][j], w, d) for (_, key, d), w in zip(cols, widths))
+            lines.append(row)
+    return "\n".join(lines)
+
+
+def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
+    first = next(iter(results.values()))
+    sched = first.meta["payload_schedule"]
+    load = f"{sched[0][1]:g} N" if len(sched) == 1 else "schedule " + "/".join(f"{n:g}" for _, n in sched) + " N"
+    presets = ", ".join(f"{n}={r.meta['preset']}" for n, r in results.items())
+    return (f"scenario {plan.scenario_name}, payload {load}, {plan.duration:g} s, control every "
+            f"{plan.config.sim.ctrl_dt * 1e3:g} ms, engine {first.meta['engine']}, presets {presets}")
+
+
+def check_output_args(args: argparse.Namespace, plan: RunPlan) -> None:
+    """Validate the output options before anything runs (UsageError); fill in the video defaults."""
+    if args.rerun_spawn or args.rerun_connect:
+        from ..outputs.recording import viewer_problem
+
+        problem = viewer_problem(spawn=args.rerun_spawn, connect=args.rerun_connect)
+        if problem:
+            raise UsageError(f"--rerun-{'spawn' if args.rerun_spawn else 'connect'}: {problem}")
+    given = [f"--{k}" for k in VIDEO_DEFAULTS if getattr(args, k) is not None]
+    if not args.video:
+        if given:
+            raise UsageError(f"{'/'.join(given)} only apply with --video")
+        return
+    for key, value in VIDEO_DEFAULTS.items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    if args.fps > MAX_FPS:
+        raise UsageError(f"--fps must be at most {MAX_FPS:g}, got {args.fps:g}")
+    if args.width % 2 or args.height % 2:
+        raise UsageError(f"--width/--height must be even for H.264, got {args.width}x{args.height}")
+    try:
+        from ..physics.plant import load_model
+
+        model = load_model(plan.model)
+    except ModelError as exc:
+        raise UsageError(str(exc)) from None
+    cameras = [model.camera(i).name for i in range(model.ncam)] + ["free"]
+    if args.camera not in cameras:
+        raise UsageError(f"--camera: unknown camera '{args.camera}' (choose from: {', '.join(cameras)})")
+    g = model.vis.global_
+    if args.width > g.offwidth or args.height > g.offheight:
+        raise UsageError(f"--width/--height {args.width}x{args.height} exceed the model's off-screen buffer "
+                         f"{g.offwidth}x{g.offheight}")
+
+
+def publish(args: argparse.Namespace, plan: RunPlan, results: dict[str, RunResult]) -> int:
+    """The outputs asked for after the runs: recording, viewer stream, video, report. 0, or 1 if one failed."""
+    status = 0
+    if args.rerun or args.rerun_spawn or args.rerun_connect:
+        from ..outputs import recording
+
+        if args.rerun:
+            print(f"recording: {recording.save_rrd(results, plan.out / 'run.rrd')}")
+        if args.rerun_spawn or args.rerun_connect:
+            try:
+                recording.stream(results, spawn=args.rerun_spawn, connect=args.rerun_connect)
+                print(f"streamed to {'a spawned viewer' if args.rerun_spawn else args.rerun_connect}")
+            except Exception as exc:  # noqa: BLE001 - no viewer is not fatal: the runs are saved
+                print(f"run.py: error: cannot stream to a Rerun viewer: {str(exc).splitlines()[0]}", file=sys.stderr)
+                status = 1
+    if args.video:
+        from ..outputs.video import render_video
+
+        update, close = progress_bar("video", args.quiet, unit="frame")
+        try:
+            path = render_video(results, plan.out / "run.mp4", camera=args.camera, width=args.width,
+                                height=args.height, fps=args.fps, model_path=plan.model, progress=update,
+                                shadows=args.shadows)
+            close()
+            print(f"video: {path}")
+        except (RuntimeError, ValueError, OSError) as exc:
+            print(f"run.py: error: video: {str(exc).splitlines()[0]}", file=sys.stderr)
+            status = 1
+    if args.report:
+        from ..outputs.report import build_report
+
+        print(f"report: {build_report([plan.out], plan.out)}")
+    return status
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except BrokenPipeError:  # e.g. `run.py ... | head`: stop quietly
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:  # Ctrl-C outside a run (parsing, the outputs): one line
+        print("run.py: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        plan = plan_from_args(args)
+        check_output_args(args, plan)
+    except UsageError as exc:
+        print(f"run.py: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        staging = Staging(plan.out)
+    except OSError as exc:
+        print(f"run.py: error: cannot create the run folder {plan.out}: {exc.strerror}", file=sys.stderr)
+        return 2
+    results: dict[str, RunResult] = {}
+    simulator.FATAL_CLEANUPS.append(staging.discard)  # a fatal MuJoCo error in the compiled loop exits at once
+    try:
+        try:
+            execute(plan, quiet=args.quiet, folder=staging.path, results=results)
+        except KeyboardInterrupt:
+            if results:  # the controllers' runs that finished are kept, not one interrupted while saving
+                for entry in staging.path.iterdir():
+                    if entry.name not in results:
+                        shutil.rmtree(entry, ignore_errors=True)
+                if len(plan.controllers) > 1:
+                    write_summary(results, staging.path)
+                staging.commit()
+                print(f"run.py: interrupted; kept the finished runs ({', '.join(results)}) in {plan.out}",
+                      file=sys.stderr)
+            else:
+                staging.discard()
+                print("run.py: interrupted; nothing saved", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        staging.commit()
+    except (ModelError, ControllerError, RunTooLarge, OSError) as exc:
+        staging.discard()
+        text = (f"cannot write the run folder {plan.out}: {exc.strerror or exc}" if isinstance(exc, OSError)
+                else str(exc))
+        print(f"run.py: error: {text}", file=sys.stderr)
+        return 2
+    except BaseException:
+        staging.discard()
+        raise
+    finally:
+        simulator.FATAL_CLEANUPS.remove(staging.discard)
+    print(describe(plan, results))
+    print(format_table(results))
+    status = 0
+    for name, r in results.items():
+        if r.status != "ok":
+            print(f"{name}: {r.status}: {r.message} (kept {len(r.time)} logged samples)", file=sys.stderr)
+            status = 1
+    print(f"saved to {plan.out}")
+    try:
+        status = max(status, publish(args, plan, results))
+    except KeyboardInterrupt:
+        print(f"run.py: interrupted; the runs are saved in {plan.out}, the outputs not finished are not",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return status
+
+
+__all__ = ["main", "build_parser", "format_table", "RAD2DEG"]

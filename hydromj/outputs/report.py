@@ -1,0 +1,222 @@
+"""A report of saved runs: figures in the paper's manner (:mod:`hydromj.outputs.figures`) and ``report.md``.
+
+Built from run folders alone (``series.npz`` + ``metrics.json``, found
+recursively under the given paths); nothing is simulated. Runs are listed and
+drawn in :mod:`hydromj.outputs.style`'s order (PID, BSMC, ABSMC, then others), the
+order of the CLI's table. Angles are in degrees, torques in N m, valve
+commands in V.
+
+``report.md`` leads with the RMS error after the first second (the run starts
+at rest while the reference already moves, so the first second is a start-up
+transient that dominates whole-run figures), then every metric of
+:data:`hydromj.sim.metrics.JOINT_METRICS` in that order, then each figure with one
+sentence saying what it shows. Figures are PNG (default), PDF or SVG.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .figures import (FIGURE_KEYS, FORMATS, PLOTS, after_1s_runs, desired_torque, error_unit,
+                      figure_title, save_figure)
+from ..sim.metrics import JOINT_METRICS, TRANSIENT_S
+from ..sim.simulator import METRICS_FILE, RAD2DEG, RunResult
+from .style import colors_for, display_name, order_key
+
+__all__ = ["build_report", "find_runs", "label_runs", "metrics_table", "headline_table", "main", "FIGURES",
+           "METRIC_LABELS", "REPORT_FILE", "DEFAULT_DPI"]
+
+DESIRED_TORQUE = "torque_desired"
+#: Figure file stem -> what it shows.
+FIGURES = dict(FIGURE_KEYS)
+REPORT_FILE = "report.md"
+DEFAULT_DPI = 150
+#: Column heads of the metrics (those not named here show their key).
+METRIC_LABELS = {
+    "rms_error_after_1s_deg": "RMS error after 1 s [deg]",
+    "rms_error_deg": "RMS error, whole run [deg]",
+    "max_error_after_1s_deg": "max abs error after 1 s [deg]",
+    "command_increment_rms_V": "command increment RMS after 1 s [V]",
+    "command_reversal_fraction": "command reversals after 1 s [fraction of steps]",
+    "torque_increment_rms_Nm": "torque increment RMS after 1 s [N m]",
+    "rms_command_V": "RMS command [V]",
+    "peak_command_V": "peak command [V]",
+    "peak_command_after_1s_V": "peak command after 1 s [V]",
+}
+
+
+def find_runs(paths: Iterable[str | Path]) -> list[Path]:
+    """Every run folder (one holding ``metrics.json``) at or under ``paths``, in order, without repeats."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if not p.exists():
+            raise FileNotFoundError(f"no such run folder: {p}")
+        candidates = [p] if (p / METRICS_FILE).is_file() else []
+        candidates += sorted(m.parent for m in p.rglob(METRICS_FILE) if m.parent != p)
+        for c in candidates:
+            if c.resolve() not in {f.resolve() for f in found}:
+                found.append(c)
+    return found
+
+
+def label_runs(folders: Sequence[Path], runs: Sequence[RunResult]) -> list[str]:
+    """Controller names, with the folder name added where two runs share a controller."""
+    names = [r.controller for r in runs]
+    return [n if names.count(n) == 1 else f"{n} ({f.name})" for n, f in zip(names, folders)]
+
+
+def _num(value: float, digits: int = 3) -> str:
+    return "n/a" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
+
+
+def headline_table(labels: Sequence[str], runs: Sequence[RunResult]) -> str:
+    """Markdown: the RMS error after the first second per joint (deg), one line per run."""
+    lines = ["| run | status | joint 1 | joint 2 | joint 3 |", "|---|---|---:|---:|---:|"]
+    for lab, r in zip(labels, runs):
+        v = r.metrics()["rms_error_after_1s_deg"]
+        lines.append(f"| {display_name(lab)} | {r.status} | " + " | ".join(_num(x) for x in v) + " |")
+    return "\n".join(lines)
+
+
+def metrics_table(labels: Sequence[str], runs: Sequence[RunResult]) -> str:
+    """Markdown table of every per-joint metric, in :data:`~hydromj.sim.metrics.JOINT_METRICS` order."""
+    head = [METRIC_LABELS.get(k, k) for k in JOINT_METRICS]
+    lines = ["| run | joint | " + " | ".join(head) + " |", "|---|---:|" + "---:|" * len(head)]
+    for lab, r in zip(labels, runs):
+        m = r.metrics()
+        for j in range(3):
+            cells = " | ".join(_num(m[k][j], 4) for k in JOINT_METRICS)
+            lines.append(f"| {display_name(lab) if j == 0 else ''} | {j + 1} | {cells} |")
+    return "\n".join(lines)
+
+
+def _payload_text(r: RunResult) -> str:
+    sched = r.meta.get("payload_schedule") if r.meta else None
+    if not sched:
+        return f"{float(r.payload[0]):g} N" if len(r.payload) else "?"
+    if len(sched) == 1:
+        return f"{sched[0][1]:g} N"
+    return ", ".join(f"{n:g} N from {t:g} s" for t, n in sched)
+
+
+def _per_joint(values: Sequence[float], unit: str) -> str:
+    return "/".join(_num(v) for v in values) + f" {unit}"
+
+
+def describe_figure(key: str, runs: Sequence[RunResult], labels: Sequence[str]) -> str:
+    """One sentence saying what figure ``key`` shows for these runs (with their own numbers)."""
+    names = ", ".join(display_name(lab) for lab in labels)
+    if key == "joint_responses":
+        return f"Reference (black, dashed) and measured joint angles of {names}, one row per joint."
+    if key == "joint_errors":
+        peaks = [(float(np.max(np.abs(r.error[:, j]))) * RAD2DEG, lab, j) for r, lab in zip(runs, labels)
+                 for j in range(3) if len(r.time)]
+        top, lab, j = max(peaks)
+        return (f"Tracking error q - q_d over the whole run, start-up included: the largest, {_num(top)} deg "
+                f"({display_name(lab)}, joint {j + 1}), sets the scale.")
+    if key == "joint_errors_after_1s":
+        keep, dropped = after_1s_runs(runs)
+        late = [float(np.max(np.abs(runs[i].error[runs[i].time >= TRANSIENT_S]))) * RAD2DEG for i in keep]
+        unit, _ = error_unit(max(late))
+        rms = "; ".join(f"{display_name(labels[i])} "
+                        f"{_per_joint(runs[i].metrics()['rms_error_after_1s_deg'], 'deg')}" for i in keep)
+        left = (f"; {', '.join(display_name(labels[i]) for i in dropped)} left out (over 10 times the "
+                "best run's error)") if dropped else ""
+        return (f"The error after the first {TRANSIENT_S:g} s, each joint on its own scale in {unit}, so the "
+                f"steady tracking can be compared (RMS, joints 1/2/3: {rms}){left}.")
+    if key == "torque_responses":
+        have = [display_name(lab) for r, lab in zip(runs, labels) if desired_torque(r) is not None]
+        if not have:
+            return f"Actual joint torques (from the chamber pressures), one panel per controller ({names})."
+        return (f"Desired torque of the virtual control (dashed) against the actual torque from the chamber "
+                f"pressures, one panel per controller ({names}; desired torque logged by {', '.join(have)}).")
+    if key == "torque_errors":
+        parts = []
+        for r, lab in zip(runs, labels):
+            d = desired_torque(r)
+            if d is not None:
+                e = d - r.torque
+                parts.append(f"{display_name(lab)} {_per_joint(np.sqrt(np.mean(e**2, axis=0)), 'N m')}")
+        return f"Desired minus actual torque, one panel per controller (RMS, joints 1/2/3: {'; '.join(parts)})."
+    if key == "control_signals":
+        parts = [f"{display_name(lab)} {_per_joint(r.metrics()['command_increment_rms_V'], 'V')}"
+                 for r, lab in zip(runs, labels)]
+        return (f"Valve commands, one panel per controller; their step-to-step increment RMS after "
+                f"{TRANSIENT_S:g} s (chatter), joints 1/2/3: {'; '.join(parts)}.")
+    return FIGURES.get(key, key)
+
+
+def build_report(paths: Iterable[str | Path], out: str | Path | None = None, *, fmt: str = "png",
+                 dpi: float = DEFAULT_DPI) -> Path:
+    """Draw the figures and write ``report.md`` for the runs at or under ``paths``; returns report.md's path.
+
+    ``out`` defaults to the first path given; ``fmt`` is png, pdf or svg; ``dpi`` applies to png.
+    """
+    if fmt not in FORMATS:
+        raise ValueError(f"figure format must be one of {', '.join(FORMATS)}, got '{fmt}'")
+    if not (dpi > 0 and math.isfinite(dpi)):
+        raise ValueError(f"dpi must be a positive number, got {dpi}")
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise ValueError("no run folder given")
+    folders = find_runs(paths)
+    if not folders:
+        raise FileNotFoundError(f"no run folder (holding {METRICS_FILE}) under {', '.join(map(str, paths))}")
+    loaded = [RunResult.load(f) for f in folders]
+    order = sorted(range(len(loaded)), key=lambda i: order_key(loaded[i].controller))  # stable: others as found
+    folders, runs = [folders[i] for i in order], [loaded[i] for i in order]
+    out = Path(out) if out is not None else paths[0]
+    out.mkdir(parents=True, exist_ok=True)
+    labels, colors = label_runs(folders, runs), colors_for([r.controller for r in runs])
+    drawn: dict[str, Path] = {}
+    titles: dict[str, str] = {}
+    for key, plot in PLOTS.items():
+        fig = plot(runs, labels, colors)
+        if fig is not None:
+            titles[key] = figure_title(key, runs).replace("\n", ", ")
+            drawn[key] = save_figure(fig, out / f"{key}.{fmt}", dpi)
+
+    doc = ["# Tracking report", ""]
+    scen = list(dict.fromkeys(r.scenario for r in runs))
+    doc.append(f"Scenario{'s' if len(scen) > 1 else ''}: {', '.join(scen)}. Built from saved runs "
+               "(series.npz, metrics.json); angles in degrees, errors are q - q_d.")
+    doc += ["", "## Runs", "", "| run | controller | scenario | duration [s] | control period [ms] | payload | folder |",
+            "|---|---|---|---:|---:|---|---|"]
+    for lab, r, f in zip(labels, runs, folders):
+        dt = r.meta.get("ctrl_dt") if r.meta else None
+        rel = _relative(f, out)
+        doc.append(f"| {display_name(lab)} | {r.controller} | {r.scenario} | {r.metrics()['duration_s']:g} "
+                   f"| {dt * 1e3 if dt else float('nan'):g} | {_payload_text(r)} | `{rel}` |")
+    failed = [(lab, r) for lab, r in zip(labels, runs) if r.status != "ok"]
+    if failed:
+        doc += [""] + [f"- **{display_name(lab)}: {r.status}**: {r.message}" for lab, r in failed]
+    doc += ["", f"## Tracking after the first {TRANSIENT_S:g} s", "",
+            f"RMS error q - q_d after the first {TRANSIENT_S:g} s [deg]. The first second is left out because a "
+            "run starts at rest while the reference already moves: that start-up transient dominates any "
+            "whole-run figure (the whole-run RMS is in the next table).", "", headline_table(labels, runs),
+            "", "## All metrics", "",
+            "Per joint, in the order of the command line's table; \"after 1 s\" figures leave out the start-up "
+            "transient, n/a where a run is shorter.", "", metrics_table(labels, runs), "", "## Figures", ""]
+    for key, p in drawn.items():
+        doc += [f"### {titles[key]}", "", describe_figure(key, runs, labels), "",
+                f"![{FIGURES[key]}]({_relative(p, out)})", ""]
+    if "torque_errors" not in drawn:
+        doc += [f"No run logs `{DESIRED_TORQUE}`, so there is no torque-error figure "
+                "and the torque figure shows actual torques only.", ""]
+    report = out / REPORT_FILE
+    report.write_text("\n".join(doc).rstrip() + "\n")
+    return report
+
+
+def _relative(path: Path, base: Path) -> str:
+    try:
+        return Path(path).resolve().relative_to(Path(base).resolve()).as_posix() or "."
+    except ValueError:
+        return str(Path(path).resolve())
+
+

@@ -1,0 +1,78 @@
+"""The hydraulics callback's data: the userdata layout and the readable Python reference callback.
+
+``mjData.userdata`` holds the chamber pressures, the held valve commands, the
+time of the last pressure update and the spools' openings (:data:`USERDATA`).
+:func:`make_python_callback` is the reference ``mjcb_control``; the native engine
+(:mod:`hydromj.physics.native`) computes the same and checks itself against it.
+Both read their constants from :func:`callback_constants`.
+"""
+
+from __future__ import annotations
+
+import mujoco
+
+from . import hydraulics
+from ..layout import Layout
+from ..params import PlantConfig
+
+#: mjData.userdata: head and rod chamber pressures (Pa), held valve commands (V), the time of the last
+#: pressure update (s), the valve spools' openings (V). models/hydro3dof.xml sizes it.
+USERDATA = Layout("Userdata", [("head", 3), ("rod", 3), ("valve", 3), ("last_time", 1), ("spool", 3)])
+_U = USERDATA.at
+UD_HEAD = slice(_U.head, _U.head + 3)
+UD_ROD = slice(_U.rod, _U.rod + 3)
+UD_VALVE = slice(_U.valve, _U.valve + 3)
+UD_LAST_TIME = _U.last_time
+UD_SPOOL = slice(_U.spool, _U.spool + 3)
+UD_SIZE = USERDATA.size
+
+JOINTS = ("joint1", "joint2", "joint3")
+#: The MuJoCo joint that carries each actuator's x_a (joint 3's is the slide).
+ACTUATED_JOINTS = ("joint1", "joint2", "cylinder")
+
+def callback_constants(model: mujoco.MjModel, cfg: PlantConfig) -> dict:
+    """What either hydraulics callback needs: per-actuator parameter rows (hydraulics.actuator_parameters),
+    qpos/dof addresses of the actuated joints, the physics step, the valve limit and the spool gain."""
+    dt = float(model.opt.timestep)
+    return {
+        "rows": hydraulics.actuator_parameters(cfg.hydraulics, cfg.leakage.enabled),
+        "qadr": [int(model.jnt_qposadr[model.joint(n).id]) for n in ACTUATED_JOINTS],
+        "vadr": [int(model.jnt_dofadr[model.joint(n).id]) for n in ACTUATED_JOINTS],
+        "dt": dt,
+        "limit": float(cfg.hydraulics.valve_limit),
+        "spool_gain": cfg.hydraulics.spool_gain(dt),
+    }
+
+
+def make_python_callback(model: mujoco.MjModel, cfg: PlantConfig):
+    """The readable reference callback: pure floats, one actuator at a time.
+
+    Order matters. MuJoCo calls the callback inside mj_forward at the start of a
+    step, after velocities are known: the pressures are advanced with the newest
+    velocity and the force is formed from the new pressures, so the subsequent
+    velocity update sees them (symplectic Euler on the pressure-velocity loop).
+    A bare mj_forward (time not advanced) only rewrites the forces.
+    """
+    c = callback_constants(model, cfg)
+    rows = [tuple(float(v) for v in r) for r in c["rows"]]  # plain floats: the fastest to unpack per step
+    qadr, vadr, dt, limit, spool_gain = c["qadr"], c["vadr"], c["dt"], c["limit"], c["spool_gain"]
+    step = hydraulics.step_chamber_pressures
+    opening = hydraulics.valve_opening
+    head, rod, valve, spool = _U.head, _U.rod, _U.valve, _U.spool
+
+    def control_callback(m, d):
+        ud = d.userdata
+        ctrl = d.ctrl
+        if d.time > ud[UD_LAST_TIME]:
+            ud[UD_LAST_TIME] = d.time
+            qpos, qvel = d.qpos, d.qvel
+            for j in range(3):
+                u = opening(ud[spool + j], ud[valve + j], limit, spool_gain)
+                ud[spool + j] = u
+                p1, p2 = step(qpos[qadr[j]], qvel[vadr[j]], ud[head + j], ud[rod + j], u, dt, *rows[j])
+                ud[head + j] = p1
+                ud[rod + j] = p2
+        for j in range(3):
+            ctrl[j] = rows[j][0] * ud[head + j] - rows[j][1] * ud[rod + j]
+
+    return control_callback

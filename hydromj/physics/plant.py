@@ -1,0 +1,378 @@
+"""The MuJoCo plant: the arm of models/hydro3dof.xml driven by the hydraulics of hydromj.physics.hydraulics.
+
+A ``Plant`` owns one ``MjModel``/``MjData`` pair. Its ``mjcb_control`` callback
+integrates the six chamber pressures at every physics step from the held valve
+commands and writes the actuator forces. The pressures, the held commands and
+the time of the last pressure update live in ``mjData.userdata``, so
+``mj_getState``/``mj_setState`` with ``mjSTATE_INTEGRATION`` checkpoint and
+restore them along with the mechanics.
+
+MuJoCo's control callback is process-global: only one plant steps at a time.
+``Plant.step`` installs this plant's callback before stepping.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from . import hydraulics
+from ..measurements import Measurements
+from .callback import (ACTUATED_JOINTS, JOINTS, UD_HEAD, UD_LAST_TIME, UD_ROD, UD_SIZE, UD_SPOOL, UD_VALVE,
+                       callback_constants, make_python_callback)
+from .linkage import cylinder_jacobian, linkage_coordinates
+from .model_params import apply_arm, apply_joint_friction
+from ..params import PlantConfig
+
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+DEFAULT_MODEL = MODELS_DIR / "scene.xml"
+
+#: Hydraulics callbacks a plant can run (see :mod:`hydromj.physics.native`).
+ENGINES = ("native", "python")
+
+
+def mujoco_message(text: str) -> str:
+    """A MuJoCo error in one line: its first two lines (what failed, then the element and line or the fix)."""
+    return " ".join([line.strip() for line in text.splitlines() if line.strip()][:2])
+
+
+class ModelError(RuntimeError):
+    """The MJCF model cannot be used for this plant."""
+
+
+def load_model(path: str | Path = DEFAULT_MODEL) -> mujoco.MjModel:
+    """Compile the MJCF at ``path`` (compile before any Python callback is installed)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"model file not found: {path}")
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(None)  # compiling with a Python callback installed fails
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        raise ModelError(f"{path}: {mujoco_message(str(exc))}") from None
+    finally:
+        mujoco.set_mjcb_control(previous)
+    if model.nuserdata < UD_SIZE:
+        raise ModelError(f"{path}: needs <size nuserdata=\"{UD_SIZE}\"/> for the chamber pressures")
+    return model
+
+
+class Plant:
+    """The simulated rig: MuJoCo mechanics plus hydraulic chambers.
+
+    Parameters
+    ----------
+    config:
+        Plant parameters (Table 1 defaults when omitted).
+    model_path:
+        MJCF file; ``models/scene.xml`` (the arm with floor, light and cameras) by default.
+    engine:
+        ``"native"`` (default): the hydraulics callback compiled by numba (:mod:`hydromj.physics.native`),
+        used only if it compiles and its self-check against the Python callback is bit-identical;
+        otherwise the plant falls back to ``"python"`` with a warning. ``"python"``: the readable
+        reference callback. ``plant.engine`` says which one runs.
+    """
+
+    def __init__(self, config: PlantConfig | None = None, model_path: str | Path = DEFAULT_MODEL,
+                 engine: str = "native"):
+        self.config = config or PlantConfig()
+        self.model = load_model(model_path)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        try:
+            self._jq = np.array([m.jnt_qposadr[m.joint(n).id] for n in JOINTS])
+            self._jv = np.array([m.jnt_dofadr[m.joint(n).id] for n in JOINTS])
+            self._barrel_q = m.jnt_qposadr[m.joint("barrel_hinge").id]
+            self._barrel_v = m.jnt_dofadr[m.joint("barrel_hinge").id]
+            self._cyl_q = m.jnt_qposadr[m.joint("cylinder").id]
+            self._cyl_v = m.jnt_dofadr[m.joint("cylinder").id]
+            self._payload_body = m.body("payload").id
+            self._rod_end = m.site("rod_end").id
+            self._rod_anchor = m.site("rod_anchor").id
+            self._actuators = np.array([m.actuator(n).id for n in ("joint1", "joint2", "cylinder")])
+        except KeyError as exc:
+            raise ModelError(f"model lacks a named element the plant needs: {exc}") from None
+        self._mjcf_mass: dict[str, tuple[float, np.ndarray]] = {}
+        self._apply_config()
+        self._callback = make_python_callback(m, self.config)
+        self._native = None
+        self.engine = "python"
+        self.reset()
+        self.engine = self._select_engine(engine)  # self-checked from the reset state
+        self._install()
+
+    # ------------------------------------------------------------------ configuration
+
+    def _apply_config(self) -> None:
+        m, cfg = self.model, self.config
+        m.opt.timestep = cfg.sim.physics_dt
+        apply_arm(m, cfg.arm, self._mjcf_mass)
+        for j, jid in enumerate(self._jv):
+            apply_joint_friction(m, int(jid), cfg.friction.viscous[j] if cfg.friction.enabled else 0.0,
+                                 cfg.friction.coulomb[j] if cfg.friction.enabled else 0.0,
+                                 cfg.friction.velocity_band)
+        self.set_payload(cfg.payload.at(0.0))
+
+    def set_payload(self, newtons: float) -> None:
+        """Put a payload of weight ``newtons`` at the tool (the controllers are not told)."""
+        if not (math.isfinite(newtons) and newtons >= 0):
+            raise ValueError(f"payload must be a finite, non-negative weight in newtons, got {newtons}")
+        self.model.body_mass[self._payload_body] = max(newtons / self.config.arm.gravity, 1e-9)
+        self.payload = float(newtons)
+
+    # ------------------------------------------------------------------ state
+
+    def set_joint_state(self, q, qd=(0.0, 0.0, 0.0)) -> None:
+        """Place the arm (and the cylinder linkage consistently) at ``q`` with velocity ``qd``."""
+        d = self.data
+        q, qd = np.asarray(q, float), np.asarray(qd, float)
+        d.qpos[self._jq] = q
+        d.qvel[self._jv] = qd
+        phi, x, dphi, dx = linkage_coordinates(float(q[2]), float(qd[2]), self.config.arm)
+        d.qpos[self._barrel_q], d.qpos[self._cyl_q] = phi, x
+        d.qvel[self._barrel_v], d.qvel[self._cyl_v] = dphi, dx
+
+    def holding_forces(self) -> np.ndarray:
+        """Actuator forces that hold the arm still at its current pose (gravity of every body).
+
+        Solves the static balance of all five MuJoCo dofs, actuator forces plus
+        the rod pin's constraint force against gravity, so the linkage bodies'
+        and the payload's weight are included.
+        """
+        m, d = self.model, self.data
+        saved_qvel = d.qvel.copy()
+        d.qvel[:] = 0.0
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        bias = np.zeros(m.nv)
+        mujoco.mj_rne(m, d, 0, bias)
+        jp1, jp2 = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        mujoco.mj_jacSite(m, d, jp1, None, self._rod_end)
+        mujoco.mj_jacSite(m, d, jp2, None, self._rod_anchor)
+        jeq = jp1 - jp2
+        act = np.zeros((m.nv, 3))
+        for j, jid in enumerate([self._jv[0], self._jv[1], self._cyl_v]):
+            act[jid, j] = 1.0
+        a = np.hstack([act, jeq.T])
+        sol, *_ = np.linalg.lstsq(a, bias, rcond=None)
+        d.qvel[:] = saved_qvel
+        return sol[:3]
+
+    def reset(self, q0=(0.0, 0.3, 0.8), qd0=(0.0, 0.0, 0.0), time: float = 0.0,
+              payload: float | None = None) -> None:
+        """Reset to pose ``q0`` with chamber pressures that hold it (no start-up jolt).
+
+        The pressures are :func:`hydraulics.hold_pressures` of the forces that
+        balance gravity at ``q0`` with the payload (N; default: the configured
+        payload at ``time``); valve commands are zero.
+        """
+        m, d = self.model, self.data
+        q0 = np.asarray(q0, dtype=float)
+        for j, jname in enumerate(JOINTS):
+            low, high = m.jnt_range[m.joint(jname).id]
+            if not low <= q0[j] <= high:  # NaN fails too
+                raise ValueError(f"q0[{j}] = {q0[j]:g} rad is outside joint {j + 1}'s range "
+                                 f"[{low:g}, {high:g}] rad")
+        mujoco.mj_resetData(m, d)
+        d.time = time
+        self._time0 = float(time)
+        self.set_payload(self.config.payload.at(time) if payload is None else payload)
+        self.set_joint_state(q0, qd0)
+        p_head, p_rod = hydraulics.hold_pressures(self.holding_forces(), self.config.hydraulics)
+        d.userdata[UD_HEAD] = p_head
+        d.userdata[UD_ROD] = p_rod
+        d.userdata[UD_VALVE] = 0.0
+        d.userdata[UD_SPOOL] = 0.0
+        d.userdata[UD_LAST_TIME] = time
+        self._install()
+        try:
+            mujoco.mj_forward(m, d)
+        except mujoco.FatalError as exc:  # e.g. <size memory> too small for this model's constraints
+            raise ModelError(f"MuJoCo cannot simulate this model: {mujoco_message(str(exc))}") from None
+
+    # ------------------------------------------------------------------ stepping
+
+    def _select_engine(self, engine: str) -> str:
+        """Build the native callback for this plant's mjData if asked for and sound; else python."""
+        if engine not in ENGINES:
+            raise ValueError(f"unknown engine '{engine}' (choose from: {', '.join(ENGINES)})")
+        if engine == "python":
+            return "python"
+        try:
+            from . import native
+
+            m = self.model
+            c = callback_constants(m, self.config)
+
+            def make(data):
+                return native.NativeHydraulics(m, data, c["rows"], c["qadr"], c["vadr"], c["dt"], c["limit"],
+                                               c["spool_gain"])
+
+            problem = native.self_check(m, self.data, self._callback, make)
+            if problem:
+                raise native.NativeUnavailable(f"self-check failed: {problem}")
+            self._native = make(self.data)
+        except Exception as exc:  # any failure of the native path leaves the reference engine
+            warnings.warn(f"native engine unavailable, using the python callback: {exc}", RuntimeWarning,
+                          stacklevel=3)
+            self._native = None
+            return "python"
+        return "native"
+
+    def _install(self) -> None:
+        if self._native is not None:
+            self._native.install()
+        elif mujoco.get_mjcb_control() is not self._callback:  # setting costs ~1 us, asking 0.05
+            mujoco.set_mjcb_control(self._callback)
+
+    def _run_callback(self) -> None:
+        """Run this plant's hydraulics callback once, as mj_forward does before its actuation stage.
+
+        The callback reads only time, qpos, qvel and userdata, which mj_forward does not change
+        before it, and writes userdata and ctrl; the next mj_step recomputes everything else.
+        """
+        if self._native is not None:
+            self._native.call(self.model)
+        else:
+            self._callback(self.model, self.data)
+
+    def set_valve_commands(self, u) -> None:
+        """Hold valve voltages ``u`` (3,) from now until the next call.
+
+        The pressure update for the step that just ended runs at the start of
+        the next step (or in a forward) and reads the held command, so the step
+        that just ended is integrated first, with the command it was run under:
+        otherwise a new command would act one step early, and whether a bare
+        mj_forward came in between would change the trajectory.
+        """
+        u = np.asarray(u, dtype=float)
+        if u.shape != (3,) or not np.isfinite(u).all():  # NaN would reach MuJoCo as a warning and a log file
+            raise ValueError(f"valve commands must be three finite voltages, got {u.tolist()}")
+        self.update_pressures()  # what mj_forward would do to the pressures, at a fraction of its cost
+        self.data.userdata[UD_VALVE] = u
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance the physics by ``nstep`` (a whole number, at least 1) steps of ``physics_dt``."""
+        if not (isinstance(nstep, (int, np.integer)) and nstep >= 1):
+            raise ValueError(f"nstep must be a whole number of at least 1, got {nstep!r}")
+        self._install()
+        mujoco.mj_step(self.model, self.data, nstep)
+
+    # ------------------------------------------------------------------ named accessors
+
+    @property
+    def time(self) -> float:
+        """Simulated time (s): the reset time plus the whole physics steps taken since, times ``physics_dt``.
+
+        MuJoCo accumulates ``data.time += timestep`` (1 s of steps reads 0.9999999999999062);
+        the step count is exact, as the simulator's ``k * ctrl_dt``.
+        """
+        dt = self.model.opt.timestep
+        return self._time0 + round((self.data.time - self._time0) / dt) * dt
+
+    @property
+    def joint_positions(self) -> np.ndarray:
+        return self.data.qpos[self._jq].copy()
+
+    @property
+    def joint_velocities(self) -> np.ndarray:
+        return self.data.qvel[self._jv].copy()
+
+    @property
+    def head_pressures(self) -> np.ndarray:
+        return self.data.userdata[UD_HEAD].copy()
+
+    @property
+    def rod_pressures(self) -> np.ndarray:
+        return self.data.userdata[UD_ROD].copy()
+
+    @property
+    def valve_commands(self) -> np.ndarray:
+        return self.data.userdata[UD_VALVE].copy()
+
+    @property
+    def valve_openings(self) -> np.ndarray:
+        """Spool openings (V) the last pressure update used: the commands after saturation and spool lag."""
+        return self.data.userdata[UD_SPOOL].copy()
+
+    @property
+    def actuator_positions(self) -> np.ndarray:
+        """x_a as MuJoCo has it: joint 1 and 2 angles, the cylinder's slide coordinate."""
+        d = self.data
+        return np.array([d.qpos[self._jq[0]], d.qpos[self._jq[1]], d.qpos[self._cyl_q]])
+
+    @property
+    def actuator_velocities(self) -> np.ndarray:
+        d = self.data
+        return np.array([d.qvel[self._jv[0]], d.qvel[self._jv[1]], d.qvel[self._cyl_v]])
+
+    @property
+    def actuator_forces(self) -> np.ndarray:
+        """A1 P1 - A2 P2 per actuator (N m, N m, N)."""
+        return hydraulics.actuator_forces(self.head_pressures, self.rod_pressures, self.config.hydraulics)
+
+    @property
+    def joint_torques(self) -> np.ndarray:
+        """Torques the actuators put on the joints, tau = J(theta) F (eq 4)."""
+        f = self.actuator_forces
+        q3 = self.data.qpos[self._jq[2]]
+        return np.array([f[0], f[1], cylinder_jacobian(q3, self.config.arm.d1, self.config.arm.d2) * f[2]])
+
+    @property
+    def linkage_gap(self) -> float:
+        """Distance (m) between the rod end and its pin on link 3 (zero for a rigid pin)."""
+        a, b = self.data.site_xpos[self._rod_end].tolist(), self.data.site_xpos[self._rod_anchor].tolist()
+        dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+        return math.sqrt(dx * dx + dy * dy + dz * dz)  # the compiled loop forms it with the same operations
+
+    def unstable_dof(self) -> int | None:
+        """The dof MuJoCo flagged as unstable (bad qpos/qvel/qacc) since the last reset, else None.
+
+        MuJoCo resets mjData when it detects this, so the state after such a step is not the run's.
+        """
+        for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+                  mujoco.mjtWarning.mjWARN_BADQPOS):
+            stat = self.data.warning[int(w)]
+            if stat.number > 0:
+                return int(stat.lastinfo)
+        return None
+
+    def joint_of_dof(self, dof: int) -> int:
+        """1, 2 or 3: the arm joint a MuJoCo dof belongs to (the linkage's dofs belong to joint 3)."""
+        for j, v in enumerate(self._jv):
+            if dof == v:
+                return j + 1
+        return 3
+
+    def update_pressures(self) -> None:
+        """Bring the chamber pressures up to ``data.time`` now.
+
+        The callback integrates a step's pressures at the start of the next step,
+        so right after ``mj_step`` the stored pressures are one step old. This runs
+        that pending update (with the command the step ran under), as the next
+        step or an ``mj_forward`` would; it does nothing when none is pending.
+        """
+        if self.data.time > self.data.userdata[UD_LAST_TIME]:
+            self._run_callback()
+
+    def measurements(self) -> Measurements:
+        """The sensor readings a controller may use, all at ``data.time`` (pressures updated first)."""
+        self.update_pressures()
+        return Measurements(self.time, self.joint_positions, self.joint_velocities,
+                            self.head_pressures, self.rod_pressures)
+
+    def get_state(self) -> np.ndarray:
+        """Full integration state (mechanics, pressures, held commands) for checkpointing."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        return state
+
+    def set_state(self, state: np.ndarray) -> None:
+        mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)

@@ -1,0 +1,119 @@
+"""A run's logged result: time series at the control instants, metadata, saving and loading.
+
+:class:`RunResult` is what :func:`hydromj.sim.simulator.simulate` returns and what the report, the video,
+the Rerun recording and the studies read; ``series.npz`` and ``metrics.json`` are its files.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .metrics import run_metrics
+
+__all__ = ["RunResult", "named_runs", "SERIES_FILE", "METRICS_FILE"]
+
+SERIES_FILE = "series.npz"
+METRICS_FILE = "metrics.json"
+
+
+@dataclass
+class RunResult:
+    """Time series of one run at the control instants, plus its metadata.
+
+    Arrays have one row per control instant k (time[k] = k*ctrl_dt): the true
+    state at time[k] (what the sensors reported to the controller may differ,
+    see ``config.sensors``) and the command computed from it. Units are SI.
+    """
+
+    controller: str
+    scenario: str
+    time: np.ndarray
+    reference: np.ndarray        # q_d (n, 3), rad
+    reference_velocity: np.ndarray
+    position: np.ndarray         # q (n, 3), rad
+    velocity: np.ndarray
+    head_pressure: np.ndarray    # P1 (n, 3), Pa
+    rod_pressure: np.ndarray     # P2 (n, 3), Pa
+    actuator_force: np.ndarray   # A1 P1 - A2 P2 (n, 3): N m, N m, N
+    torque: np.ndarray           # J F (n, 3), N m
+    command: np.ndarray          # valve voltage the controller asked for (n, 3), V
+    payload: np.ndarray          # (n,), N
+    linkage_gap: np.ndarray | None = None  # (n,), m: rod end to its pin (NaN in runs saved without it)
+    valve_opening: np.ndarray | None = None  # (n, 3), V: spool openings of the step that ended at time[k]
+                                             # (the command after valve limit and spool lag; NaN if not saved)
+    signals: dict[str, np.ndarray] = field(default_factory=dict)  # controller internals
+    status: str = "ok"           # "ok", "tracking lost" or "diverged" (hydromj.sim.metrics)
+    message: str = ""
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    SERIES = ("time", "reference", "reference_velocity", "position", "velocity", "head_pressure",
+              "rod_pressure", "actuator_force", "torque", "command", "payload", "linkage_gap", "valve_opening")
+    SCALAR_SERIES = ("time", "payload", "linkage_gap")
+
+    def __post_init__(self):
+        if self.linkage_gap is None:
+            self.linkage_gap = np.full(len(self.time), np.nan)
+        if self.valve_opening is None:
+            self.valve_opening = np.full((len(self.time), 3), np.nan)
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error q - q_d (n, 3), rad."""
+        return self.position - self.reference
+
+    def metrics(self) -> dict[str, Any]:
+        """Per-joint figures of :mod:`hydromj.sim.metrics`: RMS error after the first second (the headline),
+        whole-run RMS, max |error| after 1 s (deg), chatter (command and torque increments, sign
+        reversals) and command RMS and peaks (V)."""
+        return run_metrics(self.time, self.error, self.command, self.torque)
+
+    def to_pandas(self, wide: bool = False):
+        """The run as a tidy ``pandas.DataFrame`` (time, joint, signal, value) or ``wide`` (see :mod:`hydromj.sim.frames`)."""
+        from .frames import to_pandas
+
+        return to_pandas(self, wide=wide)
+
+    def to_parquet(self, path: str | Path, wide: bool = False) -> Path:
+        """Write :meth:`to_pandas` to a Parquet file readable by pandas or pyarrow alone (see :mod:`hydromj.sim.frames`)."""
+        from .frames import to_parquet
+
+        return to_parquet(self, path, wide=wide)
+
+    # ------------------------------------------------------------------ persistence
+
+    def save(self, folder: str | Path) -> Path:
+        """Write ``series.npz`` (every array; controller signals as ``signal/<name>``) and ``metrics.json``."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        arrays = {k: getattr(self, k) for k in self.SERIES}
+        arrays.update({f"signal/{k}": v for k, v in self.signals.items()})
+        np.savez_compressed(folder / SERIES_FILE, **arrays)
+        doc = {"controller": self.controller, "scenario": self.scenario, "status": self.status,
+               "message": self.message, "metrics": self.metrics(), "meta": self.meta}
+        (folder / METRICS_FILE).write_text(json.dumps(doc, indent=2) + "\n")
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | Path) -> "RunResult":
+        """Read a run saved by :meth:`save`."""
+        folder = Path(folder)
+        doc = json.loads((folder / METRICS_FILE).read_text())
+        with np.load(folder / SERIES_FILE) as z:
+            arrays = {k: z[k] for k in cls.SERIES if k in z.files}
+            signals = {k.split("/", 1)[1]: z[k] for k in z.files if k.startswith("signal/")}
+        return cls(doc["controller"], doc["scenario"], signals=signals, status=doc["status"],
+                   message=doc["message"], meta=doc["meta"], **arrays)
+
+
+def named_runs(results) -> list[tuple[str, RunResult]]:
+    """(name, run) pairs from one RunResult, a mapping of them, or a sequence (named by controller)."""
+    if isinstance(results, RunResult):
+        return [(results.controller, results)]
+    if isinstance(results, Mapping):
+        return list(results.items())
+    return [(r.controller, r) for r in results]

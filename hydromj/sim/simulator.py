@@ -1,0 +1,311 @@
+"""The simulator wires a controller to the plant and logs the run.
+
+The controller runs every ``ctrl_dt`` (10 ms by default, the rig's rate); the
+physics runs at ``physics_dt`` (1e-4 s) in between, with the valve command held.
+Every control instant is logged. A run whose state turns non-finite or leaves
+its physical range stops with a message naming the time and the joint; what it
+had logged is kept.
+
+Two loops run a simulation and log the same numbers bit for bit: the compiled
+loop of :mod:`hydromj.sim.compiled_loop` where it applies, otherwise the Python loop
+here. ``RunResult.meta["loop"]`` says which. The result is a
+:class:`~hydromj.sim.result.RunResult`; the divergence checks live in
+:mod:`hydromj.sim.state_checks`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import traceback
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from .. import _jit
+from ..physics import hydraulics
+from ..physics import plant as _plant
+from .compiled_loop import FATAL_CLEANUPS, CompiledRun, compiled_loop_unavailable, simulate_compiled
+from ..controllers.base import Controller
+from ..measurements import Reference
+from .metrics import status_for
+from ..physics.linkage import cylinder_jacobian
+from ..params import PlantConfig, to_dict
+from ..physics.plant import Plant
+from .result import METRICS_FILE, SERIES_FILE, RunResult, named_runs
+from ..scenarios import Scenario
+from ..physics.sensors import Sensors
+from .state_checks import GAP_LIMIT, VELOCITY_LIMIT, StateWatch, check_state
+
+__all__ = ["simulate", "RunResult", "named_runs", "check_state", "ControllerError", "RunTooLarge",
+           "check_run_size", "compiled_loop_unavailable", "VELOCITY_LIMIT", "GAP_LIMIT", "SERIES_FILE",
+           "METRICS_FILE", "RAD2DEG", "FATAL_CLEANUPS"]
+
+RAD2DEG = 180.0 / math.pi
+
+
+class ControllerError(RuntimeError):
+    """A controller raised, or returned something other than three valve voltages (the message is one line)."""
+
+
+class RunTooLarge(ValueError):
+    """A run whose log would not fit in memory (raised before anything is allocated)."""
+
+
+def instants(duration: float, ctrl_dt: float) -> int:
+    """Control instants a run of ``duration`` logs: 0, ctrl_dt, ... up to ``duration``."""
+    return int(math.floor(duration / ctrl_dt + 1e-9)) + 1
+
+
+def log_bytes(n: int, signal_width: int = 0) -> int:
+    """Bytes the log of ``n`` instants takes: every series plus ``signal_width`` signal columns."""
+    columns = sum(1 if name in RunResult.SCALAR_SERIES else 3 for name in RunResult.SERIES) + signal_width
+    return 8 * n * columns
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (MemAvailable on Linux), or None where unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_run_size(duration: float, ctrl_dt: float, signal_width: int = 0) -> None:
+    """RunTooLarge unless the log of this run (with the result's copies, 2x) fits in half the free memory."""
+    n = instants(duration, ctrl_dt)
+    need = 2 * log_bytes(n, signal_width)
+    free = available_memory()
+    if free is not None and need > free // 2:
+        raise RunTooLarge(f"a {duration:g} s run logging every {ctrl_dt:g} s needs about {need / 1e9:.3g} GB "
+                          f"for {n} instants, more than half the {free / 1e9:.3g} GB available")
+
+
+def _failure_site(exc: BaseException, controller) -> str:
+    """' (file:line)' of the innermost frame in the controller's own file (else the innermost frame)."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    if not frames:
+        return ""
+    source = getattr(getattr(type(controller), "step", None), "__code__", None)
+    own = [f for f in frames if source is not None and f.filename == source.co_filename]
+    frame = (own or frames)[-1]
+    try:
+        name = os.path.relpath(frame.filename)
+        name = frame.filename if name.startswith("..") else name
+    except ValueError:  # another drive (Windows)
+        name = frame.filename
+    return f" ({name}:{frame.lineno})"
+
+
+class _Log:
+    """Preallocated per-instant arrays."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.k = 0
+        self.arrays = {name: np.full((n,) if name in RunResult.SCALAR_SERIES else (n, 3), np.nan)
+                       for name in RunResult.SERIES}
+        self.signals: dict[str, np.ndarray] = {}
+
+    def record_signals(self, signals: dict[str, np.ndarray]) -> None:
+        for name, v in signals.items():
+            v = np.asarray(v, dtype=float)
+            if name not in self.signals:
+                self.signals[name] = np.full((self.n, *v.shape), np.nan)
+            self.signals[name][self.k] = v
+
+    def trimmed(self) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        k = self.k
+        return ({n: a[:k] for n, a in self.arrays.items()}, {n: a[:k] for n, a in self.signals.items()})
+
+
+@_jit.kernel
+def _cylinder_torques(theta3, force3, d1, d2, out):
+    """out[i] = J3(theta3[i]) force3[i], as Plant.joint_torques forms it."""
+    for i in range(theta3.shape[0]):
+        out[i] = cylinder_jacobian(theta3[i], d1, d2) * force3[i]
+
+
+def _forces_and_torques(position: np.ndarray, p_head: np.ndarray, p_rod: np.ndarray,
+                        config: PlantConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Plant.actuator_forces and Plant.joint_torques for logged rows, with the same float operations."""
+    force = hydraulics.actuator_forces(p_head, p_rod, config.hydraulics)
+    torque = force.copy()
+    out = np.empty(len(force))
+    _cylinder_torques(np.ascontiguousarray(position[:, 2]), np.ascontiguousarray(force[:, 2]),
+                      float(config.arm.d1), float(config.arm.d2), out)
+    torque[:, 2] = out
+    return force, torque
+
+
+def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, substeps, payload, progress, sensors):
+    """The Python loop, one control instant at a time. Returns (status, message)."""
+    status, message = "ok", ""
+    # the per-instant loop runs up to once per physics step: array references, a cheap state
+    # check and forces/torques computed after the loop keep its overhead small
+    a = log.arrays
+    a_time, a_ref, a_refv, a_pos, a_vel = a["time"], a["reference"], a["reference_velocity"], a["position"], a["velocity"]
+    a_p1, a_p2, a_cmd, a_load = a["head_pressure"], a["rod_pressure"], a["command"], a["payload"]
+    a_gap, a_open = a["linkage_gap"], a["valve_opening"]
+    watch = StateWatch(plant)
+    read = sensors.read
+    for k in range(n):
+        t = k * ctrl_dt
+        new_payload = config.payload.at(t)
+        if new_payload != payload:
+            plant.set_payload(new_payload)
+            payload = new_payload
+        meas = plant.measurements()
+        ref: Reference = scenario.reference(t)
+        try:
+            u = np.asarray(controller.step(t, ref, read(meas)), dtype=float)
+        except Exception as exc:  # a user's controller can fail in any way: name it, the time, the cause
+            first = str(exc).splitlines()[0] if str(exc) else ""
+            raise ControllerError(f"controller '{controller.name}' failed at t = {t:.4f} s: "
+                                  f"{type(exc).__name__}: {first}{_failure_site(exc, controller)}") from exc
+        if u.shape != (3,):
+            raise ControllerError(f"controller '{controller.name}' returned shape {u.shape} at t = {t:.4f} s; "
+                                  "step() must return three valve voltages")
+        a_time[k] = t
+        a_ref[k] = ref.position
+        a_refv[k] = ref.velocity
+        a_pos[k] = meas.joint_positions
+        a_vel[k] = meas.joint_velocities
+        a_p1[k] = meas.head_pressures
+        a_p2[k] = meas.rod_pressures
+        a_cmd[k] = u
+        a_load[k] = payload
+        a_gap[k] = plant.linkage_gap
+        a_open[k] = plant.valve_openings
+        log.record_signals(controller.signals())
+        log.k += 1
+        if progress is not None:
+            progress(k + 1, n)
+        if not math.isfinite(u.sum()) and not np.all(np.isfinite(u)):
+            bad = int(np.flatnonzero(~np.isfinite(u))[0])
+            status, message = "diverged", f"controller returned a non-finite command at t = {t:.4f} s (joint {bad + 1})"
+            break
+        if k == n - 1:
+            break
+        plant.set_valve_commands(u)
+        try:
+            plant.step(substeps)
+        except mujoco.FatalError as exc:  # e.g. the model's <size memory> too small for the constraints now active
+            raise _plant.ModelError(f"MuJoCo failed after t = {t:.4f} s: {_plant.mujoco_message(str(exc))}") from None
+        message = "" if watch.ok() else check_state(plant, t + ctrl_dt)
+        if message:
+            status = "diverged"
+            break
+    return status, message
+
+
+def _build(controller, config: PlantConfig) -> Controller:
+    """``controller`` itself, or one built from a Controller subclass or a name for ``config``'s control rate."""
+    if isinstance(controller, Controller):
+        return controller
+    if isinstance(controller, str):
+        from ..controllers import controller_class
+
+        controller = controller_class(controller)
+    if not (isinstance(controller, type) and issubclass(controller, Controller)):
+        raise TypeError(f"controller must be a Controller, a Controller subclass or a name, got {controller!r}")
+    from ..controllers.nominal import NominalModel
+
+    return controller(NominalModel.from_config(config), config.sim.ctrl_dt)
+
+
+def simulate(controller: Controller | type | str, scenario: Scenario, config: PlantConfig | None = None,
+             duration: float | None = None, payload_schedule=None, plant: Plant | None = None,
+             progress: Callable[[int, int], None] | None = None, seed: int = 0,
+             loop: str = "auto") -> RunResult:
+    """Run ``controller`` on ``scenario`` and return the logged result.
+
+    Parameters
+    ----------
+    controller:
+        A controller built for ``config.sim.ctrl_dt`` (its ``dt`` must equal it), or a
+        :class:`Controller` subclass or a name (``"bsmc"``, ``"file.py:Class"``), which is
+        built here with the nominal model of ``config`` and its control period (default
+        preset and gains), so the rate is given once.
+    scenario:
+        Reference trajectory and default payload schedule and duration.
+    config:
+        Plant parameters; the scenario's payload schedule is used unless
+        ``payload_schedule`` or a schedule/newtons in ``config.payload`` is given
+        (``payload_schedule`` wins, then config, then the scenario).
+    plant:
+        A plant to reuse (built from the same ``config``); its payload follows the schedule.
+    progress:
+        Called as ``progress(done, total)``: every control instant in the Python loop,
+        every 1% of the run in the compiled loop.
+    seed:
+        Seeds every random source of the run (recorded in the result).
+    loop:
+        ``"auto"`` (the compiled loop where it applies, see the module docstring),
+        ``"python"`` or ``"compiled"`` (an error where it does not apply).
+    """
+    if loop not in ("auto", "python", "compiled"):
+        raise ValueError(f"unknown loop '{loop}' (choose from: auto, python, compiled)")
+    config = config or PlantConfig()
+    controller = _build(controller, config)
+    if payload_schedule is None:
+        if config.payload.schedule or config.payload.newtons > 0:
+            payload_schedule = config.payload.schedule or ((0.0, config.payload.newtons),)
+        else:
+            payload_schedule = scenario.payload_schedule
+    config = dataclasses.replace(config, payload=dataclasses.replace(
+        config.payload, schedule=tuple(tuple(p) for p in payload_schedule)))
+    duration = scenario.duration if duration is None else float(duration)
+    ctrl_dt = config.sim.ctrl_dt
+    if abs(controller.dt - ctrl_dt) > 1e-12:
+        raise ValueError(f"controller dt {controller.dt} differs from sim.ctrl_dt {ctrl_dt}")
+    substeps = int(round(ctrl_dt / config.sim.physics_dt))
+    n = instants(duration, ctrl_dt)
+    check_run_size(duration, ctrl_dt, sum(k for _, k in getattr(controller, "SIGNALS", ())))
+
+    if plant is None:
+        plant = Plant(config)
+    ref0 = scenario.reference(0.0)
+    payload = config.payload.at(0.0)
+    plant.reset(ref0.position, payload=payload)  # at rest at the reference's start, pressures holding it
+    controller.reset()
+    sensors = Sensors(config.sensors, np.random.default_rng(seed))
+    log = _Log(n)
+    status, message = "ok", ""
+    a = log.arrays
+    why_python = compiled_loop_unavailable(controller, scenario, config, plant) if loop != "python" else "asked for"
+    run = None
+    if not why_python:
+        try:
+            run = CompiledRun(controller, plant)
+        except Exception as exc:  # symbols, struct layout: nothing has run yet, the Python loop is exact
+            why_python = f"compiled loop failed to start: {type(exc).__name__}: {exc}"
+    if loop == "compiled" and why_python:
+        raise ValueError(f"the compiled loop cannot run this: {why_python}")
+    if run is not None:
+        status, message = simulate_compiled(run, controller, scenario, config, plant, log, n, ctrl_dt, substeps,
+                                             payload, progress)
+    else:
+        status, message = _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, substeps,
+                                           payload, progress, sensors)
+    k = log.k
+    a["actuator_force"][:k], a["torque"][:k] = _forces_and_torques(
+        a["position"][:k], a["head_pressure"][:k], a["rod_pressure"][:k], config)
+    arrays, signals = log.trimmed()
+    meta = {"ctrl_dt": ctrl_dt, "physics_dt": config.sim.physics_dt, "duration": duration, "seed": seed,
+            "preset": getattr(controller, "preset", None), "engine": plant.engine,
+            "loop": "python" if why_python else "compiled",
+            "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config)}
+    result = RunResult(controller.name, scenario.name, signals=signals, status=status, message=message,
+                       meta=meta, **arrays)
+    result.status, result.message = status_for(status, message, result.metrics())
+    return result

@@ -1,0 +1,162 @@
+"""Summaries of a study's results: a markdown robustness table and ``summary.png``.
+
+Beside :mod:`hydromj.outputs.report` (the figures of single runs): these draw the
+merged results table of :mod:`hydromj.studies.run`, in :mod:`hydromj.outputs.style`'s
+order and colours of the controllers.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .spec import Study
+from ..outputs.style import colors_for, display_name, order_key, ordered_names
+
+__all__ = ["summary_markdown", "plot_summary", "summary_figure", "worst_joint_rms", "spans_decades", "SUMMARY_PNG", "SUMMARY_MD"]
+
+SUMMARY_PNG = "summary.png"
+SUMMARY_MD = "summary.md"
+
+
+def worst_joint_rms(row: dict[str, Any]) -> float:
+    return max(row[f"rms_error_after_1s_deg_j{j}"] for j in (1, 2, 3))
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
+    """A markdown robustness table: worst-joint RMS error after 1 s [deg] per case ("div"/"lost"/"err" when it failed).
+
+    With exactly two grid keys (and no Monte Carlo) it is one pivot per
+    controller, the first key down and the second across; otherwise one line per case.
+    """
+    def cell(r):
+        if r["status"] == "ok":
+            return f"{worst_joint_rms(r):.3f}"
+        return {"diverged": "div", "tracking lost": "lost"}.get(r["status"], "err")
+
+    lines = [f"Study `{study.name}`: scenario {study.scenario}, {study.duration:g} s per run, control every "
+             f"{study.base.sim.ctrl_dt * 1e3:g} ms; cell = worst joint's RMS tracking error after the "
+             f"first second [deg] (div = diverged, lost = tracking lost, err = failed).", ""]
+    keys = list(study.grid)
+    if len(keys) == 2 and not study.montecarlo:
+        k1, k2 = keys
+        for ctrl in ordered_names(study.controllers):
+            sub = [r for r in rows if r["controller"] == ctrl]
+            table = {(_fmt(r.get(k1)), _fmt(r.get(k2))): cell(r) for r in sub}
+            lines.append(f"**{ctrl}** ({k1} down, {k2} across)")
+            lines.append("")
+            lines.append("| " + " | ".join([f"{k1} \\ {k2}"] + [_fmt(v) for v in study.grid[k2]]) + " |")
+            lines.append("|" + "---|" * (len(study.grid[k2]) + 1))
+            for v1 in study.grid[k1]:
+                cells = [table.get((_fmt(_as_col(v1)), _fmt(_as_col(v2))), "") for v2 in study.grid[k2]]
+                lines.append("| " + " | ".join([_fmt(v1)] + cells) + " |")
+            lines.append("")
+        return "\n".join(lines)
+    varied = study.varied_keys
+    rows = sorted(rows, key=lambda r: order_key(r["controller"]))  # stable: plan order within a controller
+    head = ["controller"] + varied + ["status", "RMS err >1s j1", "j2", "j3"]
+    lines.append("| " + " | ".join(head) + " |")
+    lines.append("|" + "---|" * len(head))
+    for r in rows:
+        rms = [f"{r[f'rms_error_after_1s_deg_j{j}']:.3f}" for j in (1, 2, 3)]
+        lines.append("| " + " | ".join([r["controller"]] + [_fmt(r.get(k, "")) for k in varied]
+                                       + [r["status"]] + rms) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _as_col(value: Any) -> Any:
+    return value if isinstance(value, (int, float, str, bool)) else json.dumps(value)
+
+
+def spans_decades(values, decades: float = 1.0) -> bool:
+    """Whether the positive finite ``values`` span at least ``decades`` powers of ten (then a log axis
+    shows them all; a linear one flattens the small ones to zero)."""
+    v = np.asarray([x for x in values if isinstance(x, (int, float)) and np.isfinite(x) and x > 0], float)
+    return len(v) >= 2 and float(np.log10(v.max() / v.min())) >= decades
+
+
+def plot_summary(study: Study, rows: list[dict[str, Any]], path: Path) -> Path:
+    """Draw :func:`summary_figure` into ``path`` (PNG, written atomically)."""
+    import matplotlib.pyplot as plt
+
+    fig = summary_figure(study, rows)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def summary_figure(study: Study, rows: list[dict[str, Any]]):
+    """RMS error per joint against each varied numeric key, one line per controller (PNG).
+
+    A grid key's line is the mean over the other keys' values and the dashed
+    line the worst case; Monte Carlo keys are scatter plots. Failed runs are
+    left out of the lines and counted in the legend. Controllers come in
+    :mod:`hydromj.outputs.style`'s order and colours; a joint's axis is logarithmic
+    where its values span a decade or more (PID against the sliding-mode
+    controllers, typically).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    numeric = [k for k in study.varied_keys
+               if all(isinstance(r.get(k), (int, float)) and not isinstance(r.get(k), bool)
+                      for r in rows if k in r and r.get(k) is not None)
+               and any(r.get(k) is not None for r in rows)]
+    ncol = max(1, len(numeric))
+    fig, axes = plt.subplots(3, ncol, figsize=(4.2 * ncol, 8), squeeze=False, sharey="row")
+    controllers = ordered_names(study.controllers)
+    colors = colors_for(controllers)
+    for ci, ctrl in enumerate(controllers):
+        sub = [r for r in rows if r["controller"] == ctrl]
+        bad = sum(r["status"] != "ok" for r in sub)
+        label = display_name(ctrl) + (f" ({bad} failed)" if bad else "")
+        color = colors[ci]
+        ok = [r for r in sub if r["status"] == "ok"]
+        for col in range(ncol):
+            for j in range(3):
+                ax = axes[j, col]
+                metric = f"rms_error_after_1s_deg_j{j + 1}"
+                if not numeric:
+                    ax.bar([ci], [np.mean([r[metric] for r in ok]) if ok else np.nan], color=color,
+                           label=label if j == 0 else None)
+                    continue
+                key = numeric[col]
+                pts = [(r[key], r[metric]) for r in ok if r.get(key) is not None]
+                if key in study.grid:
+                    xs = sorted({x for x, _ in pts})
+                    mean = [np.mean([y for x, y in pts if x == v]) for v in xs]
+                    worst = [np.max([y for x, y in pts if x == v]) for v in xs]
+                    ax.plot(xs, mean, "o-", color=color, label=label if (j == 0 and col == 0) else None)
+                    if any(len([1 for x, _ in pts if x == v]) > 1 for v in xs):
+                        ax.plot(xs, worst, "--", color=color, alpha=0.6)
+                else:
+                    ax.scatter([x for x, _ in pts], [y for _, y in pts], s=12, color=color,
+                               label=label if (j == 0 and col == 0) else None)
+                if j == 2:
+                    ax.set_xlabel(key)
+    for j in range(3):
+        axes[j, 0].set_ylabel(f"joint {j + 1} RMS error after 1 s [deg]")
+        shown = [r[f"rms_error_after_1s_deg_j{j + 1}"] for r in rows if r["status"] == "ok"]
+        if spans_decades(shown):
+            axes[j, 0].set_yscale("log")  # the row shares its y axis
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"{study.name}: {study.scenario}, {study.duration:g} s, ctrl_dt {study.base.sim.ctrl_dt:g} s "
+                 "(solid: mean over the other keys, dashed: worst)", fontsize=9)
+    fig.tight_layout()
+    return fig
