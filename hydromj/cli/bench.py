@@ -26,7 +26,6 @@ Timings take the best of a few repeats (the least disturbed by other processes).
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import sys
