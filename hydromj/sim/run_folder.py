@@ -56,7 +56,13 @@ class Staging:
         if self.out.is_dir():
             old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.old-", dir=self.path.parent))
             os.replace(self.out, old / "run")
-        os.replace(self.path, self.out)
+        try:
+            os.replace(self.path, self.out)
+        except BaseException:
+            if old is not None:  # the earlier run goes back where it was: a failed move loses nothing
+                os.replace(old / "run", self.out)
+                old.rmdir()
+            raise
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
 
