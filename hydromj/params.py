@@ -27,7 +27,7 @@ class ConfigError(ValueError):
 
 
 #: The lightest barrel or piston (kg) the plant accepts (see ArmParams).
-MIN_LINKAGE_MASS = 1e-6
+MIN_LINKAGE_MASS = 1e-4
 #: The longest physics step (s) the plant accepts: the explicit pressure integration needs
 #: omega dt well below 2 for the stiffest hydraulic mode (about 800 Hz at Table 1's values).
 MAX_PHYSICS_DT = 2e-4
@@ -58,8 +58,9 @@ class ArmParams:
     d2: float = field(default=0.036, metadata=_check("positive"))
     #: Masses of the cylinder's barrel and of its piston with rod (assumption, not in the paper); their
     #: inertias scale with them. At least MIN_LINKAGE_MASS: lighter bodies leave the rod pin's constraint
-    #: ill-conditioned (at 1e-12 kg the pin gap grows 500-fold and, with MuJoCo's default friction
-    #: regularisation, the run blew up at 9,000 bar).
+    #: ill-conditioned (at 1e-6 kg MuJoCo's Newton solver stops short of convergence and joint 3's
+    #: pressures part from a converged solve by up to 0.9 kPa; at 1e-12 kg the pin gap grows 500-fold and,
+    #: with MuJoCo's default friction regularisation, the run blew up at 9,000 bar).
     barrel_mass: float = field(default=0.3, metadata=_check("positive", MIN_LINKAGE_MASS))
     piston_mass: float = field(default=0.1, metadata=_check("positive", MIN_LINKAGE_MASS))
 

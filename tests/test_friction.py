@@ -91,3 +91,24 @@ def test_each_coefficient_acts_on_its_own_joint():
     off = Plant(PlantConfig().replace(**{"friction.enabled": False}))
     for joint in range(3):
         assert abs(friction_torque(off, joint, POSES[1], 0.5)[0]) < 0.05
+
+
+@pytest.mark.parametrize("pose_deg", [(0.0, 40.0, 50.0), (30.0, 10.0, 80.0), (-20.0, 30.0, 20.0)])
+def test_friction_adds_no_mass_to_the_coupled_modes(pose_deg):
+    """Inside its band the friction is a viscous slope b_v + b_c / band and nothing else: the plant's
+    coupled modes with friction on equal, within 1 %, those of a plant whose friction is that slope as
+    plain (implicit, massless) joint damping; both linearised in continuous time (method="forward").
+    MuJoCo's friction-loss row adds an inertia 1/R in its band; with the old regulariser (0.08 kg m^2)
+    this differed by up to 8 % and showed an extra, heavily damped mode."""
+    from hydromj import linearize
+
+    cfg = PlantConfig()
+    fr = cfg.friction
+    slope = cfg.replace(**{"friction.viscous": tuple(v + c / fr.velocity_band for v, c in zip(fr.viscous, fr.coulomb)),
+                           "friction.coulomb": (0.0, 0.0, 0.0)})
+    pose = np.radians(pose_deg)
+    ours, massless = (linearize(c, pose, method="forward").modes() for c in (cfg, slope))
+    fast_ours, fast_ref = ours.frequency_hz > 10.0, massless.frequency_hz > 10.0
+    assert fast_ours.sum() == fast_ref.sum()  # no extra mode
+    np.testing.assert_allclose(ours.frequency_hz[fast_ours], massless.frequency_hz[fast_ref], rtol=0.01)
+    np.testing.assert_allclose(ours.damping[fast_ours], massless.damping[fast_ref], rtol=0.02)

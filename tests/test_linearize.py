@@ -17,6 +17,7 @@ from hydromj import Plant, PlantConfig
 from hydromj.physics import hydraulics
 from hydromj import linearize
 from hydromj.analysis.linearize import LinearModel, modes
+from hydromj.params import MIN_LINKAGE_MASS
 from hydromj.physics.callback import UD_HEAD, UD_ROD
 
 DEG = math.pi / 180
@@ -116,7 +117,7 @@ def test_light_linkage_modes_are_the_independent_integrations():
     leakage off) rings at 179.2 / 88.8 / 214.6 Hz at (0, 40, 50) deg; so does the linearised plant
     with the linkage made (nearly) massless."""
     cfg = PlantConfig().replace(**{"friction.enabled": False, "leakage.enabled": False,
-                                   "arm.barrel_mass": 1e-6, "arm.piston_mass": 1e-6})
+                                   "arm.barrel_mass": MIN_LINKAGE_MASS, "arm.piston_mass": MIN_LINKAGE_MASS})
     hz = linearize(cfg, POSES[0]).modes().frequency_hz
     np.testing.assert_allclose(np.sort(hz[hz > 10.0]), [88.8, 179.2, 214.6], rtol=2e-3)
 

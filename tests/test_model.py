@@ -102,18 +102,22 @@ def test_mass_matrix_and_bias_are_m0_c0_g0(arm):
         forward(plant)
         M = full_mass_matrix(plant)[block]
         M0 = NOM.mass_matrix(q)
-        assert np.linalg.norm(M - M0) <= 1e-4 * np.linalg.norm(M0)
-        np.testing.assert_allclose(np.diag(M), np.diag(M0), rtol=1e-4)
-        assert abs(M[1, 2] - M0[1, 2]) <= 1e-4 * abs(M0[1, 1])
+        # the copy's linkage is light, not massless: its bodies add at most LIGHT * (0.1 m)^2 to M
+        linkage = LIGHT * 0.01
+        assert np.linalg.norm(M - M0) <= 1e-4 * np.linalg.norm(M0) + linkage
+        np.testing.assert_allclose(np.diag(M), np.diag(M0), rtol=1e-4, atol=linkage)
+        assert abs(M[1, 2] - M0[1, 2]) <= 1e-4 * abs(M0[1, 1]) + linkage
         bias = d.qfrc_bias[dofs].copy()
         expected = NOM.coriolis_matrix(q, qd) @ qd + NOM.gravity(q)
-        assert np.linalg.norm(bias - expected) <= 1e-4 * np.linalg.norm(expected)
+        # and at most LIGHT * (g * 0.1 m + 0.01 m^2 |qd|^2) to the bias
+        assert np.linalg.norm(bias - expected) <= 1e-4 * np.linalg.norm(expected) + LIGHT * (
+            0.981 + 0.01 * float(qd @ qd))
         # the velocity part on its own (gravity dominates the sum)
         plant.set_joint_state(q, np.zeros(3))
         forward(plant)
         coriolis = bias - d.qfrc_bias[dofs]
         expected_c = NOM.coriolis_matrix(q, qd) @ qd
-        assert np.linalg.norm(coriolis - expected_c) <= 1e-4 * np.linalg.norm(expected_c) + 1e-9
+        assert np.linalg.norm(coriolis - expected_c) <= 1e-4 * np.linalg.norm(expected_c) + LIGHT * 0.01 * float(qd @ qd)
 
 
 def test_full_model_differs_only_by_the_linkage():
@@ -219,3 +223,25 @@ def test_lightest_accepted_linkage_is_stable_and_lighter_is_refused():
         with pytest.raises(ConfigError, match=key.split(".")[1]) as info:
             PlantConfig().replace(**{key: MIN_LINKAGE_MASS / 10})
         assert "\n" not in str(info.value)
+
+
+def test_lightest_accepted_linkage_solves_as_a_converged_solver_would():
+    """At MIN_LINKAGE_MASS MuJoCo's default Newton solve (warm-started, stopping at its tolerance) gives
+    the pressures a fully converged solve gives, to 10 Pa, over 0.5 s of random valve commands: the
+    lightest accepted linkage is clean (at 1e-6 kg the two parted by 0.9 kPa)."""
+    from hydromj.params import MIN_LINKAGE_MASS
+
+    def pressures(converged: bool) -> np.ndarray:
+        plant = make_plant(light=MIN_LINKAGE_MASS, light_payload=True)
+        if converged:
+            plant.model.opt.tolerance, plant.model.opt.iterations = 1e-30, 500
+        rng = np.random.default_rng(3)
+        out = []
+        for _ in range(50):
+            plant.set_valve_commands(rng.uniform(-5.0, 5.0, 3))
+            for _ in range(10):
+                plant.step(10)
+                out.append(np.concatenate([plant.head_pressures, plant.rod_pressures]))
+        return np.array(out)
+
+    assert np.abs(pressures(False) - pressures(True)).max() < 10.0

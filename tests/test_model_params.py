@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hydromj import Plant, PlantConfig
-from hydromj.physics.model_params import FRICTION_RATE_DT
+from hydromj.physics.model_params import FRICTION_ADDED_INERTIA
 from hydromj.physics.linkage import cylinder_position
 
 
@@ -27,16 +27,16 @@ def friction_rows(plant):
 
 @pytest.mark.parametrize("pose", [(0.0, 0.02, 0.1), (0.4, 1.0, 1.5)])
 def test_friction_regulariser_is_set_for_the_band_on_every_joint(pose):
-    """R = B band / b_c on each joint's friction row (MuJoCo's efc_R), B = 0.5 / dt, whatever the pose."""
+    """1/R = FRICTION_ADDED_INERTIA and B = R b_c / band on each joint's friction row (MuJoCo's efc_R and
+    efc_aref), whatever the pose: the band's slope B / R = b_c / band with no inertia that matters."""
     cfg = PlantConfig().replace(**{"friction.coulomb": (4.0, 2.0, 8.0)})
     plant = Plant(cfg)
     plant.reset(pose, qd0=(0.3, -0.2, 0.1))
     rows = {dof: (r, b) for dof, r, b in friction_rows(plant)}
-    rate = FRICTION_RATE_DT / plant.model.opt.timestep
     for j, dof in enumerate(plant._jv):
         r, b = rows[int(dof)]
-        assert b == pytest.approx(rate, rel=1e-6)
-        assert r == pytest.approx(rate * cfg.friction.velocity_band / cfg.friction.coulomb[j], rel=1e-6)
+        assert 1.0 / r == pytest.approx(FRICTION_ADDED_INERTIA, rel=1e-6)
+        assert b / r == pytest.approx(cfg.friction.coulomb[j] / cfg.friction.velocity_band, rel=1e-6)
 
 
 def test_no_coulomb_friction_means_no_constraint_row():

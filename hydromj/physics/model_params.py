@@ -18,11 +18,12 @@ import numpy as np
 from .linkage import cylinder_position
 from ..params import ArmParams
 
-__all__ = ["apply_arm", "apply_joint_friction", "FRICTION_RATE_DT", "STROKE_MARGIN"]
+__all__ = ["apply_arm", "apply_joint_friction", "FRICTION_ADDED_INERTIA", "STROKE_MARGIN"]
 
-#: Rate (1/s) at which MuJoCo's friction constraint pulls a joint's velocity into the Coulomb band,
-#: times the physics step: 0.5 keeps the velocity update of the soft constraint monotone.
-FRICTION_RATE_DT = 0.5
+#: The inertia (kg m^2) MuJoCo's friction-loss constraint adds to a joint inside its band, 1/R: below
+#: 1 % of the smallest joint inertia along the paper's trajectories (joint 1, 0.076 kg m^2), so the
+#: friction adds no mass that matters (inside the band the row's force is -(1/R)(qddot - aref)).
+FRICTION_ADDED_INERTIA = 5e-4
 #: The cylinder's stroke beyond the linkage's travel over joint 3's range (m), as in the MJCF.
 STROKE_MARGIN = 1e-4
 
@@ -78,23 +79,30 @@ def apply_joint_friction(model: mujoco.MjModel, dof: int, viscous: float, coulom
     """Eq 47 on one dof: viscous ``viscous`` N m s/rad and Coulomb ``coulomb`` N m, sign regularised below ``band``.
 
     The viscous term is MuJoCo's joint damping (integrated implicitly by the Euler integrator). The
-    Coulomb term is MuJoCo's friction-loss constraint, which the solver treats implicitly, so it stays
-    stable and chatter-free whatever the joint's inertia. Its soft regime is set here, not left to
-    MuJoCo's defaults: those scale the regularisation with ``dof_invweight0`` (computed at qpos0, where
-    the upright arm gives joint 1 almost no inertia), so joint 1 had almost no Coulomb friction and every
-    joint a different band. In steady motion the constraint's force is -(B / R) qdot, clipped at
-    +-coulomb, with B the reference damping and R the regulariser; B = rate and R = B band / coulomb
-    give the same band on every joint, in every pose, whatever the inertia.
+    Coulomb term is MuJoCo's friction-loss constraint. Its soft regime is set here, not left to MuJoCo's
+    defaults: those scale the regularisation with ``dof_invweight0`` (computed at qpos0, where the upright
+    arm gives joint 1 almost no inertia), so joint 1 had almost no Coulomb friction and every joint a
+    different band. Inside the band the row's force is -(1/R)(qddot - aref) with aref = -B qdot: an
+    added inertia 1/R and, in steady motion, a slope B/R. R = 1/FRICTION_ADDED_INERTIA makes the added
+    inertia negligible (below 1 % of any joint's inertia along the paper's trajectories) and
+    B = R coulomb / band gives the band's slope coulomb / band on every joint, in every pose.
+
+    The price: inside the band the slope acts on the step's starting velocity (explicitly), so a joint
+    whose inertia I is below coulomb * dt / (2 band) (0.02 kg m^2 with Table 1's friction: only the
+    folded-upright pose's joint 1) rings inside the band, bounded by the Coulomb force
+    (docs/paper-notes.md).
     """
     model.dof_damping[dof] = viscous
     model.dof_frictionloss[dof] = coulomb
     if coulomb <= 0.0:
         return
-    rate = FRICTION_RATE_DT / model.opt.timestep
-    regulariser = rate * band / coulomb
+    regulariser = 1.0 / FRICTION_ADDED_INERTIA
     # MuJoCo: R = (1 - d) / d * dof_invweight0, d the impedance at zero violation (solimp's dmin)
-    d = 1.0 / (1.0 + regulariser / float(model.dof_invweight0[dof]))
-    d = min(max(d, 1e-4), 0.9999)
+    invweight = float(model.dof_invweight0[dof])
+    d = 1.0 / (1.0 + regulariser / invweight)
+    d = min(max(d, 1e-6), 0.9999)
+    regulariser = (1.0 - d) / d * invweight  # what MuJoCo will use, after the clamp
+    rate = regulariser * coulomb / band
     model.dof_solimp[dof] = (d, d, 0.001, 0.5, 2.0)
     # direct solref (-stiffness, -damping); MuJoCo divides the damping by dmax, so pass rate * d
     model.dof_solref[dof] = (-1.0, -rate * d)
