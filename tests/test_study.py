@@ -172,7 +172,7 @@ def test_diverged_and_failed_runs_are_rows(tmp_path):
     controllers = ["pid"]
     duration = 1.0
     [grid]
-    "controller.pid.kp" = [60.0, 3000.0]
+    "controller.pid.kp" = [60.0, 30000.0]  # 30000: diverges within 0.1 s whatever the payload
     [montecarlo]
     n = 3
     seed = 0
@@ -188,7 +188,7 @@ def test_diverged_and_failed_runs_are_rows(tmp_path):
     for r in rows:
         by.setdefault(r["status"], []).append(r)
     assert by.get("diverged"), rows
-    assert all(r["controller.pid.kp"] == 3000.0 and "beyond" in r["message"] for r in by["diverged"])
+    assert all(r["controller.pid.kp"] == 30000.0 and "beyond" in r["message"] for r in by["diverged"])
     assert by.get("error"), "a negative payload draw is recorded, not dropped"
     assert all(r["message"].startswith("invalid sample: payload.newtons") for r in by["error"])
     md = S.summary_markdown(study, rows)
