@@ -45,6 +45,8 @@ class Scenario:
     reference: SinusoidReference
     duration: float
     payload_schedule: tuple[tuple[float, float], ...]
+    #: Tool wrenches (:class:`~hydromj.scenarios.events.ToolWrench`), applied by the simulator.
+    events: tuple = ()
 
 
 #: Our reading of Figure 3: steps up and down through the 20 N design point.
@@ -70,11 +72,19 @@ SCENARIOS: dict[str, Scenario] = {
 }
 
 
-def get_scenario(name: str) -> Scenario:
+def get_scenario(name) -> Scenario:
+    """A built-in scenario by name, a scenario file (``.toml``, ``.csv``; :mod:`.files`), or a Scenario itself."""
+    if isinstance(name, Scenario):
+        return name
     try:
         return SCENARIOS[name]
     except KeyError:
-        raise ValueError(f"unknown scenario '{name}' (choose from: {', '.join(SCENARIOS)})") from None
+        pass
+    if str(name).lower().endswith((".toml", ".csv")):
+        from .files import load_scenario_file
+
+        return load_scenario_file(name)
+    raise ValueError(f"unknown scenario '{name}' (choose from: {', '.join(SCENARIOS)}, or a .toml/.csv file)")
 
 
 def parse_payload_schedule(text: str) -> tuple[tuple[float, float], ...]:
