@@ -6,7 +6,9 @@ numba's disk cache stays valid. :func:`hydromj.sim.simulator.simulate` uses it w
 a kernel (:func:`~hydromj.controllers.base.compiled_kernel`), the sensors are ideal, the reference is
 a :class:`~hydromj.scenarios.SinusoidReference` and the plant runs the native engine
 (:func:`compiled_loop_unavailable` says why not otherwise); it logs the same numbers bit for bit as
-the Python loop.
+the Python loop. References that are :class:`~hydromj.scenarios.Trajectory` (``vectorized``) are
+evaluated for the whole run at once; a scenario's tool wrenches (:mod:`hydromj.sim.events`) are set
+between the compiled segments, which end at each instant the wrench changes.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from .result import RunResult
 from ..scenarios import Scenario, SinusoidReference
 from ..physics.sensors import Sensors
 from .state_checks import GAP_LIMIT, VELOCITY_LIMIT, StateWatch, check_state
+from .events import ToolLoads
 
 __all__ = ["compiled_loop_unavailable", "FATAL_CLEANUPS", "simulate_compiled", "CompiledRun"]
 
@@ -227,8 +230,9 @@ def compiled_loop_unavailable(controller: Controller, scenario: Scenario, config
         return f"controller '{controller.name}' has no kernel"
     if not Sensors(config.sensors, np.random.default_rng(0)).ideal:
         return "sensor models are on"
-    if type(scenario.reference).__call__ is not SinusoidReference.__call__:
-        return "reference is not a SinusoidReference"
+    if type(scenario.reference).__call__ is not SinusoidReference.__call__ and \
+            not getattr(scenario.reference, "vectorized", False):
+        return "reference is neither a SinusoidReference nor vectorized (hydromj.scenarios.Trajectory)"
     if plant.engine != "native" or getattr(plant, "_native", None) is None:
         return f"plant engine is '{plant.engine}'"
     return ""
@@ -305,6 +309,10 @@ def simulate_compiled(run, controller, scenario, config, plant, log, n, ctrl_dt,
     names = controller.SIGNALS
     sig_log = np.full((n, sum(k for _, k in names)), np.nan)
     changes = _payload_change_instants(config.payload.schedule, n, ctrl_dt)
+    loads = ToolLoads(plant, getattr(scenario, "events", ()))  # tool wrenches: set between segments
+    if loads:
+        loads.apply(0.0)
+        changes = sorted(set(changes) | set(loads.instants(n, ctrl_dt)))
     chunk = max(1, -(-n // CHUNKS))
     fatal_errors_exit = _FatalErrorsExit(run.time)
     status, message = "ok", ""
@@ -316,6 +324,7 @@ def simulate_compiled(run, controller, scenario, config, plant, log, n, ctrl_dt,
             if new_payload != payload:
                 plant.set_payload(new_payload)
                 payload = new_payload
+            loads.apply(k * ctrl_dt)
         stop = min(k + chunk, n, changes[0] if changes else n)
         with fatal_errors_exit:
             k_next, code = run.run(k, stop, n, ctrl_dt, substeps, payload, ref_arrays, a, sig_log)

@@ -38,6 +38,7 @@ from .result import METRICS_FILE, SERIES_FILE, RunResult, named_runs
 from ..scenarios import Scenario
 from ..physics.sensors import Sensors
 from .state_checks import GAP_LIMIT, VELOCITY_LIMIT, StateWatch, check_state
+from .events import ToolLoads
 
 __all__ = ["simulate", "RunResult", "named_runs", "check_state", "ControllerError", "RunTooLarge",
            "check_run_size", "compiled_loop_unavailable", "VELOCITY_LIMIT", "GAP_LIMIT", "SERIES_FILE",
@@ -150,6 +151,7 @@ def _forces_and_torques(position: np.ndarray, p_head: np.ndarray, p_rod: np.ndar
 def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, substeps, payload, progress, sensors):
     """The Python loop, one control instant at a time. Returns (status, message)."""
     status, message = "ok", ""
+    loads = ToolLoads(plant, getattr(scenario, "events", ()))  # the scenario's tool wrenches, if any
     # the per-instant loop runs up to once per physics step: array references, a cheap state
     # check and forces/torques computed after the loop keep its overhead small
     a = log.arrays
@@ -164,6 +166,8 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
         if new_payload != payload:
             plant.set_payload(new_payload)
             payload = new_payload
+        if loads:
+            loads.apply(t)
         meas = plant.measurements()
         ref: Reference = scenario.reference(t)
         try:
