@@ -67,8 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ctrl", default="absmc",
                    help="pid, bsmc, absmc (or abmsc), all (the three on one scenario), "
                         "or a user controller as path/file.py:ClassName or module:ClassName (default: absmc)")
-    p.add_argument("--scenario", default="sim", choices=sorted(SCENARIOS),
-                   help="sim: Section 4.1 with a payload schedule; exp: Section 4.2 (default: sim)")
+    p.add_argument("--scenario", default="sim", metavar="NAME|FILE",
+                   help="sim: Section 4.1 with a payload schedule; exp: Section 4.2; or a scenario file "
+                        "FILE.toml (reference, events, payload, duration) or FILE.csv (time,q1_deg,q2_deg,q3_deg) "
+                        "(default: sim)")
     load = p.add_mutually_exclusive_group()
     load.add_argument("--payload", type=payload_newtons, metavar="N",
                       help="constant payload in newtons, overriding the scenario's schedule")
@@ -153,9 +155,12 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
         load_model(model)  # a malformed model is bad input, found before anything is written
     except ModelError as exc:
         raise UsageError(str(exc)) from None
-    scenario = get_scenario(args.scenario)
+    try:
+        scenario = get_scenario(args.scenario)
+    except ValueError as exc:  # an unknown name, or a scenario file's one line (ConfigError)
+        raise UsageError(str(exc) if isinstance(exc, ConfigError) else f"--scenario: {exc}") from None
     schedule = None
-    payload_label = "sched" if args.scenario == "sim" else "0N"
+    payload_label = "sched" if len(scenario.payload_schedule) > 1 else f"{scenario.payload_schedule[0][1]:g}N"
     if args.payload is not None:
         schedule = ((0.0, args.payload),)
         payload_label = f"{args.payload:g}N"
@@ -207,7 +212,8 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
             raise UsageError(str(exc).splitlines()[0]) from None
     duration = args.duration if args.duration is not None else scenario.duration
     check_duration(duration, config.sim.ctrl_dt)
-    out = Path(args.out) if args.out else _default_out(ctrl, args.scenario, payload_label, config.sim.ctrl_dt,
+    scenario_label = args.scenario if args.scenario in SCENARIOS else Path(args.scenario).stem  # a file: its stem
+    out = Path(args.out) if args.out else _default_out(ctrl, scenario_label, payload_label, config.sim.ctrl_dt,
                                                        args.preset)
     check_out_folder(out)
     return RunPlan(names, config, args.scenario, duration, schedule, gains, args.preset, out, args.seed, model,

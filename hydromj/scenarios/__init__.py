@@ -7,11 +7,9 @@ the foundations (``params``, ``measurements``) only: a scenario knows nothing of
 plant, the controllers or how a run is simulated.
 """
 
-from .paper import (DEG, SCENARIOS, SIM_PAYLOAD_SCHEDULE, Scenario, SinusoidReference, get_scenario,
-                    parse_payload_schedule)
-
+from .paper import DEG, SCENARIOS, SIM_PAYLOAD_SCHEDULE, Scenario, SinusoidReference, parse_payload_schedule
 from .events import PayloadPickup, PayloadSetDown, ToolWrench, payload_schedule_for
-from .files import load_scenario_file, scenario_from_dict
+from .files import get_scenario, load_scenario_file, scenario_from_dict
 from .recorded import RecordedReference, load_csv_reference
 from .references import Chirp, MultiSine, PointToPoint, SplineReference, Step, Trajectory
 

@@ -101,7 +101,7 @@ def payload_schedule_for(reference, events, initial: float = 0.0) -> tuple[tuple
     """
     picks = [e for e in events if isinstance(e, (PayloadPickup, PayloadSetDown))]
     if not picks:
-        return ((0.0, float(initial)),)
+        return validate_schedule([(0.0, initial)])
     phases = getattr(reference, "phases", None)
     if phases is None:
         raise ValueError("payload pick-up / set-down events need a point_to_point reference (its dwells)")

@@ -42,7 +42,7 @@ from . import references as R
 from .paper import SCENARIOS, Scenario, SinusoidReference
 from .recorded import DEFAULT_FILTER_HZ, load_csv_reference
 
-__all__ = ["load_scenario_file", "scenario_from_dict", "REFERENCE_KEYS", "EVENT_KEYS"]
+__all__ = ["get_scenario", "load_scenario_file", "scenario_from_dict", "REFERENCE_KEYS", "EVENT_KEYS"]
 
 DEG = math.pi / 180.0
 TOP_KEYS = {"name", "description", "duration", "units", "reference", "payload", "event"}
@@ -112,7 +112,10 @@ def _reference(table: Any, scale: float | None, folder: Path):
         return SCENARIOS[args["name"]].reference
     if kind == "csv":
         filt = _number(args, "filter_hz", "reference", DEFAULT_FILTER_HZ)
-        return load_csv_reference(folder / str(args["file"]), filter_hz=filt)
+        try:
+            return load_csv_reference(folder / str(args["file"]), filter_hz=filt)
+        except ConfigError as exc:  # the CSV's own line, under the key that named it
+            raise ValueError(f"reference.file: {exc}") from None
     if kind == "sinusoid":
         vec = lambda k, d=0.0: tuple(R.as_joint_vector(args.get(k, d), f"reference.{k}"))  # noqa: E731
         return SinusoidReference(vec("offset"), vec("amplitude"), vec("phase"),
@@ -213,7 +216,18 @@ def load_scenario_file(path) -> Scenario:
     doc = read_toml(path, "scenario file")
     try:
         return scenario_from_dict(doc, path.stem, path.parent)
-    except ConfigError as exc:  # from a CSV file it names: already says where
-        raise exc
     except ValueError as exc:
         raise ConfigError(f"{path}: {str(exc).splitlines()[0]}") from None
+
+
+def get_scenario(name) -> Scenario:
+    """A built-in scenario by name, a scenario file (``.toml``, ``.csv``), or a Scenario itself."""
+    if isinstance(name, Scenario):
+        return name
+    try:
+        return SCENARIOS[name]
+    except (KeyError, TypeError):
+        pass
+    if str(name).lower().endswith((".toml", ".csv")):
+        return load_scenario_file(name)
+    raise ValueError(f"unknown scenario '{name}' (choose from: {', '.join(SCENARIOS)}, or a .toml/.csv file)")

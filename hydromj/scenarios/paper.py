@@ -72,21 +72,6 @@ SCENARIOS: dict[str, Scenario] = {
 }
 
 
-def get_scenario(name) -> Scenario:
-    """A built-in scenario by name, a scenario file (``.toml``, ``.csv``; :mod:`.files`), or a Scenario itself."""
-    if isinstance(name, Scenario):
-        return name
-    try:
-        return SCENARIOS[name]
-    except KeyError:
-        pass
-    if str(name).lower().endswith((".toml", ".csv")):
-        from .files import load_scenario_file
-
-        return load_scenario_file(name)
-    raise ValueError(f"unknown scenario '{name}' (choose from: {', '.join(SCENARIOS)}, or a .toml/.csv file)")
-
-
 def parse_payload_schedule(text: str) -> tuple[tuple[float, float], ...]:
     """Parse ``"0:0,5:20,10:40"`` (time_s:newtons pairs) into a schedule."""
     pairs = []

@@ -309,6 +309,8 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
             "preset": getattr(controller, "preset", None), "engine": plant.engine,
             "loop": "python" if why_python else "compiled",
             "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config)}
+    if getattr(scenario, "events", ()):  # the tool wrenches the run was under (N, N m, world frame)
+        meta["events"] = [dataclasses.asdict(e) for e in scenario.events]
     result = RunResult(controller.name, scenario.name, signals=signals, status=status, message=message,
                        meta=meta, **arrays)
     result.status, result.message = status_for(status, message, result.metrics())

@@ -1,0 +1,105 @@
+"""The CSV trajectory loader: units from the header, derived derivatives consistent, bad files one line."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydromj.params import ConfigError
+from hydromj.scenarios import get_scenario, load_csv_reference
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _write(tmp_path, text, name="traj.csv"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _samples(unit="deg", dt=0.01, seconds=4.0):
+    t = np.arange(0, seconds + 1e-9, dt)
+    q = np.stack([10 * np.sin(2 * np.pi * 0.5 * t), 20 + 5 * np.cos(2 * np.pi * 0.3 * t), 40 + 0 * t], axis=1)
+    if unit == "rad":
+        q = np.radians(q)
+    return t, q
+
+
+def _csv(t, q, unit="deg", extra=None):
+    head = f"time,q1_{unit},q2_{unit},q3_{unit}"
+    cols = [t[:, None], q]
+    if extra is not None:
+        head += "," + ",".join(f"qd{j}_{unit}" for j in (1, 2, 3))
+        cols.append(extra)
+    return head + "\n" + "\n".join(",".join(repr(float(v)) for v in row) for row in np.hstack(cols)) + "\n"
+
+
+@pytest.mark.parametrize("unit", ["deg", "rad"])
+def test_units_come_from_the_header(tmp_path, unit):
+    t, q = _samples(unit)
+    ref = load_csv_reference(_write(tmp_path, _csv(t, q, unit)), filter_hz=0)
+    expect = np.radians(q) if unit == "deg" else q
+    np.testing.assert_allclose(ref(t[:, None]).position, expect, atol=1e-12)
+
+
+def test_derived_derivatives_are_consistent_and_near_the_true_ones(tmp_path):
+    t, q = _samples()
+    ref = load_csv_reference(_write(tmp_path, _csv(t, q)))  # default 5 Hz zero-phase filter
+    tt = np.linspace(0.5, 3.5, 301)[:, None] + 0.0033  # between samples
+    h = 1e-5
+    plus, mid, minus = ref(tt + h), ref(tt), ref(tt - h)
+    np.testing.assert_allclose((plus.position - minus.position) / (2 * h), mid.velocity, atol=1e-6)
+    np.testing.assert_allclose((plus.velocity - minus.velocity) / (2 * h), mid.acceleration, atol=1e-4)
+    w = 2 * np.pi * 0.5
+    true_v = np.radians(10) * w * np.cos(w * tt[:, 0])
+    assert np.abs(mid.velocity[:, 0] - true_v).max() < 0.01 * np.radians(10) * w  # 0.5 Hz passes the 5 Hz filter
+
+
+def test_given_velocities_are_matched(tmp_path):
+    t, q = _samples(dt=0.1)
+    w = 2 * np.pi * 0.5
+    qd = np.stack([10 * w * np.cos(w * t), -5 * 2 * np.pi * 0.3 * np.sin(2 * np.pi * 0.3 * t), 0 * t], axis=1)
+    ref = load_csv_reference(_write(tmp_path, _csv(t, q, extra=qd)))
+    np.testing.assert_allclose(ref(t[:, None]).velocity, np.radians(qd), atol=1e-12)
+
+
+def test_a_csv_file_is_a_scenario_of_its_length(tmp_path):
+    t, q = _samples()
+    sc = get_scenario(str(_write(tmp_path, _csv(t, q))))
+    assert sc.duration == pytest.approx(4.0) and sc.payload_schedule == ((0.0, 0.0),)
+
+
+@pytest.mark.parametrize("text, match", [
+    ("", "empty"),
+    ("t,q1_deg,q2_deg,q3_deg\n0,0,0,0\n1,0,0,0\n", "first column must be 'time'"),
+    ("time,q1,q2,q3\n0,0,0,0\n1,0,0,0\n", "_deg or _rad"),
+    ("time,q1_deg,q2_rad,q3_deg\n0,0,0,0\n1,0,0,0\n", "one unit"),
+    ("time,q1_deg,q2_deg\n0,0,0\n1,0,0\n", "all three"),
+    ("time,q1_deg,q2_deg,q3_deg,x_deg\n0,0,0,0,0\n1,0,0,0,0\n", "unknown column"),
+    ("time,q1_deg,q2_deg,q3_deg\n0,0,0,0\n1,0,zero,0\n", "line 3: not a number"),
+    ("time,q1_deg,q2_deg,q3_deg\n0,0,0,0\n1,0,0\n", "line 3: 3 values"),
+    ("time,q1_deg,q2_deg,q3_deg\n0,0,0,0\n1,0,0,0\n1,0,0,0\n", "line 4: time 1 s is not after 1 s"),
+    ("time,q1_deg,q2_deg,q3_deg\n0.5,0,0,0\n1,0,0,0\n", "start at 0"),
+    ("time,q1_deg,q2_deg,q3_deg\n0,0,0,0\n", "at least two rows"),
+    ("time,q1_deg,q2_deg,q3_deg\n0,0,0,0\n1,nan,0,0\n", "finite"),
+    ("time,q1_deg,q2_deg,q3_deg\n0,0,0,0\n1,0,0,0\n2,0,0,0\n", "at least 10 samples"),
+])
+def test_bad_files_are_one_line_naming_the_file(tmp_path, text, match):
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError, match=match) as info:
+        load_csv_reference(path)
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_bad_csv_on_the_command_line_is_exit_2_with_nothing_written(tmp_path):
+    path = _write(tmp_path, "time,q1_deg,q2_deg,q3_deg\n0,0,0,0\n1,0,x,0\n")
+    out = tmp_path / "run"
+    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "run.py"), "--scenario", str(path), "--out", str(out)],
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "line 3: not a number" in p.stderr
+    assert not out.exists()
