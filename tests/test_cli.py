@@ -29,7 +29,7 @@ def run_main(args, capsys):
     (["--duration", "-1"], "positive"),
     (["--ctrl-dt", "0"], "positive"),
     (["--ctrl-dt", "1.5e-4"], "whole multiple"),
-    (["--scenario", "moon"], "unknown scenario .moon."),
+    (["--scenario", "moon"], "unknown scenario 'moon'"),
     (["--ctrl", "pid", "--preset", "nosuch"], "unknown preset"),
     (["--payload-schedule", "0:1,zz"], "time:newtons"),
     (["--ctrl", "missing_file.py:Cls"], "not found"),
