@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from pathlib import Path
 from dataclasses import dataclass
 from typing import Any
 
@@ -100,6 +101,11 @@ def make_case(study: Study, controller: str, point: dict[str, Any], sample: int 
             "error": error, "format": CASE_FORMAT}
     if error:
         base["point"] = point_json  # the config is the base one; the draw itself tells cases apart
+    if study.scenario.lower().endswith((".toml", ".csv")):  # a scenario file: its content is an input too
+        try:
+            base["scenario_sha256"] = hashlib.sha256(Path(study.scenario).read_bytes()).hexdigest()
+        except OSError:
+            pass
     case_id = hashlib.sha256(_canonical(base).encode()).hexdigest()[:16]
     return Case(case_id, case_seed(study.seed, case_id), controller, study.scenario, study.duration, preset,
                 base["gains"], base["config"], schedule, point_json, sample, study.seed, error)

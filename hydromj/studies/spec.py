@@ -160,8 +160,11 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
             controllers.append(spec)
 
     # scenario, duration, seed
+    scenario_key = str(data.get("scenario", "exp"))
+    if scenario_key.lower().endswith((".toml", ".csv")):  # a scenario file, relative to the study file
+        scenario_key = str((Path(base_dir) / scenario_key).resolve())
     try:
-        scenario = get_scenario(str(data.get("scenario", "exp")))
+        scenario = get_scenario(scenario_key)
     except ValueError as exc:
         raise ConfigError(f"scenario: {exc}") from None
     if duration is None:
@@ -238,7 +241,8 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
         if key in grid:
             raise ConfigError(f"'{key}' is both in [grid] and in [montecarlo]")
 
-    study = Study(name, None, controllers, scenario.name, float(duration), preset, seed, base, base_gains,
+    study = Study(name, None, controllers, scenario_key if scenario_key.endswith((".toml", ".csv")) else scenario.name,
+                  float(duration), preset, seed, base, base_gains,
                   grid, montecarlo, int(mc_n or 0), int(mc_seed))
     # every key and value of the grid is checked now, not when its case runs
     for key in study.varied_keys:
