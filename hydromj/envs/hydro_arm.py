@@ -28,6 +28,7 @@ from ..params import PlantConfig, schedule_value
 from ..physics.plant import Plant
 from ..scenarios import Scenario, get_scenario
 from ..physics.sensors import Sensors
+from ..sim.events import ToolLoads
 from ..sim.state_checks import StateWatch, check_state
 from . import randomization
 
@@ -126,7 +127,7 @@ class HydroArmEnv(gym.Env, EzPickle):
 
     | Parameter | Type | Default | Description |
     |---|---|---|---|
-    | `scenario` | **str or Scenario** | `"exp"` | reference trajectory and payload schedule (`"sim"`, `"exp"`) |
+    | `scenario` | **str, path or Scenario** | `"exp"` | reference, payload schedule, tool wrenches (`"sim"`, `"exp"`, a .toml/.csv file) |
     | `config` | **PlantConfig** | Table 1 | plant parameters (sensors, valve limit, mismatch, ...) |
     | `base` | **str or None** | `None` | controller the action is a residual on (`"pid"`, `"bsmc"`, `"absmc"`) |
     | `preset`, `gains` | **str, dict** | `None` | the base controller's preset and gain overrides |
@@ -140,7 +141,8 @@ class HydroArmEnv(gym.Env, EzPickle):
     | `effort_weight`, `rate_weight` | **float** | `1e-6`, `1e-4` | 1/V^2 |
     | `termination_penalty` | **float** | `1e5` | subtracted at divergence |
     | `randomize` | **dict** | `None` | (low, high) ranges: `payload` (N), `leakage_scale`, |
-    |   |   |   | `bulk_modulus_scale`, `link_mass_scale`, `initial_offset` (rad); see `randomization.py` |
+    |   |   |   | `bulk_modulus_scale`, `link_mass_scale`, `initial_offset` (rad); see `randomization.py`; |
+    |   |   |   | `reference`: a family such as `RandomPointToPoint()`, one reference drawn per episode |
     | `render_mode` | **str** | `None` | `"rgb_array"`: the arm with the reference as a ghost |
     | `width`, `height`, `camera` | **int, int, str** | 640, 480, `"iso"` | rendered frames |
     | `engine` | **str** | `"native"` | the plant's hydraulics callback |
@@ -165,7 +167,7 @@ class HydroArmEnv(gym.Env, EzPickle):
                           tracking_weight=tracking_weight, effort_weight=effort_weight, rate_weight=rate_weight,
                           termination_penalty=termination_penalty, randomize=randomize, render_mode=render_mode,
                           width=width, height=height, camera=camera, engine=engine)
-        self.scenario = get_scenario(scenario) if isinstance(scenario, str) else scenario
+        self.scenario = get_scenario(scenario)  # a name, a .toml/.csv file or a Scenario
         config = config or PlantConfig()
         if ctrl_dt is not None:
             config = config.replace(**{"sim.ctrl_dt": float(ctrl_dt)})
@@ -212,6 +214,7 @@ class HydroArmEnv(gym.Env, EzPickle):
         for name, index in OBS_INDEX.items():
             self._obs_offset[index], self._obs_scale[index] = normalise[name]
         self._reference = self._reference_table()
+        self._reference_drawn = False
 
         self.plant = Plant(config, engine=engine)
         self._plant_config = config
@@ -234,16 +237,17 @@ class HydroArmEnv(gym.Env, EzPickle):
             return tuple(tuple(x) for x in (p.schedule or ((0.0, p.newtons),)))
         return tuple(tuple(x) for x in self.scenario.payload_schedule)
 
-    def _reference_table(self):
+    def _reference_table(self, reference=None):
         """q_d, q_dot_d, q_ddot_d at every instant (n, 3), formed as the compiled loop forms them."""
+        reference = self.scenario.reference if reference is None else reference
         n = self.n_instants
         t = (np.arange(n, dtype=np.int64) * self.ctrl_dt)[:, None]
         try:
-            ref = self.scenario.reference(t)
+            ref = reference(t)
             table = tuple(np.ascontiguousarray(np.broadcast_to(v, (n, 3)), dtype=np.float64)
                           for v in (ref.position, ref.velocity, ref.acceleration))
         except (ValueError, TypeError):  # a reference that does not broadcast: one instant at a time
-            refs = [self.scenario.reference(k * self.ctrl_dt) for k in range(n)]
+            refs = [reference(k * self.ctrl_dt) for k in range(n)]
             table = tuple(np.array([getattr(r, f) for r in refs], dtype=np.float64)
                           for f in ("position", "velocity", "acceleration"))
         return table
@@ -270,12 +274,17 @@ class HydroArmEnv(gym.Env, EzPickle):
         self.draw = d
         self._ensure_plant(randomization.plant_config(self.config, d))
         self._ensure_controller(randomization.nominal_config(self.config, d))
+        if d.reference is not None or self._reference_drawn:  # a reference from the family, or back to the scenario's
+            self._reference = self._reference_table(d.reference)
+            self._reference_drawn = d.reference is not None
         self._payloads = ([d.payload] * self.n_instants if d.payload is not None else
                           [schedule_value(self.schedule, k * self.ctrl_dt) for k in range(self.n_instants)])
         q0 = self._reference[0][0]
         if d.initial_offset is not None:
             q0 = q0 + np.asarray(d.initial_offset)
         self.plant.reset(q0, payload=self._payloads[0])
+        self._loads = ToolLoads(self.plant, getattr(self.scenario, "events", ()))  # the scenario's tool wrenches
+        self._loads.apply(0.0)
         if self.controller is not None:
             self.controller.reset()
         self._sensors = Sensors(self.config.sensors, rng)
@@ -313,6 +322,8 @@ class HydroArmEnv(gym.Env, EzPickle):
         if not reason:
             if self._payloads[k] != plant.payload:
                 plant.set_payload(self._payloads[k])
+            if self._loads:
+                self._loads.apply(k * self.ctrl_dt)
             last = self._meas, self._meas_k, self._true_q, self._true_p1, self._true_p2
             self._measure()  # runs the pending pressure update, which the state check has not seen
             obs = self._observation()

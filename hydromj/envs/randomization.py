@@ -3,7 +3,8 @@
 Ranges are ``(low, high)`` pairs drawn uniformly from the environment's
 ``np_random`` at every ``reset``, in the fixed order of :data:`RANDOMIZABLE`
 (so the same seed gives the same episode whatever else changes). A key that is
-not given is not drawn. Everything here is about configurations; the
+not given is not drawn. ``"reference"`` is a family of references instead of a range (an object with
+``draw(rng)``, e.g. :class:`hydromj.scenarios.RandomPointToPoint`), drawn after the ranges. Everything here is about configurations; the
 environment applies them.
 """
 
@@ -27,6 +28,8 @@ RANDOMIZABLE = (
     ("initial_offset", 3, "rad", "start pose minus the reference's start, per joint"),
 )
 _DRAWS = {key: n for key, n, _, _ in RANDOMIZABLE}
+#: The key of a reference family in ``randomize``.
+REFERENCE_FAMILY = "reference"
 
 
 @dataclass(frozen=True)
@@ -38,17 +41,23 @@ class EpisodeDraw:
     bulk_modulus_scale: float | None = None
     link_mass_scale: tuple[float, float, float] | None = None
     initial_offset: tuple[float, float, float] | None = None
+    reference: object | None = None  # drawn from a family: the episode's reference trajectory
 
     def as_dict(self) -> dict:
-        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if getattr(self, f.name) is not None}
 
 
 def check_ranges(ranges: Mapping[str, tuple[float, float]] | None) -> dict[str, tuple[float, float]]:
     """``ranges`` as ``{key: (low, high)}`` floats; ValueError naming the key if unknown or malformed."""
     out = {}
     for key, value in (ranges or {}).items():
+        if key == REFERENCE_FAMILY:
+            if not callable(getattr(value, "draw", None)):
+                raise ValueError(f"randomisation 'reference' must be a family with draw(rng), got {value!r}")
+            out[key] = value
+            continue
         if key not in _DRAWS:
-            raise ValueError(f"unknown randomisation '{key}' (choose from: {', '.join(_DRAWS)})")
+            raise ValueError(f"unknown randomisation '{key}' (choose from: {', '.join(_DRAWS)}, {REFERENCE_FAMILY})")
         try:
             low, high = (float(v) for v in value)
         except (TypeError, ValueError):
@@ -71,6 +80,8 @@ def draw(ranges: Mapping[str, tuple[float, float]], rng: np.random.Generator) ->
             low, high = ranges[key]
             v = rng.uniform(low, high, n)
             values[key] = float(v[0]) if n == 1 else tuple(float(x) for x in v)
+    if REFERENCE_FAMILY in ranges:  # after the ranges: adding a family leaves their draws as they were
+        values["reference"] = ranges[REFERENCE_FAMILY].draw(rng)
     return EpisodeDraw(**values)
 
 
@@ -96,4 +107,4 @@ def nominal_config(base: PlantConfig, d: EpisodeDraw) -> PlantConfig:
     return dataclasses.replace(base, mismatch=dataclasses.replace(mm, **changes))
 
 
-__all__ = ["RANDOMIZABLE", "EpisodeDraw", "check_ranges", "draw", "plant_config", "nominal_config"]
+__all__ = ["REFERENCE_FAMILY", "RANDOMIZABLE", "EpisodeDraw", "check_ranges", "draw", "plant_config", "nominal_config"]

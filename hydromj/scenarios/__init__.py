@@ -9,11 +9,12 @@ plant, the controllers or how a run is simulated.
 
 from .paper import DEG, SCENARIOS, SIM_PAYLOAD_SCHEDULE, Scenario, SinusoidReference, parse_payload_schedule
 from .events import PayloadPickup, PayloadSetDown, ToolWrench, payload_schedule_for
+from .families import RandomPointToPoint
 from .files import get_scenario, load_scenario_file, scenario_from_dict
 from .recorded import RecordedReference, load_csv_reference
 from .references import Chirp, MultiSine, PointToPoint, SplineReference, Step, Trajectory
 
-__all__ = ["Chirp", "MultiSine", "PointToPoint", "SplineReference", "Step", "Trajectory", "RecordedReference",
+__all__ = ["RandomPointToPoint", "Chirp", "MultiSine", "PointToPoint", "SplineReference", "Step", "Trajectory", "RecordedReference",
            "load_csv_reference", "ToolWrench", "PayloadPickup", "PayloadSetDown", "payload_schedule_for",
            "load_scenario_file", "scenario_from_dict", "DEG", "SCENARIOS", "SIM_PAYLOAD_SCHEDULE", "Scenario", "SinusoidReference", "get_scenario",
            "parse_payload_schedule"]

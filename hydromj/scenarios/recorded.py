@@ -64,6 +64,11 @@ class RecordedReference(Trajectory):
             derivs = np.stack(cols, axis=1)  # (m, orders, 3)
             poly = BPoly.from_derivatives(t, derivs)
         object.__setattr__(self, "_poly", poly)
+        for name in ("times", "positions", "velocities", "accelerations"):  # plain tuples: equality, hashing
+            v = getattr(self, name)
+            if v is not None:
+                a = np.asarray(v, dtype=float)
+                object.__setattr__(self, name, tuple(a.tolist()) if a.ndim == 1 else tuple(map(tuple, a.tolist())))
 
     def _evaluate(self, t):
         return _held_piecewise(self._poly, self.times[0], self.times[-1], t)
