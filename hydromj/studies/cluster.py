@@ -20,12 +20,13 @@ __all__ = ["run_cases"]
 
 def run_cases(cases: list[Case], out: Path, *, scheduler: str | None = None, serial: bool = False,
               workers: int | None = None, on_row: Callable[[dict[str, Any]], None] | None = None,
-              client=None) -> int:
+              client=None, runner: Callable[[Case], dict[str, Any]] = run_case) -> int:
     """Run ``cases``, storing each row as it finishes; return how many ran.
 
     ``serial``: in this process. Otherwise on Dask: ``client`` if given, else the
     scheduler at ``scheduler``, else a LocalCluster of ``workers`` (default: all
-    cores) single-threaded worker processes on the loopback interface.
+    cores) single-threaded worker processes on the loopback interface. ``runner``
+    runs one case (default :func:`~hydromj.studies.run.run_case`; the benchmark has its own).
     """
     def finished(row):
         write_case_row(out, row)
@@ -36,7 +37,7 @@ def run_cases(cases: list[Case], out: Path, *, scheduler: str | None = None, ser
         return 0
     if serial:
         for case in cases:
-            finished(run_case(case))
+            finished(runner(case))
         return len(cases)
 
     from dask.distributed import Client, LocalCluster, as_completed
@@ -52,7 +53,7 @@ def run_cases(cases: list[Case], out: Path, *, scheduler: str | None = None, ser
                                    host="127.0.0.1", dashboard_address=None)
             client = Client(cluster)
     try:
-        futures = client.map(run_case, cases, key=[f"hydromj-case-{c.case_id}" for c in cases], pure=False)
+        futures = client.map(runner, cases, key=[f"hydromj-case-{c.case_id}" for c in cases], pure=False)
         by_key = {f.key: c for f, c in zip(futures, cases)}
         for fut in as_completed(futures):
             try:
