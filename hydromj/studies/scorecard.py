@@ -104,15 +104,20 @@ def plot_scorecard(rows: list[dict[str, Any]], path: Path, rating: float) -> Pat
 
     def bars(ax, groups, value, title, ylabel, log=False):
         x = np.arange(len(groups))
+        shown = []
         for i, c in enumerate(ctrls):
             vals = [value(by.get((c, g[0])), g[1]) if by.get((c, g[0])) else np.nan for g in groups]
+            vals = [v if (v is not None and np.isfinite(v) and (v > 0 or not log)) else np.nan for v in vals]
+            shown += [v for v in vals if np.isfinite(v)]
             ax.bar(x + (i - (len(ctrls) - 1) / 2) * width, vals, width, color=color_of(c, i),
                    label=display_name(c) if ":" not in c else c)
         ax.set_xticks(x, [g[2] for g in groups], fontsize=8)
         ax.set_title(title, fontsize=10)
         ax.set_ylabel(ylabel)
-        if log:
+        if log and shown:
             ax.set_yscale("log")
+        if not shown:
+            ax.text(0.5, 0.5, "not run", transform=ax.transAxes, ha="center", va="center", color="0.5")
         ax.grid(axis="y", alpha=0.3)
 
     def worst(r, name):
