@@ -57,6 +57,8 @@ def shortened(words: list[str], tmp_path: Path) -> list[str]:
         words += ["--duration", "0.3", "--quiet"]
     elif script == "sweep.py":
         words += ["--duration", "0.1", "--serial", "--no-plot", "--quiet"]
+    elif script == "benchmark.py":  # one short case of the suite, in this process
+        words += ["--cases", "tool_force", "--serial", "--no-plot", "--quiet"]
     if "--out" not in words:
         words += ["--out", str(tmp_path / "out")]
     return words
