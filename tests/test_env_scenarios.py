@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hydromj.envs import HydroArmEnv
-from hydromj.scenarios import PointToPoint, RandomPointToPoint, Scenario, Step, ToolWrench, get_scenario
+from hydromj.scenarios import PointToPoint, RandomPointToPoint, Scenario, ToolWrench, get_scenario
 from hydromj.sim.simulator import simulate
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "scenarios"

@@ -131,3 +131,20 @@ def test_a_scenario_file_runs_from_the_command_line(tmp_path):
 
     meta = json.loads((out / "metrics.json").read_text())["meta"]
     assert meta["payload_schedule"][1][1] == 20.0 and meta["events"][0]["start"] == 5.0
+
+
+def test_the_library_runs_by_name():
+    from hydromj.scenarios import LIBRARY
+    from hydromj.sim.simulator import simulate
+
+    for name in LIBRARY:
+        sc = get_scenario(name)
+        assert sc.name == name and sc.duration > 0
+        r = simulate("pid", sc, duration=0.2)
+        assert r.status == "ok" and r.meta["loop"] == "compiled"
+
+
+def test_a_library_scenario_from_the_command_line(tmp_path):
+    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "run.py"), "--ctrl", "bsmc", "--scenario", "step",
+                        "--duration", "0.5", "--out", str(tmp_path / "r"), "--quiet"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr

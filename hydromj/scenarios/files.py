@@ -221,13 +221,18 @@ def load_scenario_file(path) -> Scenario:
 
 
 def get_scenario(name) -> Scenario:
-    """A built-in scenario by name, a scenario file (``.toml``, ``.csv``), or a Scenario itself."""
+    """A scenario by name (the paper's two, then :data:`~hydromj.scenarios.library.LIBRARY`), a scenario file
+    (``.toml``, ``.csv``), or a Scenario itself."""
     if isinstance(name, Scenario):
         return name
-    try:
-        return SCENARIOS[name]
-    except (KeyError, TypeError):
-        pass
+    from .library import LIBRARY
+
+    for table in (SCENARIOS, LIBRARY):
+        try:
+            return table[name]
+        except (KeyError, TypeError):
+            pass
     if str(name).lower().endswith((".toml", ".csv")):
         return load_scenario_file(name)
-    raise ValueError(f"unknown scenario '{name}' (choose from: {', '.join(SCENARIOS)}, or a .toml/.csv file)")
+    raise ValueError(f"unknown scenario '{name}' (choose from: {', '.join([*SCENARIOS, *LIBRARY])}, "
+                     "or a .toml/.csv file)")

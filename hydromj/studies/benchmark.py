@@ -33,16 +33,14 @@ import math
 import os
 import socket
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..params import PlantConfig, config_from_dict, to_dict
-from ..scenarios import Chirp, PointToPoint, Scenario, SinusoidReference, Step, ToolWrench, get_scenario
-from ..scenarios.events import PayloadPickup, PayloadSetDown, payload_schedule_for
+from ..scenarios import Scenario, get_scenario
 from .plan import Case, _canonical
-from .run import _atomic_write, code_fingerprint
+from .run import code_fingerprint
 
 __all__ = ["SUITE_VERSION", "SUITE", "suite_scenario", "benchmark_cases", "run_benchmark_case",
            "DEFAULT_VALVE_RATING_V", "KIND"]
@@ -56,34 +54,20 @@ RAD2DEG = 180.0 / math.pi
 TRANSIENT_S = 1.0
 
 _EXP = get_scenario("exp").reference
-_HOME = tuple(float(v) for v in _EXP(0.0).position)  # exp's start pose
-#: Moves slow enough for a 10 V valve (peak joint-1 speed about 0.22 rad/s).
-_PP = PointToPoint([_HOME, (20 * DEG, 30 * DEG, 50 * DEG), (-15 * DEG, 25 * DEG, 35 * DEG), _HOME],
-                   [3.0, 5.0, 3.0], [1.0, 1.5, 1.5, 2.0])
-_STEP_TIMES = (1.0, 3.0, 5.0)
-_STEP_SIZE = 3 * DEG  # through the 3 Hz filter: about 9 V on joint 1
-_FORCE_T = 2.0
-_CHIRP = Chirp(0.2, 20.0, 20.0, (0.1 * DEG, 0.1 * DEG, 0.5 * DEG), _HOME, start_time=1.0)
 #: Settled after a point-to-point move: within this band (deg) of the reference for good.
 P2P_BAND_DEG = 0.01
 
-#: case -> (what it measures, scenario)
+#: case -> (what it measures, scenario); the scenarios beyond the paper's are the library's
+#: (:mod:`hydromj.scenarios.library`), so ``run.py --scenario step`` runs a case alone.
 SUITE: dict[str, tuple[str, Scenario]] = {
     "sim": ("tracking", get_scenario("sim")),
     "exp": ("tracking", Scenario("exp", "Section 4.2, 20 N", _EXP, 20.0, ((0.0, 20.0),))),
-    "exp_fast": ("tracking", Scenario("exp_fast", "exp's shape at 0.5 Hz, 20 N", SinusoidReference(
-        _EXP.offset, _EXP.amplitude, _EXP.phase, math.pi), 10.0, ((0.0, 20.0),))),
-    "exp_large": ("tracking", Scenario("exp_large", "exp's shape at twice the amplitude, 20 N", SinusoidReference(
-        (0.0, 30 * DEG, 40 * DEG), (60 * DEG, 30 * DEG, 30 * DEG), _EXP.phase, _EXP.omega), 20.0, ((0.0, 20.0),))),
-    "step": ("step", Scenario("step", "3 deg filtered steps, one joint at a time", Step(
-        _HOME, tuple(h + _STEP_SIZE for h in _HOME), _STEP_TIMES, filter_hz=3.0), 7.0, ((0.0, 0.0),))),
-    "pick_place": ("point_to_point", Scenario(
-        "pick_place", "minimum-jerk moves, 20 N picked up and set down", _PP, _PP.total_time,
-        payload_schedule_for(_PP, [PayloadPickup(1, 20.0, 0.5), PayloadSetDown(2, 0.5)]))),
-    "tool_force": ("disturbance", Scenario("tool_force", "held still, (30, 30, -100) N step at the tool at 2 s",
-                                           Step(_HOME, _HOME, 0.0), 6.0, ((0.0, 0.0),),
-                                           (ToolWrench(_FORCE_T, (30.0, 30.0, -100.0)),))),
-    "chirp": ("frequency", Scenario("chirp", "0.1 deg chirp 0.2-20 Hz", _CHIRP, 21.0, ((0.0, 0.0),))),
+    "exp_fast": ("tracking", get_scenario("exp_fast")),
+    "exp_large": ("tracking", get_scenario("exp_large")),
+    "step": ("step", get_scenario("step")),
+    "pick_place": ("point_to_point", get_scenario("pick_place")),
+    "tool_force": ("disturbance", get_scenario("tool_force")),
+    "chirp": ("frequency", get_scenario("chirp")),
 }
 KIND = {name: kind for name, (kind, _) in SUITE.items()}
 #: Frequencies (Hz) at which the chirp's response is estimated.
