@@ -42,7 +42,7 @@ class Scenario:
 
     name: str
     description: str
-    reference: SinusoidReference
+    reference: SinusoidReference  # or any callable t -> Reference (hydromj.scenarios.references)
     duration: float
     payload_schedule: tuple[tuple[float, float], ...]
     #: Tool wrenches (:class:`~hydromj.scenarios.events.ToolWrench`), applied by the simulator.
