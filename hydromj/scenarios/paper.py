@@ -42,9 +42,11 @@ class Scenario:
 
     name: str
     description: str
-    reference: SinusoidReference
+    reference: SinusoidReference  # or any callable t -> Reference (hydromj.scenarios.references)
     duration: float
     payload_schedule: tuple[tuple[float, float], ...]
+    #: Tool wrenches (:class:`~hydromj.scenarios.events.ToolWrench`), applied by the simulator.
+    events: tuple = ()
 
 
 #: Our reading of Figure 3: steps up and down through the 20 N design point.
@@ -68,13 +70,6 @@ SCENARIOS: dict[str, Scenario] = {
         ((0.0, 0.0),),
     ),
 }
-
-
-def get_scenario(name: str) -> Scenario:
-    try:
-        return SCENARIOS[name]
-    except KeyError:
-        raise ValueError(f"unknown scenario '{name}' (choose from: {', '.join(SCENARIOS)})") from None
 
 
 def parse_payload_schedule(text: str) -> tuple[tuple[float, float], ...]:
