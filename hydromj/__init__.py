@@ -23,6 +23,7 @@ _LAZY = {
     "make_controller": "hydromj.controllers",
     "Controller": "hydromj.controllers",
     "simulate": "hydromj.sim.simulator",
+    "continuous_config": "hydromj.sim.continuous",
     "RunResult": "hydromj.sim.result",
     "get_scenario": "hydromj.scenarios",
     "Scenario": "hydromj.scenarios",

@@ -214,6 +214,14 @@ class SimParams:
 
     physics_dt: float = field(default=1e-4, metadata=_check("positive", maximum=MAX_PHYSICS_DT))
     ctrl_dt: float = field(default=1e-2, metadata=_check("positive"))
+    #: Continuous-time mode (the paper's MATLAB simulation, controller blocks evaluated at every solver
+    #: step): the controller runs at every physics step and ``ctrl_dt`` is only the logging period.
+    continuous: bool = False
+
+    @property
+    def controller_dt(self) -> float:
+        """The controller's own period: ``physics_dt`` in continuous mode, else ``ctrl_dt``."""
+        return self.physics_dt if self.continuous else self.ctrl_dt
 
 
 @dataclass(frozen=True)

@@ -77,6 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=positive_float, metavar="S", help="simulated seconds (default: 20)")
     p.add_argument("--ctrl-dt", type=positive_float, metavar="S",
                    help="control period in s: 0.01 is the rig's rate (default), 1e-4 the paper's simulation")
+    p.add_argument("--continuous", action="store_true",
+                   help="continuous-time mode, the paper's simulation: controller and physics at every "
+                        "2.5e-5 s step, logged every --ctrl-dt (default 1e-4 s)")
     p.add_argument("--preset", help="controller gain preset (default: chosen for the control rate; "
                                     "'paper' is Table 2 verbatim)")
     p.add_argument("--config", metavar="FILE.toml", help="TOML file over the Table 1 defaults "
@@ -143,7 +146,14 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
         controller_tables = read_toml_section(args.config, "controller")
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
-    if args.ctrl_dt is not None:
+    if getattr(args, "continuous", False):
+        from ..sim.continuous import LOG_DT, continuous_config
+
+        try:
+            config = continuous_config(config, log_dt=args.ctrl_dt if args.ctrl_dt is not None else LOG_DT)
+        except ConfigError as exc:
+            raise UsageError(f"--continuous: {exc}") from None
+    elif args.ctrl_dt is not None:
         try:
             config = config.replace(**{"sim.ctrl_dt": args.ctrl_dt})
         except ConfigError as exc:
@@ -183,7 +193,7 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
             raise UsageError(f"{args.config}: [controller.{table_name}] must be a table")
         try:
             check_finite_gains(cls.name, table)
-            cls(nominal, config.sim.ctrl_dt, **table)
+            cls(nominal, config.sim.controller_dt, **table)
         except (ValueError, TypeError) as exc:
             raise UsageError(f"{args.config}: [controller.{table_name}]: {str(exc).splitlines()[0]}") from None
     for name in names:
@@ -202,13 +212,15 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
             else:
                 raise UsageError(f"{cls.name}: unknown preset '{preset}' (choose from: {', '.join(cls.PRESETS)})")
         try:
-            cls(nominal, config.sim.ctrl_dt, preset=preset, **table)  # builds cleanly, or says why
+            cls(nominal, config.sim.controller_dt, preset=preset, **table)  # builds cleanly, or says why
         except (ValueError, TypeError) as exc:
             raise UsageError(str(exc).splitlines()[0]) from None
     duration = args.duration if args.duration is not None else scenario.duration
     check_duration(duration, config.sim.ctrl_dt)
     out = Path(args.out) if args.out else _default_out(ctrl, args.scenario, payload_label, config.sim.ctrl_dt,
                                                        args.preset)
+    if not args.out and config.sim.continuous:
+        out = out.with_name(out.name + "_continuous")
     check_out_folder(out)
     return RunPlan(names, config, args.scenario, duration, schedule, gains, args.preset, out, args.seed, model,
                    engine=args.engine)
@@ -242,7 +254,7 @@ def execute(plan: RunPlan, quiet: bool = False, folder: Path | None = None,
     for name in plan.controllers:
         cls = controller_class(name)
         preset = plan.preset if (plan.preset in cls.PRESETS) else None
-        controller = cls(nominal, plan.config.sim.ctrl_dt, preset=preset, **plan.gains[name])
+        controller = cls(nominal, plan.config.sim.controller_dt, preset=preset, **plan.gains[name])
         update, close = progress_bar(f"{controller.name} {plan.scenario_name}", quiet)
         try:
             result = simulate(controller, scenario, plan.config, duration=plan.duration,
@@ -297,8 +309,10 @@ def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
     sched = first.meta["payload_schedule"]
     load = f"{sched[0][1]:g} N" if len(sched) == 1 else "schedule " + "/".join(f"{n:g}" for _, n in sched) + " N"
     presets = ", ".join(f"{n}={r.meta['preset']}" for n, r in results.items())
-    return (f"scenario {plan.scenario_name}, payload {load}, {plan.duration:g} s, control every "
-            f"{plan.config.sim.ctrl_dt * 1e3:g} ms, engine {first.meta['engine']}, presets {presets}")
+    sim = plan.config.sim
+    rate = (f"continuous mode (controller and physics every {sim.physics_dt:g} s, logged every {sim.ctrl_dt:g} s)"
+            if sim.continuous else f"control every {sim.ctrl_dt * 1e3:g} ms")
+    return (f"scenario {plan.scenario_name}, payload {load}, {plan.duration:g} s, {rate}, engine {first.meta['engine']}, presets {presets}")
 
 
 def check_output_args(args: argparse.Namespace, plan: RunPlan) -> None:

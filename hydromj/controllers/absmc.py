@@ -60,7 +60,7 @@ import numpy as np
 
 from .._jit import kernel
 from . import bsmc as _b
-from .bsmc import BSMC, PAPER_BSMC, TUNED_10MS_BSMC, TUNED_1E4_BSMC
+from .bsmc import BSMC, PAPER_BSMC, PAPER_EXP_BSMC, TUNED_10MS_BSMC, TUNED_1E4_BSMC
 from .base import FAST_DT, X
 from ..layout import Layout
 
@@ -104,8 +104,11 @@ PAPER_ADAPT = {
     "gamma_s2": 1e-6, "lambda_s2": 1e-5,
     "eps2": (1.0, 1.0, 1.0), "eps2_ratio": 1e-2,
     "gamma_eta2": 6e3, "kappa2": (0.2, 0.2, 0.14),
-    # not in the paper (docs/paper-notes.md)
-    "eta1_min": 0.0, "eta2_min": 0.0, "eta1_max": np.inf, "eta2_max": np.inf,
+    # not in the paper (docs/paper-notes.md "Eq 42 as printed diverges"): a projection of eta-hat onto
+    # [eta, 2 eta] of BSMC's inherited gains (Remark 3). Table 2's eps1 (1e-4 rad/s on joints 2-3) lies
+    # below what a tanh boundary layer can reach, so eq 42 only ever grows: unprojected, eta-hat reached
+    # 1e5 (position loop) and 1e9 (torque loop) and the run diverged at 1.4 s.
+    "eta1_min": 50.0, "eta2_min": 100.0, "eta1_max": 100.0, "eta2_max": 200.0,
     "scale1": (0.0175, 0.1, 1.0),          # e (rad), de (rad/s), s1 (rad/s) -> ~1
     "scale2": (20.0, 20.0, 500.0),         # e3 and s2 per joint (N m, N m, N)
     "centre_span": 1.0,                    # initial centres on the diagonal in [-span, span]
@@ -132,6 +135,8 @@ SAMPLED_ADAPT = dict(
     learn_error_max=0.0087,                # rad (0.5 deg): learn from tracking, not from transients far off it
     eps2=np.inf,
 )
+#: Section 4.2, the experiment's ABSMC gains: Table 2's but Gamma41 = Gamma42 = 5e3.
+PAPER_EXP_ADAPT = dict(PAPER_ADAPT, gamma_eta1=5e3, gamma_eta2=5e3, eta1_min=5.0, eta1_max=10.0)
 TUNED_10MS_ADAPT = SAMPLED_ADAPT
 TUNED_1E4_ADAPT = SAMPLED_ADAPT
 
@@ -288,6 +293,7 @@ class ABSMC(BSMC):
         "tuned-1e-4": {**TUNED_1E4_BSMC, **TUNED_1E4_ADAPT},
         "tuned-10ms": {**TUNED_10MS_BSMC, **TUNED_10MS_ADAPT},
         "paper": {**PAPER_BSMC, **PAPER_ADAPT},
+        "paper-exp": {**PAPER_EXP_BSMC, **PAPER_EXP_ADAPT},
     }
 
     @classmethod

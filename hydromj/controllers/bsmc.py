@@ -241,6 +241,9 @@ PAPER_BSMC = {
     "x3d_filter_hz": 0.0,            # backward difference
 }
 
+#: Section 4.2, the experiment's BSMC gains (run on the rig at 10 ms): c1, c2 and eta1 differ from Table 2.
+PAPER_EXP_BSMC = dict(PAPER_BSMC, lam1=(60.0, 70.0, 35.0), lam2=(250.0, 850.0, 45.0), eta1=(5.0, 5.0, 5.0))
+
 #: 10 ms control: the sampled-data form (module docstring, docs/paper-notes.md).
 TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(30.0, 30.0, 60.0), lam_i=(300.0, 300.0, 0.0), ki_valve=(0.0, 0.0, 110.0),
                        lam2=(0.0, 0.0, 0.0), k2=(0.0, 0.0, 0.0), eta1=(5.0, 5.0, 2.0), eta2=(0.0, 0.0, 0.0),
@@ -279,6 +282,7 @@ class BSMC(KernelController):
         "tuned-1e-4": TUNED_1E4_BSMC,
         "tuned-10ms": TUNED_10MS_BSMC,
         "paper": PAPER_BSMC,
+        "paper-exp": PAPER_EXP_BSMC,
     }
     KERNEL_ID = KERNEL_BSMC
     KERNEL = bsmc_step

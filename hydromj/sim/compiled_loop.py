@@ -75,7 +75,7 @@ def _controller_step(kind, g, s, w, x, u, sig):
 
 @_jit.kernel
 def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, site_xpos, warn, idx, lim,
-                  k0, k1, n, ctrl_dt, substeps, payload, ref_pos, ref_vel, ref_acc,
+                  k0, k1, n, ctrl_dt, substeps, payload, ref_pos, ref_vel, ref_acc, inner,
                   o_time, o_pos, o_vel, o_p1, o_p2, o_cmd, o_load, o_gap, o_open, o_sig):
     """Control instants k0 <= k < k1 of the Python loop in :func:`simulate`, without Python.
 
@@ -84,12 +84,18 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
     Returns (instants logged so far, code): RUN_CHUNK at k1, RUN_DONE after logging the
     last instant, RUN_BAD_COMMAND or RUN_CHECK after logging and (for RUN_CHECK) stepping
     instant k - 1, where Python takes over.
+
+    ``inner`` = 0: the controller runs once per control instant (the reference arrays have a row per
+    instant). ``inner`` = 1 (continuous mode): it runs before every physics step, on the measurements
+    of that step, and the reference arrays have a row per physics step (row k*substeps + i).
     """
     ud_head, ud_rod, ud_valve, ud_last, ud_spool = idx[I.ud_head], idx[I.ud_rod], idx[I.ud_valve], idx[I.ud_last], idx[I.ud_spool]
     relief, vmax, gap2 = lim[L.relief], lim[L.velocity], lim[L.gap2]
     nsig = sig.shape[0]
+    stride = substeps if inner != 0 else 1
     for k in range(k0, k1):
         t = k * ctrl_dt
+        r = k * stride
         # Plant.measurements: finish the pending pressure update (the step just taken, with the
         # command it ran under), so that the pressures are at time t like the positions
         if time[0] > ud[ud_last]:
@@ -99,9 +105,9 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
             x[X.qd + j] = qvel[idx[I.dof + j]]
             x[X.p_head + j] = ud[ud_head + j]
             x[X.p_rod + j] = ud[ud_rod + j]
-            x[X.q_ref + j] = ref_pos[k, j]
-            x[X.qd_ref + j] = ref_vel[k, j]
-            x[X.qdd_ref + j] = ref_acc[k, j]
+            x[X.q_ref + j] = ref_pos[r, j]
+            x[X.qd_ref + j] = ref_vel[r, j]
+            x[X.qdd_ref + j] = ref_acc[r, j]
         _controller_step(kind, g, s, w, x, u, sig)
         o_time[k] = t
         o_load[k] = payload
@@ -127,7 +133,23 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
         # Plant.set_valve_commands: hold the new command (no update is pending: see above)
         for j in range(3):
             ud[ud_valve + j] = u[j]
-        for _ in range(substeps):
+        for i in range(substeps):
+            if inner != 0 and i > 0:  # continuous mode: the controller at every physics step
+                if time[0] > ud[ud_last]:
+                    _hydraulics_control(model, data)
+                for j in range(3):
+                    x[X.q + j] = qpos[idx[I.qpos + j]]
+                    x[X.qd + j] = qvel[idx[I.dof + j]]
+                    x[X.p_head + j] = ud[ud_head + j]
+                    x[X.p_rod + j] = ud[ud_rod + j]
+                    x[X.q_ref + j] = ref_pos[r + i, j]
+                    x[X.qd_ref + j] = ref_vel[r + i, j]
+                    x[X.qdd_ref + j] = ref_acc[r + i, j]
+                _controller_step(kind, g, s, w, x, u, sig)
+                for j in range(3):
+                    if not math.isfinite(u[j]):
+                        return k + 1, RUN_BAD_COMMAND
+                    ud[ud_valve + j] = u[j]
             _mj_step(model, data)
         # _StateWatch.ok
         ok = warn[idx[I.warnings]] == 0 and warn[idx[I.warnings + 1]] == 0 and warn[idx[I.warnings + 2]] == 0
@@ -267,11 +289,11 @@ class CompiledRun:
                                                           for k in RunResult.SERIES},
                  np.zeros((1, max(1, self.arrays[5].size))))
 
-    def run(self, k0, k1, n, ctrl_dt, substeps, payload, ref, log_arrays, sig_log):
+    def run(self, k0, k1, n, ctrl_dt, substeps, payload, ref, log_arrays, sig_log, inner=0):
         a = log_arrays
         self.plant._native.install()  # this mjData's row in the table, the cfunc as mjcb_control
         return _run_instants(self.kind, *self.arrays, self.model, self.data, self.time, *self.views, self.idx,
-                             self.lim, k0, k1, n, ctrl_dt, substeps, float(payload), *ref,
+                             self.lim, k0, k1, n, ctrl_dt, substeps, float(payload), *ref, int(inner),
                              a["time"], a["position"], a["velocity"], a["head_pressure"], a["rod_pressure"],
                              a["command"], a["payload"], a["linkage_gap"], a["valve_opening"], sig_log)
 
@@ -300,7 +322,13 @@ def simulate_compiled(run, controller, scenario, config, plant, log, n, ctrl_dt,
     ref = scenario.reference(t)  # the scenario's own operations, broadcast over every instant
     a["reference"][:] = ref.position
     a["reference_velocity"][:] = ref.velocity
-    ref_arrays = tuple(np.ascontiguousarray(np.broadcast_to(v, (n, 3)), dtype=np.float64)
+    inner = 1 if config.sim.continuous else 0
+    if inner:  # the controller sees the reference at every physics step: t = (k substeps + i) physics_dt
+        n_fine = (n - 1) * substeps + 1
+        ref = scenario.reference((np.arange(n_fine, dtype=np.int64) * config.sim.physics_dt)[:, None])
+    else:
+        n_fine = n
+    ref_arrays = tuple(np.ascontiguousarray(np.broadcast_to(v, (n_fine, 3)), dtype=np.float64)
                        for v in (ref.position, ref.velocity, ref.acceleration))
     names = controller.SIGNALS
     sig_log = np.full((n, sum(k for _, k in names)), np.nan)
@@ -318,7 +346,7 @@ def simulate_compiled(run, controller, scenario, config, plant, log, n, ctrl_dt,
                 payload = new_payload
         stop = min(k + chunk, n, changes[0] if changes else n)
         with fatal_errors_exit:
-            k_next, code = run.run(k, stop, n, ctrl_dt, substeps, payload, ref_arrays, a, sig_log)
+            k_next, code = run.run(k, stop, n, ctrl_dt, substeps, payload, ref_arrays, a, sig_log, inner)
         log.k = k_next
         if progress is not None:
             progress(k_next, n)

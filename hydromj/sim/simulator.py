@@ -147,6 +147,20 @@ def _forces_and_torques(position: np.ndarray, p_head: np.ndarray, p_rod: np.ndar
     return force, torque
 
 
+def _controller_command(controller, t, ref, meas) -> np.ndarray:
+    """The controller's command for one call, or a one-line ControllerError naming the time and the cause."""
+    try:
+        u = np.asarray(controller.step(t, ref, meas), dtype=float)
+    except Exception as exc:  # a user's controller can fail in any way: name it, the time, the cause
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        raise ControllerError(f"controller '{controller.name}' failed at t = {t:.4f} s: "
+                              f"{type(exc).__name__}: {first}{_failure_site(exc, controller)}") from exc
+    if u.shape != (3,):
+        raise ControllerError(f"controller '{controller.name}' returned shape {u.shape} at t = {t:.4f} s; "
+                              "step() must return three valve voltages")
+    return u
+
+
 def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, substeps, payload, progress, sensors):
     """The Python loop, one control instant at a time. Returns (status, message)."""
     status, message = "ok", ""
@@ -158,6 +172,7 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
     a_gap, a_open = a["linkage_gap"], a["valve_opening"]
     watch = StateWatch(plant)
     read = sensors.read
+    continuous, physics_dt = config.sim.continuous, config.sim.physics_dt
     for k in range(n):
         t = k * ctrl_dt
         new_payload = config.payload.at(t)
@@ -166,15 +181,8 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
             payload = new_payload
         meas = plant.measurements()
         ref: Reference = scenario.reference(t)
-        try:
-            u = np.asarray(controller.step(t, ref, read(meas)), dtype=float)
-        except Exception as exc:  # a user's controller can fail in any way: name it, the time, the cause
-            first = str(exc).splitlines()[0] if str(exc) else ""
-            raise ControllerError(f"controller '{controller.name}' failed at t = {t:.4f} s: "
-                                  f"{type(exc).__name__}: {first}{_failure_site(exc, controller)}") from exc
-        if u.shape != (3,):
-            raise ControllerError(f"controller '{controller.name}' returned shape {u.shape} at t = {t:.4f} s; "
-                                  "step() must return three valve voltages")
+        u = _controller_command(controller, t, scenario.reference(k * substeps * physics_dt) if continuous else ref,
+                                read(meas))
         a_time[k] = t
         a_ref[k] = ref.position
         a_refv[k] = ref.velocity
@@ -198,7 +206,18 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
             break
         plant.set_valve_commands(u)
         try:
-            plant.step(substeps)
+            if continuous:  # the controller at every physics step (the compiled loop's inner = 1)
+                plant.step(1)
+                for i in range(1, substeps):
+                    t_i = (k * substeps + i) * physics_dt
+                    u_i = _controller_command(controller, t_i, scenario.reference(t_i), read(plant.measurements()))
+                    if not np.all(np.isfinite(u_i)):
+                        bad = int(np.flatnonzero(~np.isfinite(u_i))[0])
+                        return "diverged", f"controller returned a non-finite command at t = {t_i:.4f} s (joint {bad + 1})"
+                    plant.set_valve_commands(u_i)
+                    plant.step(1)
+            else:
+                plant.step(substeps)
         except mujoco.FatalError as exc:  # e.g. the model's <size memory> too small for the constraints now active
             raise _plant.ModelError(f"MuJoCo failed after t = {t:.4f} s: {_plant.mujoco_message(str(exc))}") from None
         message = "" if watch.ok() else check_state(plant, t + ctrl_dt)
@@ -220,7 +239,7 @@ def _build(controller, config: PlantConfig) -> Controller:
         raise TypeError(f"controller must be a Controller, a Controller subclass or a name, got {controller!r}")
     from ..controllers.nominal import NominalModel
 
-    return controller(NominalModel.from_config(config), config.sim.ctrl_dt)
+    return controller(NominalModel.from_config(config), config.sim.controller_dt)
 
 
 def simulate(controller: Controller | type | str, scenario: Scenario, config: PlantConfig | None = None,
@@ -266,8 +285,9 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
         config.payload, schedule=tuple(tuple(p) for p in payload_schedule)))
     duration = scenario.duration if duration is None else float(duration)
     ctrl_dt = config.sim.ctrl_dt
-    if abs(controller.dt - ctrl_dt) > 1e-12:
-        raise ValueError(f"controller dt {controller.dt} differs from sim.ctrl_dt {ctrl_dt}")
+    if abs(controller.dt - config.sim.controller_dt) > 1e-12:
+        which = "sim.physics_dt (continuous mode)" if config.sim.continuous else "sim.ctrl_dt"
+        raise ValueError(f"controller dt {controller.dt} differs from {which} {config.sim.controller_dt}")
     substeps = int(round(ctrl_dt / config.sim.physics_dt))
     n = instants(duration, ctrl_dt)
     check_run_size(duration, ctrl_dt, sum(k for _, k in getattr(controller, "SIGNALS", ())))
@@ -301,7 +321,7 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
     a["actuator_force"][:k], a["torque"][:k] = _forces_and_torques(
         a["position"][:k], a["head_pressure"][:k], a["rod_pressure"][:k], config)
     arrays, signals = log.trimmed()
-    meta = {"ctrl_dt": ctrl_dt, "physics_dt": config.sim.physics_dt, "duration": duration, "seed": seed,
+    meta = {"ctrl_dt": ctrl_dt, "physics_dt": config.sim.physics_dt, "continuous": config.sim.continuous, "duration": duration, "seed": seed,
             "preset": getattr(controller, "preset", None), "engine": plant.engine,
             "loop": "python" if why_python else "compiled",
             "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config)}

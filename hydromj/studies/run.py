@@ -98,7 +98,7 @@ def run_case(case: Case) -> dict[str, Any]:
                 raise RuntimeError("the configuration does not round-trip through the case")
             schedule = tuple(tuple(p) for p in case.payload_schedule) if case.payload_schedule else None
             with _RUN_LOCK:
-                controller = make_controller(case.controller, NominalModel.from_config(config), config.sim.ctrl_dt,
+                controller = make_controller(case.controller, NominalModel.from_config(config), config.sim.controller_dt,
                                              preset=case.preset, **case.gains)
                 result = simulate(controller, get_scenario(case.scenario), config, duration=case.duration,
                                   payload_schedule=schedule, seed=case.seed)

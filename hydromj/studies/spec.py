@@ -258,7 +258,7 @@ def controller_error(study: Study, controller: str, config: PlantConfig, gains: 
     from ..controllers import controller_class
 
     try:
-        controller_class(controller)(NominalModel.from_config(config), config.sim.ctrl_dt,
+        controller_class(controller)(NominalModel.from_config(config), config.sim.controller_dt,
                                      preset=_preset_for(study, controller), **gains)
     except (ValueError, TypeError) as exc:
         return str(exc).splitlines()[0] if str(exc) else type(exc).__name__

@@ -1,0 +1,30 @@
+"""The continuous-time mode: the paper's MATLAB simulation (ODE3 at 1e-4 s, the controller as continuous blocks).
+
+In Simulink the paper's controllers are continuous blocks, evaluated at every solver stage; nothing
+holds their output over a sampling period. The testbed stands for that by running the controller at
+every physics step (``sim.continuous = true``) at a step fine enough that halving it changes the
+results by well under 2 % (``CONTINUOUS_DT``; ``docs/paper-notes.md`` "Continuous-time mode" has the
+convergence table). ``sim.ctrl_dt`` is then only the logging period (``LOG_DT``, the paper's 1e-4 s):
+the controller's integrators and adaptive laws step at ``physics_dt``.
+"""
+
+from __future__ import annotations
+
+from ..params import PlantConfig
+
+#: Physics and controller step of the continuous mode (s). At 5e-5 s the paper-form ABSMC's position
+#: loop (eta1 up to 100 through 1/J3 on joint 3) still rings at the step's Nyquist rate; at 2.5e-5 s
+#: it does not, and halving it again changes the RMS errors after 1 s by < 0.5 % (docs/paper-notes.md).
+CONTINUOUS_DT = 2.5e-5
+#: Logging period of the continuous mode (s): the paper's sampling time.
+LOG_DT = 1e-4
+
+
+def continuous_config(config: PlantConfig | None = None, physics_dt: float = CONTINUOUS_DT,
+                      log_dt: float = LOG_DT) -> PlantConfig:
+    """``config`` in the continuous mode: controller and physics at ``physics_dt``, logged every ``log_dt``."""
+    config = config or PlantConfig()
+    return config.replace(**{"sim.physics_dt": physics_dt, "sim.ctrl_dt": log_dt, "sim.continuous": True})
+
+
+__all__ = ["CONTINUOUS_DT", "LOG_DT", "continuous_config"]
