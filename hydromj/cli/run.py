@@ -270,7 +270,8 @@ def execute(plan: RunPlan, quiet: bool = False, folder: Path | None = None,
 
 def write_summary(results: dict[str, RunResult], folder: Path) -> None:
     """``summary.json``: status, message and metrics of each controller's run."""
-    summary = {n: {"status": r.status, "message": r.message, "metrics": r.metrics()} for n, r in results.items()}
+    summary = {n: {"label": r.label, "status": r.status, "message": r.message, "metrics": r.metrics()}
+               for n, r in results.items()}
     (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
 
 
@@ -293,12 +294,13 @@ def format_table(results: dict[str, RunResult]) -> str:
             ("dU rev", "command_reversal_fraction", 2), ("dTq [N m]", "torque_increment_rms_Nm", 3),
             ("RMS u [V]", "rms_command_V", 4), ("peak u [V]", "peak_command_V", 4)]
     widths = [max(len(h) + 2, 10) for h, _, _ in cols]
-    head = f"{'controller':<12}{'joint':>6}" + "".join(h.rjust(w) for (h, _, _), w in zip(cols, widths))
+    first = max([12] + [len(r.label) + 2 for r in results.values()])  # the controller with the form that ran
+    head = f"{'controller':<{first}}{'joint':>6}" + "".join(h.rjust(w) for (h, _, _), w in zip(cols, widths))
     lines = [head, "-" * len(head)]
     for name, r in results.items():
         m = r.metrics()
         for j in range(3):
-            row = f"{name if j == 0 else '':<12}{j + 1:>6}"
+            row = f"{r.label if j == 0 else '':<{first}}{j + 1:>6}"
             row += "".join(_cell(m[key][j], w, d) for (_, key, d), w in zip(cols, widths))
             lines.append(row)
     return "\n".join(lines)

@@ -295,6 +295,10 @@ class ABSMC(BSMC):
         "paper": {**PAPER_BSMC, **PAPER_ADAPT},
         "paper-exp": {**PAPER_EXP_BSMC, **PAPER_EXP_ADAPT},
     }
+    TITLE = "ABSMC"
+    FORMS = {"paper": "paper form, Table 2, eta projected", "paper-exp": "paper form, Section 4.2 gains, eta projected",
+             "tuned-10ms": "sampled-data: force loop open, valve-offset network",
+             "tuned-1e-4": "sampled-data: force loop open, valve-offset network"}
 
     @classmethod
     def default_preset(cls, dt: float) -> str:

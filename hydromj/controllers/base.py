@@ -57,8 +57,13 @@ class Controller:
     """
 
     name = "controller"
+    #: The name a reader sees (tables, figures, recordings); the class name of a user controller by default.
+    TITLE: str | None = None
     #: Named gain sets; ``default_preset`` picks one per control rate.
     PRESETS: dict[str, dict[str, Any]] = {"default": {}}
+    #: What each preset runs, in words a reader understands without the README (the single source of
+    #: the form named beside the controller wherever its results appear); a preset not listed has none.
+    FORMS: dict[str, str] = {}
 
     def __init__(self, nominal: NominalModel, dt: float, preset: str | None = None, **gains: Any):
         self.nominal = nominal
@@ -78,6 +83,16 @@ class Controller:
     def default_preset(cls, dt: float) -> str:
         """The preset used when none is named, chosen by the control period."""
         return next(iter(cls.PRESETS))
+
+    def form(self, continuous: bool = False) -> str:
+        """The form that runs: the preset's words (:attr:`FORMS`) and the rate, e.g. "paper form, continuous"."""
+        words = self.FORMS.get(self.preset, "")
+        rate = "continuous" if continuous else f"every {self.dt * 1e3:g} ms"
+        return f"{words}, {rate}" if words else rate
+
+    def label(self, continuous: bool = False) -> str:
+        """The controller's name with its form, e.g. "BSMC (sampled-data: force loop open, every 10 ms)"."""
+        return f"{self.TITLE or self.name} ({self.form(continuous)})"
 
     def reset(self) -> None:
         """Clear internal state (integrators, adaptive parameters) before a run."""

@@ -284,6 +284,9 @@ class BSMC(KernelController):
         "paper": PAPER_BSMC,
         "paper-exp": PAPER_EXP_BSMC,
     }
+    TITLE = "BSMC"
+    FORMS = {"paper": "paper form, Table 2", "paper-exp": "paper form, Section 4.2 gains",
+             "tuned-10ms": "sampled-data: force loop open", "tuned-1e-4": "sampled-data: force loop open"}
     KERNEL_ID = KERNEL_BSMC
     KERNEL = bsmc_step
     SIGNALS = SIGNALS

@@ -86,7 +86,10 @@ class PID(KernelController):
     """u = u_ff + Kp e + Ki int(e) + Kd de/dt with e = q_d - q (module docstring)."""
 
     name = "pid"
+    TITLE = "PID"
     PRESETS = {"tuned-10ms": TUNED_10MS_PID, "tuned-1e-4": TUNED_1E4_PID, "paper": PAPER_PID}
+    FORMS = {"paper": "Table 2 gains", "tuned-10ms": "retuned baseline: flow feed-forward",
+             "tuned-1e-4": "retuned baseline: flow feed-forward"}
 
     KERNEL_ID = KERNEL_PID
     KERNEL = pid_step

@@ -98,14 +98,16 @@ def _lighter(color, share: float = 0.55) -> tuple[int, int, int]:
     return tuple(int(round(c + (255 - c) * share)) for c in color)
 
 
-def series_name(prefix: str, leaf: str, joint: int) -> str:
-    """A series' legend name, with its unit: ``reference``, ``BSMC q1 [deg]``, ``BSMC rod pressure P2 [bar]``."""
+def series_name(prefix: str, leaf: str, joint: int, who: str | None = None) -> str:
+    """A series' legend name, with its unit: ``reference``, ``BSMC q1 [deg]``, ``BSMC rod pressure P2 [bar]``;
+    ``who`` (default the display name of ``prefix``) names the run, e.g. with its form (``RunResult.label``)."""
     if leaf == "reference":
         return REFERENCE_NAME
     label, unit, _ = JOINT_SERIES[leaf]
+    who = who or display_name(prefix)
     if leaf in ("head_pressure", "rod_pressure"):
-        return f"{display_name(prefix)} {label} [{unit}]"
-    return f"{display_name(prefix)} {label}{joint} [{unit}]"
+        return f"{who} {label} [{unit}]"
+    return f"{who} {label}{joint} [{unit}]"
 
 
 def signal_components(name: str, values: np.ndarray) -> list[tuple[str, np.ndarray]]:
@@ -155,10 +157,12 @@ def log_run(rec: rr.RecordingStream, result: RunResult, prefix: str, color=(31, 
     for leaf, (label, unit, get) in JOINT_SERIES.items():
         values = get(result)
         for j in range(3):
-            _scalars(rec, f"/{prefix}/joint{j + 1}/{leaf}", times, values[:, j], series_name(prefix, leaf, j + 1),
+            _scalars(rec, f"/{prefix}/joint{j + 1}/{leaf}", times, values[:, j],
+                     series_name(prefix, leaf, j + 1, result.meta.get("label")),
                      shade.get(leaf, color))
     desired = result.signals.get(DESIRED_TORQUE)
-    who = display_name(prefix)
+    who = result.meta.get("label") or display_name(prefix)
+    rec.log(f"/{prefix}/form", rr.TextDocument(who), static=True)  # what ran, named without the README
     if desired is not None and np.shape(desired) == np.shape(result.torque):
         for j in range(3):
             _scalars(rec, f"/{prefix}/joint{j + 1}/torque_error", times, desired[:, j] - result.torque[:, j],

@@ -65,8 +65,8 @@ def find_runs(paths: Iterable[str | Path]) -> list[Path]:
 
 
 def label_runs(folders: Sequence[Path], runs: Sequence[RunResult]) -> list[str]:
-    """Controller names, with the folder name added where two runs share a controller."""
-    names = [r.controller for r in runs]
+    """Controller names with the form that ran (``RunResult.label``), and the folder name where two runs share one."""
+    names = [r.label for r in runs]
     return [n if names.count(n) == 1 else f"{n} ({f.name})" for n, f in zip(names, folders)]
 
 

@@ -86,6 +86,11 @@ class RunResult:
 
     # ------------------------------------------------------------------ persistence
 
+    @property
+    def label(self) -> str:
+        """The controller's name with the form that ran (``meta["label"]``), e.g. "BSMC (paper form, continuous)"."""
+        return self.meta.get("label") or self.controller
+
     def save(self, folder: str | Path) -> Path:
         """Write ``series.npz`` (every array; controller signals as ``signal/<name>``) and ``metrics.json``."""
         folder = Path(folder)
@@ -93,7 +98,7 @@ class RunResult:
         arrays = {k: getattr(self, k) for k in self.SERIES}
         arrays.update({f"signal/{k}": v for k, v in self.signals.items()})
         np.savez_compressed(folder / SERIES_FILE, **arrays)
-        doc = {"controller": self.controller, "scenario": self.scenario, "status": self.status,
+        doc = {"controller": self.controller, "label": self.label, "scenario": self.scenario, "status": self.status,
                "message": self.message, "metrics": self.metrics(), "meta": self.meta}
         (folder / METRICS_FILE).write_text(json.dumps(doc, indent=2) + "\n")
         return folder

@@ -323,6 +323,7 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
     arrays, signals = log.trimmed()
     meta = {"ctrl_dt": ctrl_dt, "physics_dt": config.sim.physics_dt, "continuous": config.sim.continuous, "duration": duration, "seed": seed,
             "preset": getattr(controller, "preset", None), "engine": plant.engine,
+            "form": controller.form(config.sim.continuous), "label": controller.label(config.sim.continuous),
             "loop": "python" if why_python else "compiled",
             "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config)}
     result = RunResult(controller.name, scenario.name, signals=signals, status=status, message=message,

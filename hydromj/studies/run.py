@@ -103,6 +103,7 @@ def run_case(case: Case) -> dict[str, Any]:
                 result = simulate(controller, get_scenario(case.scenario), config, duration=case.duration,
                                   payload_schedule=schedule, seed=case.seed)
             status, message = result.status, result.message
+            row["label"] = result.label  # the controller with the form that ran
             m = result.metrics()
             for name in JOINT_METRICS:
                 for j in range(3):

@@ -123,7 +123,8 @@ def summary_figure(study: Study, rows: list[dict[str, Any]]):
     for ci, ctrl in enumerate(controllers):
         sub = [r for r in rows if r["controller"] == ctrl]
         bad = sum(r["status"] != "ok" for r in sub)
-        label = display_name(ctrl) + (f" ({bad} failed)" if bad else "")
+        named = next((r["label"] for r in sub if r.get("label")), display_name(ctrl))  # with the form that ran
+        label = named + (f" ({bad} failed)" if bad else "")
         color = colors[ci]
         ok = [r for r in sub if r["status"] == "ok"]
         for col in range(ncol):
