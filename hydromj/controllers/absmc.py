@@ -134,6 +134,7 @@ SAMPLED_ADAPT = dict(
     weight_max2=1.0,                       # V: a node never asks for more than 1 V of offset
     learn_error_max=0.0087,                # rad (0.5 deg): learn from tracking, not from transients far off it
     eps2=np.inf,
+    eta1_min=0.0, eta2_min=0.0, eta1_max=np.inf, eta2_max=np.inf,   # as before the paper preset's projection
 )
 #: Section 4.2, the experiment's ABSMC gains: Table 2's but Gamma41 = Gamma42 = 5e3.
 PAPER_EXP_ADAPT = dict(PAPER_ADAPT, gamma_eta1=5e3, gamma_eta2=5e3, eta1_min=5.0, eta1_max=10.0)

@@ -1,0 +1,88 @@
+"""The continuous-time mode (the paper's simulation), the paper-form presets in it, and the forms' names."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hydromj.controllers import controller_class, make_controller
+from hydromj.controllers.base import FunctionController
+from hydromj.controllers.nominal import NominalModel
+from hydromj.params import PlantConfig
+from hydromj.scenarios import get_scenario
+from hydromj.sim.continuous import CONTINUOUS_DT, continuous_config
+from hydromj.sim.simulator import simulate
+
+CFG = continuous_config()
+NOM = NominalModel.from_config(CFG)
+
+
+def _run(name, cfg=CFG, duration=1.3, scenario="sim", preset="paper", **kw):
+    c = make_controller(name, NominalModel.from_config(cfg), cfg.sim.controller_dt, preset=preset)
+    return simulate(c, get_scenario(scenario), cfg, duration=duration, **kw)
+
+
+def test_the_controller_runs_at_every_physics_step_and_logs_at_ctrl_dt():
+    calls = []
+    ctrl = FunctionController(NOM, CFG.sim.controller_dt, command=lambda t, ref, m: calls.append(t) or np.zeros(3))
+    r = simulate(ctrl, get_scenario("sim"), CFG, duration=0.01)
+    assert len(r.time) == 101                       # logged every 1e-4 s
+    assert len(calls) == 400 + 1                     # called before each of the 400 physics steps, and at the end
+    assert np.allclose(np.diff(calls), CONTINUOUS_DT)
+    assert r.meta["continuous"] is True and r.meta["physics_dt"] == CONTINUOUS_DT
+
+
+def test_compiled_and_python_loops_agree_bit_for_bit():
+    a = _run("absmc", duration=0.05, loop="compiled")
+    b = _run("absmc", duration=0.05, loop="python")
+    assert np.array_equal(a.position, b.position) and np.array_equal(a.command, b.command)
+    assert np.array_equal(a.signals["eta2"], b.signals["eta2"])
+
+
+@pytest.mark.parametrize("name", ["pid", "bsmc", "absmc"])
+def test_halving_the_step_changes_the_rms_after_1s_by_under_2_percent(name):
+    coarse = np.asarray(_run(name).metrics()["rms_error_after_1s_deg"])
+    fine = np.asarray(_run(name, cfg=continuous_config(physics_dt=CONTINUOUS_DT / 2)).metrics()["rms_error_after_1s_deg"])
+    assert np.all(np.abs(fine - coarse) < 0.02 * fine), (coarse, fine)
+
+
+def test_paper_ordering_absmc_bsmc_pid_and_peak_commands():
+    runs = {n: _run(n, duration=3.0) for n in ("pid", "bsmc", "absmc")}
+    assert all(r.status == "ok" for r in runs.values())
+    rms = {n: np.asarray(r.metrics()["rms_error_after_1s_deg"]) for n, r in runs.items()}
+    assert np.all(rms["bsmc"] < rms["pid"] / 100)
+    assert np.all(rms["absmc"][1:] < 0.8 * rms["bsmc"][1:])     # joints 2-3: the adaptive gains act
+    assert rms["absmc"][0] < 1.01 * rms["bsmc"][0]               # joint 1: a tie (docs/paper-notes.md)
+    peak = {n: np.max(np.abs(r.command[r.time >= 1.0]), axis=0) for n, r in runs.items()}  # after 1 s
+    assert np.all(peak["absmc"] <= 1.5 * peak["bsmc"])
+
+
+def test_eq42_grows_outside_eps_and_stays_in_its_projection():
+    """A tracking error the robust gain must fight (|s| far outside eps): eta-hat rises, up to 2 eta and no further;
+    near the surface (|s| inside [eps0, eps]) it falls back, to BSMC's eta and no lower."""
+    r = _run("absmc", duration=0.3)
+    eta1, eta2 = r.signals["eta1"], r.signals["eta2"]
+    assert np.all(eta1 >= 50.0) and np.all(eta1 <= 100.0) and np.all(eta2 >= 100.0) and np.all(eta2 <= 200.0)
+    assert eta2[-1, 2] == 200.0 and eta1[-1, 2] > 50.0           # joint 3's |s| stays outside eps: grown
+
+
+def test_paper_exp_gains_diverge_at_10ms_where_1_minus_k2_ts_leaves_the_unit_circle():
+    from hydromj.controllers.bsmc import PAPER_EXP_BSMC
+
+    ts = 0.01
+    assert np.all(np.abs(1.0 - np.asarray(PAPER_EXP_BSMC["k2"]) * ts) > 1.0)   # -9, -9, -499
+    cfg = PlantConfig()
+    r = _run("bsmc", cfg=cfg, duration=1.0, scenario="exp", preset="paper-exp")
+    assert r.status == "diverged"
+
+
+def test_the_form_is_named_beside_the_controller_everywhere(tmp_path):
+    assert controller_class("abmsc") is controller_class("absmc")
+    c = make_controller("abmsc", NOM, CFG.sim.controller_dt, preset="paper")
+    assert c.label(True) == "ABSMC (paper form, Table 2, eta projected, continuous)"
+    t = make_controller("bsmc", NOM, 0.01)
+    assert t.label() == "BSMC (sampled-data: force loop open, every 10 ms)"
+    r = _run("bsmc", duration=0.01)
+    assert r.label == "BSMC (paper form, Table 2, continuous)"
+    r.save(tmp_path)
+    assert json.loads((tmp_path / "metrics.json").read_text())["label"] == r.label
