@@ -11,6 +11,8 @@ Sections:
    registered paper controller at 10 ms and at the paper's rate (1e-4 s, one control update
    per physics step), as the ratio of its wall time to bare stepping of the same number of
    physics steps; the line says which loop and engine ran;
+2b. the continuous-time mode (``--continuous --preset paper``), the same ratio to bare ``mj_step`` at
+   its own step (2.5e-5 s);
 3. the logging (rerun .rrd) and video overheads of one 20 s run, where hydromj.outputs.recording and
    hydromj.outputs.video exist, as ratios to bare stepping of that run;
 4. the Gymnasium environment (hydromj.envs) at 10 ms: env steps per second of one env and of a
@@ -65,6 +67,43 @@ def clip_run(result, seconds: float):
     keep = result.time <= seconds + 1e-9
     arrays = {k: getattr(result, k)[keep] for k in result.SERIES}
     return dataclasses.replace(result, signals={k: v[keep] for k, v in result.signals.items()}, **arrays)
+
+
+def continuous_section(repeats: int, batch: int, duration: float) -> None:
+    """Section 2b: the continuous-time mode (``--continuous``: every paper-form law active, the controller at
+    every physics step of CONTINUOUS_DT), as the ratio of its wall time to bare mj_step at that same step."""
+    from ..sim.continuous import CONTINUOUS_DT, continuous_config
+
+    model = load_model(MODEL)
+    model.opt.timestep = CONTINUOUS_DT
+    data = mujoco.MjData(model)
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(None)
+    try:
+        mujoco.mj_step(model, data, 100)
+        bare = best_time(lambda: mujoco.mj_step(model, data, batch), repeats) / batch
+    finally:
+        mujoco.set_mjcb_control(previous)
+    cfg = continuous_config()
+    scenario = get_scenario("sim")
+    print(f"\n2b. continuous mode (--continuous --preset paper: controller and physics every {CONTINUOUS_DT:g} s), "
+          f"{duration:g} s of '{scenario.name}', ratio to bare mj_step at {CONTINUOUS_DT:g} s ({bare * 1e6:.2f} us/step)")
+    plant = Plant(cfg, MODEL)
+    nominal = NominalModel.from_config(cfg)
+    for name in PAPER_CONTROLLERS:
+        out = {}
+
+        def run(seconds=duration):
+            controller = make_controller(name, nominal, cfg.sim.controller_dt, preset="paper")
+            out["r"] = simulate(controller, scenario, cfg, duration=seconds, plant=plant)
+
+        run(0.05)  # warm-up (JIT, caches)
+        wall = best_time(run, max(1, repeats // 2))
+        r = out["r"]
+        nphys = int(round(float(r.time[-1]) / CONTINUOUS_DT)) if len(r.time) else 0
+        ratio = wall / (nphys * bare) if nphys else float("nan")
+        status = "" if r.status == "ok" else f"  [{r.status}: {r.message}]"
+        print(f"   {r.label:<58}{wall:8.2f} s   {ratio:6.2f}x   ({r.meta.get('loop', 'python')} loop){status}")
 
 
 def machine() -> str:
@@ -179,6 +218,9 @@ def main(argv=None) -> int:
                   f" {r.meta.get('loop', 'python')} loop, {plant.engine} engine){status}")
             if ctrl_dt == 1e-2:
                 results[name] = r
+
+    # ---------------------------------------------------------------- continuous mode
+    continuous_section(repeats, batch, min(paper_duration, 5.0))
 
     # ---------------------------------------------------------------- outputs
     print("\n3. outputs of one 20 s run at 10 ms (ratio to bare stepping of its 200000 physics steps)")
