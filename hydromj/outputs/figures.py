@@ -137,7 +137,8 @@ def _legend_below(fig, handles=None, labels=None) -> None:
                 seen.setdefault(lab, h)
         labels, handles = list(seen), list(seen.values())
     if handles:
-        fig.legend(handles, labels, loc="outside lower center", ncol=min(len(handles), 4), fontsize=8,
+        wide = sum(len(str(lab)) for lab in labels[:4]) > 110  # long names (a controller with its form): fewer columns
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(len(handles), 2 if wide else 4), fontsize=8,
                    frameon=False)
 
 
