@@ -89,7 +89,8 @@ def test_switching_gain_law():
 def test_robust_gains_grow_outside_shrink_inside_never_negative():
     kw = dict(FROZEN, kappa1=(1.0, 1.0, 1.0), kappa2=(1.0, 1.0, 1.0), gamma_eta1=1.0, gamma_eta2=1e-3,
               eps1=(1e-6, 10.0, 10.0), eps2=(1e-6, 1e9, 1e9), eps1_ratio=1e-9, eps2_ratio=1e-9,
-              eta1=(5.0, 5.0, 1e-3), eta2=(5.0, 5.0, 1e-3))
+              eta1=(5.0, 5.0, 1e-3), eta2=(5.0, 5.0, 1e-3),
+              eta1_min=0.0, eta2_min=0.0, eta1_max=np.inf, eta2_max=np.inf)   # the law itself, unprojected
     c = make_controller("absmc", NOM, 0.01, preset="paper", **kw)
     c.step(0.0, REF, M0)
     s1, s2 = np.abs(c.signals()["s1"]), np.abs(c.signals()["s2"])

@@ -27,7 +27,8 @@ def test_the_controller_runs_at_every_physics_step_and_logs_at_ctrl_dt():
     ctrl = FunctionController(NOM, CFG.sim.controller_dt, command=lambda t, ref, m: calls.append(t) or np.zeros(3))
     r = simulate(ctrl, get_scenario("sim"), CFG, duration=0.01)
     assert len(r.time) == 101                       # logged every 1e-4 s
-    assert len(calls) == 400 + 1                     # called before each of the 400 physics steps, and at the end
+    steps = round(0.01 / CONTINUOUS_DT)
+    assert len(calls) == steps + 1                   # called before each physics step, and at the end
     assert np.allclose(np.diff(calls), CONTINUOUS_DT)
     assert r.meta["continuous"] is True and r.meta["physics_dt"] == CONTINUOUS_DT
 

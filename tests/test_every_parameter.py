@@ -79,7 +79,7 @@ def signature(cfg: PlantConfig) -> np.ndarray:
     out += [m.joint_positions, m.joint_velocities, m.head_pressures, m.rod_pressures]
     # a closed-loop run: control period and payload act in the simulator
     nominal = NominalModel.from_config(cfg)
-    pid = make_controller("pid", nominal, cfg.sim.ctrl_dt)
+    pid = make_controller("pid", nominal, cfg.sim.controller_dt)
     r = simulate(pid, get_scenario("exp"), cfg, duration=0.06)
     out += [r.position[-1], r.command[-1], [len(r.time)]]
     # the nominal model the controllers see

@@ -12,7 +12,7 @@ Sections:
    per physics step), as the ratio of its wall time to bare stepping of the same number of
    physics steps; the line says which loop and engine ran;
 2b. the continuous-time mode (``--continuous --preset paper``), the same ratio to bare ``mj_step`` at
-   its own step (2.5e-5 s);
+   its own step (1.25e-5 s);
 3. the logging (rerun .rrd) and video overheads of one 20 s run, where hydromj.outputs.recording and
    hydromj.outputs.video exist, as ratios to bare stepping of that run;
 4. the Gymnasium environment (hydromj.envs) at 10 ms: env steps per second of one env and of a

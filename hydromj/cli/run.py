@@ -79,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="control period in s: 0.01 is the rig's rate (default), 1e-4 the paper's simulation")
     p.add_argument("--continuous", action="store_true",
                    help="continuous-time mode, the paper's simulation: controller and physics at every "
-                        "2.5e-5 s step, logged every --ctrl-dt (default 1e-4 s)")
+                        "1.25e-5 s step, logged every --ctrl-dt (default 1e-4 s)")
     p.add_argument("--preset", help="controller gain preset (default: chosen for the control rate; "
                                     "'paper' is Table 2 verbatim)")
     p.add_argument("--config", metavar="FILE.toml", help="TOML file over the Table 1 defaults "

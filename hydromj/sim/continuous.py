@@ -12,10 +12,12 @@ from __future__ import annotations
 
 from ..params import PlantConfig
 
-#: Physics and controller step of the continuous mode (s). At 5e-5 s the paper-form ABSMC's position
-#: loop (eta1 up to 100 through 1/J3 on joint 3) still rings at the step's Nyquist rate; at 2.5e-5 s
-#: it does not, and halving it again changes the RMS errors after 1 s by < 0.5 % (docs/paper-notes.md).
-CONTINUOUS_DT = 2.5e-5
+#: Physics and controller step of the continuous mode (s). The stiffest loop is the paper-form ABSMC's
+#: position loop on joint 3 (eta1-hat up to 100 N m over psi1 = 0.05 rad/s, through 1/J3 ~ 33 1/m): at
+#: 5e-5 s it rings at the step's Nyquist rate, at 2.5e-5 s its RMS errors have converged but its commands
+#: still ring on `exp` (12 % sign reversals, 1.9 V increments), at 1.25e-5 s they do not, and halving
+#: the step again changes the RMS errors after 1 s by < 0.5 % (docs/paper-notes.md).
+CONTINUOUS_DT = 1.25e-5
 #: Logging period of the continuous mode (s): the paper's sampling time.
 LOG_DT = 1e-4
 
