@@ -276,9 +276,11 @@ def test_series_names_units_colours_and_legends(three, tmp_path):
     assert series("/pid/joint1/reference")[0] == "reference"
     head, head_c = series("/bsmc/joint2/head_pressure")
     rod, rod_c = series("/bsmc/joint2/rod_pressure")
-    assert head == "BSMC head pressure P1 [bar]" and rod == "BSMC rod pressure P2 [bar]"
+    who = three["bsmc"].label  # the controller with the form that ran, e.g. "BSMC (sampled-data: ...)"
+    assert who.startswith("BSMC (") and "sampled-data" in who
+    assert head == f"{who} head pressure P1 [bar]" and rod == f"{who} rod pressure P2 [bar]"
     assert head_c != rod_c
-    assert series("/absmc/joint3/position")[0] == "ABSMC q3 [deg]"
+    assert series("/absmc/joint3/position")[0] == f"{three['absmc'].label} q3 [deg]"
     colours = {series(f"/{n}/joint1/position")[1] for n in three}
     assert len(colours) == 3
     rows = _blueprint_rows(path)
