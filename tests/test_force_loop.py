@@ -25,3 +25,13 @@ def test_a_k2_with_k2_ts_below_2_is_stable_at_10ms_and_spool_lag_does_not_rescue
     assert sampled_force_loop(None, POSE, (150.0, 150.0, 150.0), 1e-2)["radius"] < 1.0 + SLOW
     lagged = PlantConfig().replace(**{"hydraulics.spool_bandwidth": 50.0})
     assert sampled_force_loop(lagged, POSE, PAPER_EXP_BSMC["k2"], 1e-2)["radius"] > 10.0
+
+
+def test_a_nominal_valve_gain_above_the_real_one_makes_section_42_stable_at_10ms():
+    """The one rig candidate that reproduces the experiment: K2 Ts (F2,real / F2,nominal) < 2."""
+    from hydromj.analysis.force_loop import RIG_CANDIDATES, rig_candidates
+
+    cases = {"as configured": {}, "gain": RIG_CANDIDATES["nominal valve gain 5x/5x/250x"]}
+    rows = {r["case"]: r for r in rig_candidates(controllers=("bsmc",), duration=1.5, candidates=cases)}
+    assert rows["as configured"]["status"] == "diverged"
+    assert rows["gain"]["status"] == "ok" and max(rows["gain"]["rms_error_after_1s_deg"]) < 0.5

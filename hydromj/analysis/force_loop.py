@@ -17,7 +17,7 @@ from scipy.linalg import expm
 from ..params import PlantConfig
 from .linearize import linearize
 
-__all__ = ["sampled_force_loop"]
+__all__ = ["sampled_force_loop", "RIG_CANDIDATES", "rig_candidates", "print_rig_candidates"]
 
 
 def _zoh(a: np.ndarray, b: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
@@ -47,3 +47,45 @@ def sampled_force_loop(config: PlantConfig | None, pose, k2, ts: float, payload:
     ad, bd = _zoh(lin.A, lin.B, ts)
     radius = float(np.max(np.abs(np.linalg.eigvals(ad - bd @ gain))))
     return {"radius": radius, "scalar": 1.0 - np.asarray(k2, dtype=float) * ts, "valve_gain": np.diag(f2)}
+
+
+#: What the rig may have had that the plant has not, each as the plant options that express it
+#: (docs/paper-notes.md, "Section 4.2's gains at the rig's 10 ms").
+RIG_CANDIDATES = {
+    "as configured": {},
+    "spool lag 50 Hz": {"hydraulics.spool_bandwidth": 50.0},
+    "spool lag 10 Hz": {"hydraulics.spool_bandwidth": 10.0},
+    "valve limit 10 V": {"hydraulics.valve_limit": 10.0},
+    "spool 10 Hz + limit 10 V": {"hydraulics.spool_bandwidth": 10.0, "hydraulics.valve_limit": 10.0},
+    "nominal valve gain 5x/5x/250x": {"mismatch.flow_gain_scale": (5.0, 5.0, 250.0)},
+    "nominal valve gain 10x/10x/500x": {"mismatch.flow_gain_scale": (10.0, 10.0, 500.0)},
+}
+
+
+def rig_candidates(controllers=("bsmc", "absmc"), duration: float = 5.0, ctrl_dt: float = 0.01,
+                   scenario: str = "exp", candidates: dict | None = None) -> list[dict]:
+    """Run Section 4.2's gains (``paper-exp``) at ``ctrl_dt`` on each of ``candidates`` (default
+    :data:`RIG_CANDIDATES`: name -> plant overrides); one row each."""
+    from ..controllers import make_controller
+    from ..controllers.nominal import NominalModel
+    from ..scenarios import get_scenario
+    from ..sim.simulator import simulate
+
+    rows = []
+    for name in controllers:
+        for case, overrides in (RIG_CANDIDATES if candidates is None else candidates).items():
+            cfg = PlantConfig().replace(**{"sim.ctrl_dt": ctrl_dt, **overrides})
+            controller = make_controller(name, NominalModel.from_config(cfg), ctrl_dt, preset="paper-exp")
+            r = simulate(controller, get_scenario(scenario), cfg, duration=duration)
+            m = r.metrics()
+            rows.append({"label": r.label, "case": case, "status": r.status, "message": r.message,
+                         "rms_error_after_1s_deg": m["rms_error_after_1s_deg"], "peak_command_V": m["peak_command_V"]})
+    return rows
+
+
+def print_rig_candidates(**kw) -> None:
+    """:func:`rig_candidates` as a table (``python -c "from hydromj.analysis.force_loop import print_rig_candidates;
+    print_rig_candidates()"``)."""
+    for row in rig_candidates(**kw):
+        rms = "/".join(f"{v:.3g}" for v in row["rms_error_after_1s_deg"])
+        print(f"{row['label']:<56} {row['case']:<32} {row['status']:<14} RMS>1s {rms} deg  {row['message'][:60]}")
