@@ -225,8 +225,9 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
                                rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(c.centres, np.where(keep[..., None], before["m"],
                                                    np.clip(before["m"] + dt * d_m, -cmax, cmax)), rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(c.widths, np.where(keep[..., None], before["s"],
-                                                  np.clip(before["s"] + dt * d_s, smin, smax)), rtol=1e-12, atol=1e-14)
+    widths = np.where(keep[..., None], before["s"], np.clip(before["s"] + dt * d_s, smin, smax))
+    widths[3:, :, 2] = before["s"][3:, :, 2]  # a torque row's padded third input (r = 0) is not stepped
+    np.testing.assert_allclose(c.widths, widths, rtol=1e-12, atol=1e-14)
     eps, eps0, rate = (GAINS.view(g, k) for k in ("eps", "eps0", "eta_rate"))
     d_eta = np.where(frozen, 0.0, switching_gain_rate(before["eta"], np.abs(slide), eps, eps0, rate))
     lo, hi = GAINS.view(g, "eta_min"), GAINS.view(g, "eta_max")

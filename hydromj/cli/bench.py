@@ -51,12 +51,12 @@ MODEL = MODELS_DIR / "hydro3dof.xml"
 PAPER_DT = 1e-4
 
 
-def best_time(fn, repeats: int) -> float:
+def best_time(fn, repeats: int, clock=time.perf_counter) -> float:
     best = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
 
 
@@ -71,23 +71,30 @@ def clip_run(result, seconds: float):
 
 def continuous_section(repeats: int, batch: int, duration: float) -> None:
     """Section 2b: the continuous-time mode (``--continuous``: every paper-form law active, the controller at
-    every physics step of CONTINUOUS_DT), as the ratio of its wall time to bare mj_step at that same step."""
+    every physics step of CONTINUOUS_DT), as the ratio of its time to bare mj_step at that same step. Both are
+    measured in this process's CPU time (single-threaded work), which other processes on a shared machine
+    disturb far less than wall time."""
     from ..sim.continuous import CONTINUOUS_DT, continuous_config
 
     model = load_model(MODEL)
     model.opt.timestep = CONTINUOUS_DT
     data = mujoco.MjData(model)
-    previous = mujoco.get_mjcb_control()
-    mujoco.set_mjcb_control(None)
-    try:
-        mujoco.mj_step(model, data, 100)
-        bare = best_time(lambda: mujoco.mj_step(model, data, batch), repeats) / batch
-    finally:
-        mujoco.set_mjcb_control(previous)
+    mujoco.mj_step(model, data, 100)
+
+    def bare_step() -> float:
+        previous = mujoco.get_mjcb_control()
+        mujoco.set_mjcb_control(None)
+        try:
+            return best_time(lambda: mujoco.mj_step(model, data, batch), repeats, time.process_time) / batch
+        finally:
+            mujoco.set_mjcb_control(previous)
+
+    bare = bare_step()
     cfg = continuous_config()
     scenario = get_scenario("sim")
     print(f"\n2b. continuous mode (--continuous --preset paper: controller and physics every {CONTINUOUS_DT:g} s), "
-          f"{duration:g} s of '{scenario.name}', ratio to bare mj_step at {CONTINUOUS_DT:g} s ({bare * 1e6:.2f} us/step)")
+          f"{duration:g} s of '{scenario.name}', ratio to bare mj_step at {CONTINUOUS_DT:g} s ({bare * 1e6:.2f} us/step), "
+          "CPU time")
     plant = Plant(cfg, MODEL)
     nominal = NominalModel.from_config(cfg)
     for name in PAPER_CONTROLLERS:
@@ -98,12 +105,13 @@ def continuous_section(repeats: int, batch: int, duration: float) -> None:
             out["r"] = simulate(controller, scenario, cfg, duration=seconds, plant=plant)
 
         run(0.05)  # warm-up (JIT, caches)
-        wall = best_time(run, max(1, repeats // 2))
+        wall = best_time(run, max(1, repeats // 2), time.process_time)
+        bare = bare_step()  # again, next to the run: other processes change both alike
         r = out["r"]
         nphys = int(round(float(r.time[-1]) / CONTINUOUS_DT)) if len(r.time) else 0
         ratio = wall / (nphys * bare) if nphys else float("nan")
         status = "" if r.status == "ok" else f"  [{r.status}: {r.message}]"
-        print(f"   {r.label:<58}{wall:8.2f} s   {ratio:6.2f}x   ({r.meta.get('loop', 'python')} loop){status}")
+        print(f"   {r.label:<58}{wall:8.2f} s CPU {ratio:6.2f}x   ({r.meta.get('loop', 'python')} loop){status}")
 
 
 def machine() -> str:

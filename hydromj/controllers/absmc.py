@@ -188,7 +188,8 @@ def rbf_row(g, s, w, row, a, b, c):
         i = 3 * n
         r0 = (e0 - s[S.centres + i]) / s[S.widths + i]
         r1 = (e1 - s[S.centres + i + 1]) / s[S.widths + i + 1]
-        r2 = (e2 - s[S.centres + i + 2]) / s[S.widths + i + 2]
+        # the torque rows' padded third input is 0 with its centre at 0: r2 = 0 exactly, not computed
+        r2 = (e2 - s[S.centres + i + 2]) / s[S.widths + i + 2] if row < 3 else 0.0
         w[W.r + i] = r0
         w[W.r + i + 1] = r1
         w[W.r + i + 2] = r2
@@ -230,7 +231,7 @@ def adapt(g, s, w, sig):
             weight = s[S.weights + n]
             smu = ss * w[W.mu + n]                       # sgn s_j mu_jk
             twice = 2.0 * weight * smu
-            for d in range(3):
+            for d in range(3 if row < 3 else 2):  # a torque row's padded third input never moves (r = 0)
                 i = 3 * n + d
                 r, centre, width = w[W.r + i], s[S.centres + i], s[S.widths + i]
                 grad = twice * r / width                  # sgn s_j W_jk dmu_jk/dm_jkd
