@@ -87,3 +87,18 @@ def test_the_form_is_named_beside_the_controller_everywhere(tmp_path):
     assert r.label == "BSMC (paper form, Table 2, continuous)"
     r.save(tmp_path)
     assert json.loads((tmp_path / "metrics.json").read_text())["label"] == r.label
+
+
+def test_the_command_line_names_the_form_in_its_table_and_summary(tmp_path, capsys):
+    from hydromj.cli.run import main
+
+    assert main(["--ctrl", "all", "--preset", "paper", "--continuous", "--duration", "0.02", "--quiet",
+                 "--out", str(tmp_path / "all")]) == 0
+    out = capsys.readouterr().out
+    assert "continuous mode (controller and physics every 1.25e-05 s" in out
+    assert "BSMC (paper form, Table 2, continuous)" in out and "PID (Table 2 gains, continuous)" in out
+    summary = json.loads((tmp_path / "all" / "summary.json").read_text())
+    assert summary["absmc"]["label"] == "ABSMC (paper form, Table 2, eta projected, continuous)"
+    assert main(["--ctrl", "abmsc", "--duration", "0.1", "--quiet", "--out", str(tmp_path / "one")]) == 0
+    doc = json.loads((tmp_path / "one" / "metrics.json").read_text())
+    assert doc["label"] == "ABSMC (sampled-data: force loop open, valve-offset network, every 10 ms)"

@@ -53,7 +53,8 @@ def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
         for ctrl in ordered_names(study.controllers):
             sub = [r for r in rows if r["controller"] == ctrl]
             table = {(_fmt(r.get(k1)), _fmt(r.get(k2))): cell(r) for r in sub}
-            lines.append(f"**{ctrl}** ({k1} down, {k2} across)")
+            named = next((r["label"] for r in sub if r.get("label")), ctrl)  # the controller with its form
+            lines.append(f"**{named}** ({k1} down, {k2} across)")
             lines.append("")
             lines.append("| " + " | ".join([f"{k1} \\ {k2}"] + [_fmt(v) for v in study.grid[k2]]) + " |")
             lines.append("|" + "---|" * (len(study.grid[k2]) + 1))
@@ -69,7 +70,7 @@ def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
     lines.append("|" + "---|" * len(head))
     for r in rows:
         rms = [f"{r[f'rms_error_after_1s_deg_j{j}']:.3f}" for j in (1, 2, 3)]
-        lines.append("| " + " | ".join([r["controller"]] + [_fmt(r.get(k, "")) for k in varied]
+        lines.append("| " + " | ".join([r.get("label") or r["controller"]] + [_fmt(r.get(k, "")) for k in varied]
                                        + [r["status"]] + rms) + " |")
     return "\n".join(lines) + "\n"
 
