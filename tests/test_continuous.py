@@ -102,3 +102,25 @@ def test_the_command_line_names_the_form_in_its_table_and_summary(tmp_path, caps
     assert main(["--ctrl", "abmsc", "--duration", "0.1", "--quiet", "--out", str(tmp_path / "one")]) == 0
     doc = json.loads((tmp_path / "one" / "metrics.json").read_text())
     assert doc["label"] == "ABSMC (sampled-data: force loop open, valve-offset network, every 10 ms)"
+
+
+@pytest.mark.parametrize("law", ["gamma_m1", "gamma_s1"])
+def test_centre_and_width_laws_move_d1hat_the_way_the_weights_do(law):
+    """Eqs 37-38: with fixed (non-zero) weights, moving the centres or widths along sgn s W dmu/d(.) changes
+    D1hat by Gamma sgn s |W dmu/d(.)|^2: a lagging joint (s1 < 0) gets more torque, as with eq 36."""
+    from hydromj.measurements import Measurements, Reference
+
+    m0 = Measurements(0.0, np.array([0.1, 0.5, 0.9]), np.array([0.2, -0.1, 0.3]),
+                      np.array([40e5, 45e5, 55e5]), np.array([35e5, 40e5, 30e5]))
+    lag = Reference(m0.joint_positions + 0.005, m0.joint_velocities + 0.02, np.zeros(3))
+    frozen = dict(gamma_w1=0.0, gamma_m1=0.0, gamma_s1=0.0, gamma_w2=0.0, gamma_m2=0.0, gamma_s2=0.0,
+                  kappa1=(0.0, 0.0, 0.0), kappa2=(0.0, 0.0, 0.0))
+    c = make_controller("absmc", NOM, 1e-3, preset="paper", **dict(frozen, **{law: 5.0}))
+    c.weights[:3] = np.linspace(-1.0, 1.0, c.weights.shape[1])[None, :]
+    c.step(0.0, lag, m0)
+    first = c.signals()["d1_hat"].copy()
+    for _ in range(30):
+        c.step(0.0, lag, m0)
+    sig = c.signals()
+    assert np.all(sig["s1"] < 0)
+    assert np.all(sig["d1_hat"] > first)
