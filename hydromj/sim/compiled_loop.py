@@ -75,7 +75,7 @@ def _controller_step(kind, g, s, w, x, u, sig):
 
 @_jit.kernel
 def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, site_xpos, warn, idx, lim,
-                  k0, k1, n, ctrl_dt, substeps, payload, ref_pos, ref_vel, ref_acc, inner,
+                  k0, k1, n, ctrl_dt, substeps, payload, ref_pos, ref_vel, ref_acc, inner, ref_base,
                   o_time, o_pos, o_vel, o_p1, o_p2, o_cmd, o_load, o_gap, o_open, o_sig):
     """Control instants k0 <= k < k1 of the Python loop in :func:`simulate`, without Python.
 
@@ -87,7 +87,8 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
 
     ``inner`` = 0: the controller runs once per control instant (the reference arrays have a row per
     instant). ``inner`` = 1 (continuous mode): it runs before every physics step, on the measurements
-    of that step, and the reference arrays have a row per physics step (row k*substeps + i).
+    of that step, and the reference arrays have a row per physics step (row k*substeps + i - ref_base:
+    the driver passes one chunk's rows at a time).
     """
     ud_head, ud_rod, ud_valve, ud_last, ud_spool = idx[I.ud_head], idx[I.ud_rod], idx[I.ud_valve], idx[I.ud_last], idx[I.ud_spool]
     relief, vmax, gap2 = lim[L.relief], lim[L.velocity], lim[L.gap2]
@@ -95,7 +96,7 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
     stride = substeps if inner != 0 else 1
     for k in range(k0, k1):
         t = k * ctrl_dt
-        r = k * stride
+        r = k * stride - ref_base
         # Plant.measurements: finish the pending pressure update (the step just taken, with the
         # command it ran under), so that the pressures are at time t like the positions
         if time[0] > ud[ud_last]:
@@ -289,11 +290,11 @@ class CompiledRun:
                                                           for k in RunResult.SERIES},
                  np.zeros((1, max(1, self.arrays[5].size))))
 
-    def run(self, k0, k1, n, ctrl_dt, substeps, payload, ref, log_arrays, sig_log, inner=0):
+    def run(self, k0, k1, n, ctrl_dt, substeps, payload, ref, log_arrays, sig_log, inner=0, ref_base=0):
         a = log_arrays
         self.plant._native.install()  # this mjData's row in the table, the cfunc as mjcb_control
         return _run_instants(self.kind, *self.arrays, self.model, self.data, self.time, *self.views, self.idx,
-                             self.lim, k0, k1, n, ctrl_dt, substeps, float(payload), *ref, int(inner),
+                             self.lim, k0, k1, n, ctrl_dt, substeps, float(payload), *ref, int(inner), int(ref_base),
                              a["time"], a["position"], a["velocity"], a["head_pressure"], a["rod_pressure"],
                              a["command"], a["payload"], a["linkage_gap"], a["valve_opening"], sig_log)
 
@@ -323,13 +324,8 @@ def simulate_compiled(run, controller, scenario, config, plant, log, n, ctrl_dt,
     a["reference"][:] = ref.position
     a["reference_velocity"][:] = ref.velocity
     inner = 1 if config.sim.continuous else 0
-    if inner:  # the controller sees the reference at every physics step: t = (k substeps + i) physics_dt
-        n_fine = (n - 1) * substeps + 1
-        ref = scenario.reference((np.arange(n_fine, dtype=np.int64) * config.sim.physics_dt)[:, None])
-    else:
-        n_fine = n
-    ref_arrays = tuple(np.ascontiguousarray(np.broadcast_to(v, (n_fine, 3)), dtype=np.float64)
-                       for v in (ref.position, ref.velocity, ref.acceleration))
+    ref_arrays = None if inner else tuple(np.ascontiguousarray(np.broadcast_to(v, (n, 3)), dtype=np.float64)
+                                          for v in (ref.position, ref.velocity, ref.acceleration))
     names = controller.SIGNALS
     sig_log = np.full((n, sum(k for _, k in names)), np.nan)
     changes = _payload_change_instants(config.payload.schedule, n, ctrl_dt)
@@ -345,8 +341,14 @@ def simulate_compiled(run, controller, scenario, config, plant, log, n, ctrl_dt,
                 plant.set_payload(new_payload)
                 payload = new_payload
         stop = min(k + chunk, n, changes[0] if changes else n)
+        if inner:  # the reference at every physics step of this chunk only: t = (k substeps + i) physics_dt
+            rows = np.arange(k * substeps, stop * substeps, dtype=np.int64)
+            fine = scenario.reference((rows * config.sim.physics_dt)[:, None])
+            ref_arrays = tuple(np.ascontiguousarray(np.broadcast_to(v, (len(rows), 3)), dtype=np.float64)
+                               for v in (fine.position, fine.velocity, fine.acceleration))
         with fatal_errors_exit:
-            k_next, code = run.run(k, stop, n, ctrl_dt, substeps, payload, ref_arrays, a, sig_log, inner)
+            k_next, code = run.run(k, stop, n, ctrl_dt, substeps, payload, ref_arrays, a, sig_log, inner,
+                                   k * substeps if inner else 0)
         log.k = k_next
         if progress is not None:
             progress(k_next, n)
