@@ -89,7 +89,8 @@ def test_switching_gain_law():
 def test_robust_gains_grow_outside_shrink_inside_never_negative():
     kw = dict(FROZEN, kappa1=(1.0, 1.0, 1.0), kappa2=(1.0, 1.0, 1.0), gamma_eta1=1.0, gamma_eta2=1e-3,
               eps1=(1e-6, 10.0, 10.0), eps2=(1e-6, 1e9, 1e9), eps1_ratio=1e-9, eps2_ratio=1e-9,
-              eta1=(5.0, 5.0, 1e-3), eta2=(5.0, 5.0, 1e-3))
+              eta1=(5.0, 5.0, 1e-3), eta2=(5.0, 5.0, 1e-3),
+              eta1_min=0.0, eta2_min=0.0, eta1_max=np.inf, eta2_max=np.inf)   # the law itself, unprojected
     c = make_controller("absmc", NOM, 0.01, preset="paper", **kw)
     c.step(0.0, REF, M0)
     s1, s2 = np.abs(c.signals()["s1"]), np.abs(c.signals()["s2"])
@@ -224,8 +225,9 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
                                rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(c.centres, np.where(keep[..., None], before["m"],
                                                    np.clip(before["m"] + dt * d_m, -cmax, cmax)), rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(c.widths, np.where(keep[..., None], before["s"],
-                                                  np.clip(before["s"] + dt * d_s, smin, smax)), rtol=1e-12, atol=1e-14)
+    widths = np.where(keep[..., None], before["s"], np.clip(before["s"] + dt * d_s, smin, smax))
+    widths[3:, :, 2] = before["s"][3:, :, 2]  # a torque row's padded third input (r = 0) is not stepped
+    np.testing.assert_allclose(c.widths, widths, rtol=1e-12, atol=1e-14)
     eps, eps0, rate = (GAINS.view(g, k) for k in ("eps", "eps0", "eta_rate"))
     d_eta = np.where(frozen, 0.0, switching_gain_rate(before["eta"], np.abs(slide), eps, eps0, rate))
     lo, hi = GAINS.view(g, "eta_min"), GAINS.view(g, "eta_max")

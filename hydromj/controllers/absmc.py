@@ -60,7 +60,7 @@ import numpy as np
 
 from .._jit import kernel
 from . import bsmc as _b
-from .bsmc import BSMC, PAPER_BSMC, TUNED_10MS_BSMC, TUNED_1E4_BSMC
+from .bsmc import BSMC, PAPER_BSMC, PAPER_EXP_BSMC, TUNED_10MS_BSMC, TUNED_1E4_BSMC
 from .base import FAST_DT, X
 from ..layout import Layout
 
@@ -104,8 +104,11 @@ PAPER_ADAPT = {
     "gamma_s2": 1e-6, "lambda_s2": 1e-5,
     "eps2": (1.0, 1.0, 1.0), "eps2_ratio": 1e-2,
     "gamma_eta2": 6e3, "kappa2": (0.2, 0.2, 0.14),
-    # not in the paper (docs/paper-notes.md)
-    "eta1_min": 0.0, "eta2_min": 0.0, "eta1_max": np.inf, "eta2_max": np.inf,
+    # not in the paper (docs/paper-notes.md "Eq 42 as printed diverges"): a projection of eta-hat onto
+    # [eta, 2 eta] of BSMC's inherited gains (Remark 3). Table 2's eps1 (1e-4 rad/s on joints 2-3) lies
+    # below what a tanh boundary layer can reach, so eq 42 only ever grows: unprojected, eta-hat reached
+    # 1e5 (position loop) and 1e9 (torque loop) and the run diverged at 1.4 s.
+    "eta1_min": 50.0, "eta2_min": 100.0, "eta1_max": 100.0, "eta2_max": 200.0,
     "scale1": (0.0175, 0.1, 1.0),          # e (rad), de (rad/s), s1 (rad/s) -> ~1
     "scale2": (20.0, 20.0, 500.0),         # e3 and s2 per joint (N m, N m, N)
     "centre_span": 1.0,                    # initial centres on the diagonal in [-span, span]
@@ -131,7 +134,10 @@ SAMPLED_ADAPT = dict(
     weight_max2=1.0,                       # V: a node never asks for more than 1 V of offset
     learn_error_max=0.0087,                # rad (0.5 deg): learn from tracking, not from transients far off it
     eps2=np.inf,
+    eta1_min=0.0, eta2_min=0.0, eta1_max=np.inf, eta2_max=np.inf,   # as before the paper preset's projection
 )
+#: Section 4.2, the experiment's ABSMC gains: Table 2's but Gamma41 = Gamma42 = 5e3.
+PAPER_EXP_ADAPT = dict(PAPER_ADAPT, gamma_eta1=5e3, gamma_eta2=5e3, eta1_min=5.0, eta1_max=10.0)
 TUNED_10MS_ADAPT = SAMPLED_ADAPT
 TUNED_1E4_ADAPT = SAMPLED_ADAPT
 
@@ -182,7 +188,8 @@ def rbf_row(g, s, w, row, a, b, c):
         i = 3 * n
         r0 = (e0 - s[S.centres + i]) / s[S.widths + i]
         r1 = (e1 - s[S.centres + i + 1]) / s[S.widths + i + 1]
-        r2 = (e2 - s[S.centres + i + 2]) / s[S.widths + i + 2]
+        # the torque rows' padded third input is 0 with its centre at 0: r2 = 0 exactly, not computed
+        r2 = (e2 - s[S.centres + i + 2]) / s[S.widths + i + 2] if row < 3 else 0.0
         w[W.r + i] = r0
         w[W.r + i + 1] = r1
         w[W.r + i + 2] = r2
@@ -224,7 +231,7 @@ def adapt(g, s, w, sig):
             weight = s[S.weights + n]
             smu = ss * w[W.mu + n]                       # sgn s_j mu_jk
             twice = 2.0 * weight * smu
-            for d in range(3):
+            for d in range(3 if row < 3 else 2):  # a torque row's padded third input never moves (r = 0)
                 i = 3 * n + d
                 r, centre, width = w[W.r + i], s[S.centres + i], s[S.widths + i]
                 grad = twice * r / width                  # sgn s_j W_jk dmu_jk/dm_jkd
@@ -288,7 +295,12 @@ class ABSMC(BSMC):
         "tuned-1e-4": {**TUNED_1E4_BSMC, **TUNED_1E4_ADAPT},
         "tuned-10ms": {**TUNED_10MS_BSMC, **TUNED_10MS_ADAPT},
         "paper": {**PAPER_BSMC, **PAPER_ADAPT},
+        "paper-exp": {**PAPER_EXP_BSMC, **PAPER_EXP_ADAPT},
     }
+    TITLE = "ABSMC"
+    FORMS = {"paper": "paper form, Table 2, eta projected", "paper-exp": "paper form, Section 4.2 gains, eta projected",
+             "tuned-10ms": "sampled-data: force loop open, valve-offset network",
+             "tuned-1e-4": "sampled-data: force loop open, valve-offset network"}
 
     @classmethod
     def default_preset(cls, dt: float) -> str:

@@ -98,11 +98,12 @@ def run_case(case: Case) -> dict[str, Any]:
                 raise RuntimeError("the configuration does not round-trip through the case")
             schedule = tuple(tuple(p) for p in case.payload_schedule) if case.payload_schedule else None
             with _RUN_LOCK:
-                controller = make_controller(case.controller, NominalModel.from_config(config), config.sim.ctrl_dt,
+                controller = make_controller(case.controller, NominalModel.from_config(config), config.sim.controller_dt,
                                              preset=case.preset, **case.gains)
                 result = simulate(controller, get_scenario(case.scenario), config, duration=case.duration,
                                   payload_schedule=schedule, seed=case.seed)
             status, message = result.status, result.message
+            row["label"] = result.label  # the controller with the form that ran
             m = result.metrics()
             for name in JOINT_METRICS:
                 for j in range(3):
