@@ -153,6 +153,11 @@ def test_kill_midway_then_resume_runs_each_case_once(tmp_path):
     ("controllers = [\"pid\"]\nduraton = 3\n", "unknown key 'duraton'"),
     ("controllers = [\"pid\"]\n[grid]\n\"controller.pid.kq\" = [1.0]\n", "unknown parameter 'kq'"),
     ("controllers = [\"pid\"]\n[montecarlo]\nn = 4\nleakage_scale = { uniform = [2, 1] }\n", "lo <= hi"),
+    # issue 20 item 3: a name is a name, not a path (it wrote outside renders/studies, or into it)
+    ("name = \"../../../o/x\"\ncontrollers = [\"pid\"]\n", "a name, not a path"),
+    ("name = \"\"\ncontrollers = [\"pid\"]\n", "expected a non-empty name"),
+    ("name = \"..\"\ncontrollers = [\"pid\"]\n", "may not start with '.'"),
+    ("name = 5\ncontrollers = [\"pid\"]\n", "expected a non-empty name"),
 ])
 def test_bad_study_file_is_one_line_exit_2_nothing_written(tmp_path, text, expected):
     path = tmp_path / "bad.toml"
@@ -165,6 +170,41 @@ def test_bad_study_file_is_one_line_exit_2_nothing_written(tmp_path, text, expec
     assert expected in proc.stderr
     assert proc.stdout == ""
     assert not out.exists()
+
+
+@pytest.mark.parametrize("mine", [["notes.txt", "results.csv"], ["summary.md"]])
+def test_sweep_out_holding_other_files_is_refused_untouched(tmp_path, mine):
+    """Issue 20 item 2: summary.md, results.csv, results.parquet and study.toml were overwritten in any folder."""
+    path = _study(tmp_path, SMALL)
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in mine:
+        (out / name).write_text("mine")
+    proc = subprocess.run([sys.executable, str(SWEEP), str(path), "--out", str(out), "--serial", "--quiet"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "holds files that are not a study written by sweep.py" in proc.stderr
+    assert sorted(p.name for p in out.iterdir()) == sorted(mine)
+    assert all((out / name).read_text() == "mine" for name in mine)
+
+
+def test_sweep_out_refuses_a_run_folder_and_a_run_refuses_a_study_folder(tmp_path, capsys):
+    from hydromj.cli import run as run_cli
+
+    run_dir = tmp_path / "run"
+    assert run_cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(run_dir), "--quiet"]) == 0
+    path = _study(tmp_path, SMALL.replace("duration = 1.0", "duration = 0.1").replace("[0, 20]", "[0]")
+                  .replace("[1, 5]", "[1]"))
+    proc = subprocess.run([sys.executable, str(SWEEP), str(path), "--out", str(run_dir), "--serial", "--quiet"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "not a study" in proc.stderr
+    study_dir = tmp_path / "study"
+    proc = subprocess.run([sys.executable, str(SWEEP), str(path), "--out", str(study_dir), "--serial", "--quiet",
+                           "--no-plot"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    capsys.readouterr()
+    assert run_cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(study_dir), "--quiet"]) == 2
+    assert "holds files that are not a run" in capsys.readouterr().err
 
 
 def test_diverged_and_failed_runs_are_rows(tmp_path):

@@ -8,8 +8,11 @@ wherever it is typed.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from ..params import MAX_PAYLOAD_N
@@ -26,6 +29,52 @@ MIN_CONTROL_PERIODS = 10
 
 #: Exit status after Ctrl-C (128 + SIGINT), as a shell reports it.
 EXIT_INTERRUPTED = 130
+
+
+#: Exit status after SIGTERM (128 + SIGTERM), as a shell reports it.
+EXIT_TERMINATED = 143
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C would be, so that it is handled the same way (exit 143)."""
+
+
+#: The stop signal received (None until one comes): checked at every progress report, so that a
+#: KeyboardInterrupt swallowed by a C callback (MuJoCo's, numba's) still stops the run at the next one.
+STOP = {"signal": None}
+
+
+def _on_stop_signal(signum, frame):
+    STOP["signal"] = signum
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """Within: SIGINT and SIGTERM raise KeyboardInterrupt (Terminated for SIGTERM) and are remembered in
+    STOP; the earlier handlers come back after (a no-op outside the main thread, where none can be set)."""
+    STOP["signal"] = None
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, _on_stop_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+        STOP["signal"] = None
+
+
+def check_stop() -> None:
+    """Raise again a stop signal received earlier (one a callback may have swallowed)."""
+    if STOP["signal"] is not None:
+        raise Terminated() if STOP["signal"] == signal.SIGTERM else KeyboardInterrupt()
+
+
+def stop_words(exc: BaseException) -> tuple[str, int]:
+    """('interrupted', 130) for Ctrl-C, ('terminated', 143) for SIGTERM."""
+    return ("terminated", EXIT_TERMINATED) if isinstance(exc, Terminated) else ("interrupted", EXIT_INTERRUPTED)
 
 
 class UsageError(Exception):
@@ -96,12 +145,13 @@ def check_out_folder(out: Path) -> None:
 def progress_bar(label: str, quiet: bool, unit: str = "step"):
     """A tqdm bar on stderr fed as ``update(done, total)``, and its closer (both no-ops when quiet)."""
     if quiet:
-        return None, lambda: None
+        return (lambda done, total: check_stop()), lambda: None
     from tqdm import tqdm
 
     bar = tqdm(total=None, desc=label, unit=unit, file=sys.stderr, mininterval=0.5, leave=False)
 
     def update(done: int, total: int) -> None:
+        check_stop()
         if bar.total is None:
             bar.total = total
         if done == total or done % 10 == 0:

@@ -33,7 +33,8 @@ from ..sim.simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, ch
 from ..outputs.style import ordered_names
 from ..controllers.nominal import NominalModel
 from ..sim import simulator
-from ..sim.run_folder import Staging, out_folder_problem
+from ..sim.run_folder import STAGING_MARKER, FolderBusy, Staging, adopt, out_folder_problem, snapshot  # noqa: F401
+from .common import (stop_on_signals, stop_words)
 from .common import (EXIT_INTERRUPTED, MAX_DURATION_S, MIN_CONTROL_PERIODS, OneLineParser, UsageError,  # noqa: F401
                      check_duration, check_out_folder, nonneg_int, payload_newtons, positive_float, positive_int,
                      progress_bar)
@@ -58,8 +59,11 @@ def build_parser() -> argparse.ArgumentParser:
                "Outputs go to --out (default renders/<scenario>_<ctrl>_<payload>_<rate>/):\n"
                "  series.npz (time series, SI units) and metrics.json (per-joint metrics, metadata).\n"
                "  The run is written into a fresh folder and moved into place when done, replacing an\n"
-               "  earlier run's folder; an --out holding anything else is refused. Ctrl-C exits 130 and\n"
-               "  keeps the runs that had finished.\n"
+               "  earlier run's folder only when every file in it is one a run wrote (its manifest\n"
+               "  .hydromj-manifest.json lists them); an --out holding anything else, or a symbolic link\n"
+               "  (not followed), is refused, and so is an --out another run.py is writing. Ctrl-C exits\n"
+               "  130 and SIGTERM 143, both keeping the runs that had finished; a later run removes the\n"
+               "  staging folders a killed run left.\n"
                f"Limits: --payload up to {MAX_PAYLOAD_N:g} N, --duration up to {MAX_DURATION_S:g} s and at least\n"
                f"  {MIN_CONTROL_PERIODS} control periods, --ctrl-dt up to {MAX_CTRL_DT:g} s, --fps up to {MAX_FPS:g}.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -377,9 +381,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `run.py ... | head`: stop quietly
         sys.stderr.close()
         return 0
-    except KeyboardInterrupt:  # Ctrl-C outside a run (parsing, the outputs): one line
-        print("run.py: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM outside a run (parsing, the outputs): one line
+        word, code = stop_words(exc)
+        print(f"run.py: {word}", file=sys.stderr)
+        return code
 
 
 def _main(argv: Sequence[str] | None = None) -> int:
@@ -391,30 +396,50 @@ def _main(argv: Sequence[str] | None = None) -> int:
     except UsageError as exc:
         print(f"run.py: error: {exc}", file=sys.stderr)
         return 2
+    with stop_on_signals():  # SIGTERM as Ctrl-C: one line, the staging folder removed (exit 143, Ctrl-C 130)
+        return _locked(args, plan)
+
+
+def _locked(args: argparse.Namespace, plan: RunPlan) -> int:
+    replacing = plan.out.is_dir() and any(plan.out.iterdir())
     try:
         staging = Staging(plan.out)
+    except FolderBusy as exc:
+        print(f"run.py: error: {exc}", file=sys.stderr)
+        return 2
     except OSError as exc:
         print(f"run.py: error: cannot create the run folder {plan.out}: {exc.strerror}", file=sys.stderr)
         return 2
+    try:
+        return _staged(args, plan, staging, replacing)
+    finally:
+        staging.release()
+
+
+def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing: bool) -> int:
+    """The runs and their outputs, written into ``staging`` and moved into place (the lock held)."""
     results: dict[str, RunResult] = {}
+    if replacing and not args.quiet:
+        print(f"replacing the earlier run in {plan.out}", file=sys.stderr)
     simulator.FATAL_CLEANUPS.append(staging.discard)  # a fatal MuJoCo error in the compiled loop exits at once
     try:
         try:
             execute(plan, quiet=args.quiet, folder=staging.path, results=results)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
+            word, code = stop_words(exc)
             if results:  # the controllers' runs that finished are kept, not one interrupted while saving
                 for entry in staging.path.iterdir():
-                    if entry.name not in results:
+                    if entry.name not in results and entry.name != STAGING_MARKER:
                         shutil.rmtree(entry, ignore_errors=True)
                 if len(plan.controllers) > 1:
                     write_summary(results, staging.path)
                 staging.commit()
-                print(f"run.py: interrupted; kept the finished runs ({', '.join(results)}) in {plan.out}",
+                print(f"run.py: {word}; kept the finished runs ({', '.join(results)}) in {plan.out}",
                       file=sys.stderr)
             else:
                 staging.discard()
-                print("run.py: interrupted; nothing saved", file=sys.stderr)
-            return EXIT_INTERRUPTED
+                print(f"run.py: {word}; nothing saved", file=sys.stderr)
+            return code
         staging.commit()
     except (ModelError, ControllerError, RunTooLarge, OSError) as exc:
         staging.discard()
@@ -435,12 +460,16 @@ def _main(argv: Sequence[str] | None = None) -> int:
             print(f"{name}: {r.status}: {r.message} (kept {len(r.time)} logged samples)", file=sys.stderr)
             status = 1
     print(f"saved to {plan.out}")
+    before = snapshot(plan.out)
     try:
         status = max(status, publish(args, plan, results))
-    except KeyboardInterrupt:
-        print(f"run.py: interrupted; the runs are saved in {plan.out}, the outputs not finished are not",
+    except KeyboardInterrupt as exc:
+        word, code = stop_words(exc)
+        print(f"run.py: {word}; the runs are saved in {plan.out}, the outputs not finished are not",
               file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return code
+    finally:
+        adopt(plan.out, "run.py", before)  # the recording, video and report are the run's files too
     return status
 
 

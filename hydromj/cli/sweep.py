@@ -20,6 +20,7 @@ from pathlib import Path
 from .. import studies as S
 from .common import OneLineParser, UsageError, check_duration, positive_float, positive_int
 from ..params import ConfigError
+from ..sim.run_folder import out_folder_problem, write_manifest
 
 logger = logging.getLogger(__name__)
 
@@ -37,7 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
                "  python scripts/sweep.py study.toml --scheduler tcp://10.0.0.5:8786\n"
                "Outputs in --out (default renders/studies/<study name>/): cases/<case_id>.json (one per finished\n"
                "run; a rerun skips them), results.parquet and results.csv (one row per case), summary.png,\n"
-               "summary.md. See docs/studies.md for the study file format.",
+               "summary.md. An existing --out must be a study folder sweep.py wrote (its manifest\n"
+               ".hydromj-manifest.json lists its files, cases/ aside); any other folder, or a symbolic link\n"
+               "(not followed), is refused. See docs/studies.md for the study file format.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("study", metavar="STUDY.toml", help="the study file")
@@ -105,8 +108,9 @@ def main(argv=None) -> int:
             raise UsageError(str(exc)) from None
         check_duration(study.duration, study.base.sim.ctrl_dt)  # run.py's limits, before any case runs
         out = Path(args.out) if args.out else ROOT / "renders" / "studies" / study.name
-        if out.exists() and not out.is_dir():
-            raise UsageError(f"--out {out} exists and is not a folder")
+        problem = out_folder_problem(out, writer="sweep.py")  # run.py's rule: only a folder it wrote itself
+        if problem:
+            raise UsageError(problem)
         if args.list:
             for c in cases:
                 print(c.case_id, c.controller, " ".join(f"{k}={v}" for k, v in c.point.items()),
@@ -124,6 +128,7 @@ def main(argv=None) -> int:
     try:
         out.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(args.study, out / "study.toml")
+        write_manifest(out, "sweep.py")
     except OSError as exc:  # an unwritable or impossible --out (e.g. under /proc): one line
         if created and out.is_dir():
             shutil.rmtree(out, ignore_errors=True)
@@ -144,6 +149,7 @@ def main(argv=None) -> int:
     try:
         S.run_cases(todo, out, serial=args.serial, workers=args.workers, client=client, on_row=update)
     except KeyboardInterrupt:
+        write_manifest(out, "sweep.py")
         close()
         print(f"sweep.py: interrupted; finished cases are kept in {out / S.CASES_DIR}, "
               f"run the same command to resume", file=sys.stderr)
@@ -158,6 +164,7 @@ def main(argv=None) -> int:
     (out / S.SUMMARY_MD).write_text(summary)
     if not args.no_plot and rows:
         S.plot_summary(study, rows, out / S.SUMMARY_PNG)
+    write_manifest(out, "sweep.py")
     status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "error")}
     codes = {r.get("code") for r in rows if r.get("code")}
     if len(codes) > 1:

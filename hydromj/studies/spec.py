@@ -137,7 +137,12 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
     unknown = set(data) - STUDY_KEYS
     if unknown:
         raise ConfigError(f"unknown key '{sorted(unknown)[0]}' (known: {', '.join(sorted(STUDY_KEYS))})")
-    name = str(data.get("name", name))
+    name = data.get("name", name)
+    from ..sim.run_folder import name_problem  # a study's name is a folder name, never a path
+
+    problem = name_problem(name, "name")
+    if problem:
+        raise ConfigError(problem)
 
     # controllers
     ctrls = data.get("controllers")
