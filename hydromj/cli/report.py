@@ -12,6 +12,7 @@ from typing import Sequence
 from ..outputs.figures import FORMATS
 from ..outputs.report import DEFAULT_DPI, build_report, find_runs
 from ..sim.simulator import METRICS_FILE, RunResult
+from ..sim.run_folder import adopt, snapshot
 from .common import OneLineParser, UsageError, positive_float
 
 
@@ -68,7 +69,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not folders:
             raise UsageError(f"no run folder (holding {METRICS_FILE}) under {', '.join(args.run_dirs)}")
         _check_loadable(folders)
+        target = out if out is not None else Path(args.run_dirs[0])
+        before = snapshot(target) if target.is_dir() else None
         report = build_report(args.run_dirs, args.out, fmt=args.format, dpi=args.dpi)
+        adopt(target, "run.py", before)  # figures drawn into a run folder become its files (run.py may replace it)
     except (UsageError, FileNotFoundError, ValueError, KeyError) as exc:
         print(f"report.py: error: {exc}", file=sys.stderr)
         return 2
