@@ -50,6 +50,21 @@ def test_the_shipped_study_loads():
     ('cases = [["moon", 0]]\n[variants.a]\ncontroller = "pid"\n', "each case"),
     ('duration = 0.5\n[variants.a]\ncontroller = "pid"\n', "duration above 1 s"),
     ('colour = 1\n[variants.a]\ncontroller = "pid"\n', "unknown key 'colour'"),
+    # issue 20 items 7-8: tracebacks, or accepted where run.py refuses
+    ('variants = 5\n', "variants must be tables"),
+    ('rates = ["a"]\n[variants.a]\ncontroller = "pid"\n', "rates must be a list"),
+    ('rates = 0.01\n[variants.a]\ncontroller = "pid"\n', "rates must be a list"),
+    ('rates = [1.0]\n[variants.a]\ncontroller = "pid"\n', "rates must be a list"),
+    ('duration = "x"\n[variants.a]\ncontroller = "pid"\n', "duration above 1 s"),
+    ('duration = 1e9\n[variants.a]\ncontroller = "pid"\n', "at most 3600 s"),
+    ('cases = 5\n[variants.a]\ncontroller = "pid"\n', "cases must be a list"),
+    ('cases = [["exp", 1e6]]\n[variants.a]\ncontroller = "pid"\n', "each case"),
+    ('[variants.a]\ncontroller = 5\n', "needs controller"),
+    ('[variants.a]\ncontroller = "pid"\ngains = {kp = nan}\n', "gain 'kp' must be finite"),
+    ('[variants.a]\ncontroller = "pid"\ngains = {kp = true}\n', "gain 'kp' must be a number"),
+    ('[variants.a]\ncontroller = "pid"\ngains = {u_max = -1.0}\n', "'u_max' must be positive"),
+    ('[variants.a]\ncontroller = "pid"\ngains = 5\n', "must be a table"),
+    ('[variants.a]\ncontroller = "pid"\ngains = {kq = 1.0}\n', "unknown parameter 'kq'"),
 ])
 def test_bad_files_are_one_line_errors(tmp_path, text, match):
     path = tmp_path / "bad.toml"

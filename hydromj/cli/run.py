@@ -25,7 +25,8 @@ from typing import Sequence
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering for --video (hydromj.outputs.video also falls back to osmesa)
 
-from ..controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, check_finite_gains, controller_class
+from ..controllers import (PAPER_CONTROLLERS, ControllerLoadError, canonical_name, check_controller,  # noqa: F401
+                           check_finite_gains, controller_class)
 from ..params import MAX_CTRL_DT, MAX_PAYLOAD_N, ConfigError, PlantConfig, load_config, read_toml, read_toml_section
 from ..physics.plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model
 from ..scenarios import SCENARIOS, get_scenario, parse_payload_schedule
@@ -185,11 +186,11 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
                              f"(choose from: {', '.join(PAPER_CONTROLLERS)})") from None
         if not isinstance(table, dict):
             raise UsageError(f"{args.config}: [controller.{table_name}] must be a table")
-        try:
-            check_finite_gains(cls.name, table)
-            cls(nominal, config.sim.ctrl_dt, **table)
-        except (ValueError, TypeError) as exc:
-            raise UsageError(f"{args.config}: [controller.{table_name}]: {str(exc).splitlines()[0]}") from None
+        try:  # the one check every door uses (sweep, ablation, endurance, the API)
+            check_controller(table_name, nominal, config.sim.ctrl_dt, gains=table,
+                             where=f"{args.config}: [controller.{table_name}]: ")
+        except ControllerLoadError as exc:
+            raise UsageError(str(exc)) from None
     for name in names:
         try:
             cls = controller_class(name)
@@ -206,9 +207,9 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
             else:
                 raise UsageError(f"{cls.name}: unknown preset '{preset}' (choose from: {', '.join(cls.PRESETS)})")
         try:
-            cls(nominal, config.sim.ctrl_dt, preset=preset, **table)  # builds cleanly, or says why
-        except (ValueError, TypeError) as exc:
-            raise UsageError(str(exc).splitlines()[0]) from None
+            check_controller(name, nominal, config.sim.ctrl_dt, preset=preset, gains=table)  # builds, or says why
+        except ControllerLoadError as exc:
+            raise UsageError(str(exc)) from None
     duration = args.duration if args.duration is not None else scenario.duration
     check_duration(duration, config.sim.ctrl_dt)
     out = Path(args.out) if args.out else _default_out(ctrl, args.scenario, payload_label, config.sim.ctrl_dt,

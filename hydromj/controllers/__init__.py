@@ -13,9 +13,9 @@ model shares with the plant); never the simulator, outputs, studies or command l
 from .absmc import ABSMC
 from .base import Controller, FunctionController
 from .bsmc import BSMC
-from .loader import (ALIASES, PAPER_CONTROLLERS, REGISTRY, ControllerLoadError, canonical_name, check_finite_gains,
-                     controller_class, make_controller)
+from .loader import (ALIASES, PAPER_CONTROLLERS, REGISTRY, ControllerLoadError, canonical_name, check_controller,
+                     check_finite_gains, controller_class, make_controller)
 from .pid import PID
 
 __all__ = ["Controller", "FunctionController", "PID", "BSMC", "ABSMC", "REGISTRY", "PAPER_CONTROLLERS", "ControllerLoadError", "make_controller",
-           "check_finite_gains", "controller_class", "canonical_name", "ALIASES"]
+           "check_finite_gains", "check_controller", "controller_class", "canonical_name", "ALIASES"]

@@ -35,6 +35,30 @@ def command_limit(u_max, nominal: NominalModel) -> np.ndarray:
     return np.minimum(u_max, nominal.valve_limit) if nominal.valve_limit > 0 else u_max.copy()
 
 
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
+def check_gain(controller: str, key: str, value: Any, default: Any) -> None:
+    """TypeError/ValueError naming ``key`` unless ``value`` has the kind of its preset ``default``.
+
+    One rule for every door (config file, study, API): a switch takes true/false only, a gain a number
+    or a list of numbers (never true/false, which TOML and Python would take as 1.0), and a command
+    limit ``u_max`` is positive.
+    """
+    if isinstance(default, (bool, np.bool_)):
+        if not isinstance(value, (bool, np.bool_)):
+            raise TypeError(f"{controller}: '{key}' must be true or false, got {value!r}"[:300])
+        return
+    if default is None or not (_is_number(default) or isinstance(default, (list, tuple, np.ndarray))):
+        return  # not a numeric gain (e.g. a name): the controller checks it
+    values = list(value) if isinstance(value, (list, tuple, np.ndarray)) else [value]
+    if not values or not all(_is_number(v) for v in values):
+        raise TypeError(f"{controller}: gain '{key}' must be a number or a list of numbers, got {value!r}"[:300])
+    if key == "u_max" and not all(v > 0 for v in values):
+        raise ValueError(f"{controller}: gain 'u_max' must be positive (a command limit in V), got {value!r}"[:300])
+
+
 class Controller:
     """Base class for a valve-voltage controller.
 
@@ -70,6 +94,8 @@ class Controller:
         unknown = set(gains) - set(params)
         if unknown and params:
             raise ValueError(f"{self.name}: unknown parameter '{sorted(unknown)[0]}' (known: {', '.join(sorted(params))})")
+        for key, value in gains.items():
+            check_gain(self.name, key, value, params.get(key))
         params.update(gains)
         self.params = {k: (np.asarray(v, dtype=float) if isinstance(v, (list, tuple)) else v) for k, v in params.items()}
         self.reset()

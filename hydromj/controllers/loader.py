@@ -41,6 +41,8 @@ def controller_class(spec: str) -> type[Controller]:
         known = ", ".join(sorted(set(REGISTRY) | set(ALIASES)))
         raise ControllerLoadError(f"unknown controller '{spec}' (choose from: {known}, all, or path/file.py:ClassName)")
     target, _, cls_name = spec.rpartition(":")
+    if not target or not cls_name.isidentifier() or target.startswith("."):
+        raise ControllerLoadError(f"--ctrl '{spec[:80]}': expected path/file.py:ClassName or package.module:ClassName")
     if target.endswith(".py"):
         path = Path(target)
         if not path.is_file():
@@ -51,18 +53,65 @@ def controller_class(spec: str) -> type[Controller]:
         sys.modules[mod_name] = module
         try:
             module_spec.loader.exec_module(module)
-        except Exception as exc:  # a user's file can fail in any way; report it in one line
-            raise ControllerLoadError(f"{path}: {type(exc).__name__}: {exc}") from None
+        except (Exception, SystemExit) as exc:  # a user's file can fail in any way (sys.exit too): one line
+            raise ControllerLoadError(f"{path}: {type(exc).__name__}: {_first_line(exc)}") from None
     else:
         try:
             module = importlib.import_module(target)
         except ImportError as exc:
             raise ControllerLoadError(f"cannot import controller module '{target}': {exc}") from None
+        except (Exception, SystemExit) as exc:
+            raise ControllerLoadError(f"controller module '{target}': {type(exc).__name__}: {_first_line(exc)}") from None
     cls = getattr(module, cls_name, None)
     if cls is None:
         raise ControllerLoadError(f"'{target}' has no class '{cls_name}'")
     if not (isinstance(cls, type) and issubclass(cls, Controller)):
         raise ControllerLoadError(f"'{spec}' is not a subclass of hydromj.controllers.Controller")
+    check_class_attributes(cls, spec)
+    return cls
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return text if len(text) <= 200 else text[:200] + "..."
+
+
+def check_class_attributes(cls: type[Controller], spec: str) -> None:
+    """ControllerLoadError unless ``name`` is a plain name and ``PRESETS`` a non-empty table of tables."""
+    name = cls.__dict__.get("name", getattr(cls, "name", None))
+    if not (isinstance(name, str) and name and name.replace("-", "_").isidentifier()):
+        raise ControllerLoadError(f"'{spec}': the class attribute 'name' must be a plain name "
+                                  f"(letters, digits, _ or -), got {name!r}"[:300])
+    presets = getattr(cls, "PRESETS", None)
+    if not (isinstance(presets, dict) and presets and all(isinstance(k, str) and isinstance(v, dict)
+                                                          for k, v in presets.items())):
+        raise ControllerLoadError(f"'{spec}': the class attribute 'PRESETS' must map preset names to tables "
+                                  f"of gains, got {presets!r}"[:300])
+
+
+def check_controller(spec: str, nominal, dt: float, preset: str | None = None, gains=None,
+                     where: str = "") -> type[Controller]:
+    """The one check of a controller and its gains, for every door (run, sweep, ablation, endurance, API).
+
+    ControllerLoadError (a ValueError; one line, prefixed with ``where``) unless ``spec`` loads, the
+    gains are a table of finite values of the right kinds (:func:`hydromj.controllers.base.check_gain`)
+    and the controller builds with them: whatever a user's ``__init__`` or ``reset`` raises (even
+    ``sys.exit``) is reported, not passed through.
+    """
+    gains = {} if gains is None else gains
+    try:
+        cls = controller_class(spec)
+        if not isinstance(gains, dict):
+            raise ControllerLoadError(f"[controller.{canonical_name(spec)}] must be a table of gains, got {gains!r}"[:300])
+        check_finite_gains(cls.name, gains)
+        try:
+            cls(nominal, dt, preset=preset, **gains)
+        except (ValueError, TypeError) as exc:
+            raise ControllerLoadError(_first_line(exc) or type(exc).__name__) from None
+        except (Exception, SystemExit) as exc:
+            raise ControllerLoadError(f"{cls.name}: building it raised {type(exc).__name__}: {_first_line(exc)}") from None
+    except ControllerLoadError as exc:
+        raise ControllerLoadError(f"{where}{exc}") from None
     return cls
 
 
@@ -76,7 +125,7 @@ def check_finite_gains(name: str, gains: dict) -> None:
         values = value if isinstance(value, (list, tuple)) else [value]
         for v in values:
             if isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isfinite(v):
-                raise ValueError(f"{name}: gain '{key}' must be finite, got {value!r}")
+                raise ControllerLoadError(f"{name}: gain '{key}' must be finite, got {value!r}")
 
 
 def make_controller(spec: str, nominal, dt: float, preset: str | None = None, **gains) -> Controller:

@@ -50,9 +50,15 @@ class Ablation:
     duration: float
 
 
+#: The longest ablation run (s): run.py's limit.
+MAX_ABLATION_DURATION = 3600.0
+
+
 def load_ablation(path: str | Path) -> Ablation:
     """Read and check an ablation file; a bad one is a one-line ConfigError."""
-    from ..controllers import controller_class
+    from ..controllers import check_controller
+    from ..controllers.nominal import NominalModel
+    from ..params import MAX_CTRL_DT, MAX_PAYLOAD_N
     from ..scenarios import SCENARIOS
 
     data = read_toml(path, "ablation file")
@@ -61,26 +67,46 @@ def load_ablation(path: str | Path) -> Ablation:
     if unknown:
         raise ConfigError(f"{path}: unknown key '{sorted(unknown)[0]}' (known: {', '.join(sorted(known))})")
     variants = []
-    for name, spec in (data.get("variants") or {}).items():
-        if not isinstance(spec, dict) or "controller" not in spec:
+    raw_variants = data.get("variants") or {}
+    if not isinstance(raw_variants, dict):
+        raise ConfigError(f"{path}: variants must be tables [variants.NAME], got {raw_variants!r}"[:300])
+    rates = data.get("rates", [0.01])
+    duration = data.get("duration", 20.0)
+    number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)  # noqa: E731
+    if not (isinstance(rates, list) and rates and all(number(r) and 0 < r <= MAX_CTRL_DT for r in rates)):
+        raise ConfigError(f"{path}: rates must be a list of control periods in (0, {MAX_CTRL_DT:g}] s, got {rates!r}"[:300])
+    if not (number(duration) and 1.0 < duration <= MAX_ABLATION_DURATION):
+        raise ConfigError(f"{path}: rates must be positive and duration above 1 s and at most {MAX_ABLATION_DURATION:g} s, "
+                          f"got {duration!r}"[:300])
+    rates = tuple(float(r) for r in rates)
+    for name, spec in raw_variants.items():
+        if not isinstance(spec, dict) or not isinstance(spec.get("controller"), str):
             raise ConfigError(f"{path}: variants.{name} needs controller = \"...\"")
-        try:
-            controller_class(spec["controller"])
-        except ValueError as exc:
-            raise ConfigError(f"{path}: variants.{name}: {exc}") from None
-        variants.append(Variant(name, spec["controller"], dict(spec.get("gains", {}))))
+        gains = spec.get("gains", {})
+        unknown = set(spec) - {"controller", "gains"}
+        if unknown:
+            raise ConfigError(f"{path}: variants.{name}: unknown key '{sorted(unknown)[0]}' (known: controller, gains)")
+        for rate in rates:  # run.py's check of a controller and its gains, at each rate
+            cfg = PlantConfig().replace(**{"sim.ctrl_dt": rate})
+            try:
+                check_controller(spec["controller"], NominalModel.from_config(cfg), rate, gains=gains)
+            except ValueError as exc:
+                raise ConfigError(f"{path}: variants.{name}: {exc}") from None
+        variants.append(Variant(name, spec["controller"], dict(gains)))
     if not variants:
         raise ConfigError(f"{path}: no [variants.*] tables")
     cases = []
-    for item in data.get("cases", [["exp", 20]]):
-        if not (isinstance(item, list) and len(item) == 2 and item[0] in SCENARIOS
-                and isinstance(item[1], (int, float)) and math.isfinite(item[1])):
-            raise ConfigError(f"{path}: each case is [scenario, payload N or -1], got {item!r}")
+    raw_cases = data.get("cases", [["exp", 20]])
+    if not isinstance(raw_cases, list):
+        raise ConfigError(f"{path}: cases must be a list of [scenario, payload N or -1], got {raw_cases!r}"[:300])
+    for item in raw_cases:
+        if not (isinstance(item, list) and len(item) == 2 and item[0] in SCENARIOS and number(item[1])
+                and (item[1] == -1 or 0 <= item[1] <= MAX_PAYLOAD_N)):
+            raise ConfigError(f"{path}: each case is [scenario, payload N (0..{MAX_PAYLOAD_N:g}) or -1], "
+                              f"got {item!r}"[:300])
         cases.append((item[0], float(item[1])))
-    rates = tuple(float(r) for r in data.get("rates", [0.01]))
-    duration = float(data.get("duration", 20.0))
-    if not all(r > 0 for r in rates) or not duration > 1.0:
-        raise ConfigError(f"{path}: rates must be positive and duration above 1 s")
+    if "name" in data and not isinstance(data["name"], str):
+        raise ConfigError(f"{path}: name must be a string, got {data['name']!r}"[:300])
     return Ablation(str(data.get("name", Path(path).stem)), tuple(variants), tuple(cases), rates, duration)
 
 

@@ -66,6 +66,9 @@ from ..params import (ConfigError, PlantConfig, apply_overrides, config_from_dic
 __all__ = ["Study", "load_study", "study_from_dict", "sample_montecarlo", "resolve_point", "grid_points",
            "controller_error", "STUDY_KEYS", "DISTRIBUTIONS", "DERIVED_KEYS"]
 
+#: The most Monte Carlo samples a study takes (each is a run per controller and grid point).
+MAX_MONTECARLO_N = 100_000
+
 STUDY_KEYS = {"name", "controllers", "scenario", "duration", "ctrl_dt", "preset", "seed", "config", "plant",
               "controller", "grid", "montecarlo"}
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice")
@@ -209,6 +212,11 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
     for cname, table in gains_table.items():
         if not isinstance(table, dict):
             raise ConfigError(f"[controller.{cname}] must be a table")
+        try:  # as run.py: every table names a controller, used or not
+            controller_class(cname)
+        except ControllerLoadError:
+            raise ConfigError(f"[controller.{cname}]: unknown controller (choose from: "
+                              f"{', '.join(PAPER_CONTROLLERS)})") from None
         base_gains[canonical_name(cname)] = {**base_gains.get(canonical_name(cname), {}), **table}
 
     if preset is not None and not any(preset in controller_class(c).PRESETS for c in controllers):
@@ -234,6 +242,8 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
     if montecarlo or mc_n is not None:
         if isinstance(mc_n, bool) or not isinstance(mc_n, int) or mc_n < 1:
             raise ConfigError(f"montecarlo.n: expected a positive integer, got {mc_n!r}")
+        if mc_n > MAX_MONTECARLO_N:
+            raise ConfigError(f"montecarlo.n: at most {MAX_MONTECARLO_N} samples, got {mc_n}")
         if isinstance(mc_seed, bool) or not isinstance(mc_seed, int) or mc_seed < 0:
             raise ConfigError(f"montecarlo.seed: expected a non-negative integer, got {mc_seed!r}")
         if not montecarlo:
@@ -260,12 +270,12 @@ def grid_points(study: Study) -> list[dict[str, Any]]:
 
 def controller_error(study: Study, controller: str, config: PlantConfig, gains: dict[str, Any]) -> str:
     """Why ``controller`` cannot be built with ``gains`` on ``config`` (its first line), or "" when it can."""
-    from ..controllers import controller_class
+    from ..controllers import check_controller
 
-    try:
-        controller_class(controller)(NominalModel.from_config(config), config.sim.ctrl_dt,
-                                     preset=_preset_for(study, controller), **gains)
-    except (ValueError, TypeError) as exc:
+    try:  # run.py's check: kinds, finite values, and the controller builds
+        check_controller(controller, NominalModel.from_config(config), config.sim.ctrl_dt,
+                         preset=_preset_for(study, controller), gains=gains)
+    except ValueError as exc:
         return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
     return ""
 
