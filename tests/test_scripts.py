@@ -41,6 +41,51 @@ class Text(Controller):
     def step(self, t, reference, measurements):
         return "open"
 
+class InitBoom(Controller):
+    name = "init_boom"
+    def __init__(self, *args, **kwargs):
+        raise RuntimeError("no hardware")
+
+class ResetBoom(Controller):
+    name = "reset_boom"
+    def reset(self):
+        if getattr(self, "built", False):
+            raise KeyError("lost")
+        self.built = True
+    def step(self, t, reference, measurements):
+        return np.zeros(3)
+
+class SignalsBoom(Controller):
+    name = "signals_boom"
+    def step(self, t, reference, measurements):
+        return np.zeros(3)
+    def signals(self):
+        raise RuntimeError("no signals")
+
+class SignalsText(Controller):
+    name = "signals_text"
+    def step(self, t, reference, measurements):
+        return np.zeros(3)
+    def signals(self):
+        return {"mode": "tracking"}
+
+class Exits(Controller):
+    name = "exits"
+    def step(self, t, reference, measurements):
+        import sys
+        sys.exit(0)
+
+class NoName(Controller):
+    name = None
+    def step(self, t, reference, measurements):
+        return np.zeros(3)
+
+class BadPresets(Controller):
+    name = "bad_presets"
+    PRESETS = 5
+    def step(self, t, reference, measurements):
+        return np.zeros(3)
+
 class Interrupt(Controller):
     name = "interrupt"
     def step(self, t, reference, measurements):
@@ -152,10 +197,51 @@ def test_rerun_spawn_without_a_display_says_so_before_running(inputs):
     ("Text", "could not convert string to float"),
 ])
 def test_failing_user_controller_leaves_no_run_folder(inputs, cls, needle):
+    """(with issue 20 items 7-8's cases, in process below)"""
     folder, before = inputs
     proc = script("run.py", "--ctrl", f"ctrls.py:{cls}", "--duration", "0.2", "--out", "run", "--quiet", cwd=folder)
     lines = stderr_lines(proc)
     assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+    assert_nothing_written(folder, before)
+
+
+@pytest.mark.parametrize("ctrl, needle", [
+    (":", "expected path/file.py:ClassName"), (":X", "expected path/file.py:ClassName"),
+    (".x:Y", "expected path/file.py:ClassName"), ("ctrls.py:", "expected path/file.py:ClassName"),
+    ("ctrls.py:InitBoom", "building it raised RuntimeError: no hardware"),
+    ("ctrls.py:ResetBoom", "failed in reset(): KeyError"),
+    ("ctrls.py:SignalsBoom", "signals() failed at t = 0.0000 s: RuntimeError: no signals"),
+    ("ctrls.py:SignalsText", "signals() failed at t = 0.0000 s: ValueError"),
+    ("ctrls.py:Exits", "failed at t = 0.0000 s: SystemExit"),  # exit 0 with nothing saved
+    ("ctrls.py:NoName", "'name' must be a plain name"),
+    ("ctrls.py:BadPresets", "'PRESETS' must map preset names"),
+])
+def test_bad_controller_specs_and_user_code_are_one_line_exit_2(inputs, ctrl, needle, capsys, monkeypatch):
+    """Issue 20 items 7-8: tracebacks, or sys.exit passing straight through."""
+    folder, before = inputs
+    monkeypatch.chdir(folder)
+    assert cli.main(["--ctrl", ctrl, "--duration", "0.2", "--out", "run", "--quiet"]) == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and needle in lines[0] and lines[0].startswith("run.py: error: "), lines
+    assert_nothing_written(folder, before)
+
+
+@pytest.mark.parametrize("table, needle", [
+    ("[controller.pid]\nkp = true\n", "pid: gain 'kp' must be a number or a list of numbers, got True"),
+    ("[controller.pid]\nkp = [1.0, true, 2.0]\n", "gain 'kp' must be a number"),
+    ("[controller.pid]\nkp = \"x\"\n", "gain 'kp' must be a number"),
+    ("[controller.bsmc]\nu_max = -1.0\n", "gain 'u_max' must be positive"),
+    ("[controller.pid]\nfeedforward = [1, 2]\n", "gain 'feedforward'"),
+])
+def test_gain_tables_are_checked_by_kind_naming_the_key(inputs, table, needle, capsys, monkeypatch):
+    """Issue 20 item 8: `true` ran as 1.0, u_max = -1 ran, a wrong type named no key."""
+    folder, before = inputs
+    monkeypatch.chdir(folder)
+    (folder / "gains.toml").write_text(table)
+    assert cli.main(["--ctrl", "pid", "--config", "gains.toml", "--duration", "0.2", "--out", "run", "--quiet"]) == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and needle in lines[0], lines
+    (folder / "gains.toml").unlink()
     assert_nothing_written(folder, before)
 
 

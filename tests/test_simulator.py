@@ -5,6 +5,7 @@ import pytest
 
 from hydromj.controllers import Controller, make_controller
 from hydromj.params import PlantConfig
+from hydromj.physics.plant import Plant
 from hydromj.scenarios import get_scenario
 from hydromj.sim.simulator import RunResult, simulate
 from hydromj.controllers.nominal import NominalModel
@@ -242,7 +243,29 @@ def test_a_run_too_large_for_memory_is_refused_before_allocating():
 
     check_run_size(600.0, 1e-4)  # endurance-sized at the paper's rate: 6e6 rows, fits
     with pytest.raises(RunTooLarge, match="needs about"):
+        check_run_size(1e9, 1e-4)
+    with pytest.raises(ValueError, match="at most 3600 s"):  # refused as a duration first
         pid_run(1e9)
+
+
+@pytest.mark.parametrize("duration, needle", [(0, "at least 2 control periods"), (-1, "at least 2"),
+                                              (float("nan"), "must be finite"), (float("inf"), "must be finite"),
+                                              ("5", "expected a number"), (True, "expected a number")])
+def test_simulate_refuses_a_meaningless_duration(duration, needle):
+    """Issue 20 item 9: 0 gave an 'ok' one-sample run, -1/NaN/inf raw errors."""
+    with pytest.raises(ValueError, match=needle):
+        simulate("pid", get_scenario("exp"), PlantConfig(), duration=duration)
+
+
+def test_simulate_refuses_an_unsorted_schedule_and_a_plant_of_another_config():
+    cfg = PlantConfig()
+    with pytest.raises(ValueError, match="payload_schedule: times out of order"):
+        simulate("pid", get_scenario("exp"), cfg, duration=0.1, payload_schedule=((0.0, 0.0), (5.0, 20.0), (2.0, 0.0)))
+    other = Plant(cfg.replace(**{"hydraulics.bulk_modulus": 1.0e9}))
+    with pytest.raises(ValueError, match="another configuration"):
+        simulate("pid", get_scenario("exp"), cfg, duration=0.1, plant=other)
+    r = simulate("pid", get_scenario("exp"), cfg.replace(**{"payload.newtons": 20.0}), duration=0.1, plant=Plant(cfg))
+    assert r.status == "ok"  # the payload is the run's, not the plant's
 
 
 def test_max_error_after_1s_of_a_shorter_run_is_nan_and_printed_n_a():

@@ -19,12 +19,8 @@ from ..params import MAX_PAYLOAD_N
 from ..sim.run_folder import out_folder_problem
 from ..sim.simulator import RunTooLarge, check_run_size
 
-#: The longest run (simulated s) run.py accepts; endurance.py's 600 s runs fit ten minutes of wall time.
-MAX_DURATION_S = 3600.0
-
-
-#: The fewest control periods a run must cover: fewer give figures of a sample or two.
-MIN_CONTROL_PERIODS = 10
+#: The longest run (simulated s) and the fewest control periods: the simulator's rule (every door's).
+from ..sim.simulator import MAX_DURATION_S, MIN_CONTROL_PERIODS  # noqa: E402
 
 
 #: Exit status after Ctrl-C (128 + SIGINT), as a shell reports it.

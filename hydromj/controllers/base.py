@@ -55,6 +55,9 @@ def check_gain(controller: str, key: str, value: Any, default: Any) -> None:
     values = list(value) if isinstance(value, (list, tuple, np.ndarray)) else [value]
     if not values or not all(_is_number(v) for v in values):
         raise TypeError(f"{controller}: gain '{key}' must be a number or a list of numbers, got {value!r}"[:300])
+    if isinstance(value, (list, tuple, np.ndarray)) and len(values) != 3:
+        raise ValueError(f"{controller}: gain '{key}' must be a number or three numbers (one per joint), "
+                         f"got {value!r}"[:300])
     if key == "u_max" and not all(v > 0 for v in values):
         raise ValueError(f"{controller}: gain 'u_max' must be positive (a command limit in V), got {value!r}"[:300])
 

@@ -32,7 +32,7 @@ from ..controllers.base import Controller
 from ..measurements import Reference
 from .metrics import status_for
 from ..physics.linkage import cylinder_jacobian
-from ..params import PlantConfig, to_dict
+from ..params import PlantConfig, to_dict, validate_schedule
 from ..physics.plant import Plant
 from .result import METRICS_FILE, SERIES_FILE, RunResult, named_runs
 from ..scenarios import Scenario
@@ -106,6 +106,37 @@ def _failure_site(exc: BaseException, controller) -> str:
     return f" ({name}:{frame.lineno})"
 
 
+def _first_line(exc: BaseException, limit: int = 200) -> str:
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+#: The longest run (simulated s) and the fewest control periods of one, at every door (the command
+#: lines say "--duration", the API "duration"): a longer one is hours of wall time, a shorter one a
+#: sample or two reported as "ok".
+MAX_DURATION_S = 3600.0
+MIN_CONTROL_PERIODS = 10
+#: The API's floor: two control periods (a test may run a few instants; never a one-sample "ok" run).
+MIN_API_CONTROL_PERIODS = 2
+
+
+def check_duration_value(duration, ctrl_dt: float, what: str = "duration",
+                         min_periods: int = MIN_API_CONTROL_PERIODS) -> None:
+    """ValueError naming ``what`` unless ``duration`` is a number of seconds in the accepted range."""
+    if isinstance(duration, bool) or not isinstance(duration, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{what}: expected a number of seconds, got {duration!r}"[:200])
+    if not math.isfinite(duration) or duration > MAX_DURATION_S:
+        raise ValueError(f"{what}: must be finite and at most {MAX_DURATION_S:g} s, got {duration!r}")
+    if not duration >= min_periods * ctrl_dt * (1 - 1e-9):
+        raise ValueError(f"{what}: must cover at least {min_periods} control periods "
+                         f"({min_periods * ctrl_dt:g} s at {ctrl_dt:g} s), got {duration!r}")
+
+
+def _sections(config: PlantConfig) -> tuple:
+    """A configuration without its payload (which a run's schedule changes)."""
+    return tuple(getattr(config, f.name) for f in dataclasses.fields(config) if f.name != "payload")
+
+
 class _Log:
     """Preallocated per-instant arrays."""
 
@@ -168,8 +199,8 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
         ref: Reference = scenario.reference(t)
         try:
             u = np.asarray(controller.step(t, ref, read(meas)), dtype=float)
-        except Exception as exc:  # a user's controller can fail in any way: name it, the time, the cause
-            first = str(exc).splitlines()[0] if str(exc) else ""
+        except (Exception, SystemExit) as exc:  # a user's controller can fail in any way (sys.exit too)
+            first = _first_line(exc)
             raise ControllerError(f"controller '{controller.name}' failed at t = {t:.4f} s: "
                                   f"{type(exc).__name__}: {first}{_failure_site(exc, controller)}") from exc
         if u.shape != (3,):
@@ -186,7 +217,12 @@ def _simulate_python(controller, scenario, config, plant, log, n, ctrl_dt, subst
         a_load[k] = payload
         a_gap[k] = plant.linkage_gap
         a_open[k] = plant.valve_openings
-        log.record_signals(controller.signals())
+        try:
+            log.record_signals(controller.signals())
+        except (Exception, SystemExit) as exc:  # not a dict of numbers, or raised
+            raise ControllerError(f"controller '{controller.name}' signals() failed at t = {t:.4f} s: "
+                                  f"{type(exc).__name__}: {_first_line(exc)}; it must return a dict of "
+                                  f"name -> number or array{_failure_site(exc, controller)}") from None
         log.k += 1
         if progress is not None:
             progress(k + 1, n)
@@ -262,12 +298,21 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
             payload_schedule = config.payload.schedule or ((0.0, config.payload.newtons),)
         else:
             payload_schedule = scenario.payload_schedule
+    try:  # sorted, finite, within the payload limit: as a config file's [payload] schedule
+        payload_schedule = validate_schedule(payload_schedule)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"payload_schedule: {exc}") from None
     config = dataclasses.replace(config, payload=dataclasses.replace(
         config.payload, schedule=tuple(tuple(p) for p in payload_schedule)))
-    duration = scenario.duration if duration is None else float(duration)
+    duration = scenario.duration if duration is None else duration
     ctrl_dt = config.sim.ctrl_dt
+    check_duration_value(duration, ctrl_dt)  # the command lines' rule, for the API
+    duration = float(duration)
     if abs(controller.dt - ctrl_dt) > 1e-12:
         raise ValueError(f"controller dt {controller.dt} differs from sim.ctrl_dt {ctrl_dt}")
+    if plant is not None and _sections(plant.config) != _sections(config):
+        raise ValueError("plant= was built from another configuration than config= (the run would record "
+                         "the wrong one): build it with Plant(config)")
     substeps = int(round(ctrl_dt / config.sim.physics_dt))
     n = instants(duration, ctrl_dt)
     check_run_size(duration, ctrl_dt, sum(k for _, k in getattr(controller, "SIGNALS", ())))
@@ -277,7 +322,11 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
     ref0 = scenario.reference(0.0)
     payload = config.payload.at(0.0)
     plant.reset(ref0.position, payload=payload)  # at rest at the reference's start, pressures holding it
-    controller.reset()
+    try:
+        controller.reset()
+    except (Exception, SystemExit) as exc:  # a user's reset() can fail in any way (sys.exit too)
+        raise ControllerError(f"controller '{controller.name}' failed in reset(): {type(exc).__name__}: "
+                              f"{_first_line(exc)}{_failure_site(exc, controller)}") from None
     sensors = Sensors(config.sensors, np.random.default_rng(seed))
     log = _Log(n)
     status, message = "ok", ""
