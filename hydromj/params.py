@@ -28,6 +28,12 @@ class ConfigError(ValueError):
 
 #: The lightest barrel or piston (kg) the plant accepts (see ArmParams).
 MIN_LINKAGE_MASS = 1e-6
+#: The shortest physics step (s) the plant accepts: 1e-6 s is already 100 steps per 0.1 ms; shorter ones
+#: only overflow the step count (1e-300 s gave a 36-line numba traceback).
+MIN_PHYSICS_DT = 1e-6
+#: The highest supply pressure (Pa) the plant accepts: 10 kbar, 14x the highest industrial supplies; 1e30 Pa
+#: made MuJoCo drop the actuator forces as "huge" while the run went on.
+MAX_SUPPLY_PRESSURE = 1e9
 #: The longest physics step (s) the plant accepts: the explicit pressure integration needs
 #: omega dt well below 2 for the stiffest hydraulic mode (about 800 Hz at Table 1's values).
 MAX_PHYSICS_DT = 2e-4
@@ -78,7 +84,7 @@ class HydraulicParams:
     rod_area: Vec3 = field(default=(15e-4, 15e-4, 1e-3), metadata=_check("positive"))
     flow_gain_head: Vec3 = field(default=(2.16e-8, 2.16e-8, 3.5e-8), metadata=_check("positive"))
     flow_gain_rod: Vec3 = field(default=(2.16e-8, 2.16e-8, 3.5e-8), metadata=_check("positive"))
-    supply_pressure: float = field(default=100 * BAR, metadata=_check("positive"))
+    supply_pressure: float = field(default=100 * BAR, metadata=_check("positive", maximum=MAX_SUPPLY_PRESSURE))
     tank_pressure: float = field(default=3 * BAR, metadata=_check("positive"))
     bulk_modulus: float = field(default=1.25e9, metadata=_check("positive"))
     #: Chamber volumes at x_a = 0 (not in the paper; see docs/paper-notes.md):
@@ -212,7 +218,7 @@ class MismatchParams:
 class SimParams:
     """Time steps of the simulation."""
 
-    physics_dt: float = field(default=1e-4, metadata=_check("positive", maximum=MAX_PHYSICS_DT))
+    physics_dt: float = field(default=1e-4, metadata=_check("positive", minimum=MIN_PHYSICS_DT, maximum=MAX_PHYSICS_DT))
     ctrl_dt: float = field(default=1e-2, metadata=_check("positive"))
 
 
@@ -228,6 +234,9 @@ class PlantConfig:
     sensors: SensorParams = SensorParams()
     mismatch: MismatchParams = MismatchParams()
     sim: SimParams = SimParams()
+
+    def __post_init__(self):
+        check_config(self)  # built directly (the API) or from TOML: the same rules, a ValueError naming the field
 
     def replace(self, **sections: Any) -> "PlantConfig":
         """Copy with whole sections or dotted keys replaced: ``replace(**{"payload.newtons": 20})``."""
@@ -325,6 +334,19 @@ def _check_cross(cfg: PlantConfig) -> None:
     ratio = cfg.sim.ctrl_dt / cfg.sim.physics_dt
     if abs(ratio - round(ratio)) > 1e-6:
         raise ConfigError("sim.ctrl_dt must be a whole multiple of sim.physics_dt")
+
+
+def check_config(cfg: "PlantConfig") -> None:
+    """ConfigError (a ValueError) naming the first field of ``cfg`` of the wrong type, sign or range."""
+    for f in dataclasses.fields(cfg):
+        section = getattr(cfg, f.name)
+        if not dataclasses.is_dataclass(section) or isinstance(section, type):
+            raise ConfigError(f"{f.name}: expected a {f.type} section, got {section!r}"[:300])
+        hints = get_type_hints(type(section))
+        for g in dataclasses.fields(section):
+            _coerce(getattr(section, g.name), hints[g.name], f"{f.name}.{g.name}")
+    _validate(cfg, "")
+    _check_cross(cfg)
 
 
 def config_from_dict(mapping: dict[str, Any], base: PlantConfig | None = None) -> PlantConfig:

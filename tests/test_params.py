@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from hydromj.params import BAR, ConfigError, PlantConfig, config_from_dict, load_config, read_toml_section
+from hydromj.params import FrictionParams, HydraulicParams, SimParams
 
 
 def write(tmp_path, text: str):
@@ -121,3 +122,27 @@ def test_payload_schedule_is_checked():
         config_from_dict({"payload": {"schedule": [[0, -1]]}})
     with pytest.raises(ConfigError, match="start at time 0"):
         config_from_dict({"payload": {"schedule": [[5, 20.0]]}})
+
+
+@pytest.mark.parametrize("build, field_name", [
+    (lambda: PlantConfig(hydraulics=HydraulicParams(bulk_modulus=-1.0)), "hydraulics.bulk_modulus"),
+    (lambda: PlantConfig(hydraulics=HydraulicParams(head_area=(0.0, 1e-3, 1e-3))), "hydraulics.head_area"),
+    (lambda: PlantConfig(hydraulics=HydraulicParams(supply_pressure=float("nan"))), "hydraulics.supply_pressure"),
+    (lambda: PlantConfig(hydraulics=HydraulicParams(supply_pressure=1e30, relief_pressure=1e31)),
+     "hydraulics.supply_pressure"),
+    (lambda: PlantConfig(sim=SimParams(ctrl_dt=1.0)), "sim.ctrl_dt"),
+    (lambda: PlantConfig(sim=SimParams(physics_dt=1e-300)), "sim.physics_dt"),
+    (lambda: PlantConfig(friction=FrictionParams(enabled=1)), "friction.enabled"),
+    (lambda: PlantConfig(hydraulics=HydraulicParams(head_area=(1e-3, 1e-3))), "hydraulics.head_area"),
+])
+def test_a_config_built_directly_is_checked_as_a_file_is(build, field_name):
+    """Issue 20 item 9: PlantConfig(...) with a negative bulk modulus, zero areas, NaN supply or ctrl_dt = 1 ran."""
+    with pytest.raises(ValueError, match=field_name.replace(".", r"\.")):
+        build()
+
+
+def test_physics_dt_far_too_small_is_one_line_from_a_file(tmp_path):
+    path = tmp_path / "dt.toml"
+    path.write_text("[sim]\nphysics_dt = 1e-300\n")
+    with pytest.raises(ConfigError, match="physics_dt: must be at least 1e-06"):
+        load_config(path)

@@ -69,3 +69,15 @@ def test_a_held_arm_passes_for_a_second(plant):
         plant.step(100)
         assert watch.ok() and check_state(plant) == ""
     assert np.all(np.abs(plant.joint_velocities) < 1.0)
+
+
+@pytest.mark.parametrize("joint", [0, 1, 2])
+def test_a_force_mujoco_calls_huge_is_divergence_naming_the_joint(joint):
+    """Issue 20 item 8: MuJoCo printed 'the simulation is unstable', zeroed the force and the run went on "ok"."""
+    p = Plant(PlantConfig())
+    p.reset((0.1, 0.5, 0.9))
+    p.data.userdata[UD_HEAD.start + joint] = 1e14  # a force above MuJoCo's 1e10 "huge" limit (checked first)
+    p.step(1)
+    assert p.data.warning[int(mujoco.mjtWarning.mjWARN_BADCTRL)].number > 0  # MuJoCo's own verdict
+    assert "huge actuator force" in check_state(p, 0.5) and f"(joint {joint + 1})" in check_state(p, 0.5)
+    assert not StateWatch(p).ok()

@@ -73,6 +73,23 @@ def stop_words(exc: BaseException) -> tuple[str, int]:
     return ("terminated", EXIT_TERMINATED) if isinstance(exc, Terminated) else ("interrupted", EXIT_INTERRUPTED)
 
 
+def _no_mujoco_log_file() -> None:
+    """MuJoCo writes its warnings to MUJOCO_LOG.TXT in the current folder by default: a file the user did
+    not ask for. The command lines turn that off (a run's warnings are read as divergence and named)."""
+    import mujoco
+
+    try:
+        log = mujoco.MjLogConfig.get()
+        log.logto_file = False
+        log.logto_console = False
+        log.set()
+    except (AttributeError, TypeError):  # a MuJoCo without log configuration: its default stays
+        pass
+
+
+_no_mujoco_log_file()
+
+
 class UsageError(Exception):
     """Bad command-line input: printed as one line, exit status 2."""
 

@@ -343,6 +343,17 @@ class Plant:
                 return int(stat.lastinfo)
         return None
 
+    def bad_control_joint(self) -> int | None:
+        """The joint (1-3) whose actuator force MuJoCo found non-finite or huge since the last reset, else None.
+
+        MuJoCo warns ("the simulation is unstable"), sets the force to zero and goes on.
+        """
+        stat = self.data.warning[int(mujoco.mjtWarning.mjWARN_BADCTRL)]
+        if stat.number > 0:
+            hits = np.flatnonzero(self._actuators == int(stat.lastinfo))
+            return int(hits[0]) + 1 if len(hits) else 3
+        return None
+
     def joint_of_dof(self, dof: int) -> int:
         """1, 2 or 3: the arm joint a MuJoCo dof belongs to (the linkage's dofs belong to joint 3)."""
         for j, v in enumerate(self._jv):

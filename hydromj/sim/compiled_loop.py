@@ -41,7 +41,7 @@ __all__ = ["compiled_loop_unavailable", "FATAL_CLEANUPS", "simulate_compiled", "
 #: What the loop's integer index array holds: the joints' qpos and dof addresses, the two sites of the
 #: linkage pin, the userdata offsets of the plant's state, the three MuJoCo warnings it watches.
 INDEX = Layout("LoopIndex", [("qpos", 3), ("dof", 3), ("rod_end", 1), ("rod_anchor", 1), ("ud_head", 1),
-                             ("ud_rod", 1), ("ud_valve", 1), ("ud_last", 1), ("warnings", 3), ("ud_spool", 1)])
+                             ("ud_rod", 1), ("ud_valve", 1), ("ud_last", 1), ("warnings", 4), ("ud_spool", 1)])
 I = INDEX.at
 #: The loop's limits: relief pressure (Pa), velocity limit (rad/s), squared pin-gap limit (m^2).
 LIMITS = Layout("LoopLimits", [("relief", 1), ("velocity", 1), ("gap2", 1)])
@@ -131,6 +131,7 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
             _mj_step(model, data)
         # _StateWatch.ok
         ok = warn[idx[I.warnings]] == 0 and warn[idx[I.warnings + 1]] == 0 and warn[idx[I.warnings + 2]] == 0
+        ok = ok and warn[idx[I.warnings + 3]] == 0  # a huge actuator force (mjWARN_BADCTRL): diverged too
         for j in range(3):
             ok = ok and abs(qpos[idx[I.qpos + j]]) < math.inf and abs(qvel[idx[I.dof + j]]) <= vmax
             ok = ok and abs(ud[ud_head + j]) <= relief and abs(ud[ud_rod + j]) <= relief

@@ -32,6 +32,10 @@ def check_state(plant: Plant, t: float | None = None) -> str:
     dof = plant.unstable_dof()
     if dof is not None:
         return f"MuJoCo found the simulation unstable by t = {t:.4f} s (joint {plant.joint_of_dof(dof)})"
+    joint = plant.bad_control_joint()
+    if joint is not None:  # MuJoCo zeroes a huge actuator force and goes on: the run is not the plant's
+        return (f"MuJoCo found the simulation unstable (a non-finite or huge actuator force, ignored by "
+                f"MuJoCo) by t = {t:.4f} s (joint {joint})")
     cfg = plant.config.hydraulics
     q, qd = plant.joint_positions, plant.joint_velocities
     p1, p2 = plant.head_pressures, plant.rod_pressures
@@ -59,7 +63,7 @@ class StateWatch:
     """
 
     _WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
-                 mujoco.mjtWarning.mjWARN_BADQPOS)
+                 mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL)
 
     def __init__(self, plant: Plant):
         d = plant.data
