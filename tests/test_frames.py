@@ -65,3 +65,10 @@ def test_parquet_reads_back_with_pandas_or_pyarrow_alone(run, tmp_path, wide):
     table = pq.read_table(path)
     assert np.array_equal(table.column("time").to_numpy(), expected["time"].to_numpy())
     assert read_parquet_meta(path)["controller"] == "absmc"
+
+
+def test_to_parquet_of_a_folder_says_so_and_leaves_nothing(run, tmp_path):
+    """Issue 20 item 9: to_parquet(dir) failed and left dir.part behind."""
+    with pytest.raises(IsADirectoryError, match="is a folder"):
+        run.to_parquet(tmp_path)
+    assert list(tmp_path.parent.glob(tmp_path.name + ".part")) == [] and list(tmp_path.iterdir()) == []

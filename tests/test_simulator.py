@@ -279,3 +279,23 @@ def test_max_error_after_1s_of_a_shorter_run_is_nan_and_printed_n_a():
     assert np.all(np.isfinite(m["rms_error_deg"]))
     rows = format_table({"pid": r}).splitlines()[2:]
     assert all(row.split()[-8 + 0] == "n/a" and row.split()[-6] == "n/a" for row in rows), rows
+
+
+@pytest.mark.parametrize("metrics, needle", [
+    ("not json", "not a run's metrics file"), ("[1, 2]", "not a JSON object"),
+    ('{"controller": "pid"}', "'scenario' missing"),
+    ('{"controller": "pid", "scenario": "exp", "status": "ok", "message": "", "meta": 5}', "'meta' missing or not"),
+])
+def test_load_of_a_malformed_run_is_a_value_error_naming_the_file(tmp_path, metrics, needle):
+    """Issue 20 item 9: RunResult.load failed with bare KeyErrors."""
+    (tmp_path / "metrics.json").write_text(metrics)
+    with pytest.raises(ValueError, match=needle):
+        RunResult.load(tmp_path)
+
+
+def test_load_of_a_series_without_its_arrays_names_the_missing_one(tmp_path):
+    r = pid_run(0.1)
+    r.save(tmp_path)
+    np.savez(tmp_path / "series.npz", time=r.time)
+    with pytest.raises(ValueError, match="no 'reference'"):
+        RunResult.load(tmp_path)

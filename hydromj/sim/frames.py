@@ -103,10 +103,16 @@ def to_parquet(result, path: str | Path, wide: bool = False) -> Path:
     meta = dict(table.schema.metadata or {})
     meta[PARQUET_META_KEY] = json.dumps(_attrs(result), default=_json_default).encode()
     path = Path(path)
+    if path.is_dir():  # a folder is no file name: say so, and leave no "<folder>.part" beside it
+        raise IsADirectoryError(f"to_parquet: {path} is a folder; give a file name such as {path / 'run.parquet'}")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")  # nothing half-written under the final name
-    pq.write_table(table.replace_schema_metadata(meta), tmp)
-    tmp.replace(path)
+    try:
+        pq.write_table(table.replace_schema_metadata(meta), tmp)
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return path
 
 

@@ -7,6 +7,7 @@ the Rerun recording and the studies read; ``series.npz`` and ``metrics.json`` ar
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -102,10 +103,29 @@ class RunResult:
     def load(cls, folder: str | Path) -> "RunResult":
         """Read a run saved by :meth:`save`."""
         folder = Path(folder)
-        doc = json.loads((folder / METRICS_FILE).read_text())
-        with np.load(folder / SERIES_FILE) as z:
-            arrays = {k: z[k] for k in cls.SERIES if k in z.files}
-            signals = {k.split("/", 1)[1]: z[k] for k in z.files if k.startswith("signal/")}
+        metrics = folder / METRICS_FILE
+        try:
+            doc = json.loads(metrics.read_text())
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{metrics}: not a run's metrics file ({str(exc)[:120]})") from None
+        if not isinstance(doc, dict):
+            raise ValueError(f"{metrics}: not a run's metrics file (not a JSON object)")
+        for key, kind in (("controller", str), ("scenario", str), ("status", str), ("message", str), ("meta", dict)):
+            if not isinstance(doc.get(key), kind):
+                raise ValueError(f"{metrics}: not a run's metrics file ('{key}' missing or not a {kind.__name__})")
+        try:
+            with np.load(folder / SERIES_FILE) as z:
+                missing = [k for k in cls.SERIES if k not in z.files and k not in ("linkage_gap", "valve_opening")]
+                if missing:
+                    raise ValueError(f"{folder / SERIES_FILE}: not a saved series (no '{missing[0]}')")
+                arrays = {k: z[k] for k in cls.SERIES if k in z.files}
+                signals = {k.split("/", 1)[1]: z[k] for k in z.files if k.startswith("signal/")}
+        except (OSError, EOFError) as exc:
+            if isinstance(exc, FileNotFoundError):
+                raise
+            raise ValueError(f"{folder / SERIES_FILE}: corrupt or not a saved series") from None
+        except (KeyError, zipfile.BadZipFile):
+            raise ValueError(f"{folder / SERIES_FILE}: corrupt or not a saved series") from None
         return cls(doc["controller"], doc["scenario"], signals=signals, status=doc["status"],
                    message=doc["message"], meta=doc["meta"], **arrays)
 
