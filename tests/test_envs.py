@@ -260,3 +260,29 @@ def test_importing_and_stepping_sets_up_no_rendering():
             "assert not [m for m in sys.modules if m.startswith(('OpenGL', 'mujoco.egl', 'mujoco.osmesa'))]\n")
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=Path(__file__).resolve().parent.parent)
+
+
+@pytest.mark.parametrize("kwargs, needle", [
+    (dict(duration=0), "at least 2 control periods"), (dict(duration=-1), "at least 2"),
+    (dict(duration=float("nan")), "must be finite"), (dict(duration=1e9), "at most 3600 s"),
+    (dict(tracking_weight=-100), "tracking_weight must be finite and non-negative"),
+    (dict(tracking_weight=float("nan")), "tracking_weight must be finite"),
+    (dict(tracking_weight=[1, 2]), "tracking_weight must be a number or three"),
+    (dict(effort_weight=-1), "effort_weight"), (dict(width=0), "width must be"), (dict(height=1.5), "height"),
+])
+def test_construction_refuses_what_the_simulator_refuses(kwargs, needle):
+    """Issue 20 item 9: duration 0/-1/NaN/1e9 (a 745 GiB allocation), negative or NaN weights, width = 0."""
+    from hydromj.envs.hydro_arm import HydroArmEnv
+
+    with pytest.raises(ValueError, match=needle):
+        HydroArmEnv(**kwargs)
+
+
+@pytest.mark.parametrize("action", [np.zeros(2), 0.0, np.zeros((3, 1))])
+def test_an_action_of_the_wrong_shape_is_a_value_error(action):
+    from hydromj.envs.hydro_arm import HydroArmEnv
+
+    env = HydroArmEnv(duration=1.0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must have shape"):
+        env.step(action)

@@ -28,6 +28,7 @@ from ..params import PlantConfig, schedule_value
 from ..physics.plant import Plant
 from ..scenarios import Scenario, get_scenario
 from ..physics.sensors import Sensors
+from ..sim.simulator import check_duration_value
 from ..sim.state_checks import StateWatch, check_state
 from . import randomization
 
@@ -181,7 +182,9 @@ class HydroArmEnv(gym.Env, EzPickle):
         self.substeps = int(round(self.ctrl_dt / config.sim.physics_dt))  # the frame skip
         self.dt = self.ctrl_dt
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.ctrl_dt)}
-        self.duration = self.scenario.duration if duration is None else float(duration)
+        self.duration = self.scenario.duration if duration is None else duration
+        check_duration_value(self.duration, self.ctrl_dt)  # simulate()'s rule: finite, at most 3600 s
+        self.duration = float(self.duration)
         self.n_instants = int(math.floor(self.duration / self.ctrl_dt + 1e-9)) + 1  # as simulate counts them
         self.schedule = self._payload_schedule(payload)
         limit = config.hydraulics.valve_limit
@@ -192,10 +195,20 @@ class HydroArmEnv(gym.Env, EzPickle):
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number of volts, got {v}")
         self.normalize_observation = bool(normalize_observation)
-        self.tracking_weight = np.broadcast_to(np.asarray(tracking_weight, dtype=float), (3,)).copy()
+        try:
+            self.tracking_weight = np.broadcast_to(np.asarray(tracking_weight, dtype=float), (3,)).copy()
+        except (ValueError, TypeError):
+            raise ValueError(f"tracking_weight must be a number or three numbers, got {tracking_weight!r}") from None
         self._tracking_weights = self.tracking_weight.tolist()
         self.effort_weight, self.rate_weight = float(effort_weight), float(rate_weight)
         self.termination_penalty = float(termination_penalty)
+        for name, v in (("tracking_weight", self.tracking_weight), ("effort_weight", self.effort_weight),
+                        ("rate_weight", self.rate_weight), ("termination_penalty", self.termination_penalty)):
+            if not np.all(np.isfinite(v) & (np.asarray(v) >= 0)):  # a negative weight rewards error; NaN drops it
+                raise ValueError(f"{name} must be finite and non-negative, got {v!r}")
+        for name, v in (("width", width), ("height", height)):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 2:
+                raise ValueError(f"{name} must be a whole number of pixels of at least 2, got {v!r}")
         self.randomize = randomization.check_ranges(randomize)
         self.render_mode, self.width, self.height, self.camera_name = render_mode, int(width), int(height), camera
         self.engine = engine
@@ -290,7 +303,10 @@ class HydroArmEnv(gym.Env, EzPickle):
         if self._done:
             raise RuntimeError("the episode has ended: call reset() first")
         plant, k = self.plant, self._k
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (3,):
+            raise ValueError(f"action must have shape (3,) (one per valve), got shape {a.shape}")
+        a = np.clip(a, -1.0, 1.0)
         if self.controller is not None:
             t = k * self.ctrl_dt
             ref = Reference(self._reference[0][k], self._reference[1][k], self._reference[2][k])
