@@ -67,8 +67,17 @@ def test_growth_and_drift_are_caught(key, change, needle):
 @pytest.mark.parametrize("args, needle", [(["--ctrl", "foo"], "unknown controller"),
                                           (["--duration", "-1"], "positive"),
                                           (["--duration", "10"], "at least 4 periods"),
-                                          (["--payload", "-3"], "non-negative")])
-def test_bad_input_is_one_line_exit_2(capsys, args, needle):
+                                          (["--payload", "-3"], "non-negative"),
+                                          # issue 20 item 8: taken (5000 s), or [controller.*] ignored
+                                          (["--duration", "5000"], "at most 3600 s"),
+                                          (["--config", "kp_true.toml"], "gain 'kp' must be a number"),
+                                          (["--ctrl", "pid", "--config", "bad_umax.toml"], "'u_max' must be positive"),
+                                          (["--config", "unknown.toml"], "[controller.pidd]: unknown controller")])
+def test_bad_input_is_one_line_exit_2(capsys, args, needle, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "kp_true.toml").write_text("[controller.pid]\nkp = true\n")
+    (tmp_path / "bad_umax.toml").write_text("[controller.bsmc]\nu_max = -1.0\n")
+    (tmp_path / "unknown.toml").write_text("[controller.pidd]\nkp = 1.0\n")
     assert endurance_cli.main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0]

@@ -27,7 +27,10 @@ def run_main(args, capsys):
 
 @pytest.mark.parametrize("args, needle", [
     (["--scenario", "moon"], "invalid choice"),
-    (["--poses", "0"], "at least 1"),
+    (["--poses", "0"], "from 1 to 1000"),
+    (["--poses", "1000000000"], "from 1 to 1000"),          # issue 20 item 8: accepted
+    (["--payload", "1e6"], "at most 200 N"),                # issue 20 item 8: run.py's limit
+    (["--plot", "/proc/modes.png"], "--plot: cannot write in /proc"),  # issue 20 item 7: found after the survey
     (["--poses", "many"], "whole number"),
     (["--payload", "-5"], "non-negative"),
     (["--payload", "nan"], "non-negative"),

@@ -109,6 +109,28 @@ def test_formats_and_dpi_from_the_command_line(saved, tmp_path):
     assert (w, h) == (8.0 * 40, 7.5 * 40)  # the figure's size in inches at 40 dots an inch
 
 
+@pytest.mark.parametrize("dpi", ["5000", "1e6"])
+def test_a_dpi_beyond_print_quality_is_one_line(saved, tmp_path, capsys, dpi):
+    """Issue 20 items 7-8: 1e6 was a traceback, 5000 accepted (100-megapixel figures)."""
+    all_dir, _, _ = saved
+    assert report_cli.main([str(all_dir), "--out", str(tmp_path / "hi"), "--dpi", dpi]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "at most 1200" in err[0] and not (tmp_path / "hi").exists()
+
+
+@pytest.mark.parametrize("metrics", ['{"controller": "pid", "scenario": "exp", "status": "ok", "message": "", '
+                                     '"meta": {}}', '{"controller": 5}', "[]"])
+def test_a_malformed_saved_run_is_one_line(saved, tmp_path, capsys, metrics):
+    all_dir, _, _ = saved
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "metrics.json").write_text(metrics)
+    np.savez(bad / "series.npz", time=np.zeros(3))
+    assert report_cli.main([str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("report.py: error: ") and "bad" in err[0]
+
+
 def test_without_desired_torque_there_is_no_torque_error_figure(saved, tmp_path):
     all_dir, _, _ = saved
     md = report.build_report([all_dir / "pid"], tmp_path / "pid_only")
@@ -133,6 +155,9 @@ def test_run_py_outputs_after_the_run(tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     for name in ("run.rrd", "run.mp4", "report.md", "joint_errors.png"):
         assert (out / name).is_file(), name
+    from hydromj.sim.run_folder import out_folder_problem
+
+    assert out_folder_problem(out) == ""  # the outputs joined the run's manifest: a later run may replace it
     assert main(["--ctrl", "pid", "--duration", "0.1", "--out", str(tmp_path / "x"), "--video",
                  "--camera", "nope"]) == 2
     assert "unknown camera" in capsys.readouterr().err

@@ -7,12 +7,14 @@ import sys
 
 import numpy as np
 
-from ..controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, controller_class
-from ..params import ConfigError, load_config
+from ..controllers import (PAPER_CONTROLLERS, REGISTRY, ControllerLoadError, canonical_name, check_controller,
+                           controller_class)
+from ..controllers.nominal import NominalModel
+from ..params import ConfigError, load_config, read_toml_section
 from ..physics.plant import ModelError
 from ..sim.simulator import ControllerError, RunTooLarge, check_run_size
 from ..studies.endurance import boundedness_problems, period_statistics, reference_period, run
-from .common import EXIT_INTERRUPTED, OneLineParser, UsageError, payload_newtons, positive_float, progress_bar
+from .common import MAX_DURATION_S, EXIT_INTERRUPTED, OneLineParser, UsageError, payload_newtons, positive_float, progress_bar
 
 
 def main(argv=None) -> int:
@@ -38,9 +40,25 @@ def main(argv=None) -> int:
         names = [n.strip() for n in args.ctrl.split(",")] if args.ctrl != "all" else list(PAPER_CONTROLLERS)
         if not all(names):
             raise UsageError(f"--ctrl: empty controller name in '{args.ctrl}'")
+        try:
+            tables = read_toml_section(args.config, "controller")
+        except ConfigError as exc:
+            raise UsageError(str(exc)) from None
+        nominal = NominalModel.from_config(args.plant_config.replace(**{"sim.ctrl_dt": 0.01}))
+        for table_name, table in tables.items():  # run.py's check: every table, used or not
+            if canonical_name(table_name) not in REGISTRY and ":" not in table_name:
+                raise UsageError(f"{args.config}: [controller.{table_name}]: unknown controller "
+                                 f"(choose from: {', '.join(PAPER_CONTROLLERS)})")
+            check_controller(table_name, nominal, 0.01, gains=table, where=f"{args.config}: [controller.{table_name}]: ")
+        args.gains = {}
         for name in names:
-            controller_class(name)
+            cls = controller_class(name)
+            table = tables.get(cls.name, tables.get(canonical_name(name), {}))
+            check_controller(name, nominal, 0.01, gains=table, where=f"{args.config}: " if table else "")
+            args.gains[canonical_name(name)] = table
         names = [canonical_name(n) for n in names]
+        if args.duration > MAX_DURATION_S:
+            raise UsageError(f"--duration must be at most {MAX_DURATION_S:g} s, got {args.duration:g}")
         period = reference_period()
         minimum = math.ceil(4 * period * 100) / 100  # shown as it is compared: 40.02 s, not a rounded 40.0
         if args.duration < 4 * period:
@@ -67,7 +85,8 @@ def _run_all(names, args, period, progress_bar) -> int:
     for name in names:
         update, close = progress_bar(name, args.quiet)
         try:
-            result = run(name, args.duration, args.payload, progress=update, config=args.plant_config)
+            result = run(name, args.duration, args.payload, progress=update, config=args.plant_config,
+                         gains=args.gains.get(name))
         finally:
             close()
         if result.status != "ok":

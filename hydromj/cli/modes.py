@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import tempfile
 from pathlib import Path
 from typing import Sequence
 
@@ -14,6 +15,8 @@ from ..analysis.linearize import linearize
 from ..analysis.modes import DEG, RENDERS, format_table, plot, survey
 from ..params import ConfigError, PlantConfig, load_config
 from ..scenarios import SCENARIOS, get_scenario
+from ..sim.run_folder import path_problem
+from .common import nonneg_int, payload_newtons
 
 
 class _UsageError(Exception):
@@ -35,24 +38,36 @@ def _pose_deg(text: str) -> np.ndarray:
     return np.array(values) * DEG
 
 
+#: The most poses per period modes.py takes (each is a linearisation, about 0.1 s).
+MAX_POSES = 1000
+
+
 def _count(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {text}")
+    n = nonneg_int(text)
+    if not 1 <= n <= MAX_POSES:
+        raise argparse.ArgumentTypeError(f"must be from 1 to {MAX_POSES}, got {text}")
     return n
 
 
-def _newtons(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number of newtons") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"must be a finite, non-negative weight in newtons, got {text}")
-    return v
+_newtons = payload_newtons  # run.py's rule (finite, 0..200 N): one validation for every command line
+
+
+def _plot_problem(path: Path) -> str:
+    """Why the figure cannot be written to ``path`` ("" when it can), found before the survey runs."""
+    parent = path.absolute().parent
+    existing = parent
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        return f"--plot: {existing} is not a folder"
+    try:  # the one sure test: write a file there (root passes every access() check, /proc still refuses)
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as exc:
+        return f"--plot: cannot write in {existing}: {exc.strerror}"
+    if path.is_dir():
+        return f"--plot: {path} is a folder"
+    return path_problem(path, "--plot")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -80,6 +95,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise _UsageError(f"--plot: '{args.plot}' is not a .png path")
         if args.pose is not None and args.plot is None:
             raise _UsageError("--pose chooses the Bode plot's pose: give --plot too")
+        if args.plot is not None and _plot_problem(Path(args.plot)):
+            raise _UsageError(_plot_problem(Path(args.plot)))
     except (_UsageError, ConfigError) as exc:
         print(f"modes.py: error: {exc}", file=sys.stderr)
         return 2

@@ -5,6 +5,7 @@ Every unreadable run folder, bad option or unwritable output is one line and exi
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -16,8 +17,16 @@ from ..sim.run_folder import adopt, snapshot
 from .common import OneLineParser, UsageError, positive_float
 
 
+#: The highest figure resolution report.py takes: 1200 dpi is print quality; 5000 made 100-megapixel
+#: figures and 1e6 a traceback.
+MAX_DPI = 1200.0
+
+
 def _positive_dpi(text: str) -> float:
-    return positive_float(text)
+    value = positive_float(text)
+    if value > MAX_DPI:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_DPI:g}, got {text}")
+    return value
 
 
 def _check_loadable(folders: Sequence[Path]) -> None:

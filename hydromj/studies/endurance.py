@@ -86,10 +86,11 @@ def boundedness_problems(stats: dict[str, np.ndarray], growth: float = 1.5, pres
 
 
 def run(controller: str, duration: float = 600.0, payload: float = 20.0, ctrl_dt: float = 0.01,
-        seed: int = 0, progress=None, config=None) -> RunResult:
+        seed: int = 0, progress=None, config=None, gains=None) -> RunResult:
     """A long run of ``controller`` on the Section 4.2 trajectory (period 10 s) with a constant payload.
 
-    ``config``: the plant configuration (Table 1 by default; its control period is replaced by ``ctrl_dt``).
+    ``config``: the plant configuration (Table 1 by default; its control period is replaced by ``ctrl_dt``);
+    ``gains``: the controller's gains over its preset (a config file's ``[controller.<name>]``).
     """
     from ..controllers import make_controller
     from ..params import PlantConfig
@@ -97,7 +98,7 @@ def run(controller: str, duration: float = 600.0, payload: float = 20.0, ctrl_dt
     from ..sim.simulator import simulate
 
     cfg = (config or PlantConfig()).replace(**{"sim.ctrl_dt": ctrl_dt})
-    ctrl = make_controller(controller, NominalModel.from_config(cfg), ctrl_dt)
+    ctrl = make_controller(controller, NominalModel.from_config(cfg), ctrl_dt, **(gains or {}))
     return simulate(ctrl, get_scenario("exp"), cfg, duration=duration, payload_schedule=((0.0, payload),),
                     seed=seed, progress=progress)
 
