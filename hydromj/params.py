@@ -22,8 +22,21 @@ Vec3 = tuple[float, float, float]
 BAR = 1e5  # Pa
 
 
+#: The longest error message (characters): a 10 MB value in a config file is not echoed whole.
+MAX_MESSAGE = 400
+
+
+def one_line(message: str, limit: int = MAX_MESSAGE) -> str:
+    """``message``'s first line, shortened in the middle to at most ``limit`` characters."""
+    text = str(message).splitlines()[0] if str(message) else ""
+    return text if len(text) <= limit else f"{text[:limit - 80]} ... {text[-70:]}"
+
+
 class ConfigError(ValueError):
-    """A configuration value that cannot be used; the message is one line."""
+    """A configuration value that cannot be used; the message is one line, and short."""
+
+    def __init__(self, message: str = ""):
+        super().__init__(one_line(message))
 
 
 #: The lightest barrel or piston (kg) the plant accepts (see ArmParams).

@@ -86,6 +86,16 @@ class BadPresets(Controller):
     def step(self, t, reference, measurements):
         return np.zeros(3)
 
+class Away(Controller):
+    name = "away"
+    def step(self, t, reference, measurements):
+        return np.array([3.0, 0.0, 0.0])
+
+class Huge(Controller):
+    name = "huge"
+    def step(self, t, reference, measurements):
+        return np.array([1e300, 0.0, 0.0])
+
 class Interrupt(Controller):
     name = "interrupt"
     def step(self, t, reference, measurements):
@@ -557,3 +567,34 @@ def test_a_real_sigint_mid_run_is_one_line_exit_130_nothing_written(tmp_path):
     lines = [line for line in err.splitlines() if line.strip()]
     assert proc.returncode == 130 and lines == ["run.py: interrupted; nothing saved"], err
     assert os.listdir(tmp_path) == []
+
+
+def test_a_lost_run_says_tracking_lost_once(inputs, capsys, monkeypatch):
+    """Issue 20 item 10: 'tracking lost: tracking lost:'."""
+    folder, _ = inputs
+    monkeypatch.chdir(folder)
+    assert cli.main(["--ctrl", "ctrls.py:Away", "--duration", "1.5", "--out", "run", "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "away: tracking lost: max error after 1 s" in err and "tracking lost: tracking lost" not in err
+
+
+def test_a_huge_config_value_is_not_echoed_whole(inputs, capsys, monkeypatch):
+    """Issue 20 item 10: a 10 MB value came back whole in the one error line."""
+    folder, before = inputs
+    monkeypatch.chdir(folder)
+    (folder / "big.toml").write_text(f'[hydraulics]\nbulk_modulus = "{"x" * 10_000_000}"\n')
+    assert cli.main(["--config", "big.toml", "--out", "run", "--quiet"]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1 and len(lines[0]) < 500 and "hydraulics.bulk_modulus: expected a number" in lines[0]
+    (folder / "big.toml").unlink()
+    assert_nothing_written(folder, before)
+
+
+def test_a_mujoco_warning_is_divergence_and_writes_no_log_file_here(inputs):
+    """Issue 20 items 8 and 10: MuJoCo's 'the simulation is unstable' was an "ok" run, and MuJoCo wrote
+    MUJOCO_LOG.TXT into the current folder."""
+    folder, before = inputs
+    proc = script("run.py", "--ctrl", "ctrls.py:Huge", "--duration", "0.5", "--out", "run", "--quiet", cwd=folder)
+    assert proc.returncode == 1, proc.stderr
+    assert "huge: diverged: MuJoCo found the simulation unstable (a non-finite or huge actuator force" in proc.stderr
+    assert sorted(os.listdir(folder)) == sorted(before + ["run"])  # no MUJOCO_LOG.TXT

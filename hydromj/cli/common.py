@@ -91,7 +91,12 @@ _no_mujoco_log_file()
 
 
 class UsageError(Exception):
-    """Bad command-line input: printed as one line, exit status 2."""
+    """Bad command-line input: printed as one line (and short: a huge value is not echoed whole), exit 2."""
+
+    def __init__(self, message: str = ""):
+        from ..params import one_line
+
+        super().__init__(one_line(message))
 
 
 class OneLineParser(argparse.ArgumentParser):

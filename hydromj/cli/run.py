@@ -458,7 +458,8 @@ def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing
     status = 0
     for name, r in results.items():
         if r.status != "ok":
-            print(f"{name}: {r.status}: {r.message} (kept {len(r.time)} logged samples)", file=sys.stderr)
+            said = r.message if r.message.startswith(r.status) else f"{r.status}: {r.message}"  # not twice
+            print(f"{name}: {said} (kept {len(r.time)} logged samples)", file=sys.stderr)
             status = 1
     print(f"saved to {plan.out}")
     before = snapshot(plan.out)
