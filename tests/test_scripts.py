@@ -598,3 +598,17 @@ def test_a_mujoco_warning_is_divergence_and_writes_no_log_file_here(inputs):
     assert proc.returncode == 1, proc.stderr
     assert "huge: diverged: MuJoCo found the simulation unstable (a non-finite or huge actuator force" in proc.stderr
     assert sorted(os.listdir(folder)) == sorted(before + ["run"])  # no MUJOCO_LOG.TXT
+
+
+def test_a_model_whose_joint_range_excludes_the_start_is_one_line(tmp_path, capsys, monkeypatch):
+    """Issue 20 item 7: a traceback from Plant.reset."""
+    import shutil
+
+    shutil.copytree(ROOT / "models", tmp_path / "m")
+    xml = tmp_path / "m" / "hydro3dof.xml"
+    xml.write_text(xml.read_text().replace('name="joint1" axis="0 0 1" range="-1.5 1.5"',
+                                           'name="joint1" axis="0 0 1" range="1.0 1.5"'))
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["--model", "m/scene.xml", "--duration", "0.5", "--out", "run", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "starts outside the model's joint range" in err[0] and not (tmp_path / "run").exists()

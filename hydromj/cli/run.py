@@ -28,7 +28,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering for --video (h
 from ..controllers import (PAPER_CONTROLLERS, ControllerLoadError, canonical_name, check_controller,  # noqa: F401
                            check_finite_gains, controller_class)
 from ..params import MAX_CTRL_DT, MAX_PAYLOAD_N, ConfigError, PlantConfig, load_config, read_toml, read_toml_section
-from ..physics.plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model
+from ..physics.plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model, start_pose_problem
 from ..scenarios import SCENARIOS, get_scenario, parse_payload_schedule
 from ..sim.simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, check_run_size, simulate
 from ..outputs.style import ordered_names
@@ -159,6 +159,9 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
     except ModelError as exc:
         raise UsageError(str(exc)) from None
     scenario = get_scenario(args.scenario)
+    start = start_pose_problem(load_model(model), scenario.reference(0.0).position)
+    if start:  # the run starts at the reference's first pose, which the model must allow
+        raise UsageError(f"{model}: the scenario '{args.scenario}' starts outside the model's joint range: {start}")
     schedule = None
     payload_label = "sched" if args.scenario == "sim" else "0N"
     if args.payload is not None:

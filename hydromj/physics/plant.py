@@ -44,6 +44,15 @@ class ModelError(RuntimeError):
     """The MJCF model cannot be used for this plant."""
 
 
+def start_pose_problem(model: mujoco.MjModel, q0) -> str:
+    """Why the arm cannot start at ``q0`` in ``model`` (a joint's range excludes it), or ""."""
+    for j, jname in enumerate(JOINTS):
+        low, high = model.jnt_range[model.joint(jname).id]
+        if not low <= q0[j] <= high:  # NaN fails too
+            return f"q0[{j}] = {q0[j]:g} rad is outside joint {j + 1}'s range [{low:g}, {high:g}] rad"
+    return ""
+
+
 def load_model(path: str | Path = DEFAULT_MODEL) -> mujoco.MjModel:
     """Compile the MJCF at ``path`` (compile before any Python callback is installed)."""
     path = Path(path)
@@ -174,11 +183,9 @@ class Plant:
         """
         m, d = self.model, self.data
         q0 = np.asarray(q0, dtype=float)
-        for j, jname in enumerate(JOINTS):
-            low, high = m.jnt_range[m.joint(jname).id]
-            if not low <= q0[j] <= high:  # NaN fails too
-                raise ValueError(f"q0[{j}] = {q0[j]:g} rad is outside joint {j + 1}'s range "
-                                 f"[{low:g}, {high:g}] rad")
+        problem = start_pose_problem(m, q0)
+        if problem:
+            raise ValueError(problem)
         mujoco.mj_resetData(m, d)
         d.time = time
         self._time0 = float(time)
