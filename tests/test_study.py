@@ -158,6 +158,14 @@ def test_kill_midway_then_resume_runs_each_case_once(tmp_path):
     ("name = \"\"\ncontrollers = [\"pid\"]\n", "expected a non-empty name"),
     ("name = \"..\"\ncontrollers = [\"pid\"]\n", "may not start with '.'"),
     ("name = 5\ncontrollers = [\"pid\"]\n", "expected a non-empty name"),
+    # issue 20 item 8: what run.py refuses
+    ("controllers = [\"pid\"]\n[controller.pid]\nkp = nan\n", "gain 'kp' must be finite"),
+    ("controllers = [\"pid\"]\n[controller.pid]\nkp = true\n", "gain 'kp' must be a number"),
+    ("controllers = [\"pid\"]\n[controller.pidd]\nkp = 1.0\n", "[controller.pidd]: unknown controller"),
+    ("controllers = [\"pid\"]\n[grid]\n\"payload.newtons\" = [0, 1e6]\n", "200 N"),
+    ("controllers = [\"pid\"]\n[grid]\n\"controller.pid.kp\" = [nan]\n", "must be finite"),
+    ("controllers = [\"pid\"]\n[montecarlo]\nn = 100000000\nleakage_scale = { uniform = [1, 2] }\n",
+     "at most 100000 samples"),
 ])
 def test_bad_study_file_is_one_line_exit_2_nothing_written(tmp_path, text, expected):
     path = tmp_path / "bad.toml"
