@@ -108,22 +108,25 @@ def test_kernel_cache_stamp_covers_every_kernel_file():
 
 
 @pytest.mark.skipif(not _jit.ENABLED, reason="needs numba")
-def test_cold_start_in_a_fresh_process_is_quick():
-    """Imports, plant, cached kernels and a short paper-rate ABSMC run in a new process (cache warm)."""
-    script = ("import time; t0 = time.perf_counter()\n"
-              "from hydromj.controllers import make_controller\n"
+def test_a_fresh_process_runs_the_compiled_loop_from_the_cache():
+    """Imports, plant, cached kernels and a short paper-rate ABSMC run in a new process (cache warm): the loop
+    is the compiled one, loaded from numba's cache with no compilation. What it costs in seconds is measured
+    by ``hydromj/cli/bench.py``, never asserted here (issue 20 item 11: 7.7 s against 3 s on a loaded machine)."""
+    script = ("from hydromj.controllers import make_controller\n"
               "from hydromj.params import PlantConfig\n"
               "from hydromj.scenarios import get_scenario\n"
               "from hydromj.controllers.nominal import NominalModel\n"
+              "from hydromj.sim import compiled_loop\n"
               "from hydromj.sim.simulator import simulate\n"
               "cfg = PlantConfig().replace(**{'sim.ctrl_dt': 1e-4})\n"
               "r = simulate(make_controller('absmc', NominalModel.from_config(cfg), 1e-4), get_scenario('sim'), cfg, duration=0.01)\n"
-              "print(r.meta['loop'], time.perf_counter() - t0)\n")
+              "stats = compiled_loop._run_instants.stats\n"
+              "print(r.meta['loop'], sum(stats.cache_misses.values()), sum(stats.cache_hits.values()))\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     for _ in range(2):  # the first may fill the cache
         done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
-                              timeout=300, cwd=ROOT)
+                              timeout=600, cwd=ROOT)
         assert done.returncode == 0, done.stderr
-    loop, seconds = done.stdout.split()
+    loop, misses, hits = done.stdout.split()
     assert loop == "compiled"
-    assert float(seconds) < 3.0
+    assert int(misses) == 0 and int(hits) >= 1  # loaded, not compiled

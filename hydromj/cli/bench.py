@@ -181,6 +181,8 @@ def main(argv=None) -> int:
                 results[name] = r
 
     # ---------------------------------------------------------------- outputs
+    cold_start_section()
+
     print("\n3. outputs of one 20 s run at 10 ms (ratio to bare stepping of its 200000 physics steps)")
     bare = bare_step()
     sample = results.get("absmc") or next(iter(results.values()), None)
@@ -252,6 +254,24 @@ def main(argv=None) -> int:
         print(f"   {'speed-up':<34}{first / second:8.2f}x wall, {cpu_first / cpu_second:.2f}x CPU  ({os.cpu_count()} CPUs; "
               f"{video.default_workers(int(seconds * 30) + 1)} worker processes)")
     return 0
+
+
+def cold_start_section() -> None:
+    """A fresh process: imports, plant, kernels from numba's cache and a 0.01 s paper-rate ABSMC run (the
+    timing tests/test_compiled.py used to assert; here it is measured, the second of two processes)."""
+    import subprocess
+
+    script = ("import time; t0 = time.perf_counter()\n"
+              "from hydromj import PlantConfig, simulate, get_scenario\n"
+              "cfg = PlantConfig().replace(**{'sim.ctrl_dt': 1e-4})\n"
+              "r = simulate('absmc', get_scenario('sim'), cfg, duration=0.01)\n"
+              "print(time.perf_counter() - t0)\n")
+    seconds = None
+    for _ in range(2):  # the first may fill the cache
+        done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT,
+                              env=dict(os.environ, PYTHONPATH=str(ROOT)))
+        seconds = float(done.stdout.split()[-1]) if done.returncode == 0 else None
+    print(f"   {'cold start in a fresh process':<34}" + (f"{seconds:8.2f} s" if seconds is not None else "failed"))
 
 
 def env_section(bare_step, repeats: int, seconds: float = 2.0) -> None:
