@@ -612,3 +612,19 @@ def test_a_model_whose_joint_range_excludes_the_start_is_one_line(tmp_path, caps
     assert cli.main(["--model", "m/scene.xml", "--duration", "0.5", "--out", "run", "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "starts outside the model's joint range" in err[0] and not (tmp_path / "run").exists()
+
+
+def test_a_run_at_the_valve_limit_says_so_in_the_table_metrics_and_a_notice(tmp_path, capsys):
+    """Issue 20 item 14: 10 V valves under `sim` (which needs 21 V) left PID at 13.6 deg with no notice; and
+    item 13: the table's peak is the headline's (after 1 s), under one name."""
+    (tmp_path / "rig.toml").write_text("[hydraulics]\nvalve_limit = 10.0\n")
+    out = tmp_path / "run"
+    assert cli.main(["--ctrl", "pid", "--config", str(tmp_path / "rig.toml"), "--duration", "2", "--out", str(out),
+                     "--quiet"]) in (0, 1)
+    captured = capsys.readouterr()
+    assert "peak u>1s [V]" in captured.out and "at limit" in captured.out and "peak u [V]" not in captured.out
+    assert "pid: notice: the command sat at the 10 V valve limit" in captured.err
+    fraction = json.loads((out / "metrics.json").read_text())["metrics"]["valve_limit_fraction"]
+    assert fraction[0] > 0.05 and all(0.0 <= f <= 1.0 for f in fraction)
+    r = RunResult.load(out)
+    assert fraction == pytest.approx(np.mean(np.abs(r.command) >= 10.0 * (1 - 1e-9), axis=0).tolist())

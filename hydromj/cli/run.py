@@ -30,6 +30,7 @@ from ..controllers import (PAPER_CONTROLLERS, ControllerLoadError, canonical_nam
 from ..params import MAX_CTRL_DT, MAX_PAYLOAD_N, ConfigError, PlantConfig, load_config, read_toml, read_toml_section
 from ..physics.plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model, start_pose_problem
 from ..scenarios import SCENARIOS, get_scenario, parse_payload_schedule
+from ..sim.metrics import VALVE_LIMIT_NOTICE
 from ..sim.simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, check_run_size, simulate
 from ..outputs.style import ordered_names
 from ..controllers.nominal import NominalModel
@@ -287,7 +288,8 @@ def format_table(results: dict[str, RunResult]) -> str:
     cols = [("RMS>1s [deg]", "rms_error_after_1s_deg", 4), ("RMS all [deg]", "rms_error_deg", 4),
             ("max>1s [deg]", "max_error_after_1s_deg", 4), ("dU rms [V]", "command_increment_rms_V", 3),
             ("dU rev", "command_reversal_fraction", 2), ("dTq [N m]", "torque_increment_rms_Nm", 3),
-            ("RMS u [V]", "rms_command_V", 4), ("peak u [V]", "peak_command_V", 4)]
+            ("RMS u [V]", "rms_command_V", 4), ("peak u>1s [V]", "peak_command_after_1s_V", 4),
+            ("at limit", "valve_limit_fraction", 2)]  # the headline's peak (after 1 s), one name for it
     widths = [max(len(h) + 2, 10) for h, _, _ in cols]
     head = f"{'controller':<12}{'joint':>6}" + "".join(h.rjust(w) for (h, _, _), w in zip(cols, widths))
     lines = [head, "-" * len(head)]
@@ -464,6 +466,12 @@ def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing
             said = r.message if r.message.startswith(r.status) else f"{r.status}: {r.message}"  # not twice
             print(f"{name}: {said} (kept {len(r.time)} logged samples)", file=sys.stderr)
             status = 1
+    for name, r in results.items():
+        at_limit = r.metrics()["valve_limit_fraction"]
+        worst = max(range(3), key=lambda j: at_limit[j])
+        if at_limit[worst] > VALVE_LIMIT_NOTICE:
+            print(f"{name}: notice: the command sat at the {r.valve_limit:g} V valve limit {at_limit[worst]:.0%} "
+                  f"of the run on joint {worst + 1}: the valves, not the controller, set the tracking", file=sys.stderr)
     print(f"saved to {plan.out}")
     before = snapshot(plan.out)
     try:

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-__all__ = ["TRANSIENT_S", "TRACKING_LOST_DEG", "JOINT_METRICS", "run_metrics", "status_for", "increments"]
+__all__ = ["valve_limit_fraction", "VALVE_LIMIT_NOTICE", "TRANSIENT_S", "TRACKING_LOST_DEG", "JOINT_METRICS", "run_metrics", "status_for", "increments"]
 
 RAD2DEG = 180.0 / math.pi
 #: The start-up transient excluded from the headline figures (s).
@@ -84,6 +84,20 @@ def run_metrics(time: np.ndarray, error: np.ndarray, command: np.ndarray, torque
         "duration_s": float(time[-1]) if len(time) else 0.0,
         "after_1s": after,
     }
+
+
+#: Above this fraction of the run at the valve limit (per joint) run.py says so: the valves, not the
+#: controller, set the tracking (examples/my_rig.toml's 10 V valves under `sim`, which needs 21 V).
+VALVE_LIMIT_NOTICE = 0.05
+
+
+def valve_limit_fraction(command: np.ndarray, valve_limit: float) -> list[float]:
+    """Per joint, the fraction of control instants whose command sat at or beyond the valve limit
+    (0 without a limit): the valve clipped it to the limit."""
+    cmd = np.asarray(command)
+    if not valve_limit > 0 or len(cmd) == 0:
+        return [0.0] * 3
+    return np.mean(np.abs(cmd) >= valve_limit * (1 - 1e-9), axis=0).tolist()
 
 
 def status_for(status: str, message: str, metrics: dict) -> tuple[str, str]:

@@ -14,7 +14,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .metrics import run_metrics
+from .metrics import run_metrics, valve_limit_fraction
 
 __all__ = ["RunResult", "named_runs", "SERIES_FILE", "METRICS_FILE"]
 
@@ -71,7 +71,17 @@ class RunResult:
         """Per-joint figures of :mod:`hydromj.sim.metrics`: RMS error after the first second (the headline),
         whole-run RMS, max |error| after 1 s (deg), chatter (command and torque increments, sign
         reversals) and command RMS and peaks (V)."""
-        return run_metrics(self.time, self.error, self.command, self.torque)
+        metrics = run_metrics(self.time, self.error, self.command, self.torque)
+        metrics["valve_limit_fraction"] = valve_limit_fraction(self.command, self.valve_limit)
+        return metrics
+
+    @property
+    def valve_limit(self) -> float:
+        """The plant's valve limit (V) in this run, 0 for none (unlimited, or not recorded)."""
+        try:
+            return float(self.meta["config"]["hydraulics"]["valve_limit"])
+        except (KeyError, TypeError, ValueError):
+            return 0.0
 
     def to_pandas(self, wide: bool = False):
         """The run as a tidy ``pandas.DataFrame`` (time, joint, signal, value) or ``wide`` (see :mod:`hydromj.sim.frames`)."""
