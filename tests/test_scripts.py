@@ -628,3 +628,11 @@ def test_a_run_at_the_valve_limit_says_so_in_the_table_metrics_and_a_notice(tmp_
     assert fraction[0] > 0.05 and all(0.0 <= f <= 1.0 for f in fraction)
     r = RunResult.load(out)
     assert fraction == pytest.approx(np.mean(np.abs(r.command) >= 10.0 * (1 - 1e-9), axis=0).tolist())
+
+
+def test_help_names_the_real_example_the_figures_per_scenario_and_the_payloads():
+    """Issue 20 item 15."""
+    text = " ".join(cli.build_parser().format_help().split())
+    assert "examples/my_controller.py:MyController" in text and (ROOT / "examples" / "my_controller.py").is_file()
+    assert "Figs. 4-8 for sim, Figs. 10-14 for exp" in text
+    assert "payload 0 N unless --payload" in text and "40/0/30/20 N at 4/8/12/16 s" in text

@@ -49,6 +49,16 @@ MAX_FPS = 120.0
 VIDEO_DEFAULTS = {"camera": "iso", "width": 640, "height": 480, "fps": 30.0}
 
 
+def _schedule_words(name: str) -> str:
+    """A scenario's payload schedule in words: '20 N, then 40/0/30/20 N at 4/8/12/16 s', or '0 N'."""
+    sched = get_scenario(name).payload_schedule
+    first = f"{sched[0][1]:g} N"
+    if len(sched) == 1:
+        return first
+    return (f"{first}, then {'/'.join(f'{n:g}' for _, n in sched[1:])} N at "
+            f"{'/'.join(f'{t:g}' for t, _ in sched[1:])} s")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog="run.py",
@@ -57,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
                "  python scripts/run.py --ctrl abmsc --payload 20\n"
                "  python scripts/run.py --ctrl all --scenario exp --payload 20 --duration 10\n"
                "  python scripts/run.py --ctrl bsmc --ctrl-dt 1e-4 --duration 2\n"
-               "  python scripts/run.py --ctrl my_ctrl.py:MyController\n"
+               "  python scripts/run.py --ctrl examples/my_controller.py:MyController\n"
                "Outputs go to --out (default renders/<scenario>_<ctrl>_<payload>_<rate>/):\n"
                "  series.npz (time series, SI units) and metrics.json (per-joint metrics, metadata).\n"
                "  The run is written into a fresh folder and moved into place when done, replacing an\n"
@@ -74,7 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="pid, bsmc, absmc (or abmsc), all (the three on one scenario), "
                         "or a user controller as path/file.py:ClassName or module:ClassName (default: absmc)")
     p.add_argument("--scenario", default="sim", choices=sorted(SCENARIOS),
-                   help="sim: Section 4.1 with a payload schedule; exp: Section 4.2 (default: sim)")
+                   help=f"sim: Section 4.1 with its payload schedule ({_schedule_words('sim')}); "
+                        f"exp: Section 4.2, payload {_schedule_words('exp')} unless --payload (default: sim)")
     load = p.add_mutually_exclusive_group()
     load.add_argument("--payload", type=payload_newtons, metavar="N",
                       help="constant payload in newtons, overriding the scenario's schedule")
@@ -109,7 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
     shown.add_argument("--fps", type=positive_float, help=f"video frame rate, at most {MAX_FPS:g} (default: 30)")
     shown.add_argument("--shadows", action="store_true", help="video with shadows and reflections (slower)")
     shown.add_argument("--report", action="store_true",
-                       help="write figures like the paper's Figs. 4-8 and report.md into the run folder")
+                       help="write figures like the paper's (Figs. 4-8 for sim, Figs. 10-14 for exp) and report.md "
+                            "into the run folder")
     return p
 
 
@@ -246,7 +258,8 @@ def execute(plan: RunPlan, quiet: bool = False, folder: Path | None = None,
     nominal = NominalModel.from_config(plan.config)
     results = {} if results is None else results
     if not quiet and not _kernels_cached():
-        print("compiling (first run only, a few seconds)...", flush=True)
+        print("compiling (first run only: the numba kernels, up to a minute on a busy machine; later runs "
+              "start in about a second)...", flush=True)
     plant = Plant(plan.config, plan.model, engine=plan.engine)
     for name in plan.controllers:
         cls = controller_class(name)
