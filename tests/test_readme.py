@@ -100,6 +100,8 @@ def test_readme_python_example_runs(index):
     assert proc.returncode == 0, proc.stderr
     if "simulate(" in code:
         assert "rms_error_after_1s_deg" in proc.stdout
+    if "HydroArm-v0" in code and "env.step" in code:  # issue 20 item 18: a newcomer sees returns and why
+        assert re.search(r"return -?[\d.e+]+ after \d+ steps: .*\(joint \d\)", proc.stdout), proc.stdout
 
 
 def test_readme_config_example_loads(tmp_path):
