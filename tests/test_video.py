@@ -151,6 +151,8 @@ def test_worker_processes_give_the_same_video(run, tmp_path):
     assert a.shape == b.shape
     assert np.abs(a.astype(int) - b).mean() < 2.0
     assert calls and calls[-1] == (len(a), len(a))
+    # issue 20 item 12: the bar moved per frame, not 0 -> 60 -> 121 (one report per worker chunk)
+    assert [d for d, _ in calls] == list(range(1, len(a) + 1))
     assert not list(tmp_path.glob(".two.mp4*"))  # the segments are gone
 
 

@@ -156,14 +156,14 @@ def _render_chunk(job: _Job, progress=None, first: int = 0, total: int = 0) -> i
 
 
 def _worker_main(jobs_file: str) -> None:
-    """A rendering process: render the pickled chunks, printing each one's frame count as it is done."""
+    """A rendering process: render the pickled chunks, printing 1 for each frame as it is done."""
     import pickle
     import sys
 
     with open(jobs_file, "rb") as fh:
         jobs = pickle.load(fh)
-    for job in jobs:
-        print(_render_chunk(job), flush=True)
+    for job in jobs:  # one line per frame, so that the parent's bar moves frame by frame
+        _render_chunk(job, progress=lambda done, total: print(1, flush=True))
     sys.stdout.flush()
 
 
@@ -333,16 +333,22 @@ def _render_parallel(job: dict, at, qs, qrs, path: Path, nworkers: int, progress
             for proc in procs:
                 sel.register(proc.stdout, selectors.EVENT_READ)
             open_ = len(procs)
+            pending: dict[int, bytes] = {}
             while open_:
                 for key, _ in sel.select():
-                    line = key.fileobj.readline()
-                    if not line:
+                    # the raw pipe, not readline(): a buffered reader would hold lines select() cannot see
+                    fd = key.fileobj.fileno()
+                    chunk = os.read(fd, 65536)
+                    if not chunk:
                         sel.unregister(key.fileobj)
                         open_ -= 1
                         continue
-                    done += int(line)
-                    if progress is not None:
-                        progress(done, n)
+                    *lines, pending[fd] = (pending.get(fd, b"") + chunk).split(b"\n")
+                    for line in lines:
+                        if line.strip():
+                            done += int(line)
+                            if progress is not None:
+                                progress(done, n)
             for proc in procs:
                 err = proc.stderr.read()
                 if proc.wait() != 0:
