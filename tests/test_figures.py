@@ -3,6 +3,7 @@ labels that never overlap)."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -173,3 +174,35 @@ def test_formats_and_resolution(trio, tmp_path):
     assert sizes[100][0] == pytest.approx(2 * sizes[50][0], abs=2)
     with pytest.raises(ValueError, match="format"):
         figures.save_figure(figures.plot_joint_responses(runs, names, colors), tmp_path / "f.gif")
+
+
+def test_units_are_one_symbol_and_each_joint_has_its_own_error_scale(trio):
+    """Issue 20 item 16: '[deg]' on one figure, '[°]' on the next; m° chosen from the largest joint."""
+    runs, names, colors = trio
+    for plot in (figures.plot_joint_responses, figures.plot_joint_errors, figures.plot_joint_errors_after_1s):
+        fig = plot(runs, names, colors)
+        assert all("[deg]" not in ax.get_ylabel() for ax in fig.axes)
+        figures._pyplot().close(fig)
+    big = [synthetic("bsmc", 0.004), synthetic("absmc", 0.004)]
+    for r in big:
+        r.position[:, 2] += np.radians(0.5)  # joint 3 off by half a degree, joints 1-2 in millidegrees
+    fig = figures.plot_joint_errors_after_1s(big, ["bsmc", "absmc"], colors[1:])
+    assert [ax.get_ylabel().split("[")[-1] for ax in fig.axes] == ["m°]", "m°]", "°]"]
+    figures._pyplot().close(fig)
+
+
+def test_torque_figures_are_scaled_to_the_steady_torque(trio):
+    """Issue 20 item 16: the start-up spike set the scale and the steady torque read as flat."""
+    runs, names, colors = trio
+    spiked = []
+    for r in runs:
+        r = dataclasses.replace(r, torque=r.torque.copy())
+        r.torque[:5] += 80.0
+        spiked.append(r)
+    fig = figures.plot_torque_responses(spiked, names, colors)
+    late = spiked[0].time >= 1.0
+    for j in range(3):
+        lo, hi = fig.axes[3 * j].get_ylim()
+        assert hi < 80.0 and hi >= max(float(np.max(r.torque[late, j])) for r in spiked)
+    assert "y scale: after the first 1 s" in fig._suptitle.get_text()
+    figures._pyplot().close(fig)

@@ -180,13 +180,13 @@ def _plot_overlaid(name, runs, labels, colors, ylabel, series, reference=False):
 
 def plot_joint_responses(runs, labels, colors):
     """Reference (black, dashed) and every run's joint angles, one row per joint."""
-    return _plot_overlaid("joint_responses", runs, labels, colors, "angle [deg]", lambda r: r.position,
+    return _plot_overlaid("joint_responses", runs, labels, colors, "angle [°]", lambda r: r.position,
                           reference=True)
 
 
 def plot_joint_errors(runs, labels, colors):
     """Every run's tracking error q - q_d over the whole run, start-up included."""
-    return _plot_overlaid("joint_errors", runs, labels, colors, "error [deg]", lambda r: r.error)
+    return _plot_overlaid("joint_errors", runs, labels, colors, "error [°]", lambda r: r.error)
 
 
 def _late_rms(r: RunResult) -> float:
@@ -223,16 +223,19 @@ def plot_joint_errors_after_1s(runs, labels, colors):
     if not keep:
         return None
     late = [r.time >= TRANSIENT_S for r in runs]
-    peak = max(float(np.max(np.abs(runs[i].error[late[i]]))) * RAD2DEG for i in keep)
-    unit, factor = error_unit(peak)
+    # each joint its own unit: m° from joint 3's error would read joints 1-2 as 0.0015 °
+    units = [error_unit(max(float(np.max(np.abs(runs[i].error[late[i], j]))) * RAD2DEG for i in keep))
+             for j in range(3)]
     note = ""
     if dropped:
         best = min(_late_rms(runs[i]) for i in keep)
         left = ", ".join(f"{display_name(labels[i])} (x{_late_rms(runs[i]) / best:.0f})" for i in dropped)
         note = f"left out (worst-joint RMS after {TRANSIENT_S:g} s, times the best run's): {left}"
-    fig, axes = _overlay_figure("joint_errors_after_1s", runs, f"error [{unit}]", note)
+    fig, axes = _overlay_figure("joint_errors_after_1s", runs, "error", note)
     widths = _widths(len(keep))
     for j, ax in enumerate(axes):
+        unit, factor = units[j]
+        ax.set_ylabel(f"joint {j + 1}\nerror [{unit}]")
         for i, w in zip(keep, widths):
             r, m = runs[i], late[i]
             ax.plot(r.time[m], r.error[m, j] * RAD2DEG * factor, color=colors[i], lw=w,
@@ -267,7 +270,30 @@ def plot_torque_responses(runs, labels, colors):
     handles["desired (virtual control)"] = handles.pop("desired (virtual control)", None)  # last
     handles = {k: h for k, h in handles.items() if h is not None}
     _legend_below(fig, list(handles.values()), list(handles))
+    _steady_scale(fig, axes, runs, lambda r: [r.torque] + ([desired_torque(r)] if desired_torque(r) is not None else []),
+                  "force loop open at 10 ms: actual follows the valve flow, not the desired")
     return fig
+
+
+def _steady_scale(fig, axes, runs, series, why: str = "") -> None:
+    """Each row's y scale from the values after the first second, so that the start-up spike (-80..+55 N m
+    against +-5 N m steady) does not flatten the rest; the title says it is clipped (and ``why`` when the
+    desired and actual curves part)."""
+    if not all(np.sum(r.time >= TRANSIENT_S) >= 2 for r in runs):
+        return
+    clipped = False
+    for j in range(axes.shape[0]):
+        values = [s[r.time >= TRANSIENT_S, j] for r in runs for s in series(r)]
+        lo, hi = min(float(np.min(v)) for v in values), max(float(np.max(v)) for v in values)
+        whole = [s[:, j] for r in runs for s in series(r)]
+        if not (np.isfinite(lo) and np.isfinite(hi)):
+            continue
+        pad = 0.1 * (hi - lo) if hi > lo else max(abs(hi), 1e-9) * 0.1
+        axes[j, 0].set_ylim(lo - pad, hi + pad)  # the row shares its y axis
+        clipped = clipped or any(float(np.min(w)) < lo - pad or float(np.max(w)) > hi + pad for w in whole)
+    if clipped:
+        fig.suptitle(fig._suptitle.get_text() + f"\ny scale: after the first {TRANSIENT_S:g} s (start-up off scale)"
+                     + (f"\n{why}" if why else ""), fontsize=11)
 
 
 def plot_torque_errors(runs, labels, colors):
@@ -282,6 +308,7 @@ def plot_torque_errors(runs, labels, colors):
         err = desired_torque(r) - r.torque
         for j in range(3):
             axes[j, c].plot(r.time, err[:, j], color=colors[i], lw=1.0)
+    _steady_scale(fig, axes, [runs[i] for i in have], lambda r: [desired_torque(r) - r.torque])
     return fig
 
 
