@@ -183,3 +183,21 @@ def test_a_run_shorter_than_a_second_among_longer_ones(tmp_path):
     text = report.build_report([tmp_path / "mix"], tmp_path / "out").read_text()
     assert "| BSMC | ok | n/a | n/a | n/a |" in text
     assert (tmp_path / "out" / "joint_errors_after_1s.png").is_file()
+
+
+def test_runs_not_run_alike_say_what_differs(tmp_path):
+    """Issue 20 item 16: a 5 s / 0.1 ms / scheduled run overlaid with a 20 s / 10 ms / 20 N run, one legend."""
+    a = synthetic("pid", 0.3, False)
+    b = synthetic("bsmc", 0.1, True)
+    a.meta.update(ctrl_dt=1e-4, duration=5.0, payload_schedule=[[0.0, 20.0], [4.0, 40.0]])
+    b.meta.update(ctrl_dt=0.01, duration=20.0, payload_schedule=[[0.0, 20.0]])
+    a.save(tmp_path / "a")
+    b.save(tmp_path / "b")
+    assert report.run_differences([a, b]) == ["duration", "control period", "payload"]
+    labels = report.label_runs([tmp_path / "a", tmp_path / "b"], [a, b])
+    assert labels == ["pid (5 s, 0.1 ms, schedule 20/40 N)", "bsmc (20 s, 10 ms, 20 N)"]
+    md = report.build_report([tmp_path / "a", tmp_path / "b"], tmp_path / "rep").read_text()
+    assert "not run alike" in md and "duration, control period, payload" in md
+    alike = synthetic("absmc", 0.1, True)
+    alike.meta.update(b.meta)
+    assert report.run_differences([b, alike]) == []

@@ -28,7 +28,7 @@ from ..sim.metrics import JOINT_METRICS, TRANSIENT_S
 from ..sim.simulator import METRICS_FILE, RAD2DEG, RunResult
 from .style import colors_for, display_name, order_key
 
-__all__ = ["build_report", "find_runs", "label_runs", "metrics_table", "headline_table", "main", "FIGURES",
+__all__ = ["run_differences", "build_report", "find_runs", "label_runs", "metrics_table", "headline_table", "main", "FIGURES",
            "METRIC_LABELS", "REPORT_FILE", "DEFAULT_DPI"]
 
 DESIRED_TORQUE = "torque_desired"
@@ -64,9 +64,32 @@ def find_runs(paths: Iterable[str | Path]) -> list[Path]:
     return found
 
 
+def _setup(r: RunResult) -> dict[str, str]:
+    """What a run was run under, in words: scenario, duration, control period, payload."""
+    meta = r.meta or {}
+    sched = meta.get("payload_schedule") or []
+    dt = meta.get("ctrl_dt")
+    load = ("?" if not sched else f"{sched[0][1]:g} N" if len(sched) == 1
+            else "schedule " + "/".join(f"{n:g}" for _, n in sched) + " N")
+    duration = meta.get("duration")
+    return {"scenario": r.scenario, "duration": f"{duration:g} s" if isinstance(duration, (int, float)) else "?",
+            "control period": (f"{dt * 1e3:g} ms" if isinstance(dt, (int, float)) else "?"), "payload": load}
+
+
+def run_differences(runs: Sequence[RunResult]) -> list[str]:
+    """The setup keys (scenario, duration, control period, payload) in which the runs differ."""
+    setups = [_setup(r) for r in runs]
+    return [k for k in (setups[0] if setups else {}) if len({s[k] for s in setups}) > 1]
+
+
 def label_runs(folders: Sequence[Path], runs: Sequence[RunResult]) -> list[str]:
-    """Controller names, with the folder name added where two runs share a controller."""
+    """Controller names, with what differs between the runs (duration, control period, payload...) added
+    where they were not run alike, else the folder name where two runs share a controller: a 5 s / 0.1 ms
+    scheduled run is never overlaid with a 20 s / 10 ms / 20 N one under the same legend."""
     names = [r.controller for r in runs]
+    differ = run_differences(runs)
+    if differ:
+        return [f"{n} ({', '.join(_setup(r)[k] for k in differ)})" for n, r in zip(names, runs)]
     return [n if names.count(n) == 1 else f"{n} ({f.name})" for n, f in zip(names, folders)]
 
 
@@ -192,6 +215,10 @@ def build_report(paths: Iterable[str | Path], out: str | Path | None = None, *, 
         rel = _relative(f, out)
         doc.append(f"| {display_name(lab)} | {r.controller} | {r.scenario} | {r.metrics()['duration_s']:g} "
                    f"| {dt * 1e3 if dt else float('nan'):g} | {_payload_text(r)} | `{rel}` |")
+    differ = run_differences(runs)
+    if differ:
+        doc += ["", f"**The runs were not run alike**: they differ in {', '.join(differ)}; each run's label says "
+                "its own, and the figures overlay them on one time axis."]
     failed = [(lab, r) for lab, r in zip(labels, runs) if r.status != "ok"]
     if failed:
         doc += [""] + [f"- **{display_name(lab)}: {r.status}**: {r.message}" for lab, r in failed]
