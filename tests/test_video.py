@@ -200,3 +200,23 @@ def test_ctrl_c_during_a_video_leaves_no_file_under_the_final_name(run, tmp_path
     with pytest.raises(KeyboardInterrupt):
         render_video(run, tmp_path / "run.mp4", width=W, height=H, fps=FPS, progress=interrupt_after_two_frames)
     assert list(tmp_path.iterdir()) == []  # neither a truncated run.mp4 nor its partial file
+
+
+def test_inset_decided_per_joint_and_frame():
+    """Issue 20 item 17: decided once per run from joint 3's maximum, the inset never appeared where joints
+    1-2 were below a pixel and joint 3 was not."""
+    small = synthetic_run(duration=1.5, lag=0.0005)
+    mixed = dataclasses.replace(small, position=small.position.copy())
+    mixed.position[:, 2] += np.radians(5.0)  # joint 3 visibly off, joints 1-2 below a pixel
+    replay = Replay()
+    runs = [("pid", mixed)]
+    view = fit_view(replay, "iso", [mixed.position, mixed.reference], W, H)
+    (overlay,) = video._overlays(runs, [mixed.position], [mixed.reference], [mixed.time], replay.model, view, W, H,
+                                 None)
+    assert overlay.inset_scale_deg is not None and 0 < overlay.inset_below_deg < 5.0
+    o = Overlay("PID", "#1f77b4", 320, 240, (0.01, 0.01, 0.01), inset_below_deg=0.05)
+    blank = np.zeros((240, 320, 3), np.uint8)
+    corner = slice(240 - 80, 240), slice(0, 200)  # the inset's place, bottom left
+    with_inset = o.draw(blank.copy(), 1.0, np.array([0.001, 0.002, 3.0]))
+    without = o.draw(blank.copy(), 1.0, np.array([1.0, 2.0, 3.0]))  # every error visible: no inset this frame
+    assert with_inset[corner].any() and not without[corner].any()

@@ -69,6 +69,9 @@ class Overlay:
     width: int
     height: int
     inset_scale_deg: tuple[float, float, float] | None = None
+    #: Per frame and joint, the inset shows the joints whose |error| is below this (deg; one pixel's angle):
+    #: an error the picture can show needs no magnifying (inf: every joint, every frame).
+    inset_below_deg: float = math.inf
 
     def _layout(self):
         """Fonts, padding, line heights and the fixed sizes of the text box and the inset (cached per frame
@@ -94,15 +97,17 @@ class Overlay:
             draw.text((pad, y), text, font=f, fill=col)
             y += h
         rgb[:th, :tw] = np.asarray(box)
-        if self.inset_scale_deg is not None and ih >= 40 and iw >= 120:  # (no room for it in tiny frames)
+        shown = [bool(abs(float(e)) < self.inset_below_deg) for e in err_deg]  # decided per joint and frame
+        if self.inset_scale_deg is not None and any(shown) and ih >= 40 and iw >= 120:  # (no room in tiny frames)
             x0, y0 = pad, self.height - ih - pad  # bottom left: the fitted arm stands right of the centre
             inset = Image.fromarray(rgb[y0:y0 + ih, x0:x0 + iw])
-            self._inset(ImageDraw.Draw(inset, "RGBA"), err_deg, small, pad, iw, ih)
+            self._inset(ImageDraw.Draw(inset, "RGBA"), err_deg, small, pad, iw, ih, shown)
             rgb[y0:y0 + ih, x0:x0 + iw] = np.asarray(inset)
         return rgb
 
-    def _inset(self, draw, err_deg, font, pad, iw, ih) -> None:
-        """Signed bars, one per joint, each on its joint's full scale (shared by the panels)."""
+    def _inset(self, draw, err_deg, font, pad, iw, ih, shown=(True, True, True)) -> None:
+        """Signed bars, one per joint shown, each on its joint's full scale (shared by the panels); a joint
+        whose error the picture shows itself says so instead."""
         row = (ih - 2 * pad) // 4
         draw.rectangle((0, 0, iw, ih), fill=(0, 0, 0, 150))
         draw.text((pad, pad), "error, magnified (bar: ± full scale)", font=font, fill=(220, 220, 220))
@@ -110,6 +115,9 @@ class Overlay:
         mid, half = (bx0 + bx1) / 2, (bx1 - bx0) / 2
         for j, (e, scale) in enumerate(zip(err_deg, self.inset_scale_deg)):
             y = pad + (j + 1) * row
+            if not shown[j]:
+                draw.text((pad, y), f"j{j + 1} visible in the picture", font=font, fill=(160, 160, 160))
+                continue
             draw.text((pad, y), f"j{j + 1} ±{format_error(scale).lstrip('+')}", font=font, fill=(220, 220, 220))
             draw.line((mid, y + 1, mid, y + row - 3), fill=(200, 200, 200), width=1)
             frac = float(np.clip(e / scale, -1.0, 1.0)) if scale > 0 and math.isfinite(e) else 0.0

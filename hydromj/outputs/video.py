@@ -287,16 +287,18 @@ def _overlays(runs, qs, qrs, at, model, view, width, height, inset) -> list[Over
         late = a >= a[0] + 1.0
         e = np.abs(q - qr)[late] * RAD2DEG if late.any() else np.abs(q - qr) * RAD2DEG
         late_max.append(e.max(axis=0) if len(e) else np.zeros(3))
-    if inset is None:
+    if inset is None:  # per joint and frame: where the error is below a pixel (see Overlay.inset_below_deg)
         threshold = pixel_angle_deg(model, view, height) if view is not None else 0.0
-        shows = [float(m.max()) < threshold for m in late_max]
+        shows = [bool(np.any(m < threshold)) for m in late_max]
     else:
+        threshold = math.inf
         shows = [bool(inset)] * len(runs)
     scale = None
-    if any(shows):
-        peak = np.max([m for m, s in zip(late_max, shows) if s], axis=0)
+    if any(shows):  # each joint's full scale: the largest sub-pixel error any panel shows on it
+        peak = np.max([np.minimum(m, threshold) for m, s in zip(late_max, shows) if s], axis=0)
         scale = tuple(nice_ceiling(float(v)) for v in peak)
-    return [Overlay(display_name(n), c, width, height, scale if s else None) for n, c, s in zip(names, colors, shows)]
+    return [Overlay(display_name(n), c, width, height, scale if s else None, threshold)
+            for n, c, s in zip(names, colors, shows)]
 
 
 def _render_parallel(job: dict, at, qs, qrs, path: Path, nworkers: int, progress) -> Path:
