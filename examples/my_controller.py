@@ -14,8 +14,10 @@ class MyController(Controller):
     """Valve command proportional to the joint error, with the reference velocity fed forward."""
 
     name = "my_controller"
-    PRESETS = {"default": {"kp": [20.0, 20.0, 10.0],     # V per rad of error
-                           "kv": [30.0, 30.0, 5.0]}}     # V per rad/s of reference velocity
+    # joint 3's cylinder acts through the linkage, so no one constant maps its reference velocity to a
+    # valve voltage (5 V s/rad left 11 deg of error): its proportional term does the work instead
+    PRESETS = {"default": {"kp": [20.0, 20.0, 100.0],    # V per rad of error
+                           "kv": [30.0, 30.0, 0.0]}}     # V per rad/s of reference velocity
 
     def step(self, t, reference, measurements):
         error = reference.position - measurements.joint_positions

@@ -636,3 +636,22 @@ def test_help_names_the_real_example_the_figures_per_scenario_and_the_payloads()
     assert "examples/my_controller.py:MyController" in text and (ROOT / "examples" / "my_controller.py").is_file()
     assert "Figs. 4-8 for sim, Figs. 10-14 for exp" in text
     assert "payload 0 N unless --payload" in text and "40/0/30/20 N at 4/8/12/16 s" in text
+
+
+def test_the_custom_controller_example_tracks_names_its_folder_and_takes_its_table(tmp_path, capsys, monkeypatch):
+    """Issue 20 item 14: joint 3 at 11 deg; the folder said MyController where the table said my_controller; and
+    its docstring's [controller.my_controller] table was refused as an unknown controller."""
+    spec = f"{ROOT / 'examples' / 'my_controller.py'}:MyController"
+    monkeypatch.setattr(cli, "RENDERS", tmp_path)
+    assert cli.main(["--ctrl", spec, "--duration", "3", "--quiet"]) == 0
+    out = tmp_path / "sim_my_controller_sched_10ms"
+    assert RunResult.load(out).controller == "my_controller"
+    assert RunResult.load(out).metrics()["rms_error_after_1s_deg"][2] < 1.0
+    (tmp_path / "gains.toml").write_text("[controller.my_controller]\nkp = [20.0, 20.0, 50.0]\n")
+    assert cli.main(["--ctrl", spec, "--duration", "0.5", "--config", str(tmp_path / "gains.toml"),
+                     "--out", str(tmp_path / "g"), "--quiet"]) == 0
+    (tmp_path / "bad.toml").write_text("[controller.my_controller]\nkp = true\n")
+    capsys.readouterr()
+    assert cli.main(["--ctrl", spec, "--duration", "0.5", "--config", str(tmp_path / "bad.toml"),
+                     "--out", str(tmp_path / "b"), "--quiet"]) == 2
+    assert "gain 'kp' must be a number" in capsys.readouterr().err

@@ -143,7 +143,8 @@ class RunPlan:
 
 
 def _default_out(ctrl: str, scenario: str, payload_label: str, ctrl_dt: float, preset: str | None = None) -> Path:
-    safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in Path(canonical_name(ctrl).split(":")[-1]).name)
+    label = controller_class(ctrl).name if ":" in ctrl else canonical_name(ctrl)  # the name tables print
+    safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in Path(label).name)
     rate = f"{ctrl_dt * 1e3:g}ms"
     suffix = f"_{preset}" if preset else ""  # a named preset gets its own folder, not the default's
     return RENDERS / f"{scenario}_{safe}_{payload_label}_{rate}{suffix}"
@@ -194,16 +195,20 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
     names = ordered_names(PAPER_CONTROLLERS) if ctrl == "all" else [canonical_name(ctrl)]
     gains: dict[str, dict] = {}
     nominal = NominalModel.from_config(config)
+    try:  # a user's controller takes its gains from [controller.<its name>], as a paper controller does
+        user = {controller_class(n).name: n for n in names if ":" in n}
+    except ControllerLoadError as exc:
+        raise UsageError(str(exc)) from None
     for table_name, table in controller_tables.items():  # every table is checked, used or not
         try:
-            cls = controller_class(table_name)
+            cls = controller_class(user.get(table_name, table_name))
         except ControllerLoadError:
             raise UsageError(f"{args.config}: [controller.{table_name}]: unknown controller "
                              f"(choose from: {', '.join(PAPER_CONTROLLERS)})") from None
         if not isinstance(table, dict):
             raise UsageError(f"{args.config}: [controller.{table_name}] must be a table")
         try:  # the one check every door uses (sweep, ablation, endurance, the API)
-            check_controller(table_name, nominal, config.sim.ctrl_dt, gains=table,
+            check_controller(user.get(table_name, table_name), nominal, config.sim.ctrl_dt, gains=table,
                              where=f"{args.config}: [controller.{table_name}]: ")
         except ControllerLoadError as exc:
             raise UsageError(str(exc)) from None
