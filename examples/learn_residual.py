@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Learn a linear residual on top of PID with the cross-entropy method (numpy only).
 
-    python examples/learn_residual.py            # about a minute on 2 cores
+    python examples/learn_residual.py            # about 100 CPU-seconds: one to two minutes on 2 cores
     python examples/learn_residual.py --iterations 5 --population 8
 
 The environment is ``hydromj/HydroArm-v0`` with ``base="pid"``: the action is added to the paper's PID
