@@ -153,6 +153,10 @@ def test_worker_processes_give_the_same_video(run, tmp_path):
     assert calls and calls[-1] == (len(a), len(a))
     # issue 20 item 12: the bar moved per frame, not 0 -> 60 -> 121 (one report per worker chunk)
     assert [d for d, _ in calls] == list(range(1, len(a) + 1))
+    # issue 20 item 17: the joined video decodes to the frames written, at the frame rate asked for
+    assert len(b) == len(video.frame_times(run.time, FPS)) == len(a)
+    meta = next(imageio_ffmpeg.read_frames(str(two)))
+    assert meta["fps"] == pytest.approx(FPS)
     assert not list(tmp_path.glob(".two.mp4*"))  # the segments are gone
 
 

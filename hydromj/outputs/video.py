@@ -168,17 +168,26 @@ def _worker_main(jobs_file: str) -> None:
 
 
 def _join_segments(parts: Sequence[Path], path: Path) -> None:
-    """Concatenate H.264 segments of one encoding into ``path`` without re-encoding."""
-    listing = path.with_name(f".{path.name}.parts.txt")
-    listing.write_text("".join(f"file '{p.resolve()}'\n" for p in parts))
+    """Concatenate H.264 segments of one encoding into ``path`` without re-encoding.
+
+    Each mp4 segment is remuxed to MPEG-TS and the streams are joined with ffmpeg's concat protocol: joining
+    the mp4s with the concat demuxer gave 123 decoded frames for 121 written and a 29.51 fps header.
+    """
+    streams = [p.with_suffix(".ts") for p in parts]
     try:
-        proc = subprocess.run([_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "concat", "-safe", "0", "-i",
-                               str(listing), "-c", "copy", "-movflags", "+faststart", str(path)],
-                              capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"ffmpeg could not join the video segments: {proc.stderr.strip().splitlines()[-1:]}")
+        for part, ts in zip(parts, streams):
+            _ffmpeg(["-i", str(part), "-c", "copy", "-bsf:v", "h264_mp4toannexb", "-f", "mpegts", str(ts)])
+        _ffmpeg(["-i", "concat:" + "|".join(str(ts) for ts in streams), "-c", "copy", "-movflags", "+faststart",
+                 str(path)])
     finally:
-        listing.unlink(missing_ok=True)
+        for ts in streams:
+            ts.unlink(missing_ok=True)
+
+
+def _ffmpeg(args: list[str]) -> None:
+    proc = subprocess.run([_ffmpeg_exe(), "-y", "-loglevel", "error", *args], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"ffmpeg could not join the video segments: {proc.stderr.strip().splitlines()[-1:]}")
 
 
 def default_workers(frames: int) -> int:
