@@ -463,7 +463,7 @@ def test_sweep_duration_out_of_bounds_is_one_line_exit_2(tmp_path, args, needle)
     (["--ctrl", "all", "--duration", "10"], "at least 4 periods"),        # 'all' was listed but refused
     (["--ctrl", "pid,bsmc", "--duration", "10"], "at least 4 periods"),   # comma-separated, as run.py's --ctrl
     (["--ctrl", "pid,nosuch"], "unknown controller 'nosuch'"),
-    (["--duration", "1e9"], "needs about"),                               # memory estimated, not allocated
+    (["--duration", "1e9"], "at most 3600 s"),                            # refused before memory is estimated
 ])
 def test_endurance_bad_input_is_one_line_exit_2(inputs, args, needle):
     folder, before = inputs

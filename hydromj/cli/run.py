@@ -143,7 +143,10 @@ class RunPlan:
 
 
 def _default_out(ctrl: str, scenario: str, payload_label: str, ctrl_dt: float, preset: str | None = None) -> Path:
-    label = controller_class(ctrl).name if ":" in ctrl else canonical_name(ctrl)  # the name tables print
+    try:  # the name the table prints
+        label = controller_class(ctrl).name if ":" in ctrl else canonical_name(ctrl)
+    except ControllerLoadError:
+        label = canonical_name(ctrl).split(":")[-1]
     safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in Path(label).name)
     rate = f"{ctrl_dt * 1e3:g}ms"
     suffix = f"_{preset}" if preset else ""  # a named preset gets its own folder, not the default's
