@@ -8,6 +8,7 @@ from hydromj.studies import endurance
 from hydromj.controllers import PAPER_CONTROLLERS
 
 
+@pytest.mark.long  # minutes of CPU: .ci/run runs it after the suite (pytest -m long)
 @pytest.mark.parametrize("name", PAPER_CONTROLLERS)
 def test_600s_run_stays_bounded(name):
     result = endurance.run(name, duration=600.0)
@@ -19,6 +20,7 @@ def test_600s_run_stays_bounded(name):
         assert "w1_norm_max_abs" in stats and "eta2_max_abs" in stats
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("name", ["bsmc", "absmc"])
 def test_600s_without_leakage_stays_bounded(name):
     """Without the leakage that damps the oil columns the sampled-data loops stay bounded over 600 s,
