@@ -655,3 +655,11 @@ def test_the_custom_controller_example_tracks_names_its_folder_and_takes_its_tab
     assert cli.main(["--ctrl", spec, "--duration", "0.5", "--config", str(tmp_path / "bad.toml"),
                      "--out", str(tmp_path / "b"), "--quiet"]) == 2
     assert "gain 'kp' must be a number" in capsys.readouterr().err
+
+
+def test_bench_bad_input_is_one_line(inputs):
+    """Issue 20 item 10: bench.py's usage (checked: one line, exit 2)."""
+    folder, before = inputs
+    proc = script("bench.py", "--bogus", cwd=folder)
+    assert proc.returncode == 2 and stderr_lines(proc) == ["bench.py: error: unrecognized arguments: --bogus"]
+    assert_nothing_written(folder, before)
