@@ -21,6 +21,7 @@ import fnmatch
 import json
 import os
 import shutil
+import signal
 import socket
 import tempfile
 from pathlib import Path
@@ -287,12 +288,17 @@ class Staging:
         """Write the manifest, then replace ``out`` (a run of ours or an empty folder, if any) with the staged folder."""
         (self.path / STAGING_MARKER).unlink(missing_ok=True)
         write_manifest(self.path, self.writer)
-        old = None
-        if self.out.is_dir() and not self.out.is_symlink():
-            old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.old-", dir=self.path.parent))
-            _mark(old)
-            os.replace(self.out, old / "run")
-        os.replace(self.path, self.out)
+        # Ctrl-C or SIGTERM between the two moves would leave neither run in place: held until both are done
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        try:
+            old = None
+            if self.out.is_dir() and not self.out.is_symlink():
+                old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.old-", dir=self.path.parent))
+                _mark(old)
+                os.replace(self.out, old / "run")
+            os.replace(self.path, self.out)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
 
