@@ -109,6 +109,28 @@ def test_formats_and_dpi_from_the_command_line(saved, tmp_path):
     assert (w, h) == (8.0 * 40, 7.5 * 40)  # the figure's size in inches at 40 dots an inch
 
 
+@pytest.mark.parametrize("dpi", ["5000", "1e6"])
+def test_a_dpi_beyond_print_quality_is_one_line(saved, tmp_path, capsys, dpi):
+    """Issue 20 items 7-8: 1e6 was a traceback, 5000 accepted (100-megapixel figures)."""
+    all_dir, _, _ = saved
+    assert report_cli.main([str(all_dir), "--out", str(tmp_path / "hi"), "--dpi", dpi]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "at most 1200" in err[0] and not (tmp_path / "hi").exists()
+
+
+@pytest.mark.parametrize("metrics", ['{"controller": "pid", "scenario": "exp", "status": "ok", "message": "", '
+                                     '"meta": {}}', '{"controller": 5}', "[]"])
+def test_a_malformed_saved_run_is_one_line(saved, tmp_path, capsys, metrics):
+    all_dir, _, _ = saved
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "metrics.json").write_text(metrics)
+    np.savez(bad / "series.npz", time=np.zeros(3))
+    assert report_cli.main([str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("report.py: error: ") and "bad" in err[0]
+
+
 def test_without_desired_torque_there_is_no_torque_error_figure(saved, tmp_path):
     all_dir, _, _ = saved
     md = report.build_report([all_dir / "pid"], tmp_path / "pid_only")
@@ -133,6 +155,9 @@ def test_run_py_outputs_after_the_run(tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     for name in ("run.rrd", "run.mp4", "report.md", "joint_errors.png"):
         assert (out / name).is_file(), name
+    from hydromj.sim.run_folder import out_folder_problem
+
+    assert out_folder_problem(out) == ""  # the outputs joined the run's manifest: a later run may replace it
     assert main(["--ctrl", "pid", "--duration", "0.1", "--out", str(tmp_path / "x"), "--video",
                  "--camera", "nope"]) == 2
     assert "unknown camera" in capsys.readouterr().err
@@ -158,3 +183,21 @@ def test_a_run_shorter_than_a_second_among_longer_ones(tmp_path):
     text = report.build_report([tmp_path / "mix"], tmp_path / "out").read_text()
     assert "| BSMC | ok | n/a | n/a | n/a |" in text
     assert (tmp_path / "out" / "joint_errors_after_1s.png").is_file()
+
+
+def test_runs_not_run_alike_say_what_differs(tmp_path):
+    """Issue 20 item 16: a 5 s / 0.1 ms / scheduled run overlaid with a 20 s / 10 ms / 20 N run, one legend."""
+    a = synthetic("pid", 0.3, False)
+    b = synthetic("bsmc", 0.1, True)
+    a.meta.update(ctrl_dt=1e-4, duration=5.0, payload_schedule=[[0.0, 20.0], [4.0, 40.0]])
+    b.meta.update(ctrl_dt=0.01, duration=20.0, payload_schedule=[[0.0, 20.0]])
+    a.save(tmp_path / "a")
+    b.save(tmp_path / "b")
+    assert report.run_differences([a, b]) == ["duration", "control period", "payload"]
+    labels = report.label_runs([tmp_path / "a", tmp_path / "b"], [a, b])
+    assert labels == ["pid (5 s, 0.1 ms, schedule 20/40 N)", "bsmc (20 s, 10 ms, 20 N)"]
+    md = report.build_report([tmp_path / "a", tmp_path / "b"], tmp_path / "rep").read_text()
+    assert "not run alike" in md and "duration, control period, payload" in md
+    alike = synthetic("absmc", 0.1, True)
+    alike.meta.update(b.meta)
+    assert report.run_differences([b, alike]) == []

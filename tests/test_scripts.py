@@ -41,6 +41,61 @@ class Text(Controller):
     def step(self, t, reference, measurements):
         return "open"
 
+class InitBoom(Controller):
+    name = "init_boom"
+    def __init__(self, *args, **kwargs):
+        raise RuntimeError("no hardware")
+
+class ResetBoom(Controller):
+    name = "reset_boom"
+    def reset(self):
+        if getattr(self, "built", False):
+            raise KeyError("lost")
+        self.built = True
+    def step(self, t, reference, measurements):
+        return np.zeros(3)
+
+class SignalsBoom(Controller):
+    name = "signals_boom"
+    def step(self, t, reference, measurements):
+        return np.zeros(3)
+    def signals(self):
+        raise RuntimeError("no signals")
+
+class SignalsText(Controller):
+    name = "signals_text"
+    def step(self, t, reference, measurements):
+        return np.zeros(3)
+    def signals(self):
+        return {"mode": "tracking"}
+
+class Exits(Controller):
+    name = "exits"
+    def step(self, t, reference, measurements):
+        import sys
+        sys.exit(0)
+
+class NoName(Controller):
+    name = None
+    def step(self, t, reference, measurements):
+        return np.zeros(3)
+
+class BadPresets(Controller):
+    name = "bad_presets"
+    PRESETS = 5
+    def step(self, t, reference, measurements):
+        return np.zeros(3)
+
+class Away(Controller):
+    name = "away"
+    def step(self, t, reference, measurements):
+        return np.array([3.0, 0.0, 0.0])
+
+class Huge(Controller):
+    name = "huge"
+    def step(self, t, reference, measurements):
+        return np.array([1e300, 0.0, 0.0])
+
 class Interrupt(Controller):
     name = "interrupt"
     def step(self, t, reference, measurements):
@@ -152,10 +207,51 @@ def test_rerun_spawn_without_a_display_says_so_before_running(inputs):
     ("Text", "could not convert string to float"),
 ])
 def test_failing_user_controller_leaves_no_run_folder(inputs, cls, needle):
+    """(with issue 20 items 7-8's cases, in process below)"""
     folder, before = inputs
     proc = script("run.py", "--ctrl", f"ctrls.py:{cls}", "--duration", "0.2", "--out", "run", "--quiet", cwd=folder)
     lines = stderr_lines(proc)
     assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0], proc.stderr
+    assert_nothing_written(folder, before)
+
+
+@pytest.mark.parametrize("ctrl, needle", [
+    (":", "expected path/file.py:ClassName"), (":X", "expected path/file.py:ClassName"),
+    (".x:Y", "expected path/file.py:ClassName"), ("ctrls.py:", "expected path/file.py:ClassName"),
+    ("ctrls.py:InitBoom", "building it raised RuntimeError: no hardware"),
+    ("ctrls.py:ResetBoom", "failed in reset(): KeyError"),
+    ("ctrls.py:SignalsBoom", "signals() failed at t = 0.0000 s: RuntimeError: no signals"),
+    ("ctrls.py:SignalsText", "signals() failed at t = 0.0000 s: ValueError"),
+    ("ctrls.py:Exits", "failed at t = 0.0000 s: SystemExit"),  # exit 0 with nothing saved
+    ("ctrls.py:NoName", "'name' must be a plain name"),
+    ("ctrls.py:BadPresets", "'PRESETS' must map preset names"),
+])
+def test_bad_controller_specs_and_user_code_are_one_line_exit_2(inputs, ctrl, needle, capsys, monkeypatch):
+    """Issue 20 items 7-8: tracebacks, or sys.exit passing straight through."""
+    folder, before = inputs
+    monkeypatch.chdir(folder)
+    assert cli.main(["--ctrl", ctrl, "--duration", "0.2", "--out", "run", "--quiet"]) == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and needle in lines[0] and lines[0].startswith("run.py: error: "), lines
+    assert_nothing_written(folder, before)
+
+
+@pytest.mark.parametrize("table, needle", [
+    ("[controller.pid]\nkp = true\n", "pid: gain 'kp' must be a number or a list of numbers, got True"),
+    ("[controller.pid]\nkp = [1.0, true, 2.0]\n", "gain 'kp' must be a number"),
+    ("[controller.pid]\nkp = \"x\"\n", "gain 'kp' must be a number"),
+    ("[controller.bsmc]\nu_max = -1.0\n", "gain 'u_max' must be positive"),
+    ("[controller.pid]\nfeedforward = [1, 2]\n", "gain 'feedforward'"),
+])
+def test_gain_tables_are_checked_by_kind_naming_the_key(inputs, table, needle, capsys, monkeypatch):
+    """Issue 20 item 8: `true` ran as 1.0, u_max = -1 ran, a wrong type named no key."""
+    folder, before = inputs
+    monkeypatch.chdir(folder)
+    (folder / "gains.toml").write_text(table)
+    assert cli.main(["--ctrl", "pid", "--config", "gains.toml", "--duration", "0.2", "--out", "run", "--quiet"]) == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and needle in lines[0], lines
+    (folder / "gains.toml").unlink()
     assert_nothing_written(folder, before)
 
 
@@ -193,7 +289,7 @@ def test_ctrl_c_keeps_the_controllers_runs_that_finished(tmp_path, capsys, monke
         pytest.fail("Ctrl-C escaped run.py's main as a traceback")
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 130 and len(err) == 1 and "kept the finished runs (pid, bsmc)" in err[0]
-    assert sorted(p.name for p in out.iterdir()) == ["bsmc", "pid", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".hydromj-manifest.json", "bsmc", "pid", "summary.json"]
     assert set(json.loads((out / "summary.json").read_text())) == {"pid", "bsmc"}
     assert RunResult.load(out / "bsmc").controller == "bsmc"
     assert [p.name for p in tmp_path.iterdir()] == ["all"]  # no staging folder left
@@ -201,22 +297,115 @@ def test_ctrl_c_keeps_the_controllers_runs_that_finished(tmp_path, capsys, monke
     monkeypatch.setattr(RunResult, "save", interrupted_while_saving_bsmc)
     assert cli.main(["--ctrl", "all", "--duration", "0.1", "--out", str(out), "--quiet"]) == 130
     assert "kept the finished runs (pid)" in capsys.readouterr().err
-    assert sorted(p.name for p in out.iterdir()) == ["pid", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".hydromj-manifest.json", "pid", "summary.json"]
 
 
 def test_a_run_replaces_an_earlier_run_folder_whole(tmp_path, capsys):
-    out = tmp_path / "X"  # as left by an earlier `--ctrl all --rerun` run
-    for sub in ("pid", "bsmc", "absmc"):
-        (out / sub).mkdir(parents=True)
-        (out / sub / "metrics.json").write_text("{}")
-    (out / "summary.json").write_text("{}")
-    (out / "run.rrd").write_text("old")
-    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(out), "--quiet"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "series.npz"]
+    out = tmp_path / "X"  # as left by an earlier `--ctrl all` run
+    assert cli.main(["--ctrl", "all", "--duration", "0.1", "--out", str(out), "--quiet"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == [".hydromj-manifest.json", "absmc", "bsmc", "pid", "summary.json"]
+    capsys.readouterr()
+    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(out)]) == 0
+    assert f"replacing the earlier run in {out}" in capsys.readouterr().err  # issue 20 item 13: said, not silent
+    assert sorted(p.name for p in out.iterdir()) == [".hydromj-manifest.json", "metrics.json", "series.npz"]
     assert [p.name for p in tmp_path.iterdir()] == ["X"]
     from hydromj.outputs.report import find_runs
 
     assert find_runs([out]) == [out]  # report.py X tabulates this run alone
+
+
+@pytest.mark.parametrize("beside", ["metrics.json", "summary.json"])
+def test_a_folder_with_a_run_file_name_beside_a_users_file_is_refused_untouched(tmp_path, capsys, beside):
+    """Issue 20 item 1: one file named like a run's made the whole folder replaceable (thesis.tex lost)."""
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / beside).write_text("{}")
+    (out / "thesis.tex").write_text("years of work")
+    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds files that are not a run" in err[0]
+    assert sorted(p.name for p in out.iterdir()) == [beside, "thesis.tex"]
+    assert (out / "thesis.tex").read_text() == "years of work" and [p.name for p in tmp_path.iterdir()] == ["mine"]
+
+
+def test_a_run_folder_with_a_users_file_added_is_refused(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(out), "--quiet"]) == 0
+    (out / "notes.txt").write_text("mine")
+    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(out), "--quiet"]) == 2
+    assert "(notes.txt)" in capsys.readouterr().err and (out / "notes.txt").read_text() == "mine"
+
+
+def test_a_symlinked_out_is_refused_and_the_link_kept(tmp_path, capsys):
+    """Issue 20 item 4: the link was replaced by a real folder."""
+    target = tmp_path / "target"
+    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(target), "--quiet"]) == 0
+    (tmp_path / "link").symlink_to(target)
+    capsys.readouterr()
+    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(tmp_path / "link"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is a symbolic link" in err[0] and (tmp_path / "link").is_symlink()
+    assert "symbolic link" in cli.build_parser().format_help()
+
+
+@pytest.mark.parametrize("out, needle", [("x" * 300, "longer than 255 bytes"), ("X/new/..", "'..' after a folder")])
+def test_impossible_out_paths_are_one_line(tmp_path, capsys, out, needle):
+    """Issue 20 item 7: tracebacks."""
+    (tmp_path / "X").mkdir()
+    (tmp_path / "X" / "thesis.tex").write_text("x")
+    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(tmp_path / out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["X"] and os.listdir(tmp_path / "X") == ["thesis.tex"]
+
+
+def _start_long_run(folder: Path, *extra: str) -> subprocess.Popen:
+    """run.py at 10 ms for 3600 s (minutes of wall time), returned once its run folder is staged."""
+    import time
+
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run.py"), "--ctrl", "pid", "--duration", "3600",
+                             "--out", "run", "--quiet", *extra], cwd=folder, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 300  # a loaded machine takes long to import and compile
+    while not any(p.name.startswith(".run.partial-") for p in folder.iterdir()):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"run.py did not start: {proc.communicate()}")
+        time.sleep(0.05)
+    return proc
+
+
+def test_sigterm_mid_run_is_one_line_exit_143_nothing_written(tmp_path):
+    """Issue 20 item 5: SIGTERM left the staging folder for good and said nothing."""
+    import signal
+
+    proc = _start_long_run(tmp_path)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=300)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert proc.returncode == 143 and lines == ["run.py: terminated; nothing saved"], err
+    assert os.listdir(tmp_path) == []
+
+
+def test_a_second_run_py_writing_the_same_out_is_refused(tmp_path):
+    """Issue 20 item 6: the last of two runs silently replaced the first."""
+    first = _start_long_run(tmp_path)
+    try:
+        second = script("run.py", "--ctrl", "pid", "--duration", "0.1", "--out", "run", "--quiet", cwd=tmp_path,
+                        timeout=300)
+    finally:
+        first.kill()
+        first.communicate()
+    lines = stderr_lines(second)
+    assert second.returncode == 2 and len(lines) == 1, second.stderr
+    assert f"another run.py (pid {first.pid}) is writing run" in lines[0]
+    # the killed first run left its staging folder and lock file: the next run removes the folder (it can
+    # prove it is its own and stale: the marker names a dead process of this machine), and takes the lock
+    assert any(p.name.startswith(".run.partial-") for p in tmp_path.iterdir())
+    third = script("run.py", "--ctrl", "pid", "--duration", "0.1", "--out", "run", "--quiet", cwd=tmp_path,
+                   timeout=300)
+    assert third.returncode == 0, third.stderr
+    assert os.listdir(tmp_path) == ["run"]
 
 
 def test_compiling_message_on_a_cold_numba_cache(tmp_path):
@@ -274,7 +463,7 @@ def test_sweep_duration_out_of_bounds_is_one_line_exit_2(tmp_path, args, needle)
     (["--ctrl", "all", "--duration", "10"], "at least 4 periods"),        # 'all' was listed but refused
     (["--ctrl", "pid,bsmc", "--duration", "10"], "at least 4 periods"),   # comma-separated, as run.py's --ctrl
     (["--ctrl", "pid,nosuch"], "unknown controller 'nosuch'"),
-    (["--duration", "1e9"], "needs about"),                               # memory estimated, not allocated
+    (["--duration", "1e9"], "at most 3600 s"),                            # refused before memory is estimated
 ])
 def test_endurance_bad_input_is_one_line_exit_2(inputs, args, needle):
     folder, before = inputs
@@ -367,20 +556,110 @@ def test_a_fatal_mujoco_error_mid_run_is_one_line_exit_2_nothing_written(tmp_pat
 
 
 def test_a_real_sigint_mid_run_is_one_line_exit_130_nothing_written(tmp_path):
-    """The signal itself, sent once the run folder is staged (the simulation is running)."""
+    """The signal itself, sent once the run folder is staged. Robust on a loaded machine: the run lasts
+    minutes (it cannot finish first), the waits are generous, and run.py remembers the signal, so one
+    that lands in a C callback (which swallows the exception) still stops the run at the next report."""
     import signal
-    import time
 
-    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run.py"), "--ctrl", "pid", "--ctrl-dt", "1e-4",
-                             "--duration", "60", "--out", "run", "--quiet"], cwd=tmp_path, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 60
-    while not any(p.name.startswith(".run.partial-") for p in tmp_path.iterdir()):
-        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
-        time.sleep(0.05)
-    time.sleep(0.3)
+    proc = _start_long_run(tmp_path)
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    out, err = proc.communicate(timeout=300)
     lines = [line for line in err.splitlines() if line.strip()]
     assert proc.returncode == 130 and lines == ["run.py: interrupted; nothing saved"], err
     assert os.listdir(tmp_path) == []
+
+
+def test_a_lost_run_says_tracking_lost_once(inputs, capsys, monkeypatch):
+    """Issue 20 item 10: 'tracking lost: tracking lost:'."""
+    folder, _ = inputs
+    monkeypatch.chdir(folder)
+    assert cli.main(["--ctrl", "ctrls.py:Away", "--duration", "1.5", "--out", "run", "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "away: tracking lost: max error after 1 s" in err and "tracking lost: tracking lost" not in err
+
+
+def test_a_huge_config_value_is_not_echoed_whole(inputs, capsys, monkeypatch):
+    """Issue 20 item 10: a 10 MB value came back whole in the one error line."""
+    folder, before = inputs
+    monkeypatch.chdir(folder)
+    (folder / "big.toml").write_text(f'[hydraulics]\nbulk_modulus = "{"x" * 10_000_000}"\n')
+    assert cli.main(["--config", "big.toml", "--out", "run", "--quiet"]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1 and len(lines[0]) < 500 and "hydraulics.bulk_modulus: expected a number" in lines[0]
+    (folder / "big.toml").unlink()
+    assert_nothing_written(folder, before)
+
+
+def test_a_mujoco_warning_is_divergence_and_writes_no_log_file_here(inputs):
+    """Issue 20 items 8 and 10: MuJoCo's 'the simulation is unstable' was an "ok" run, and MuJoCo wrote
+    MUJOCO_LOG.TXT into the current folder."""
+    folder, before = inputs
+    proc = script("run.py", "--ctrl", "ctrls.py:Huge", "--duration", "0.5", "--out", "run", "--quiet", cwd=folder)
+    assert proc.returncode == 1, proc.stderr
+    assert "huge: diverged: MuJoCo found the simulation unstable (a non-finite or huge actuator force" in proc.stderr
+    assert sorted(os.listdir(folder)) == sorted(before + ["run"])  # no MUJOCO_LOG.TXT
+
+
+def test_a_model_whose_joint_range_excludes_the_start_is_one_line(tmp_path, capsys, monkeypatch):
+    """Issue 20 item 7: a traceback from Plant.reset."""
+    import shutil
+
+    shutil.copytree(ROOT / "models", tmp_path / "m")
+    xml = tmp_path / "m" / "hydro3dof.xml"
+    xml.write_text(xml.read_text().replace('name="joint1" axis="0 0 1" range="-1.5 1.5"',
+                                           'name="joint1" axis="0 0 1" range="1.0 1.5"'))
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["--model", "m/scene.xml", "--duration", "0.5", "--out", "run", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "starts outside the model's joint range" in err[0] and not (tmp_path / "run").exists()
+
+
+def test_a_run_at_the_valve_limit_says_so_in_the_table_metrics_and_a_notice(tmp_path, capsys):
+    """Issue 20 item 14: 10 V valves under `sim` (which needs 21 V) left PID at 13.6 deg with no notice; and
+    item 13: the table's peak is the headline's (after 1 s), under one name."""
+    (tmp_path / "rig.toml").write_text("[hydraulics]\nvalve_limit = 10.0\n")
+    out = tmp_path / "run"
+    assert cli.main(["--ctrl", "pid", "--config", str(tmp_path / "rig.toml"), "--duration", "2", "--out", str(out),
+                     "--quiet"]) in (0, 1)
+    captured = capsys.readouterr()
+    assert "peak u>1s [V]" in captured.out and "at limit" in captured.out and "peak u [V]" not in captured.out
+    assert "pid: notice: the command sat at the 10 V valve limit" in captured.err
+    fraction = json.loads((out / "metrics.json").read_text())["metrics"]["valve_limit_fraction"]
+    assert fraction[0] > 0.05 and all(0.0 <= f <= 1.0 for f in fraction)
+    r = RunResult.load(out)
+    assert fraction == pytest.approx(np.mean(np.abs(r.command) >= 10.0 * (1 - 1e-9), axis=0).tolist())
+
+
+def test_help_names_the_real_example_the_figures_per_scenario_and_the_payloads():
+    """Issue 20 item 15."""
+    text = " ".join(cli.build_parser().format_help().split())
+    assert "examples/my_controller.py:MyController" in text and (ROOT / "examples" / "my_controller.py").is_file()
+    assert "Figs. 4-8 for sim, Figs. 10-14 for exp" in text
+    assert "payload 0 N unless --payload" in text and "40/0/30/20 N at 4/8/12/16 s" in text
+
+
+def test_the_custom_controller_example_tracks_names_its_folder_and_takes_its_table(tmp_path, capsys, monkeypatch):
+    """Issue 20 item 14: joint 3 at 11 deg; the folder said MyController where the table said my_controller; and
+    its docstring's [controller.my_controller] table was refused as an unknown controller."""
+    spec = f"{ROOT / 'examples' / 'my_controller.py'}:MyController"
+    monkeypatch.setattr(cli, "RENDERS", tmp_path)
+    assert cli.main(["--ctrl", spec, "--duration", "3", "--quiet"]) == 0
+    out = tmp_path / "sim_my_controller_sched_10ms"
+    assert RunResult.load(out).controller == "my_controller"
+    assert RunResult.load(out).metrics()["rms_error_after_1s_deg"][2] < 1.0
+    (tmp_path / "gains.toml").write_text("[controller.my_controller]\nkp = [20.0, 20.0, 50.0]\n")
+    assert cli.main(["--ctrl", spec, "--duration", "0.5", "--config", str(tmp_path / "gains.toml"),
+                     "--out", str(tmp_path / "g"), "--quiet"]) == 0
+    (tmp_path / "bad.toml").write_text("[controller.my_controller]\nkp = true\n")
+    capsys.readouterr()
+    assert cli.main(["--ctrl", spec, "--duration", "0.5", "--config", str(tmp_path / "bad.toml"),
+                     "--out", str(tmp_path / "b"), "--quiet"]) == 2
+    assert "gain 'kp' must be a number" in capsys.readouterr().err
+
+
+def test_bench_bad_input_is_one_line(inputs):
+    """Issue 20 item 10: bench.py's usage (checked: one line, exit 2)."""
+    folder, before = inputs
+    proc = script("bench.py", "--bogus", cwd=folder)
+    assert proc.returncode == 2 and stderr_lines(proc) == ["bench.py: error: unrecognized arguments: --bogus"]
+    assert_nothing_written(folder, before)

@@ -8,28 +8,95 @@ wherever it is typed.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from ..params import MAX_PAYLOAD_N
 from ..sim.run_folder import out_folder_problem
 from ..sim.simulator import RunTooLarge, check_run_size
 
-#: The longest run (simulated s) run.py accepts; endurance.py's 600 s runs fit ten minutes of wall time.
-MAX_DURATION_S = 3600.0
-
-
-#: The fewest control periods a run must cover: fewer give figures of a sample or two.
-MIN_CONTROL_PERIODS = 10
+#: The longest run (simulated s) and the fewest control periods: the simulator's rule (every door's).
+from ..sim.simulator import MAX_DURATION_S, MIN_CONTROL_PERIODS  # noqa: E402
 
 
 #: Exit status after Ctrl-C (128 + SIGINT), as a shell reports it.
 EXIT_INTERRUPTED = 130
 
 
+#: Exit status after SIGTERM (128 + SIGTERM), as a shell reports it.
+EXIT_TERMINATED = 143
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C would be, so that it is handled the same way (exit 143)."""
+
+
+#: The stop signal received (None until one comes): checked at every progress report, so that a
+#: KeyboardInterrupt swallowed by a C callback (MuJoCo's, numba's) still stops the run at the next one.
+STOP = {"signal": None}
+
+
+def _on_stop_signal(signum, frame):
+    STOP["signal"] = signum
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """Within: SIGINT and SIGTERM raise KeyboardInterrupt (Terminated for SIGTERM) and are remembered in
+    STOP; the earlier handlers come back after (a no-op outside the main thread, where none can be set)."""
+    STOP["signal"] = None
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, _on_stop_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+        STOP["signal"] = None
+
+
+def check_stop() -> None:
+    """Raise again a stop signal received earlier (one a callback may have swallowed)."""
+    if STOP["signal"] is not None:
+        raise Terminated() if STOP["signal"] == signal.SIGTERM else KeyboardInterrupt()
+
+
+def stop_words(exc: BaseException) -> tuple[str, int]:
+    """('interrupted', 130) for Ctrl-C, ('terminated', 143) for SIGTERM."""
+    return ("terminated", EXIT_TERMINATED) if isinstance(exc, Terminated) else ("interrupted", EXIT_INTERRUPTED)
+
+
+def _no_mujoco_log_file() -> None:
+    """MuJoCo writes its warnings to MUJOCO_LOG.TXT in the current folder by default: a file the user did
+    not ask for. The command lines turn that off (a run's warnings are read as divergence and named)."""
+    import mujoco
+
+    try:
+        log = mujoco.MjLogConfig.get()
+        log.logto_file = False
+        log.logto_console = False
+        log.set()
+    except (AttributeError, TypeError):  # a MuJoCo without log configuration: its default stays
+        pass
+
+
+_no_mujoco_log_file()
+
+
 class UsageError(Exception):
-    """Bad command-line input: printed as one line, exit status 2."""
+    """Bad command-line input: printed as one line (and short: a huge value is not echoed whole), exit 2."""
+
+    def __init__(self, message: str = ""):
+        from ..params import one_line
+
+        super().__init__(one_line(message))
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -96,12 +163,13 @@ def check_out_folder(out: Path) -> None:
 def progress_bar(label: str, quiet: bool, unit: str = "step"):
     """A tqdm bar on stderr fed as ``update(done, total)``, and its closer (both no-ops when quiet)."""
     if quiet:
-        return None, lambda: None
+        return (lambda done, total: check_stop()), lambda: None
     from tqdm import tqdm
 
     bar = tqdm(total=None, desc=label, unit=unit, file=sys.stderr, mininterval=0.5, leave=False)
 
     def update(done: int, total: int) -> None:
+        check_stop()
         if bar.total is None:
             bar.total = total
         if done == total or done % 10 == 0:

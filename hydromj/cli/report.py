@@ -5,6 +5,7 @@ Every unreadable run folder, bad option or unwritable output is one line and exi
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -12,11 +13,20 @@ from typing import Sequence
 from ..outputs.figures import FORMATS
 from ..outputs.report import DEFAULT_DPI, build_report, find_runs
 from ..sim.simulator import METRICS_FILE, RunResult
+from ..sim.run_folder import adopt, snapshot
 from .common import OneLineParser, UsageError, positive_float
 
 
+#: The highest figure resolution report.py takes: 1200 dpi is print quality; 5000 made 100-megapixel
+#: figures and 1e6 a traceback.
+MAX_DPI = 1200.0
+
+
 def _positive_dpi(text: str) -> float:
-    return positive_float(text)
+    value = positive_float(text)
+    if value > MAX_DPI:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_DPI:g}, got {text}")
+    return value
 
 
 def _check_loadable(folders: Sequence[Path]) -> None:
@@ -68,7 +78,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not folders:
             raise UsageError(f"no run folder (holding {METRICS_FILE}) under {', '.join(args.run_dirs)}")
         _check_loadable(folders)
+        target = out if out is not None else Path(args.run_dirs[0])
+        before = snapshot(target) if target.is_dir() else None
         report = build_report(args.run_dirs, args.out, fmt=args.format, dpi=args.dpi)
+        adopt(target, "run.py", before)  # figures drawn into a run folder become its files (run.py may replace it)
     except (UsageError, FileNotFoundError, ValueError, KeyError) as exc:
         print(f"report.py: error: {exc}", file=sys.stderr)
         return 2

@@ -25,15 +25,18 @@ from typing import Sequence
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering for --video (hydromj.outputs.video also falls back to osmesa)
 
-from ..controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, check_finite_gains, controller_class
+from ..controllers import (PAPER_CONTROLLERS, ControllerLoadError, canonical_name, check_controller,  # noqa: F401
+                           check_finite_gains, controller_class)
 from ..params import MAX_CTRL_DT, MAX_PAYLOAD_N, ConfigError, PlantConfig, load_config, read_toml, read_toml_section
-from ..physics.plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model
+from ..physics.plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model, start_pose_problem
 from ..scenarios import SCENARIOS, get_scenario, parse_payload_schedule
+from ..sim.metrics import VALVE_LIMIT_NOTICE
 from ..sim.simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, check_run_size, simulate
 from ..outputs.style import ordered_names
 from ..controllers.nominal import NominalModel
 from ..sim import simulator
-from ..sim.run_folder import Staging, out_folder_problem
+from ..sim.run_folder import STAGING_MARKER, FolderBusy, Staging, adopt, out_folder_problem, snapshot  # noqa: F401
+from .common import (stop_on_signals, stop_words)
 from .common import (EXIT_INTERRUPTED, MAX_DURATION_S, MIN_CONTROL_PERIODS, OneLineParser, UsageError,  # noqa: F401
                      check_duration, check_out_folder, nonneg_int, payload_newtons, positive_float, positive_int,
                      progress_bar)
@@ -46,6 +49,16 @@ MAX_FPS = 120.0
 VIDEO_DEFAULTS = {"camera": "iso", "width": 640, "height": 480, "fps": 30.0}
 
 
+def _schedule_words(name: str) -> str:
+    """A scenario's payload schedule in words: '20 N, then 40/0/30/20 N at 4/8/12/16 s', or '0 N'."""
+    sched = get_scenario(name).payload_schedule
+    first = f"{sched[0][1]:g} N"
+    if len(sched) == 1:
+        return first
+    return (f"{first}, then {'/'.join(f'{n:g}' for _, n in sched[1:])} N at "
+            f"{'/'.join(f'{t:g}' for t, _ in sched[1:])} s")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = OneLineParser(
         prog="run.py",
@@ -54,12 +67,15 @@ def build_parser() -> argparse.ArgumentParser:
                "  python scripts/run.py --ctrl abmsc --payload 20\n"
                "  python scripts/run.py --ctrl all --scenario exp --payload 20 --duration 10\n"
                "  python scripts/run.py --ctrl bsmc --ctrl-dt 1e-4 --duration 2\n"
-               "  python scripts/run.py --ctrl my_ctrl.py:MyController\n"
+               "  python scripts/run.py --ctrl examples/my_controller.py:MyController\n"
                "Outputs go to --out (default renders/<scenario>_<ctrl>_<payload>_<rate>/):\n"
                "  series.npz (time series, SI units) and metrics.json (per-joint metrics, metadata).\n"
                "  The run is written into a fresh folder and moved into place when done, replacing an\n"
-               "  earlier run's folder; an --out holding anything else is refused. Ctrl-C exits 130 and\n"
-               "  keeps the runs that had finished.\n"
+               "  earlier run's folder only when every file in it is one a run wrote (its manifest\n"
+               "  .hydromj-manifest.json lists them); an --out holding anything else, or a symbolic link\n"
+               "  (not followed), is refused, and so is an --out another run.py is writing. Ctrl-C exits\n"
+               "  130 and SIGTERM 143, both keeping the runs that had finished; a later run removes the\n"
+               "  staging folders a killed run left.\n"
                f"Limits: --payload up to {MAX_PAYLOAD_N:g} N, --duration up to {MAX_DURATION_S:g} s and at least\n"
                f"  {MIN_CONTROL_PERIODS} control periods, --ctrl-dt up to {MAX_CTRL_DT:g} s, --fps up to {MAX_FPS:g}.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -68,9 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="pid, bsmc, absmc (or abmsc), all (the three on one scenario), "
                         "or a user controller as path/file.py:ClassName or module:ClassName (default: absmc)")
     p.add_argument("--scenario", default="sim", metavar="NAME|FILE",
-                   help="sim: Section 4.1 with a payload schedule; exp: Section 4.2; or a scenario file "
-                        "FILE.toml (reference, events, payload, duration) or FILE.csv (time,q1_deg,q2_deg,q3_deg) "
-                        "(default: sim)")
+                   help=f"sim: Section 4.1 with its payload schedule ({_schedule_words('sim')}); "
+                        f"exp: Section 4.2, payload {_schedule_words('exp')} unless --payload; a library name "
+                        "(exp_fast, exp_large, step, pick_place, tool_force, chirp, multisine); or a scenario "
+                        "file FILE.toml (reference, events, payload, duration) or FILE.csv "
+                        "(time,q1_deg,q2_deg,q3_deg) (default: sim)")
     load = p.add_mutually_exclusive_group()
     load.add_argument("--payload", type=payload_newtons, metavar="N",
                       help="constant payload in newtons, overriding the scenario's schedule")
@@ -108,7 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
     shown.add_argument("--fps", type=positive_float, help=f"video frame rate, at most {MAX_FPS:g} (default: 30)")
     shown.add_argument("--shadows", action="store_true", help="video with shadows and reflections (slower)")
     shown.add_argument("--report", action="store_true",
-                       help="write figures like the paper's Figs. 4-8 and report.md into the run folder")
+                       help="write figures like the paper's (Figs. 4-8 for sim, Figs. 10-14 for exp) and report.md "
+                            "into the run folder")
     return p
 
 
@@ -130,7 +149,11 @@ class RunPlan:
 
 
 def _default_out(ctrl: str, scenario: str, payload_label: str, ctrl_dt: float, preset: str | None = None) -> Path:
-    safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in Path(canonical_name(ctrl).split(":")[-1]).name)
+    try:  # the name the table prints
+        label = controller_class(ctrl).name if ":" in ctrl else canonical_name(ctrl)
+    except ControllerLoadError:
+        label = canonical_name(ctrl).split(":")[-1]
+    safe = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in Path(label).name)
     rate = f"{ctrl_dt * 1e3:g}ms"
     suffix = f"_{preset}" if preset else ""  # a named preset gets its own folder, not the default's
     return RENDERS / f"{scenario}_{safe}_{payload_label}_{rate}{suffix}"
@@ -169,6 +192,9 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
         scenario = get_scenario(args.scenario)
     except ValueError as exc:  # an unknown name, or a scenario file's one line (ConfigError)
         raise UsageError(str(exc) if isinstance(exc, ConfigError) else f"--scenario: {exc}") from None
+    start = start_pose_problem(load_model(model), scenario.reference(0.0).position)
+    if start:  # the run starts at the reference's first pose, which the model must allow
+        raise UsageError(f"{model}: the scenario '{args.scenario}' starts outside the model's joint range: {start}")
     schedule = None
     payload_label = "sched" if len(scenario.payload_schedule) > 1 else f"{scenario.payload_schedule[0][1]:g}N"
     if args.payload is not None:
@@ -188,19 +214,23 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
     names = ordered_names(PAPER_CONTROLLERS) if ctrl == "all" else [canonical_name(ctrl)]
     gains: dict[str, dict] = {}
     nominal = NominalModel.from_config(config)
+    try:  # a user's controller takes its gains from [controller.<its name>], as a paper controller does
+        user = {controller_class(n).name: n for n in names if ":" in n}
+    except ControllerLoadError as exc:
+        raise UsageError(str(exc)) from None
     for table_name, table in controller_tables.items():  # every table is checked, used or not
         try:
-            cls = controller_class(table_name)
+            cls = controller_class(user.get(table_name, table_name))
         except ControllerLoadError:
             raise UsageError(f"{args.config}: [controller.{table_name}]: unknown controller "
                              f"(choose from: {', '.join(PAPER_CONTROLLERS)})") from None
         if not isinstance(table, dict):
             raise UsageError(f"{args.config}: [controller.{table_name}] must be a table")
-        try:
-            check_finite_gains(cls.name, table)
-            cls(nominal, config.sim.controller_dt, **table)
-        except (ValueError, TypeError) as exc:
-            raise UsageError(f"{args.config}: [controller.{table_name}]: {str(exc).splitlines()[0]}") from None
+        try:  # the one check every door uses (sweep, ablation, endurance, the API)
+            check_controller(user.get(table_name, table_name), nominal, config.sim.controller_dt, gains=table,
+                             where=f"{args.config}: [controller.{table_name}]: ")
+        except ControllerLoadError as exc:
+            raise UsageError(str(exc)) from None
     for name in names:
         try:
             cls = controller_class(name)
@@ -217,9 +247,9 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
             else:
                 raise UsageError(f"{cls.name}: unknown preset '{preset}' (choose from: {', '.join(cls.PRESETS)})")
         try:
-            cls(nominal, config.sim.controller_dt, preset=preset, **table)  # builds cleanly, or says why
-        except (ValueError, TypeError) as exc:
-            raise UsageError(str(exc).splitlines()[0]) from None
+            check_controller(name, nominal, config.sim.controller_dt, preset=preset, gains=table)  # builds, or says why
+        except ControllerLoadError as exc:
+            raise UsageError(str(exc)) from None
     duration = args.duration if args.duration is not None else scenario.duration
     check_duration(duration, config.sim.ctrl_dt)
     scenario_label = args.scenario if args.scenario in SCENARIOS else Path(args.scenario).stem  # a file: its stem
@@ -255,7 +285,8 @@ def execute(plan: RunPlan, quiet: bool = False, folder: Path | None = None,
     nominal = NominalModel.from_config(plan.config)
     results = {} if results is None else results
     if not quiet and not _kernels_cached():
-        print("compiling (first run only, a few seconds)...", flush=True)
+        print("compiling (first run only: the numba kernels, up to a minute on a busy machine; later runs "
+              "start in about a second)...", flush=True)
     plant = Plant(plan.config, plan.model, engine=plan.engine)
     for name in plan.controllers:
         cls = controller_class(name)
@@ -298,7 +329,8 @@ def format_table(results: dict[str, RunResult]) -> str:
     cols = [("RMS>1s [deg]", "rms_error_after_1s_deg", 4), ("RMS all [deg]", "rms_error_deg", 4),
             ("max>1s [deg]", "max_error_after_1s_deg", 4), ("dU rms [V]", "command_increment_rms_V", 3),
             ("dU rev", "command_reversal_fraction", 2), ("dTq [N m]", "torque_increment_rms_Nm", 3),
-            ("RMS u [V]", "rms_command_V", 4), ("peak u [V]", "peak_command_V", 4)]
+            ("RMS u [V]", "rms_command_V", 4), ("peak u>1s [V]", "peak_command_after_1s_V", 4),
+            ("at limit", "valve_limit_fraction", 2)]  # the headline's peak (after 1 s), one name for it
     widths = [max(len(h) + 2, 10) for h, _, _ in cols]
     first = max([12] + [len(r.label) + 2 for r in results.values()])  # the controller with the form that ran
     head = f"{'controller':<{first}}{'joint':>6}" + "".join(h.rjust(w) for (h, _, _), w in zip(cols, widths))
@@ -399,9 +431,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `run.py ... | head`: stop quietly
         sys.stderr.close()
         return 0
-    except KeyboardInterrupt:  # Ctrl-C outside a run (parsing, the outputs): one line
-        print("run.py: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM outside a run (parsing, the outputs): one line
+        word, code = stop_words(exc)
+        print(f"run.py: {word}", file=sys.stderr)
+        return code
 
 
 def _main(argv: Sequence[str] | None = None) -> int:
@@ -413,30 +446,50 @@ def _main(argv: Sequence[str] | None = None) -> int:
     except UsageError as exc:
         print(f"run.py: error: {exc}", file=sys.stderr)
         return 2
+    with stop_on_signals():  # SIGTERM as Ctrl-C: one line, the staging folder removed (exit 143, Ctrl-C 130)
+        return _locked(args, plan)
+
+
+def _locked(args: argparse.Namespace, plan: RunPlan) -> int:
+    replacing = plan.out.is_dir() and any(plan.out.iterdir())
     try:
         staging = Staging(plan.out)
+    except FolderBusy as exc:
+        print(f"run.py: error: {exc}", file=sys.stderr)
+        return 2
     except OSError as exc:
         print(f"run.py: error: cannot create the run folder {plan.out}: {exc.strerror}", file=sys.stderr)
         return 2
+    try:
+        return _staged(args, plan, staging, replacing)
+    finally:
+        staging.release()
+
+
+def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing: bool) -> int:
+    """The runs and their outputs, written into ``staging`` and moved into place (the lock held)."""
     results: dict[str, RunResult] = {}
+    if replacing and not args.quiet:
+        print(f"replacing the earlier run in {plan.out}", file=sys.stderr)
     simulator.FATAL_CLEANUPS.append(staging.discard)  # a fatal MuJoCo error in the compiled loop exits at once
     try:
         try:
             execute(plan, quiet=args.quiet, folder=staging.path, results=results)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
+            word, code = stop_words(exc)
             if results:  # the controllers' runs that finished are kept, not one interrupted while saving
                 for entry in staging.path.iterdir():
-                    if entry.name not in results:
+                    if entry.name not in results and entry.name != STAGING_MARKER:
                         shutil.rmtree(entry, ignore_errors=True)
                 if len(plan.controllers) > 1:
                     write_summary(results, staging.path)
                 staging.commit()
-                print(f"run.py: interrupted; kept the finished runs ({', '.join(results)}) in {plan.out}",
+                print(f"run.py: {word}; kept the finished runs ({', '.join(results)}) in {plan.out}",
                       file=sys.stderr)
             else:
                 staging.discard()
-                print("run.py: interrupted; nothing saved", file=sys.stderr)
-            return EXIT_INTERRUPTED
+                print(f"run.py: {word}; nothing saved", file=sys.stderr)
+            return code
         staging.commit()
     except (ModelError, ControllerError, RunTooLarge, OSError) as exc:
         staging.discard()
@@ -454,15 +507,26 @@ def _main(argv: Sequence[str] | None = None) -> int:
     status = 0
     for name, r in results.items():
         if r.status != "ok":
-            print(f"{name}: {r.status}: {r.message} (kept {len(r.time)} logged samples)", file=sys.stderr)
+            said = r.message if r.message.startswith(r.status) else f"{r.status}: {r.message}"  # not twice
+            print(f"{name}: {said} (kept {len(r.time)} logged samples)", file=sys.stderr)
             status = 1
+    for name, r in results.items():
+        at_limit = r.metrics()["valve_limit_fraction"]
+        worst = max(range(3), key=lambda j: at_limit[j])
+        if at_limit[worst] > VALVE_LIMIT_NOTICE:
+            print(f"{name}: notice: the command sat at the {r.valve_limit:g} V valve limit {at_limit[worst]:.0%} "
+                  f"of the run on joint {worst + 1}: the valves, not the controller, set the tracking", file=sys.stderr)
     print(f"saved to {plan.out}")
+    before = snapshot(plan.out)
     try:
         status = max(status, publish(args, plan, results))
-    except KeyboardInterrupt:
-        print(f"run.py: interrupted; the runs are saved in {plan.out}, the outputs not finished are not",
+    except KeyboardInterrupt as exc:
+        word, code = stop_words(exc)
+        print(f"run.py: {word}; the runs are saved in {plan.out}, the outputs not finished are not",
               file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return code
+    finally:
+        adopt(plan.out, "run.py", before)  # the recording, video and report are the run's files too
     return status
 
 

@@ -156,29 +156,38 @@ def _render_chunk(job: _Job, progress=None, first: int = 0, total: int = 0) -> i
 
 
 def _worker_main(jobs_file: str) -> None:
-    """A rendering process: render the pickled chunks, printing each one's frame count as it is done."""
+    """A rendering process: render the pickled chunks, printing 1 for each frame as it is done."""
     import pickle
     import sys
 
     with open(jobs_file, "rb") as fh:
         jobs = pickle.load(fh)
-    for job in jobs:
-        print(_render_chunk(job), flush=True)
+    for job in jobs:  # one line per frame, so that the parent's bar moves frame by frame
+        _render_chunk(job, progress=lambda done, total: print(1, flush=True))
     sys.stdout.flush()
 
 
 def _join_segments(parts: Sequence[Path], path: Path) -> None:
-    """Concatenate H.264 segments of one encoding into ``path`` without re-encoding."""
-    listing = path.with_name(f".{path.name}.parts.txt")
-    listing.write_text("".join(f"file '{p.resolve()}'\n" for p in parts))
+    """Concatenate H.264 segments of one encoding into ``path`` without re-encoding.
+
+    Each mp4 segment is remuxed to MPEG-TS and the streams are joined with ffmpeg's concat protocol: joining
+    the mp4s with the concat demuxer gave 123 decoded frames for 121 written and a 29.51 fps header.
+    """
+    streams = [p.with_suffix(".ts") for p in parts]
     try:
-        proc = subprocess.run([_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "concat", "-safe", "0", "-i",
-                               str(listing), "-c", "copy", "-movflags", "+faststart", str(path)],
-                              capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"ffmpeg could not join the video segments: {proc.stderr.strip().splitlines()[-1:]}")
+        for part, ts in zip(parts, streams):
+            _ffmpeg(["-i", str(part), "-c", "copy", "-bsf:v", "h264_mp4toannexb", "-f", "mpegts", str(ts)])
+        _ffmpeg(["-i", "concat:" + "|".join(str(ts) for ts in streams), "-c", "copy", "-movflags", "+faststart",
+                 str(path)])
     finally:
-        listing.unlink(missing_ok=True)
+        for ts in streams:
+            ts.unlink(missing_ok=True)
+
+
+def _ffmpeg(args: list[str]) -> None:
+    proc = subprocess.run([_ffmpeg_exe(), "-y", "-loglevel", "error", *args], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"ffmpeg could not join the video segments: {proc.stderr.strip().splitlines()[-1:]}")
 
 
 def default_workers(frames: int) -> int:
@@ -287,16 +296,18 @@ def _overlays(runs, qs, qrs, at, model, view, width, height, inset) -> list[Over
         late = a >= a[0] + 1.0
         e = np.abs(q - qr)[late] * RAD2DEG if late.any() else np.abs(q - qr) * RAD2DEG
         late_max.append(e.max(axis=0) if len(e) else np.zeros(3))
-    if inset is None:
+    if inset is None:  # per joint and frame: where the error is below a pixel (see Overlay.inset_below_deg)
         threshold = pixel_angle_deg(model, view, height) if view is not None else 0.0
-        shows = [float(m.max()) < threshold for m in late_max]
+        shows = [bool(np.any(m < threshold)) for m in late_max]
     else:
+        threshold = math.inf
         shows = [bool(inset)] * len(runs)
     scale = None
-    if any(shows):
-        peak = np.max([m for m, s in zip(late_max, shows) if s], axis=0)
+    if any(shows):  # each joint's full scale: the largest sub-pixel error any panel shows on it
+        peak = np.max([np.minimum(m, threshold) for m, s in zip(late_max, shows) if s], axis=0)
         scale = tuple(nice_ceiling(float(v)) for v in peak)
-    return [Overlay(display_name(n), c, width, height, scale if s else None) for n, c, s in zip(names, colors, shows)]
+    return [Overlay(display_name(n), c, width, height, scale if s else None, threshold)
+            for n, c, s in zip(names, colors, shows)]
 
 
 def _render_parallel(job: dict, at, qs, qrs, path: Path, nworkers: int, progress) -> Path:
@@ -333,16 +344,22 @@ def _render_parallel(job: dict, at, qs, qrs, path: Path, nworkers: int, progress
             for proc in procs:
                 sel.register(proc.stdout, selectors.EVENT_READ)
             open_ = len(procs)
+            pending: dict[int, bytes] = {}
             while open_:
                 for key, _ in sel.select():
-                    line = key.fileobj.readline()
-                    if not line:
+                    # the raw pipe, not readline(): a buffered reader would hold lines select() cannot see
+                    fd = key.fileobj.fileno()
+                    chunk = os.read(fd, 65536)
+                    if not chunk:
                         sel.unregister(key.fileobj)
                         open_ -= 1
                         continue
-                    done += int(line)
-                    if progress is not None:
-                        progress(done, n)
+                    *lines, pending[fd] = (pending.get(fd, b"") + chunk).split(b"\n")
+                    for line in lines:
+                        if line.strip():
+                            done += int(line)
+                            if progress is not None:
+                                progress(done, n)
             for proc in procs:
                 err = proc.stderr.read()
                 if proc.wait() != 0:

@@ -162,7 +162,7 @@ def run_benchmark_case(case: Case) -> dict[str, Any]:
         config = config_from_dict(case.config)
         scenario = suite_scenario(case.scenario)
         with _RUN_LOCK:
-            controller = make_controller(case.controller, NominalModel.from_config(config), config.sim.ctrl_dt)
+            controller = make_controller(case.controller, NominalModel.from_config(config), config.sim.controller_dt)
             result = simulate(controller, scenario, config, duration=scenario.duration)
         row.update(status=result.status, message=result.message, controller_name=controller.name,
                    preset=str(result.meta.get("preset")), loop=result.meta["loop"])
