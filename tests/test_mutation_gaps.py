@@ -196,7 +196,10 @@ def test_staging_commit_keeps_the_old_run_when_the_move_fails(tmp_path, monkeypa
 
     out = tmp_path / "run"
     r = simulate("pid", get_scenario("exp"), CFG, duration=0.2)
-    r.save(out)
+    first = run_folder.Staging(out)  # an earlier run, written as run.py writes one (with its manifest)
+    r.save(first.path)
+    first.commit()
+    first.release()
     before = sorted(p.name for p in out.iterdir())
     staging = run_folder.Staging(out)
     r.save(staging.path)
