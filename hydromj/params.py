@@ -206,6 +206,8 @@ class MismatchParams:
     link_mass_scale: Vec3 = field(default=(1.0, 1.0, 1.0), metadata=_check("positive"))
     bulk_modulus_scale: float = field(default=1.0, metadata=_check("positive"))
     flow_gain_scale: Vec3 = field(default=(1.0, 1.0, 1.0), metadata=_check("positive"))
+    #: The nominal internal-leakage coefficient over the plant's (what a leak compensation believes).
+    leakage_scale: Vec3 = field(default=(1.0, 1.0, 1.0), metadata=_check("positive"))
 
 
 @dataclass(frozen=True)

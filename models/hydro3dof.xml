@@ -27,7 +27,7 @@
 
   <!-- 0..2 head-chamber pressures, 3..5 rod-chamber pressures (Pa), 6..8 held valve
        commands (V), 9 time of the last pressure update (s), 10..12 valve spool openings (V). -->
-  <size nuserdata="13"/>
+  <size nuserdata="28"/>
 
   <default>
     <default class="hydro3dof">

@@ -72,7 +72,7 @@ def test_report_from_saved_runs_alone(saved, tmp_path, monkeypatch):
     for name, r in runs.items():
         m = r.metrics()
         assert f"| {name.upper()} | ok | " + " | ".join(f"{v:.3g}" for v in m["rms_error_after_1s_deg"]) + " |" in text
-        assert f"| {name.upper()} | 1 | " + " | ".join(f"{m[k][0]:.4g}" for k in JOINT_METRICS) + " |" in text
+        assert f"| {name.upper()} | 1 | " + " | ".join(report._num(m[k][0], 4) for k in JOINT_METRICS) + " |" in text
     heads = [report.METRIC_LABELS[k] for k in JOINT_METRICS]
     assert all(text.index(a) < text.index(b) for a, b in zip(heads, heads[1:]))
     assert "start-up transient" in text and text.index("after the first 1 s") < text.index("## All metrics")

@@ -279,6 +279,7 @@ def format_table(results: dict[str, RunResult]) -> str:
     cols = [("RMS>1s [deg]", "rms_error_after_1s_deg", 4), ("RMS all [deg]", "rms_error_deg", 4),
             ("max>1s [deg]", "max_error_after_1s_deg", 4), ("dU rms [V]", "command_increment_rms_V", 3),
             ("dU rev", "command_reversal_fraction", 2), ("dTq [N m]", "torque_increment_rms_Nm", 3),
+            ("dTq 1e-4 [N m]", "torque_increment_physics_rms_Nm", 3),
             ("RMS u [V]", "rms_command_V", 4), ("peak u [V]", "peak_command_V", 4)]
     widths = [max(len(h) + 2, 10) for h, _, _ in cols]
     head = f"{'controller':<12}{'joint':>6}" + "".join(h.rjust(w) for (h, _, _), w in zip(cols, widths))

@@ -17,7 +17,9 @@ import numpy as np
 
 from ..measurements import Measurements, Reference
 from .nominal import NominalModel
+from .observer import filter_for
 from ..layout import Layout
+from ..params import SensorParams
 
 
 #: Inputs of a kernel: measurements, then the reference, three entries each.
@@ -72,6 +74,11 @@ class Controller:
             raise ValueError(f"{self.name}: unknown parameter '{sorted(unknown)[0]}' (known: {', '.join(sorted(params))})")
         params.update(gains)
         self.params = {k: (np.asarray(v, dtype=float) if isinstance(v, (list, tuple)) else v) for k, v in params.items()}
+        #: The measurement filter between the sensors and the loops (hydromj.controllers.observer), or None.
+        self.estimator = filter_for(getattr(nominal, "sensors", SensorParams()), self.dt, self.params)
+        #: The output hold per valve: 0 a step each period (zero-order hold), r > 0 a linear ramp to each new
+        #: command over r control periods (the preset's ``command_ramp``; the simulator sets the plant's valve input so).
+        self.command_ramp = np.broadcast_to(np.asarray(self.params.get("command_ramp", 0.0), dtype=float), (3,)).copy()
         self.reset()
 
     @classmethod
@@ -135,12 +142,16 @@ class KernelController(Controller):
         self._u = np.zeros(3)
         self._sig = np.zeros(sum(n for _, n in self.SIGNALS))
         self._stepped = False
+        if getattr(self, "estimator", None) is not None:
+            self.estimator.reset()
 
     def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(g, s, w, x, u, sig): the arrays the kernel reads and writes, live (not copies)."""
         return self._g, self._s, self._w, self._x, self._u, self._sig
 
     def step(self, t, reference, measurements):
+        if self.estimator is not None:
+            measurements = self.estimator.update(measurements)
         x = self._x
         for name, value in (("q", measurements.joint_positions), ("qd", measurements.joint_velocities),
                             ("p_head", measurements.head_pressures), ("p_rod", measurements.rod_pressures),
@@ -169,6 +180,8 @@ def compiled_kernel(controller: Controller) -> int | None:
     cls = type(controller)
     owner = next((c for c in cls.__mro__ if "KERNEL_ID" in c.__dict__), None)
     if owner is None or owner.__dict__["KERNEL_ID"] is None or not issubclass(owner, KernelController):
+        return None
+    if getattr(controller, "estimator", None) is not None:  # the measurement filter runs in Python
         return None
     for name in ("step", "reset", "signals", "kernel_arrays"):
         if getattr(cls, name) is not getattr(owner, name):

@@ -241,11 +241,16 @@ PAPER_BSMC = {
     "x3d_filter_hz": 0.0,            # backward difference
 }
 
+#: The rig's input and output: the measurement filter behind real sensors (hydromj.controllers.observer; off with
+#: ideal sensors) and the command ramped over each period (docs/paper-notes.md).
+ESTIMATOR = {"estimator": 1.0, "estimator_position_hz": 1.0, "estimator_pressure_hz": 10.0,
+             "command_ramp": (1.0, 1.0, 0.0)}
+
 #: 10 ms control: the sampled-data form (module docstring, docs/paper-notes.md).
 TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(30.0, 30.0, 60.0), lam_i=(300.0, 300.0, 0.0), ki_valve=(0.0, 0.0, 110.0),
                        lam2=(0.0, 0.0, 0.0), k2=(0.0, 0.0, 0.0), eta1=(5.0, 5.0, 2.0), eta2=(0.0, 0.0, 0.0),
                        k1=(30.0, 25.0, 5.0), psi1=(0.5, 0.5, 0.5), kappa_v=0.0, cross_term=0.0, x3d_filter_hz=10.0,
-                       f2_floor=0.2)
+                       f2_floor=0.2, **ESTIMATOR)
 
 #: One control update per 1e-4 s physics step: the same form; the hydraulic modes are now below the
 #: Nyquist rate, so joint 3 affords velocity feedback through the valve (damping) and higher gains.

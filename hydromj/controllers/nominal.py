@@ -26,7 +26,7 @@ import numpy as np
 from ..physics import hydraulics as _hydraulics
 from .._jit import kernel
 from ..layout import Layout
-from ..params import ArmParams, HydraulicParams, PlantConfig
+from ..params import ArmParams, HydraulicParams, PlantConfig, SensorParams
 from ..physics.linkage import (cylinder_jacobian, cylinder_jacobian_rate, cylinder_position,  # noqa: F401 (re-exported)
                                linkage_coordinates, linkage_length, theta3_from_cylinder)
 
@@ -169,6 +169,8 @@ class NominalModel:
 
     arm: ArmParams
     hydraulics: HydraulicParams
+    #: The sensors' data sheet (encoder counts, noise levels): what a measurement filter is designed for.
+    sensors: SensorParams = SensorParams()
 
     def __post_init__(self):
         object.__setattr__(self, "consts", nominal_constants(self.arm, self.hydraulics))
@@ -183,8 +185,9 @@ class NominalModel:
         hyd = dataclasses.replace(
             h, bulk_modulus=h.bulk_modulus * mm.bulk_modulus_scale,
             flow_gain_head=tuple(k * s for k, s in zip(h.flow_gain_head, mm.flow_gain_scale)),
-            flow_gain_rod=tuple(k * s for k, s in zip(h.flow_gain_rod, mm.flow_gain_scale)))
-        return cls(arm, hyd)
+            flow_gain_rod=tuple(k * s for k, s in zip(h.flow_gain_rod, mm.flow_gain_scale)),
+            leakage_coeff=tuple(k * s for k, s in zip(h.leakage_coeff, mm.leakage_scale)))
+        return cls(arm, hyd, cfg.sensors)
 
     @property
     def valve_limit(self) -> float:

@@ -26,6 +26,7 @@ import numpy as np
 from .._jit import kernel
 from .nominal import C_KQ1, C_KQ2, C_PR, C_PS, N_CONSTANTS, N_TERMS, T_F1, T_K1, T_K2, nominal_terms_into, valve_gain
 from .base import FAST_DT, X, KernelController, command_limit
+from .bsmc import ESTIMATOR
 from ..layout import Layout
 
 KERNEL_PID = 1
@@ -78,7 +79,7 @@ PAPER_PID = {"kp": (60.0, 24.0, 15.0), "ki": (32.0, 10.0, 8.0), "kd": (0.4, 0.2,
 #: gain lam1 |F1| / F2 (about 900 and 22 V/rad at mid pressures) where the robustness matrix passes, Ki = 5 Kp
 #: (the integral's zero at 5 rad/s, below the 30-60 rad/s crossover), no Kd. The same gains at 1e-4 s.
 TUNED_10MS_PID = {"kp": (600.0, 600.0, 22.0), "ki": (3000.0, 3000.0, 110.0), "kd": (0.0, 0.0, 0.0),
-                  "u_max": math.inf, "feedforward": 1.0}
+                  "u_max": math.inf, "feedforward": 1.0, **ESTIMATOR}
 TUNED_1E4_PID = dict(TUNED_10MS_PID)
 
 

@@ -44,6 +44,7 @@ METRIC_LABELS = {
     "command_increment_rms_V": "command increment RMS after 1 s [V]",
     "command_reversal_fraction": "command reversals after 1 s [fraction of steps]",
     "torque_increment_rms_Nm": "torque increment RMS after 1 s [N m]",
+    "torque_increment_physics_rms_Nm": "torque increment RMS per physics step after 1 s [N m]",
     "rms_command_V": "RMS command [V]",
     "peak_command_V": "peak command [V]",
     "peak_command_after_1s_V": "peak command after 1 s [V]",

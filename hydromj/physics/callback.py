@@ -17,13 +17,24 @@ from ..params import PlantConfig
 
 #: mjData.userdata: head and rod chamber pressures (Pa), held valve commands (V), the time of the last
 #: pressure update (s), the valve spools' openings (V). models/hydro3dof.xml sizes it.
-USERDATA = Layout("Userdata", [("head", 3), ("rod", 3), ("valve", 3), ("last_time", 1), ("spool", 3)])
+#: Then the command ramp (the command the ramp started from, when, and its duration in s; 0 = a step) and
+#: the physics-rate chatter accumulators (the last actuator force, the sum of its squared step-to-step
+#: changes, the steps summed, and the time from which they are summed).
+USERDATA = Layout("Userdata", [("head", 3), ("rod", 3), ("valve", 3), ("last_time", 1), ("spool", 3),
+                               ("valve_from", 3), ("valve_since", 1), ("ramp", 3),
+                               ("force_prev", 3), ("chatter_sq", 3), ("chatter_steps", 1), ("chatter_from", 1)])
 _U = USERDATA.at
 UD_HEAD = slice(_U.head, _U.head + 3)
 UD_ROD = slice(_U.rod, _U.rod + 3)
 UD_VALVE = slice(_U.valve, _U.valve + 3)
 UD_LAST_TIME = _U.last_time
 UD_SPOOL = slice(_U.spool, _U.spool + 3)
+UD_VALVE_FROM = slice(_U.valve_from, _U.valve_from + 3)
+UD_VALVE_SINCE = _U.valve_since
+UD_RAMP = slice(_U.ramp, _U.ramp + 3)
+UD_FORCE_PREV = slice(_U.force_prev, _U.force_prev + 3)
+UD_CHATTER_SQ = slice(_U.chatter_sq, _U.chatter_sq + 3)
+UD_CHATTER_STEPS, UD_CHATTER_FROM = _U.chatter_steps, _U.chatter_from
 UD_SIZE = USERDATA.size
 
 JOINTS = ("joint1", "joint2", "joint3")
@@ -58,7 +69,9 @@ def make_python_callback(model: mujoco.MjModel, cfg: PlantConfig):
     qadr, vadr, dt, limit, spool_gain = c["qadr"], c["vadr"], c["dt"], c["limit"], c["spool_gain"]
     step = hydraulics.step_chamber_pressures
     opening = hydraulics.valve_opening
-    head, rod, valve, spool = _U.head, _U.rod, _U.valve, _U.spool
+    held = hydraulics.held_command
+    head, rod, valve, spool, start, prev, sq = _U.head, _U.rod, _U.valve, _U.spool, _U.valve_from, _U.force_prev, _U.chatter_sq
+    ramp = _U.ramp
 
     def control_callback(m, d):
         ud = d.userdata
@@ -66,12 +79,21 @@ def make_python_callback(model: mujoco.MjModel, cfg: PlantConfig):
         if d.time > ud[UD_LAST_TIME]:
             ud[UD_LAST_TIME] = d.time
             qpos, qvel = d.qpos, d.qvel
+            elapsed = d.time - ud[UD_VALVE_SINCE]
+            summed = d.time > ud[UD_CHATTER_FROM]
             for j in range(3):
-                u = opening(ud[spool + j], ud[valve + j], limit, spool_gain)
+                u = opening(ud[spool + j], held(ud[start + j], ud[valve + j], elapsed, ud[ramp + j]), limit, spool_gain)
                 ud[spool + j] = u
                 p1, p2 = step(qpos[qadr[j]], qvel[vadr[j]], ud[head + j], ud[rod + j], u, dt, *rows[j])
                 ud[head + j] = p1
                 ud[rod + j] = p2
+                force = rows[j][0] * p1 - rows[j][1] * p2
+                if summed:
+                    change = force - ud[prev + j]
+                    ud[sq + j] = ud[sq + j] + change * change
+                ud[prev + j] = force
+            if summed:
+                ud[UD_CHATTER_STEPS] = ud[UD_CHATTER_STEPS] + 1.0
         for j in range(3):
             ctrl[j] = rows[j][0] * ud[head + j] - rows[j][1] * ud[rod + j]
 

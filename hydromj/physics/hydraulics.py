@@ -94,6 +94,14 @@ def chamber_rates(x, xdot, p_head, p_rod, u, a_head, a_rod, kq_head, kq_rod, v_h
     return rate_head, rate_rod, slope_head, slope_rod
 
 
+def held_command(start, target, elapsed, ramp):
+    """The valve input ``elapsed`` s after the command changed from ``start`` to ``target``: the target
+    at once (a zero-order hold, ``ramp`` = 0), or a linear ramp that reaches it after ``ramp`` s."""
+    if ramp <= 0.0 or elapsed >= ramp:
+        return target
+    return start + (target - start) * (elapsed / ramp)
+
+
 def valve_opening(spool, command, limit, gain):
     """The servo valve's opening (V) after one step: the command clipped to +-limit (when limit > 0)
     and passed through a first-order spool lag whose per-step gain is ``gain`` (1 = ideal valve)."""

@@ -49,6 +49,9 @@ from ..layout import Layout
 # userdata layout: the callback's (one home: hydromj.physics.callback), as plain ints for the compiled code
 UD_SIZE, UD_LAST, UD_VALVE0, UD_SPOOL0 = _plant.UD_SIZE, _plant.UD_LAST_TIME, _plant.UD_VALVE.start, _plant.UD_SPOOL.start
 UD_HEAD0, UD_ROD0 = _plant.UD_HEAD.start, _plant.UD_ROD.start
+UD_FROM0, UD_SINCE, UD_RAMP0 = _plant.UD_VALVE_FROM.start, _plant.UD_VALVE_SINCE, _plant.UD_RAMP.start
+UD_PREV0, UD_SQ0, UD_STEPS, UD_CFROM = (_plant.UD_FORCE_PREV.start, _plant.UD_CHATTER_SQ.start,
+                                        _plant.UD_CHATTER_STEPS, _plant.UD_CHATTER_FROM)
 NSLOTS = 64
 ROW = 64  # 8-byte words per table row
 NPARAM = 12
@@ -134,14 +137,14 @@ if numba is not None:
         """njit copies of the scalar hydraulics functions, calling each other (same source, same ops)."""
         namespace = dict(vars(hydraulics))
         for name in ("orifice_root", "orifice_root_slope", "valve_flows", "chamber_rates",
-                     "step_chamber_pressures", "valve_opening", "v_head_at", "v_rod_at"):
+                     "step_chamber_pressures", "valve_opening", "held_command", "v_head_at", "v_rod_at"):
             f = getattr(hydraulics, name)
             g = pytypes.FunctionType(f.__code__, namespace, f.__name__, f.__defaults__, f.__closure__)
             g.__qualname__, g.__module__ = f.__qualname__, f.__module__
             namespace[name] = numba.njit(cache=True, error_model="numpy", fastmath=False)(g)
-        return namespace["step_chamber_pressures"], namespace["valve_opening"]
+        return namespace["step_chamber_pressures"], namespace["valve_opening"], namespace["held_command"]
 
-    _step_chamber_pressures, _valve_opening = _jit_hydraulics()
+    _step_chamber_pressures, _valve_opening, _held_command = _jit_hydraulics()
 
     def _control(m, d):
         """mjcb_control: the reference callback's operations, reading this mjData's table row."""
@@ -165,9 +168,12 @@ if numba is not None:
             dt = _load_f64(row + 8 * W_DT)
             limit = _load_f64(row + 8 * W_LIMIT)
             spool_gain = _load_f64(row + 8 * W_SPOOL)
+            elapsed = time - _load_f64(ud + 8 * UD_SINCE)
+            summed = time > _load_f64(ud + 8 * UD_CFROM)
             for j in range(3):
-                u = _valve_opening(_load_f64(ud + 8 * (UD_SPOOL0 + j)), _load_f64(ud + 8 * (UD_VALVE0 + j)), limit,
-                                   spool_gain)
+                held = _held_command(_load_f64(ud + 8 * (UD_FROM0 + j)), _load_f64(ud + 8 * (UD_VALVE0 + j)),
+                                     elapsed, _load_f64(ud + 8 * (UD_RAMP0 + j)))
+                u = _valve_opening(_load_f64(ud + 8 * (UD_SPOOL0 + j)), held, limit, spool_gain)
                 _store_f64(ud + 8 * (UD_SPOOL0 + j), u)
                 x = _load_f64(qpos + 8 * _load_i64(row + 8 * (W_QADR + j)))
                 xdot = _load_f64(qvel + 8 * _load_i64(row + 8 * (W_VADR + j)))
@@ -179,6 +185,13 @@ if numba is not None:
                     _load_f64(r + 72), _load_f64(r + 80), _load_f64(r + 88))
                 _store_f64(ud + 8 * (UD_HEAD0 + j), p1)
                 _store_f64(ud + 8 * (UD_ROD0 + j), p2)
+                force = _load_f64(r) * p1 - _load_f64(r + 8) * p2
+                if summed:
+                    change = force - _load_f64(ud + 8 * (UD_PREV0 + j))
+                    _store_f64(ud + 8 * (UD_SQ0 + j), _load_f64(ud + 8 * (UD_SQ0 + j)) + change * change)
+                _store_f64(ud + 8 * (UD_PREV0 + j), force)
+            if summed:
+                _store_f64(ud + 8 * UD_STEPS, _load_f64(ud + 8 * UD_STEPS) + 1.0)
         for j in range(3):
             r = p + 8 * NPARAM * j
             _store_f64(ctrl + 8 * j, _load_f64(r) * _load_f64(ud + 8 * (UD_HEAD0 + j))

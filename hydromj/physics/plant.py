@@ -22,6 +22,8 @@ import numpy as np
 
 from . import hydraulics
 from ..measurements import Measurements
+from .callback import (UD_CHATTER_FROM, UD_CHATTER_SQ, UD_CHATTER_STEPS, UD_FORCE_PREV, UD_RAMP, UD_VALVE_FROM,
+                       UD_VALVE_SINCE)
 from .callback import (ACTUATED_JOINTS, JOINTS, UD_HEAD, UD_LAST_TIME, UD_ROD, UD_SIZE, UD_SPOOL, UD_VALVE,
                        callback_constants, make_python_callback)
 from .linkage import cylinder_jacobian, linkage_coordinates
@@ -190,6 +192,9 @@ class Plant:
         d.userdata[UD_VALVE] = 0.0
         d.userdata[UD_SPOOL] = 0.0
         d.userdata[UD_LAST_TIME] = time
+        d.userdata[UD_VALVE_SINCE] = time
+        d.userdata[UD_FORCE_PREV] = hydraulics.actuator_forces(p_head, p_rod, self.config.hydraulics)
+        d.userdata[UD_CHATTER_FROM] = np.finfo(np.float64).max  # never (finite: userdata stays finite)
         self._install()
         try:
             mujoco.mj_forward(m, d)
@@ -255,7 +260,40 @@ class Plant:
         if u.shape != (3,) or not np.isfinite(u).all():  # NaN would reach MuJoCo as a warning and a log file
             raise ValueError(f"valve commands must be three finite voltages, got {u.tolist()}")
         self.update_pressures()  # what mj_forward would do to the pressures, at a fraction of its cost
-        self.data.userdata[UD_VALVE] = u
+        ud, now = self.data.userdata, self.data.time
+        if ud[UD_RAMP].any():  # the ramp starts from where the last one has got to
+            elapsed = now - ud[UD_VALVE_SINCE]
+            for j in range(3):
+                ud[UD_VALVE_FROM.start + j] = hydraulics.held_command(ud[UD_VALVE_FROM.start + j], ud[UD_VALVE.start + j],
+                                                                      elapsed, ud[UD_RAMP.start + j])
+            ud[UD_VALVE_SINCE] = now
+        ud[UD_VALVE] = u
+
+    def set_command_ramp(self, seconds) -> None:
+        """From now on, each new valve command is reached by a linear ramp over ``seconds`` (one, or one per
+        valve) from the valve input in effect (the controller's output hold; 0, the default after
+        ``reset``: a step)."""
+        seconds = np.broadcast_to(np.asarray(seconds, dtype=float), (3,))
+        if not (np.all(np.isfinite(seconds)) and np.all(seconds >= 0.0)):
+            raise ValueError(f"the command ramp must be a finite duration >= 0 s, got {seconds.tolist()}")
+        ud = self.data.userdata
+        self.update_pressures()
+        ud[UD_VALVE_FROM] = ud[UD_VALVE]
+        ud[UD_VALVE_SINCE] = self.data.time
+        ud[UD_RAMP] = seconds
+
+    def start_chatter_sums(self, from_time: float) -> None:
+        """Sum the actuator forces' squared step-to-step changes at every physics step after ``from_time``
+        (s), from zero; :meth:`chatter_sums` reads them."""
+        ud = self.data.userdata
+        ud[UD_CHATTER_SQ] = 0.0
+        ud[UD_CHATTER_STEPS] = 0.0
+        ud[UD_CHATTER_FROM] = float(from_time)
+
+    def chatter_sums(self) -> tuple[np.ndarray, int]:
+        """(sum over physics steps of (F[i] - F[i-1])^2 per actuator (N^2 m^2 or N^2), steps summed)."""
+        ud = self.data.userdata
+        return ud[UD_CHATTER_SQ].copy(), int(ud[UD_CHATTER_STEPS])
 
     def step(self, nstep: int = 1) -> None:
         """Advance the physics by ``nstep`` (a whole number, at least 1) steps of ``physics_dt``."""

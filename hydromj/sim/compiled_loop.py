@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import _jit
 from ..physics import callback as _callback
+from ..physics import hydraulics
 from ..physics import plant as _plant
 from ..controllers import absmc as _absmc
 from ..controllers import bsmc as _bsmc
@@ -41,7 +42,8 @@ __all__ = ["compiled_loop_unavailable", "FATAL_CLEANUPS", "simulate_compiled", "
 #: What the loop's integer index array holds: the joints' qpos and dof addresses, the two sites of the
 #: linkage pin, the userdata offsets of the plant's state, the three MuJoCo warnings it watches.
 INDEX = Layout("LoopIndex", [("qpos", 3), ("dof", 3), ("rod_end", 1), ("rod_anchor", 1), ("ud_head", 1),
-                             ("ud_rod", 1), ("ud_valve", 1), ("ud_last", 1), ("warnings", 3), ("ud_spool", 1)])
+                             ("ud_rod", 1), ("ud_valve", 1), ("ud_last", 1), ("warnings", 3), ("ud_spool", 1),
+                             ("ud_valve_from", 1), ("ud_valve_since", 1), ("ud_ramp", 1)])
 I = INDEX.at
 #: The loop's limits: relief pressure (Pa), velocity limit (rad/s), squared pin-gap limit (m^2).
 LIMITS = Layout("LoopLimits", [("relief", 1), ("velocity", 1), ("gap2", 1)])
@@ -61,6 +63,9 @@ if _jit.ENABLED:
     _hydraulics_control = _nt.ExternalFunction(CONTROL_SYMBOL, _nt.void(_nt.intp, _nt.intp))
 else:  # never called: simulate uses the Python loop without numba
     _mj_step = _hydraulics_control = None
+
+
+_held_command = _jit.kernel(hydraulics.held_command)
 
 
 @_jit.kernel
@@ -124,7 +129,14 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
                 return k + 1, RUN_BAD_COMMAND
         if k == n - 1:
             return k + 1, RUN_DONE
-        # Plant.set_valve_commands: hold the new command (no update is pending: see above)
+        # Plant.set_valve_commands: hold the new command (no update is pending: see above), the ramp
+        # (where there is one) starting from where the last one has got to
+        ud_from, ud_since, ud_ramp = idx[I.ud_valve_from], idx[I.ud_valve_since], idx[I.ud_ramp]
+        if ud[ud_ramp] != 0.0 or ud[ud_ramp + 1] != 0.0 or ud[ud_ramp + 2] != 0.0:
+            elapsed = time[0] - ud[ud_since]
+            for j in range(3):
+                ud[ud_from + j] = _held_command(ud[ud_from + j], ud[ud_valve + j], elapsed, ud[ud_ramp + j])
+            ud[ud_since] = time[0]
         for j in range(3):
             ud[ud_valve + j] = u[j]
         for _ in range(substeps):
@@ -223,10 +235,12 @@ def compiled_loop_unavailable(controller: Controller, scenario: Scenario, config
     """Why :func:`simulate` would use the Python loop for this run ("" when it uses the compiled one)."""
     if not _jit.ENABLED:
         return f"numba unavailable ({_jit.IMPORT_ERROR})"
-    if compiled_kernel(controller) is None:
-        return f"controller '{controller.name}' has no kernel"
     if not Sensors(config.sensors, np.random.default_rng(0)).ideal:
         return "sensor models are on"
+    if getattr(controller, "estimator", None) is not None:
+        return f"controller '{controller.name}' filters its measurements (in Python)"
+    if compiled_kernel(controller) is None:
+        return f"controller '{controller.name}' has no kernel"
     if type(scenario.reference).__call__ is not SinusoidReference.__call__:
         return "reference is not a SinusoidReference"
     if plant.engine != "native" or getattr(plant, "_native", None) is None:
@@ -256,8 +270,9 @@ class CompiledRun:
         watched = [int(x) for x in StateWatch._WARNINGS]
         self.idx = INDEX.pack(qpos=plant._jq, dof=plant._jv, rod_end=plant._rod_end, rod_anchor=plant._rod_anchor,
                               ud_head=_callback.UD_HEAD.start, ud_rod=_callback.UD_ROD.start, ud_valve=_callback.UD_VALVE.start,
-                              ud_last=_callback.UD_LAST_TIME, warnings=watched, ud_spool=_callback.UD_SPOOL.start
-                              ).astype(np.int64)
+                              ud_last=_callback.UD_LAST_TIME, warnings=watched, ud_spool=_callback.UD_SPOOL.start,
+                              ud_valve_from=_callback.UD_VALVE_FROM.start, ud_valve_since=_callback.UD_VALVE_SINCE,
+                              ud_ramp=_callback.UD_RAMP.start).astype(np.int64)
         self.lim = LIMITS.pack(relief=plant.config.hydraulics.relief_pressure, velocity=VELOCITY_LIMIT,
                                gap2=(GAP_LIMIT * (1.0 - 1e-9)) ** 2)
         self.plant = plant

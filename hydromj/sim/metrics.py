@@ -9,7 +9,13 @@ the sampled actuator torque, step to step:
 - ``command_increment_rms_V``: RMS of u[k+1] - u[k] (V), after the first second;
 - ``command_reversal_fraction``: the fraction of steps on which that increment
   reverses sign (a smooth command reverses rarely; a chattering one on most steps);
-- ``torque_increment_rms_Nm``: RMS of tau[k+1] - tau[k] of the actuator torque (N m).
+- ``torque_increment_rms_Nm``: RMS of tau[k+1] - tau[k] of the actuator torque (N m);
+- ``torque_increment_physics_rms_Nm``: the same increment between the *physics* steps (1e-4 s), after
+  the first second: the ringing the control instants do not see. The hydraulics callback sums the
+  squared step-to-step change of each actuator force at every physics step (in either loop, nothing
+  logged at 10 kHz; :meth:`hydromj.physics.plant.Plant.chatter_sums`); joint 3's cylinder force is
+  turned into a torque with the RMS of its lever J3 over the logged instants (J3 changes little
+  within the run). NaN for a run without the sums (a run saved before they existed).
 
 A run whose error after the first second exceeds :data:`TRACKING_LOST_DEG` on
 any joint is ``tracking lost`` (``status_for``): above the worst error of the
@@ -33,6 +39,7 @@ TRACKING_LOST_DEG = 30.0
 #: Per-joint metrics (each a list of three), in the order tables show them; the first is the headline.
 JOINT_METRICS = ("rms_error_after_1s_deg", "rms_error_deg", "max_error_after_1s_deg",
                  "command_increment_rms_V", "command_reversal_fraction", "torque_increment_rms_Nm",
+                 "torque_increment_physics_rms_Nm",
                  "rms_command_V", "peak_command_V", "peak_command_after_1s_V")
 #: Run statuses: ok, numerically or physically diverged, or followed the reference no more.
 STATUSES = ("ok", "tracking lost", "diverged")
@@ -57,7 +64,19 @@ def _reversal_fraction(du: np.ndarray) -> list[float]:
     return np.mean(reversed_, axis=0).tolist()
 
 
-def run_metrics(time: np.ndarray, error: np.ndarray, command: np.ndarray, torque: np.ndarray) -> dict:
+def physics_increment_rms(sums, steps, force: np.ndarray, torque: np.ndarray, late: np.ndarray) -> list[float]:
+    """RMS actuator-torque increment per physics step from the callback's sums (see the module docstring)."""
+    if sums is None or not steps:
+        return [math.nan] * 3
+    rms = np.sqrt(np.asarray(sums, dtype=float) / float(steps))
+    f, tq = np.asarray(force)[late, 2], np.asarray(torque)[late, 2]
+    ok = np.abs(f) > 0
+    lever = math.sqrt(float(np.mean((tq[ok] / f[ok]) ** 2))) if ok.any() else math.nan
+    return [float(rms[0]), float(rms[1]), float(rms[2] * lever)]
+
+
+def run_metrics(time: np.ndarray, error: np.ndarray, command: np.ndarray, torque: np.ndarray,
+                force: np.ndarray | None = None, physics_chatter: dict | None = None) -> dict:
     """The per-joint metrics of :data:`JOINT_METRICS` plus ``duration_s`` and ``after_1s`` (bool).
 
     ``error`` is q - q_d in rad (n, 3), ``command`` in V, ``torque`` in N m, all at the control
@@ -78,6 +97,9 @@ def run_metrics(time: np.ndarray, error: np.ndarray, command: np.ndarray, torque
         "command_increment_rms_V": _rms(du) if after else nan3,
         "command_reversal_fraction": _reversal_fraction(du) if after else nan3,
         "torque_increment_rms_Nm": _rms(dtq) if after else nan3,
+        "torque_increment_physics_rms_Nm": (physics_increment_rms(
+            physics_chatter.get("force_increment_sq_sum"), physics_chatter.get("steps"), force, tq, late)
+            if after and physics_chatter and force is not None else nan3),
         "rms_command_V": _rms(cmd),
         "peak_command_V": np.max(np.abs(cmd), axis=0).tolist() if len(cmd) else nan3,
         "peak_command_after_1s_V": np.max(np.abs(cmd[late]), axis=0).tolist() if after else nan3,

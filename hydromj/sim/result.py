@@ -70,7 +70,8 @@ class RunResult:
         """Per-joint figures of :mod:`hydromj.sim.metrics`: RMS error after the first second (the headline),
         whole-run RMS, max |error| after 1 s (deg), chatter (command and torque increments, sign
         reversals) and command RMS and peaks (V)."""
-        return run_metrics(self.time, self.error, self.command, self.torque)
+        return run_metrics(self.time, self.error, self.command, self.torque, self.actuator_force,
+                           self.meta.get("physics_chatter"))
 
     def to_pandas(self, wide: bool = False):
         """The run as a tidy ``pandas.DataFrame`` (time, joint, signal, value) or ``wide`` (see :mod:`hydromj.sim.frames`)."""

@@ -30,7 +30,7 @@ from ..physics import plant as _plant
 from .compiled_loop import FATAL_CLEANUPS, CompiledRun, compiled_loop_unavailable, simulate_compiled
 from ..controllers.base import Controller
 from ..measurements import Reference
-from .metrics import status_for
+from .metrics import TRANSIENT_S, status_for
 from ..physics.linkage import cylinder_jacobian
 from ..params import PlantConfig, to_dict
 from ..physics.plant import Plant
@@ -278,6 +278,8 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
     payload = config.payload.at(0.0)
     plant.reset(ref0.position, payload=payload)  # at rest at the reference's start, pressures holding it
     controller.reset()
+    plant.set_command_ramp(np.asarray(getattr(controller, "command_ramp", 0.0)) * ctrl_dt)
+    plant.start_chatter_sums(plant.time + TRANSIENT_S)
     sensors = Sensors(config.sensors, np.random.default_rng(seed))
     log = _Log(n)
     status, message = "ok", ""
@@ -301,10 +303,13 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
     a["actuator_force"][:k], a["torque"][:k] = _forces_and_torques(
         a["position"][:k], a["head_pressure"][:k], a["rod_pressure"][:k], config)
     arrays, signals = log.trimmed()
+    chatter_sq, chatter_steps = plant.chatter_sums()
     meta = {"ctrl_dt": ctrl_dt, "physics_dt": config.sim.physics_dt, "duration": duration, "seed": seed,
             "preset": getattr(controller, "preset", None), "engine": plant.engine,
             "loop": "python" if why_python else "compiled",
-            "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config)}
+            "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config),
+            "command_ramp_s": (np.asarray(getattr(controller, "command_ramp", 0.0)) * ctrl_dt).tolist(),
+            "physics_chatter": {"force_increment_sq_sum": chatter_sq.tolist(), "steps": chatter_steps}}
     result = RunResult(controller.name, scenario.name, signals=signals, status=status, message=message,
                        meta=meta, **arrays)
     result.status, result.message = status_for(status, message, result.metrics())
