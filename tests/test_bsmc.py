@@ -60,7 +60,17 @@ def expected_command(p, m, ref, dx3d, z3, z1=np.zeros(3), x3d_used=None):
     h, k1, k2 = CFG.hydraulics, *NOM.terms(q)[5:7]
     full = (k1 * np.asarray(h.flow_gain_head) + k2 * np.asarray(h.flow_gain_rod)) * np.sqrt(h.supply_pressure - h.tank_pressure)
     f2 = np.maximum(f2, _p(p, "f2_floor") * full)
-    u = np.clip(v / f2 - _p(p, "ki_valve") * z1, -_p(p, "u_max"), _p(p, "u_max"))
+    u = v / f2 - _p(p, "ki_valve") * z1
+    # the leak feed-forward: the leak flow (eq 48) of the force the reference needs, at the pressures that
+    # hold it with the drops shared equally by the valve's edges (P1 + P2 = Ps + Pr)
+    force = np.linalg.solve(J, NOM.coriolis_matrix(q, qd) @ ref.velocity + NOM.gravity(q)
+                            + NOM.mass_matrix(q) @ ref.acceleration)
+    a1, a2 = np.asarray(h.head_area), np.asarray(h.rod_area)
+    p1 = np.clip((force + a2 * (h.supply_pressure + h.tank_pressure)) / (a1 + a2), h.tank_pressure, h.supply_pressure)
+    p2 = h.supply_pressure + h.tank_pressure - p1
+    drain = (k1 + k2) * np.asarray(h.leakage_coeff) * (p1 - p2)
+    u = u + _p(p, "leak_ff") * drain / NOM.force_valve_gain(q, p1, p2, np.sign(p1 - p2))
+    u = np.clip(u, -_p(p, "u_max"), _p(p, "u_max"))
     return u, J @ used, x3d, e3, s1, s2
 
 

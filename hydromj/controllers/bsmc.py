@@ -61,8 +61,8 @@ import numpy as np
 
 from .._jit import kernel
 from .nominal import NominalModel
-from .nominal import (C_KQ1, C_KQ2, C_PR, C_PS, C_A1, C_A2, N_CONSTANTS, T_C, T_F1, T_G, T_J, T_K1, T_K2, T_M,
-                       N_TERMS, nominal_terms_into, valve_gain)
+from .nominal import (C_KQ1, C_KQ2, C_LEAK, C_PR, C_PS, C_A1, C_A2, N_CONSTANTS, T_C, T_F1, T_G, T_J, T_K1, T_K2,
+                       T_M, N_TERMS, leak_command, nominal_terms_into, valve_gain)
 from .base import FAST_DT, X, KernelController, command_limit
 from ..layout import Layout
 
@@ -70,7 +70,7 @@ KERNEL_BSMC = 2
 
 #: Gains per joint (three each), in the order of the gains array.
 GAIN_NAMES = ("lam1", "lam2", "eta1", "eta2", "k1", "k2", "psi1", "psi2", "lam_i", "ki_valve", "u_max", "f2_floor",
-              "kappa_v")
+              "kappa_v", "leak_ff")
 GAINS = Layout("BsmcGains", [(n, 3) for n in GAIN_NAMES] + [
     ("cross", 1),            # weight of the -J^T s1 cross term (1 in the paper)
     ("filtered", 1),         # 1: command filter on x3d, 0: backward difference
@@ -173,6 +173,15 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
         if f2 < floor:
             f2 = floor
         cmd = v / f2 - offset[j] - g[G.ki_valve + j] * s[S.z1 + j]
+        if g[G.leak_ff + j] != 0.0:
+            # the leak flow of the force the reference needs (nominal model, reference velocity and
+            # acceleration): a feed-forward with no feedback path (docs/paper-notes.md)
+            r = 3 * j
+            force = (w[T_C + r] * x[X.qd_ref] + w[T_C + r + 1] * x[X.qd_ref + 1] + w[T_C + r + 2] * x[X.qd_ref + 2]
+                     + w[T_M + r] * x[X.qdd_ref] + w[T_M + r + 1] * x[X.qdd_ref + 1]
+                     + w[T_M + r + 2] * x[X.qdd_ref + 2] + w[T_G + j]) / w[T_J + j]
+            cmd += g[G.leak_ff + j] * leak_command(w[T_K1 + j], w[T_K2 + j], c[C_KQ1 + j], c[C_KQ2 + j], c[C_A1 + j],
+                                                   c[C_A2 + j], c[C_LEAK + j], c[C_PS], c[C_PR], force)
         limit = g[G.u_max + j]
         s[S.saturated + j] = 0.0
         if cmd > limit:
@@ -237,20 +246,21 @@ PAPER_BSMC = {
     "u_max": math.inf,               # V: no command limit
     "f2_floor": 1e-3,                # F2 floored at this fraction of its full-drop value (Remark 1)
     "kappa_v": 1.0,                  # -F1 qd: the measured velocity's flow (eq 21)
+    "leak_ff": 0.0,                  # no leak feed-forward
     "cross_term": 1.0,
     "x3d_filter_hz": 0.0,            # backward difference
 }
 
 #: The rig's input and output: the measurement filter behind real sensors (hydromj.controllers.observer; off with
 #: ideal sensors) and the command ramped over each period (docs/paper-notes.md).
-ESTIMATOR = {"estimator": 1.0, "estimator_position_hz": 1.0, "estimator_pressure_hz": 10.0,
+ESTIMATOR = {"estimator": 1.0, "estimator_position_hz": 0.25, "estimator_pressure_hz": 10.0,
              "command_ramp": (1.0, 1.0, 0.0)}
 
 #: 10 ms control: the sampled-data form (module docstring, docs/paper-notes.md).
 TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(30.0, 30.0, 60.0), lam_i=(300.0, 300.0, 0.0), ki_valve=(0.0, 0.0, 110.0),
                        lam2=(0.0, 0.0, 0.0), k2=(0.0, 0.0, 0.0), eta1=(5.0, 5.0, 2.0), eta2=(0.0, 0.0, 0.0),
                        k1=(30.0, 25.0, 5.0), psi1=(0.5, 0.5, 0.5), kappa_v=0.0, cross_term=0.0, x3d_filter_hz=10.0,
-                       f2_floor=0.2, **ESTIMATOR)
+                       f2_floor=0.2, leak_ff=(0.0, 0.0, 1.0), **ESTIMATOR)
 
 #: One control update per 1e-4 s physics step: the same form; the hydraulic modes are now below the
 #: Nyquist rate, so joint 3 affords velocity feedback through the valve (damping) and higher gains.

@@ -34,11 +34,11 @@ from ..physics.linkage import (cylinder_jacobian, cylinder_jacobian_rate, cylind
 CONSTANTS = Layout("NominalConstants", [
     ("m2", 1), ("m3", 1), ("l2", 1), ("l3", 1), ("g", 1), ("d0", 1), ("d1", 1), ("d2", 1),
     ("beta", 1), ("ps", 1), ("pr", 1),
-    ("a1", 3), ("a2", 3), ("v10", 3), ("v20", 3), ("kq1", 3), ("kq2", 3)])
+    ("a1", 3), ("a2", 3), ("v10", 3), ("v20", 3), ("kq1", 3), ("kq2", 3), ("leak", 3)])
 _C = CONSTANTS.at
 C_M2, C_M3, C_L2, C_L3, C_G, C_D0, C_D1, C_D2, C_BETA, C_PS, C_PR = (
     _C.m2, _C.m3, _C.l2, _C.l3, _C.g, _C.d0, _C.d1, _C.d2, _C.beta, _C.ps, _C.pr)
-C_A1, C_A2, C_V10, C_V20, C_KQ1, C_KQ2 = _C.a1, _C.a2, _C.v10, _C.v20, _C.kq1, _C.kq2
+C_A1, C_A2, C_V10, C_V20, C_KQ1, C_KQ2, C_LEAK = _C.a1, _C.a2, _C.v10, _C.v20, _C.kq1, _C.kq2, _C.leak
 N_CONSTANTS = CONSTANTS.size
 
 #: Layout of the terms array (nominal_terms_into): M0 and C0 row-major 3x3, then 3-vectors.
@@ -56,7 +56,8 @@ def nominal_constants(arm: ArmParams, hyd: HydraulicParams) -> np.ndarray:
     c[[C_M2, C_M3, C_L2, C_L3, C_G, C_D0, C_D1, C_D2]] = m2, m3, arm.l2, arm.l3, arm.gravity, arm.d0, arm.d1, arm.d2
     c[[C_BETA, C_PS, C_PR]] = hyd.bulk_modulus, hyd.supply_pressure, hyd.tank_pressure
     for start, values in ((C_A1, hyd.head_area), (C_A2, hyd.rod_area), (C_V10, hyd.head_volume0),
-                          (C_V20, hyd.rod_volume0), (C_KQ1, hyd.flow_gain_head), (C_KQ2, hyd.flow_gain_rod)):
+                          (C_V20, hyd.rod_volume0), (C_KQ1, hyd.flow_gain_head), (C_KQ2, hyd.flow_gain_rod),
+                          (C_LEAK, hyd.leakage_coeff)):
         c[start:start + 3] = np.broadcast_to(np.asarray(values, dtype=float), (3,))
     return c
 
@@ -122,6 +123,24 @@ def nominal_terms_into(q1, q2, q3, qd1, qd2, qd3, c, out):
         out[T_K1 + j] = k1
         out[T_K2 + j] = k2
         out[T_F1 + j] = -(k1 * a1 + k2 * a2) * out[T_J + j]
+
+
+@kernel
+def leak_command(kappa1, kappa2, kq1, kq2, a1, a2, leak, ps, pr, force):
+    """The valve command (V) that supplies the internal leak (eq 48) while the actuator holds ``force``,
+    from the nominal model alone: no measured pressure, so no pressure feedback.
+
+    The chamber pressures that hold ``force`` with the valve near null share the drops across its two
+    edges (equal flow through equal edges: Ps - P1 = P2 - Pr), so P1 + P2 = Ps + Pr and
+    A1 P1 - A2 P2 = force give P1, P2; the leak v (P1 - P2) drains the force at (kappa1 + kappa2) v
+    (P1 - P2), which the valve's F2 at those pressures replaces (eq 9 with the leak term).
+    """
+    p1 = (force + a2 * (ps + pr)) / (a1 + a2)
+    p1 = pr if p1 < pr else (ps if p1 > ps else p1)
+    p2 = ps + pr - p1
+    dp = p1 - p2
+    rate = (kappa1 + kappa2) * leak * dp
+    return rate / valve_gain(kappa1, kappa2, kq1, kq2, p1, p2, ps, pr, dp >= 0.0)
 
 
 @kernel

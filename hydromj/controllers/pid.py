@@ -81,13 +81,19 @@ PAPER_PID = {"kp": (60.0, 24.0, 15.0), "ki": (32.0, 10.0, 8.0), "kd": (0.4, 0.2,
 TUNED_10MS_PID = {"kp": (600.0, 600.0, 22.0), "ki": (3000.0, 3000.0, 110.0), "kd": (0.0, 0.0, 0.0),
                   "u_max": math.inf, "feedforward": 1.0, **ESTIMATOR}
 TUNED_1E4_PID = dict(TUNED_10MS_PID)
+#: PID with BSMC's own gains (``tuned-10ms``) as a PID sees them: BSMC's command is the flow of
+#: x2s = qd_d - lam1 e - lam_i z1 through |F1|/F2, so Kp = lam1 |F1|/F2, Ki = lam_i |F1|/F2 (+ ki_valve on
+#: joint 3), with |F1|/F2 = 31.5, 31.5, 0.426 V s/rad at the home pose (0, 0.3, 0.8) and mid-supply chamber
+#: pressures. Beside the tuned PID it shows what the sliding-mode structure adds over its own gains.
+BSMC_EQUIVALENT_PID = dict(TUNED_10MS_PID, kp=(946.0, 946.0, 25.6), ki=(9460.0, 9460.0, 110.0))
 
 
 class PID(KernelController):
     """u = u_ff + Kp e + Ki int(e) + Kd de/dt with e = q_d - q (module docstring)."""
 
     name = "pid"
-    PRESETS = {"tuned-10ms": TUNED_10MS_PID, "tuned-1e-4": TUNED_1E4_PID, "paper": PAPER_PID}
+    PRESETS = {"tuned-10ms": TUNED_10MS_PID, "tuned-1e-4": TUNED_1E4_PID, "paper": PAPER_PID,
+               "bsmc-equivalent": BSMC_EQUIVALENT_PID}
 
     KERNEL_ID = KERNEL_PID
     KERNEL = pid_step
