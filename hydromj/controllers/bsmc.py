@@ -70,7 +70,7 @@ KERNEL_BSMC = 2
 
 #: Gains per joint (three each), in the order of the gains array.
 GAIN_NAMES = ("lam1", "lam2", "eta1", "eta2", "k1", "k2", "psi1", "psi2", "lam_i", "ki_valve", "u_max", "f2_floor",
-              "kappa_v", "leak_ff")
+              "kappa_v", "leak_ff", "f2_pressure_gain")
 GAINS = Layout("BsmcGains", [(n, 3) for n in GAIN_NAMES] + [
     ("cross", 1),            # weight of the -J^T s1 cross term (1 in the paper)
     ("filtered", 1),         # 1: command filter on x3d, 0: backward difference
@@ -86,6 +86,8 @@ STATE = Layout("BsmcState", [
     ("x3d_filtered", 3),     # the command filter's output and rate
     ("x3d_rate", 3),
     ("saturated", 3),        # 1 where last step's command was at the limit
+    ("p_head_lp", 3),        # the pressures F2 is scheduled on, low-passed (f2_pressure_hz > 0)
+    ("p_rod_lp", 3),
     ("started", 1),
 ])
 WORK = Layout("BsmcWork", [("terms", N_TERMS), ("e", 3), ("de", 3), ("x2s", 3), ("dx2s", 3), ("dx3d", 3),
@@ -155,6 +157,21 @@ def desired_force(g, s, w, x, sig, comp1, eta1):
 
 
 @kernel
+def scheduling_pressures(a, s, i1, i2, p1, p2, first):
+    """The pressures F2 is scheduled on: the measured ones (a = 0), or their first-order low-pass of
+    per-sample gain ``a`` kept in ``s[i1]``, ``s[i2]`` (at one update per physics step F2 at the raw
+    pressures feeds the undamped oil column back into the valve; docs/paper-notes.md)."""
+    if a <= 0.0:
+        return p1, p2
+    if first:
+        s[i1], s[i2] = p1, p2
+    else:
+        s[i1] = s[i1] + a * (p1 - s[i1])
+        s[i2] = s[i2] + a * (p2 - s[i2])
+    return s[i1], s[i2]
+
+
+@kernel
 def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
     """u of (21)/(34) with D2hat = ``comp2``: the bracket v, then v / F2 with F2 at sign(v), minus the
     valve offset ``offset`` (V), limited to u_max."""
@@ -166,7 +183,9 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
         velocity = w[W.x2s + j] + g[G.kappa_v + j] * sig[Y.s1 + j]
         v = (w[W.dx3d + j] - w[T_F1 + j] * velocity - g[G.k2 + j] * s2 - g[G.lam2 + j] * e3
              - g[G.cross] * w[T_J + j] * sig[Y.s1 + j] - comp2[j] - eta2[j] * math.tanh(s2 / g[G.psi2 + j]))
-        f2 = valve_gain(w[T_K1 + j], w[T_K2 + j], c[C_KQ1 + j], c[C_KQ2 + j], x[X.p_head + j], x[X.p_rod + j],
+        p1, p2 = scheduling_pressures(g[G.f2_pressure_gain + j], s, S.p_head_lp + j, S.p_rod_lp + j,
+                                      x[X.p_head + j], x[X.p_rod + j], s[S.started] == 0.0)
+        f2 = valve_gain(w[T_K1 + j], w[T_K2 + j], c[C_KQ1 + j], c[C_KQ2 + j], p1, p2,
                         c[C_PS], c[C_PR], v >= 0.0)
         # the valve gain's floor, as a fraction of its full-drop value (eq 7 with Ps - Pr across each edge)
         floor = g[G.f2_floor + j] * (w[T_K1 + j] * c[C_KQ1 + j] + w[T_K2 + j] * c[C_KQ2 + j]) * math.sqrt(c[C_PS] - c[C_PR])
@@ -247,6 +266,7 @@ PAPER_BSMC = {
     "f2_floor": 1e-3,                # F2 floored at this fraction of its full-drop value (Remark 1)
     "kappa_v": 1.0,                  # -F1 qd: the measured velocity's flow (eq 21)
     "leak_ff": 0.0,                  # no leak feed-forward
+    "f2_pressure_hz": 0.0,           # F2 at the measured pressures
     "cross_term": 1.0,
     "x3d_filter_hz": 0.0,            # backward difference
 }
@@ -264,9 +284,20 @@ TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(30.0, 30.0, 60.0), lam_i=(300.0, 300.0,
 
 #: One control update per 1e-4 s physics step: the same form; the hydraulic modes are now below the
 #: Nyquist rate, so joint 3 affords velocity feedback through the valve (damping) and higher gains.
-TUNED_1E4_BSMC = dict(TUNED_10MS_BSMC, lam1=(30.0, 30.0, 150.0), ki_valve=(0.0, 0.0, 300.0),
-                      kappa_v=(0.0, 0.0, -0.5), x3d_filter_hz=50.0)
+#: At this rate the force loop can be closed on joints 1-2 (K2 = 1000): without it the valve feeds the
+#: undamped oil columns of a leak-free plant (joint 1 diverged at 3.8 s); the force loop's pressure feedback
+#: is the damping the leak gave (docs/paper-notes.md).
+TUNED_1E4_BSMC = dict(TUNED_10MS_BSMC, lam1=(60.0, 60.0, 150.0), ki_valve=(0.0, 0.0, 300.0),
+                      kappa_v=(0.0, 0.0, -0.5), x3d_filter_hz=50.0, k2=(1000.0, 1000.0, 0.0))
 
+
+
+def lowpass_gain(hz, dt: float) -> np.ndarray:
+    """Per-sample gains of first-order low-passes of bandwidths ``hz`` (one or three; 0: off)."""
+    hz = np.broadcast_to(np.asarray(hz, dtype=float), (3,))
+    if np.any(hz < 0) or not np.all(np.isfinite(hz)):
+        raise ValueError(f"a filter bandwidth must be finite and >= 0 Hz, got {hz.tolist()}")
+    return np.where(hz > 0, 1.0 - np.exp(-2.0 * math.pi * hz * dt), 0.0)
 
 
 def bsmc_gains(params: dict, dt: float, nominal: NominalModel) -> dict:
@@ -279,7 +310,8 @@ def bsmc_gains(params: dict, dt: float, nominal: NominalModel) -> dict:
         for j in range(3):
             p, q = command_filter(float(hz[j]), dt)
             phi[j], gamma[j] = p.ravel(), q
-    values = {k: params[k] for k in GAIN_NAMES}
+    values = {k: params[k] for k in GAIN_NAMES if k != "f2_pressure_gain"}
+    values["f2_pressure_gain"] = lowpass_gain(params["f2_pressure_hz"], dt)
     values["u_max"] = command_limit(params["u_max"], nominal)  # never more than the rig's valves give
     values.update(cross=float(params["cross_term"]), filtered=float(np.all(hz > 0)),
                   filter_phi=phi.ravel(), filter_gamma=gamma.ravel(), dt=dt, nominal=nominal.consts)
@@ -306,7 +338,7 @@ class BSMC(KernelController):
 
     def reset(self) -> None:
         p = self.params
-        for key in GAIN_NAMES:
+        for key in GAIN_NAMES[:-1] + ("f2_pressure_hz",):  # f2_pressure_gain is derived from f2_pressure_hz
             p[key] = np.broadcast_to(np.asarray(p[key], dtype=float), (3,)).copy()
         self._init_buffers()
         self._g = type(self).GAINS.pack(self._gain_values())
