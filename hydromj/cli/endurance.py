@@ -28,6 +28,8 @@ def main(argv=None) -> int:
     parser.add_argument("--payload", type=payload_newtons, default=20.0, help="constant payload in N (default: 20)")
     parser.add_argument("--config", metavar="FILE.toml",
                         help="plant parameters over Table 1, e.g. examples/no_leakage.toml for the leakage-off check")
+    parser.add_argument("--ctrl-dt", type=positive_float, default=0.01, metavar="S",
+                        help="control period in s (default: 0.01; 1e-4 is the paper's rate, at most 0.05)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     try:
         args = parser.parse_args(argv)
@@ -35,6 +37,8 @@ def main(argv=None) -> int:
             args.plant_config = load_config(args.config)
         except ConfigError as exc:
             raise UsageError(str(exc)) from None
+        if args.ctrl_dt > 0.05:
+            raise UsageError(f"--ctrl-dt: {args.ctrl_dt:g} s is above the 0.05 s a control period may be")
         names = [n.strip() for n in args.ctrl.split(",")] if args.ctrl != "all" else list(PAPER_CONTROLLERS)
         if not all(names):
             raise UsageError(f"--ctrl: empty controller name in '{args.ctrl}'")
@@ -67,7 +71,8 @@ def _run_all(names, args, period, progress_bar) -> int:
     for name in names:
         update, close = progress_bar(name, args.quiet)
         try:
-            result = run(name, args.duration, args.payload, progress=update, config=args.plant_config)
+            result = run(name, args.duration, args.payload, ctrl_dt=args.ctrl_dt, progress=update,
+                         config=args.plant_config)
         finally:
             close()
         if result.status != "ok":
