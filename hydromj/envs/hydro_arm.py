@@ -278,6 +278,8 @@ class HydroArmEnv(gym.Env, EzPickle):
         self.plant.reset(q0, payload=self._payloads[0])
         if self.controller is not None:
             self.controller.reset()
+        # the controller's output hold, as simulate sets it (a step without a controller)
+        self.plant.set_command_ramp(np.asarray(getattr(self.controller, "command_ramp", 0.0)) * self.ctrl_dt)
         self._sensors = Sensors(self.config.sensors, rng)
         self._watch = StateWatch(self.plant)
         self._k = 0
