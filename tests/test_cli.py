@@ -237,7 +237,8 @@ def test_table_columns_stay_apart_for_wide_values():
     assert [len(line.split()) for line in lines[2:]] == [11, 10, 10]  # name, joint and 9 numbers, each apart
     for line in lines[2:]:
         for field in line.split()[-9:]:
-            float(field)  # every field is one number
+            if field != "n/a":  # the physics-rate increment: no callback sums in a hand-made result
+                float(field)  # every field is one number
 
 
 def test_all_runs_in_the_fixed_order_and_the_shadows_flag():

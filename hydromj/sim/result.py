@@ -71,7 +71,8 @@ class RunResult:
         """Per-joint figures of :mod:`hydromj.sim.metrics`: RMS error after the first second (the headline),
         whole-run RMS, max |error| after 1 s (deg), chatter (command and torque increments, sign
         reversals) and command RMS and peaks (V)."""
-        metrics = run_metrics(self.time, self.error, self.command, self.torque)
+        metrics = run_metrics(self.time, self.error, self.command, self.torque, self.actuator_force,
+                              self.meta.get("physics_chatter"))
         metrics["valve_limit_fraction"] = valve_limit_fraction(self.command, self.valve_limit)
         return metrics
 

@@ -30,7 +30,7 @@ from ..physics import plant as _plant
 from .compiled_loop import FATAL_CLEANUPS, CompiledRun, compiled_loop_unavailable, simulate_compiled
 from ..controllers.base import Controller
 from ..measurements import Reference
-from .metrics import status_for
+from .metrics import TRANSIENT_S, status_for
 from ..physics.linkage import cylinder_jacobian
 from ..params import PlantConfig, to_dict, validate_schedule
 from ..physics.plant import Plant
@@ -351,6 +351,8 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
     except (Exception, SystemExit) as exc:  # a user's reset() can fail in any way (sys.exit too)
         raise ControllerError(f"controller '{controller.name}' failed in reset(): {type(exc).__name__}: "
                               f"{_first_line(exc)}{_failure_site(exc, controller)}") from None
+    plant.set_command_ramp(np.asarray(getattr(controller, "command_ramp", 0.0)) * config.sim.controller_dt)
+    plant.start_chatter_sums(plant.time + TRANSIENT_S)
     sensors = Sensors(config.sensors, np.random.default_rng(seed))
     log = _Log(n)
     status, message = "ok", ""
@@ -374,11 +376,14 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
     a["actuator_force"][:k], a["torque"][:k] = _forces_and_torques(
         a["position"][:k], a["head_pressure"][:k], a["rod_pressure"][:k], config)
     arrays, signals = log.trimmed()
+    chatter_sq, chatter_steps = plant.chatter_sums()
     meta = {"ctrl_dt": ctrl_dt, "physics_dt": config.sim.physics_dt, "continuous": config.sim.continuous, "duration": duration, "seed": seed,
             "preset": getattr(controller, "preset", None), "engine": plant.engine,
             "form": controller.form(config.sim.continuous), "label": controller.label(config.sim.continuous),
             "loop": "python" if why_python else "compiled",
-            "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config)}
+            "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config),
+            "command_ramp_s": (np.asarray(getattr(controller, "command_ramp", 0.0)) * config.sim.controller_dt).tolist(),
+            "physics_chatter": {"force_increment_sq_sum": chatter_sq.tolist(), "steps": chatter_steps}}
     if getattr(scenario, "events", ()):  # the tool wrenches the run was under (N, N m, world frame)
         meta["events"] = [dataclasses.asdict(e) for e in scenario.events]
     result = RunResult(controller.name, scenario.name, signals=signals, status=status, message=message,
