@@ -177,3 +177,36 @@ def progress_bar(label: str, quiet: bool, unit: str = "step"):
             bar.refresh()
 
     return update, bar.close
+
+
+class CompileTicker:
+    """While the first run compiles the numba kernels: the seconds spent so far, on stderr once a second.
+
+    Compilation shows no progress of its own (it can take a minute on a busy machine), so a ticker says
+    that the program is alive; :meth:`stop` (at the run's first progress update, or when it ends) ends it.
+    """
+
+    def __init__(self, stream=None, interval: float = 1.0):
+        import threading
+        import time
+
+        self._stream = stream if stream is not None else sys.stderr
+        self._done = threading.Event()
+        self._start = time.monotonic()
+        self._interval = interval
+        self._thread = threading.Thread(target=self._run, name="compile-ticker", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        import time
+
+        while not self._done.wait(self._interval):
+            self._stream.write(f"\rcompiling... {time.monotonic() - self._start:.0f} s")
+            self._stream.flush()
+
+    def stop(self) -> None:
+        if not self._done.is_set():
+            self._done.set()
+            self._thread.join()
+            self._stream.write("\r\033[K")  # clear the ticker's line for the progress bar
+            self._stream.flush()

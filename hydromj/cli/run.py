@@ -37,7 +37,7 @@ from ..controllers.nominal import NominalModel
 from ..sim import simulator
 from ..sim.run_folder import STAGING_MARKER, FolderBusy, Staging, adopt, out_folder_problem, snapshot  # noqa: F401
 from .common import (stop_on_signals, stop_words)
-from .common import (EXIT_INTERRUPTED, MAX_DURATION_S, MIN_CONTROL_PERIODS, OneLineParser, UsageError,  # noqa: F401
+from .common import (CompileTicker, EXIT_INTERRUPTED, MAX_DURATION_S, MIN_CONTROL_PERIODS, OneLineParser, UsageError,  # noqa: F401
                      check_duration, check_out_folder, nonneg_int, payload_newtons, positive_float, positive_int,
                      progress_bar)
 
@@ -284,20 +284,36 @@ def execute(plan: RunPlan, quiet: bool = False, folder: Path | None = None,
     scenario = get_scenario(plan.scenario_name)
     nominal = NominalModel.from_config(plan.config)
     results = {} if results is None else results
+    ticker = None
     if not quiet and not _kernels_cached():
         print("compiling (first run only: the numba kernels, up to a minute on a busy machine; later runs "
               "start in about a second)...", flush=True)
-    plant = Plant(plan.config, plan.model, engine=plan.engine)
+        ticker = CompileTicker()
+    try:
+        plant = Plant(plan.config, plan.model, engine=plan.engine)
+    except BaseException:
+        if ticker is not None:
+            ticker.stop()
+        raise
     for name in plan.controllers:
         cls = controller_class(name)
         preset = plan.preset if (plan.preset in cls.PRESETS) else None
         controller = cls(nominal, plan.config.sim.controller_dt, preset=preset, **plan.gains[name])
         update, close = progress_bar(f"{controller.name} {plan.scenario_name}", quiet)
+        if ticker is not None:  # the ticker runs until the first run's first progress update
+            bar_update = update
+
+            def update(done, total, _bar=bar_update, _ticker=ticker):
+                _ticker.stop()
+                _bar(done, total)
         try:
             result = simulate(controller, scenario, plan.config, duration=plan.duration,
                               payload_schedule=plan.payload_schedule, plant=plant, progress=update, seed=plan.seed)
         finally:
+            if ticker is not None:
+                ticker.stop()
             close()
+        ticker = None
         result.save(folder / controller.name if len(plan.controllers) > 1 else folder)
         results[controller.name] = result
     if len(plan.controllers) > 1:
