@@ -234,9 +234,9 @@ def test_table_columns_stay_apart_for_wide_values():
     cmd[::2] *= -1
     r = RunResult("absmc", "sim", t, z, z, err, z, z, z, z, z, cmd, np.zeros(n))
     lines = cli.format_table({"absmc": r}).splitlines()
-    assert [len(line.split()) for line in lines[2:]] == [11, 10, 10]  # name, joint and 9 numbers, each apart
+    assert [len(line.split()) for line in lines[2:]] == [12, 11, 11]  # name, joint and 10 numbers, each apart
     for line in lines[2:]:
-        for field in line.split()[-9:]:
+        for field in line.split()[-10:]:
             if field != "n/a":  # the physics-rate increment: no callback sums in a hand-made result
                 float(field)  # every field is one number
 
