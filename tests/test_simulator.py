@@ -278,7 +278,7 @@ def test_max_error_after_1s_of_a_shorter_run_is_nan_and_printed_n_a():
     assert np.all(np.isnan(m["max_error_after_1s_deg"])) and np.all(np.isnan(m["rms_error_after_1s_deg"]))
     assert np.all(np.isfinite(m["rms_error_deg"]))
     rows = format_table({"pid": r}).splitlines()[2:]
-    assert all(row.split()[-9] == "n/a" and row.split()[-7] == "n/a" for row in rows), rows
+    assert all(row.split()[-10] == "n/a" and row.split()[-8] == "n/a" for row in rows), rows  # RMS and max after 1 s
 
 
 @pytest.mark.parametrize("metrics, needle", [
