@@ -1,0 +1,192 @@
+"""The output-error fit: plant parameters that make the replayed segments match the log, with their uncertainty.
+
+:func:`identify` cuts the fitting part of the data into segments (:mod:`.segments`), estimates the
+chosen parameters (and each segment's initial angles and velocities where those are not logged) with
+``scipy.optimize.least_squares`` inside bounds, and reports each estimate with a 95 % confidence
+interval and the correlation matrix from the Jacobian at the solution, then validates the calibrated
+plant on held-out data (:mod:`.validation`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ...params import PlantConfig
+from .data import DataError, IdentificationData
+from .parameters import ParameterSet, describe, parse_parameters
+from .segments import Evaluator, FitOptions, SegmentModel
+from .validation import Validation, validate
+
+__all__ = ["identify", "IdentificationResult", "cut_segments", "CORRELATED"]
+
+#: |correlation| above which two estimates are reported as not separable by this data.
+CORRELATED = 0.9
+#: z value of a two-sided 95 % interval.
+Z95 = 1.959963984540054
+
+
+def cut_segments(n: int, per_segment: int) -> list[tuple[int, int]]:
+    """(k0, k1) index pairs of consecutive segments of ``per_segment`` periods covering 0..n-1 (the last may be longer)."""
+    if n < 2:
+        raise DataError("needs at least two samples to fit")
+    per_segment = max(2, int(per_segment))
+    bounds = list(range(0, n - 1, per_segment))
+    if len(bounds) > 1 and (n - 1) - bounds[-1] < per_segment // 2:
+        bounds.pop()  # fold a short tail into the last segment
+    return [(k0, (bounds[i + 1] if i + 1 < len(bounds) else n - 1)) for i, k0 in enumerate(bounds)]
+
+
+@dataclass
+class IdentificationResult:
+    """Estimates (SI), their 95 % intervals and correlations, the fit's figures and the validation."""
+
+    names: list[str]
+    descriptions: list[str]
+    start: np.ndarray
+    value: np.ndarray
+    std: np.ndarray
+    correlation: np.ndarray
+    config: PlantConfig
+    overrides: dict
+    cost: float
+    rms_residual: float
+    n_residuals: int
+    n_segments: int
+    iterations: int
+    evaluations: int
+    status: str
+    at_bound: list[str] = field(default_factory=list)
+    validation: Validation | None = None
+
+    @property
+    def ci95(self) -> np.ndarray:
+        """(n, 2) lower and upper ends of each estimate's 95 % interval (SI)."""
+        return np.column_stack([self.value - Z95 * self.std, self.value + Z95 * self.std])
+
+    def correlated_pairs(self, threshold: float = CORRELATED) -> list[tuple[str, str, float]]:
+        """Pairs of estimates whose correlation exceeds ``threshold`` in magnitude: not separable here."""
+        out = []
+        n = len(self.names)
+        for i in range(n):
+            for j in range(i + 1, n):
+                c = float(self.correlation[i, j])
+                if abs(c) > threshold:
+                    out.append((self.names[i], self.names[j], c))
+        return out
+
+    def table(self) -> str:
+        """The estimates as a text table: start, estimate, 95 % interval (also relative)."""
+        lines = [f"{'parameter':34s} {'start':>12s} {'estimate':>12s} {'95% interval':>27s} {'+-%':>7s}"]
+        for d, s, v, (lo, hi), e in zip(self.descriptions, self.start, self.value, self.ci95, self.std):
+            rel = 100 * Z95 * e / abs(v) if v else float("inf")
+            lines.append(f"{d:34s} {s:12.5g} {v:12.5g} [{lo:12.5g}, {hi:12.5g}] {rel:7.2f}")
+        pairs = self.correlated_pairs()
+        if pairs:
+            lines.append("not separable by this data (|correlation| > %.1f): " % CORRELATED
+                         + "; ".join(f"{a} ~ {b} ({c:+.3f})" for a, b, c in pairs))
+        if self.at_bound:
+            lines.append("at a bound (interval not meaningful): " + ", ".join(self.at_bound))
+        return "\n".join(lines)
+
+
+def _assemble(r: dict, order: list[int]) -> np.ndarray:
+    return np.concatenate([r[s] for s in order])
+
+
+def identify(data: IdentificationData, params: str | list[str] | ParameterSet, base: PlantConfig | None = None,
+             options: FitOptions | None = None, fit_window: tuple[float, float] | None = None,
+             validation_window: tuple[float, float] | None = None,
+             progress: Callable[[int, int], None] | None = None) -> IdentificationResult:
+    """Estimate ``params`` (config keys) from ``data`` by an output-error fit through the plant.
+
+    Parameters
+    ----------
+    data:
+        The log (:func:`~hydromj.analysis.identify.data.load_data`).
+    params:
+        Config keys (``"hydraulics.bulk_modulus,friction.coulomb"``) or a :class:`ParameterSet`.
+    base:
+        The config the other parameters come from and the fit starts at (Table 1 by default).
+    options:
+        :class:`FitOptions`: segment length, which initial states are free, noise weights, workers.
+    fit_window, validation_window:
+        (start, stop) seconds of the data to fit and to validate on; by default the fit takes all but
+        the last third and the validation the last third.
+    progress:
+        Called as ``progress(evaluations, max_evaluations)`` after each evaluation of the fit.
+    """
+    base = base or PlantConfig()
+    options = options or FitOptions()
+    pset = params if isinstance(params, ParameterSet) else parse_parameters(params, base)
+    t0, t1 = float(data.time[0]), float(data.time[-1])
+    if fit_window is None and validation_window is None:
+        split = t0 + (t1 - t0) * 2.0 / 3.0
+        fit_window, validation_window = (t0, split), (split, t1)
+    fit_data = data.window(*fit_window) if fit_window else data
+    per = int(round(options.segment / data.dt))
+    segments = cut_segments(len(fit_data), per)
+    model = SegmentModel(fit_data, pset, options, segments)
+    p, m, ns = len(pset), model.n_local, len(segments)
+    local0 = model.local_start()
+    order = list(range(ns))
+    max_nfev = options.max_iterations
+    calls = [0]
+
+    def split_z(z):
+        return z[:p], z[p:].reshape(ns, m)
+
+    with Evaluator(model, options.workers) as ev:
+        def fun(z):
+            x, loc = split_z(z)
+            r, _, _ = ev.evaluate(x, loc, False)
+            calls[0] += 1
+            if progress is not None:
+                progress(min(calls[0], max_nfev), max_nfev)
+            return _assemble(r, order)
+
+        def jac(z):
+            x, loc = split_z(z)
+            _, jg, jl = ev.evaluate(x, loc, True)
+            rows = sum(jg[s].shape[0] for s in order)
+            J = np.zeros((rows, p + ns * m))
+            row = 0
+            for s in order:
+                h = jg[s].shape[0]
+                J[row:row + h, :p] = jg[s]
+                if m:
+                    J[row:row + h, p + s * m:p + (s + 1) * m] = jl[s]
+                row += h
+            return J
+
+        z0 = np.concatenate([pset.start(), local0.ravel()])
+        lo = np.concatenate([pset.lower, np.full(ns * m, -np.inf)])
+        hi = np.concatenate([pset.upper, np.full(ns * m, np.inf)])
+        sol = least_squares(fun, z0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
+                            max_nfev=max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-10)
+        J = jac(sol.x) if sol.jac is None else sol.jac
+    x = sol.x[:p]
+    n_res = sol.fun.size
+    dof = max(n_res - sol.x.size, 1)
+    s2 = 2.0 * sol.cost / dof
+    cov_full = s2 * np.linalg.pinv(J.T @ J)
+    cov = cov_full[:p, :p] * np.outer(pset.scale, pset.scale)
+    std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(std, std)
+    corr = np.nan_to_num(corr)
+    values = x * pset.scale
+    at_bound = [pset.names[i] for i in range(p)
+                if np.isclose(x[i], pset.lower[i], rtol=1e-6, atol=1e-9) or np.isclose(x[i], pset.upper[i], rtol=1e-6)]
+    cfg = pset.config(x)
+    result = IdentificationResult(
+        names=pset.names, descriptions=[describe(q) for q in pset.parameters], start=pset.start() * pset.scale,
+        value=values, std=std, correlation=corr, config=cfg, overrides=pset.overrides(values), cost=float(sol.cost),
+        rms_residual=float(np.sqrt(np.mean(sol.fun ** 2))), n_residuals=n_res, n_segments=ns,
+        iterations=int(sol.njev or 0), evaluations=int(sol.nfev), status=str(sol.message), at_bound=at_bound)
+    if validation_window is not None:
+        result.validation = validate(data.window(*validation_window), cfg, options)
+    return result

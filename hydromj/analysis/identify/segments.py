@@ -1,0 +1,258 @@
+"""Short stretches of the logged data replayed through the plant itself: the fit's model of the data.
+
+A segment starts from the logged state at its first instant (joint angles and velocities, chamber
+pressures; the unknown parts as per-segment unknowns of the fit) and is driven by the logged valve
+commands, held over each period as the rig held them, through :class:`~hydromj.physics.plant.Plant`:
+the same MuJoCo model and hydraulics callback every other command runs. Its outputs are what the rig
+logged: joint angles and, where logged, chamber pressures at every instant after the first.
+
+Re-initialising every segment from the log keeps the fit well posed for a plant that integrates (a
+valve sets a speed, so a small error in a flow gain grows into a drift over a long replay): each
+segment's error stays small and close to linear in the parameters (multiple shooting without the
+continuity constraints; the segments are independent, so they run in parallel).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...params import PlantConfig
+from ...physics.callback import UD_HEAD, UD_ROD, UD_SPOOL
+from ...physics.plant import Plant
+from .data import IdentificationData
+from .parameters import ParameterSet
+
+__all__ = ["FitOptions", "SegmentModel", "Evaluator", "initial_velocity_guess"]
+
+#: Residual given to every output of a segment whose simulation failed (non-finite or unstable plant):
+#: large, so the trust region steps back, but finite.
+FAILED_RESIDUAL = 1e3
+
+
+@dataclass(frozen=True)
+class FitOptions:
+    """How the data is cut and weighed (see docs/identification.md).
+
+    segment: seconds per segment; free_initial: estimate each segment's initial joint angles and
+    velocities (True for rig data: the encoder rounds the angles and no velocity is logged; default:
+    when the data has no velocities); position_noise, pressure_noise: the sensors' standard
+    deviations (rad, Pa), the residuals' weights; use_pressures: fit the logged pressures too.
+    """
+
+    segment: float = 1.0
+    free_initial: bool | None = None
+    position_noise: float = 0.0015 / math.sqrt(12.0)
+    pressure_noise: float = 1e4
+    use_pressures: bool = True
+    workers: int = 1
+    max_iterations: int = 20
+
+
+def initial_velocity_guess(data: IdentificationData) -> np.ndarray:
+    """Joint velocities at every instant: the logged ones, else a smoothed derivative of the angles."""
+    if data.velocity is not None:
+        return data.velocity
+    from scipy.signal import savgol_filter
+
+    window = min(9, len(data) - (1 - len(data) % 2))
+    return savgol_filter(data.position, window, 2, deriv=1, delta=data.dt, axis=0)
+
+
+def _smoothed(values: np.ndarray) -> np.ndarray:
+    from scipy.signal import savgol_filter
+
+    return savgol_filter(values, min(5, len(values) - (1 - len(values) % 2)), 2, axis=0)
+
+
+class SegmentModel:
+    """Replays segments of ``data`` through plants built from the configs of ``params``."""
+
+    def __init__(self, data: IdentificationData, params: ParameterSet, options: FitOptions,
+                 segments: list[tuple[int, int]]):
+        self.data, self.params, self.options, self.segments = data, params, options, segments
+        self.free_initial = data.velocity is None if options.free_initial is None else options.free_initial
+        self.use_pressures = options.use_pressures and data.has_pressures
+        self.n_channels = 9 if self.use_pressures else 3
+        w = [1.0 / options.position_noise] * 3 + ([1.0 / options.pressure_noise] * 6 if self.use_pressures else [])
+        self.weights = np.array(w)
+        self.velocity0 = initial_velocity_guess(data)
+        if data.has_pressures:
+            smooth = self.free_initial  # noisy rig pressures: start each segment from a local fit
+            self.head0 = _smoothed(data.head_pressure) if smooth else data.head_pressure
+            self.rod0 = _smoothed(data.rod_pressure) if smooth else data.rod_pressure
+        self.estimates_payload = "payload.newtons" in params.keys
+        self._plant: Plant | None = None
+        self._plant_key: tuple | None = None
+
+    def __getstate__(self):  # sent to worker processes without its plant (each builds its own)
+        state = dict(self.__dict__)
+        state["_plant"], state["_plant_key"] = None, None
+        return state
+
+    # -------------------------------------------------------------------- unknowns per segment
+
+    @property
+    def n_local(self) -> int:
+        """Unknowns of each segment: its initial angles and velocities when they are free."""
+        return 6 if self.free_initial else 0
+
+    def local_start(self) -> np.ndarray:
+        """Starting values of every segment's unknowns, (n_segments, n_local)."""
+        if not self.free_initial:
+            return np.zeros((len(self.segments), 0))
+        k0 = np.array([k for k, _ in self.segments])
+        return np.hstack([self.data.position[k0], self.velocity0[k0]])
+
+    def measured(self, s: int) -> np.ndarray:
+        """The logged outputs of segment ``s`` after its first instant, (length, n_channels)."""
+        k0, k1 = self.segments[s]
+        d = self.data
+        cols = [d.position[k0 + 1:k1 + 1]]
+        if self.use_pressures:
+            cols += [d.head_pressure[k0 + 1:k1 + 1], d.rod_pressure[k0 + 1:k1 + 1]]
+        return np.hstack(cols)
+
+    # -------------------------------------------------------------------- simulation
+
+    def plant(self, cfg: PlantConfig) -> Plant:
+        key = tuple(self.params.to_values_of(cfg))
+        if self._plant is None or key != self._plant_key:
+            self._plant = Plant(cfg)
+            self._plant_key = key
+        return self._plant
+
+    def simulate(self, x: np.ndarray, s: int, local: np.ndarray) -> np.ndarray | None:
+        """Segment ``s``'s outputs with scaled parameters ``x`` and its unknowns ``local``; None if it failed."""
+        cfg = self.params.config(x)
+        plant = self.plant(cfg)
+        d = self.data
+        k0, k1 = self.segments[s]
+        substeps = int(round(d.dt / cfg.sim.physics_dt))
+        if self.free_initial:
+            q0, qd0 = local[:3], local[3:6]
+        else:
+            q0, qd0 = d.position[k0], self.velocity0[k0]
+        payload = self._payload(cfg, k0)
+        try:
+            plant.reset(q0, qd0, time=float(d.time[k0]), payload=payload)
+        except ValueError:  # an initial angle beyond the joint's range
+            return None
+        ud = plant.data.userdata
+        if d.has_pressures:
+            ud[UD_HEAD] = self.head0[k0]
+            ud[UD_ROD] = self.rod0[k0]
+        ud[UD_SPOOL] = d.command[k0 - 1] if k0 > 0 else 0.0
+        out = np.empty((k1 - k0, self.n_channels))
+        for i, k in enumerate(range(k0, k1)):
+            if d.payload is not None and not self.estimates_payload and d.payload[k] != plant.payload:
+                plant.set_payload(float(d.payload[k]))
+            plant.set_valve_commands(d.command[k])
+            plant.step(substeps)
+            plant.update_pressures()
+            out[i, :3] = plant.joint_positions
+            if self.use_pressures:
+                out[i, 3:6] = plant.head_pressures
+                out[i, 6:9] = plant.rod_pressures
+        if not np.all(np.isfinite(out)) or plant.unstable_dof() is not None:
+            return None
+        return out
+
+    def _payload(self, cfg: PlantConfig, k: int) -> float:
+        if self.estimates_payload or self.data.payload is None:
+            return cfg.payload.at(float(self.data.time[k]))
+        return float(self.data.payload[k])
+
+    def residual(self, x: np.ndarray, s: int, local: np.ndarray) -> np.ndarray:
+        """Weighted residual (simulated - measured) of segment ``s``, flattened."""
+        sim = self.simulate(x, s, local)
+        meas = self.measured(s)
+        if sim is None:
+            return np.full(meas.size, FAILED_RESIDUAL)
+        return ((sim - meas) * self.weights).ravel()
+
+    def block(self, x: np.ndarray, segs: list[int], local: np.ndarray, want_jacobian: bool):
+        """Residuals of segments ``segs`` and, if asked, their Jacobian columns by forward differences.
+
+        Returns (r, J_global, J_local): r[s] the residual, J_global[s] (len, n_params) and J_local[s]
+        (len, n_local) for each s in ``segs``.
+        """
+        r = {s: self.residual(x, s, local[s]) for s in segs}
+        if not want_jacobian:
+            return r, None, None
+        jg = {s: np.empty((r[s].size, len(x))) for s in segs}
+        for i in range(len(x)):
+            h = 1e-4 * max(abs(x[i]), 0.1)
+            xp = x.copy()
+            xp[i] = x[i] + h if x[i] + h <= self.params.upper[i] else x[i] - h
+            step = xp[i] - x[i]
+            for s in segs:
+                jg[s][:, i] = (self.residual(xp, s, local[s]) - r[s]) / step
+        jl = {}
+        for s in segs:
+            jl[s] = np.empty((r[s].size, self.n_local))
+            for i in range(self.n_local):
+                h = 1e-6 if i < 3 else 1e-4  # rad, rad/s
+                lp = local[s].copy()
+                lp[i] += h
+                jl[s][:, i] = (self.residual(x, s, lp) - r[s]) / h
+        return r, jg, jl
+
+
+# ------------------------------------------------------------------------ parallel evaluation
+
+_WORKER: SegmentModel | None = None
+
+
+def _init_worker(model: SegmentModel) -> None:
+    global _WORKER
+    _WORKER = model
+
+
+def _work(x, segs, local, want_jacobian):
+    return _WORKER.block(x, segs, local, want_jacobian)
+
+
+class Evaluator:
+    """Evaluates all segments' residuals and Jacobian, in ``workers`` processes (1: in this process)."""
+
+    def __init__(self, model: SegmentModel, workers: int = 1):
+        self.model = model
+        n = len(model.segments)
+        self.workers = max(1, min(int(workers), n))
+        # contiguous groups of segments, one per worker
+        self.groups = [list(g) for g in np.array_split(np.arange(n), self.workers)]
+        self.pool = None
+        if self.workers > 1:
+            ctx = multiprocessing.get_context("spawn")  # MuJoCo's callback is process-global: fresh processes
+            self.pool = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
+                                            initargs=(model,))
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(cancel_futures=True)
+            self.pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def evaluate(self, x: np.ndarray, local: np.ndarray, want_jacobian: bool):
+        """(r, J_global, J_local) merged over the segments (dicts keyed by segment)."""
+        if self.pool is None:
+            return self.model.block(x, list(range(len(self.model.segments))), local, want_jacobian)
+        futures = [self.pool.submit(_work, x, [int(s) for s in g], local, want_jacobian) for g in self.groups]
+        r, jg, jl = {}, {}, {}
+        for f in futures:
+            a, b, c = f.result()
+            r.update(a)
+            if want_jacobian:
+                jg.update(b)
+                jl.update(c)
+        return r, (jg if want_jacobian else None), (jl if want_jacobian else None)

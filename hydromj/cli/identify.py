@@ -1,0 +1,152 @@
+"""Command line of ``scripts/identify.py``: plant parameters estimated from logged data, written as a config.
+
+``identify.py DATA --params KEYS [--out FILE.toml]`` fits the config keys ``KEYS`` to the log in
+DATA (CSV, Parquet or a run folder; hydromj.analysis.identify.data lists the columns), prints each
+estimate with its 95 % interval, the pairs of estimates the data cannot separate and the held-out
+validation's NRMSE fits, and writes the estimates over ``--config`` as a TOML file that every other
+command's ``--config`` takes. Bad input is one line and exit status 2, with nothing written.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from ..analysis.identify import (DataError, FitOptions, identify, load_data, parse_parameters, plot_validation,
+                                 write_config)
+from ..analysis.identify.config_file import IDENTIFY_MARKER
+from ..params import ConfigError, load_config
+from .common import EXIT_INTERRUPTED, OneLineParser, UsageError, positive_float, positive_int, progress_bar
+
+
+def _window(text: str) -> tuple[float, float]:
+    import argparse
+    import math
+
+    try:
+        a, b = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not START:STOP in seconds") from None
+    if not (math.isfinite(a) and math.isfinite(b) and 0 <= a < b):
+        raise argparse.ArgumentTypeError(f"'{text}': need 0 <= START < STOP")
+    return a, b
+
+
+def build_parser() -> OneLineParser:
+    p = OneLineParser(prog="identify.py", description="Estimate plant parameters from logged data by an "
+                      "output-error fit through the plant (docs/identification.md).")
+    p.add_argument("data", metavar="DATA", help="a .csv or .parquet file, or a saved run folder")
+    p.add_argument("--params", required=True, metavar="KEYS",
+                   help="comma-separated config keys to estimate, e.g. hydraulics.bulk_modulus,friction.coulomb "
+                        "(a per-joint key for all joints, key[0..2] for one)")
+    p.add_argument("--config", metavar="FILE.toml", help="the plant's other parameters and the fit's start "
+                   "(default: Table 1)")
+    p.add_argument("--out", metavar="FILE.toml", help="write the calibrated config here (default: print it)")
+    p.add_argument("--fit", type=_window, metavar="START:STOP", help="seconds of the data to fit "
+                   "(default: the first two thirds)")
+    p.add_argument("--validate", type=_window, metavar="START:STOP", help="held-out seconds to validate on "
+                   "(default: the last third)")
+    p.add_argument("--segment", type=positive_float, default=1.0, help="seconds per segment (default 1)")
+    p.add_argument("--free-initial", choices=("auto", "yes", "no"), default="auto",
+                   help="estimate each segment's initial angles and velocities (auto: when DATA has no velocities)")
+    p.add_argument("--position-noise", type=positive_float, default=FitOptions.position_noise,
+                   help="angle sensor's standard deviation, rad (the residuals' weight)")
+    p.add_argument("--pressure-noise", type=positive_float, default=FitOptions.pressure_noise,
+                   help="pressure sensors' standard deviation, Pa (the residuals' weight)")
+    p.add_argument("--no-pressures", action="store_true", help="fit the angles only, even where pressures are logged")
+    p.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1),
+                   help="processes over the segments (default: 2 or the cores there are)")
+    p.add_argument("--max-iterations", type=positive_int, default=20, help="evaluations of the fit (default 20)")
+    p.add_argument("--figure", metavar="FILE.png", help="plot measured against predicted on the held-out data")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def _check_out(path: Path | None, what: str, marker: str | None) -> None:
+    if path is None:
+        return
+    if path.is_dir():
+        raise UsageError(f"{what} {path} is a folder")
+    if path.exists() and marker is not None:
+        try:
+            first = path.read_text().splitlines()[:1]
+        except (OSError, UnicodeDecodeError):
+            first = []
+        if first != [marker]:
+            raise UsageError(f"{what} {path} exists and was not written by identify; choose another name")
+    if path.exists() and marker is None:
+        raise UsageError(f"{what} {path} exists; choose another name")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        base = load_config(args.config)
+        pset = parse_parameters(args.params, base)
+        data = load_data(args.data)
+        out = Path(args.out) if args.out else None
+        figure = Path(args.figure) if args.figure else None
+        _check_out(out, "--out", IDENTIFY_MARKER)
+        _check_out(figure, "--figure", None)
+        span = (float(data.time[0]), float(data.time[-1]))
+        for name, w in (("--fit", args.fit), ("--validate", args.validate)):
+            if w is not None and (w[0] < span[0] - 1e-9 or w[1] > span[1] + 1e-9):
+                raise UsageError(f"{name} {w[0]:g}:{w[1]:g} lies outside the data's {span[0]:g}..{span[1]:g} s")
+        ratio = data.dt / base.sim.physics_dt
+        if abs(ratio - round(ratio)) > 1e-6:
+            raise UsageError(f"{args.data}: the sampling period {data.dt:g} s is not a whole number of physics "
+                             f"steps ({base.sim.physics_dt:g} s)")
+        fit_w, val_w = args.fit, args.validate
+        if fit_w is not None and val_w is None and fit_w[1] < span[1] - data.dt:
+            val_w = (fit_w[1], span[1])
+        options = FitOptions(segment=args.segment, free_initial={"auto": None, "yes": True, "no": False}[args.free_initial],
+                             position_noise=args.position_noise, pressure_noise=args.pressure_noise,
+                             use_pressures=not args.no_pressures, workers=args.workers,
+                             max_iterations=args.max_iterations)
+    except (UsageError, ConfigError, DataError, ValueError) as exc:
+        print(f"identify.py: error: {exc}", file=sys.stderr)
+        return 2
+    update, close = progress_bar("fitting", args.quiet, unit="evaluation")
+    try:
+        result = identify(data, pset, base, options, fit_window=fit_w, validation_window=val_w, progress=update)
+    except KeyboardInterrupt:
+        close()
+        print("identify.py: interrupted; nothing written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except DataError as exc:
+        close()
+        print(f"identify.py: error: {exc}", file=sys.stderr)
+        return 2
+    close()
+    print(result.table())
+    print(f"{result.n_segments} segments, {result.n_residuals} residuals, {result.evaluations} evaluations, "
+          f"RMS weighted residual {result.rms_residual:.3g}: {result.status}")
+    if result.validation is not None:
+        v = result.validation
+        print(f"validation on {v.time[0] - data.dt:g}..{v.time[-1]:g} s (NRMSE fit): {v.table()}")
+        if figure is not None:
+            plot_validation(v, figure)
+            print(f"wrote {figure}")
+    header = (f"from {args.data}; estimated: {', '.join(result.names)}\n"
+              + (f"over {args.config}" if args.config else "over Table 1"))
+    comments = {n.split("[")[0]: "estimated" for n in result.names}
+    try:
+        if out is not None:
+            write_config(out, result.overrides, args.config, comments, header)
+            print(f"wrote {out} (use it as --config)")
+        else:
+            from ..analysis.identify.config_file import to_toml
+            from ..params import read_toml
+
+            tables = read_toml(args.config) if args.config else {}
+            for dotted, value in result.overrides.items():
+                section, key = dotted.split(".")
+                tables.setdefault(section, {})[key] = list(value) if isinstance(value, tuple) else value
+            print("\n" + IDENTIFY_MARKER + "\n" + to_toml(tables, comments), end="")
+    except (ValueError, OSError) as exc:
+        print(f"identify.py: error: {exc}", file=sys.stderr)
+        return 2
+    return 0

@@ -1,0 +1,172 @@
+"""Parameter identification (hydromj.analysis.identify): data doors, parameter keys, the replay, a small fit, the config.
+
+The full-size outcome (20 s of the excitation, 16 parameters, +-30 % unknown truth, ideal and README
+sensors) is ``scripts/identify_outcome.py``, too slow for the suite; its numbers are in
+docs/identification.md. Here a smaller problem checks the same path: 4 s of data, two parameters.
+"""
+
+import numpy as np
+import pytest
+
+from hydromj import PlantConfig, load_config, simulate
+from hydromj.analysis.identify import (DataError, FitOptions, cut_segments, from_run, identify, load_data,
+                                       nrmse_fit, parse_parameters, with_sensors, write_config)
+from hydromj.analysis.identify.segments import SegmentModel
+from hydromj.params import SensorParams
+from hydromj.scenarios.excitation import excitation_scenario
+
+TRUE = PlantConfig().replace(**{"hydraulics.bulk_modulus": 1.5e9, "friction.coulomb": (4.0, 5.2, 4.0),
+                                "hydraulics.flow_gain_head": (2.4e-8, 2.16e-8, 3.5e-8)})
+
+
+@pytest.fixture(scope="module")
+def run4():
+    return simulate("pid", excitation_scenario(4.0), TRUE)
+
+
+# ------------------------------------------------------------------ parameters
+
+
+def test_keys_expand_per_joint_and_index_one_joint():
+    ps = parse_parameters("hydraulics.bulk_modulus,friction.coulomb,hydraulics.leakage_coeff[2]")
+    assert ps.names == ["hydraulics.bulk_modulus", "friction.coulomb[0]", "friction.coulomb[1]",
+                        "friction.coulomb[2]", "hydraulics.leakage_coeff[2]"]
+    np.testing.assert_allclose(ps.start() * ps.scale, [1.25e9, 4, 4, 4, 1.5e-11])
+    cfg = ps.config(ps.start() * np.array([1.2, 1, 1.5, 1, 2]))
+    assert cfg.hydraulics.bulk_modulus == pytest.approx(1.5e9)
+    assert cfg.friction.coulomb == pytest.approx((4.0, 6.0, 4.0))
+    assert cfg.hydraulics.leakage_coeff == pytest.approx((20e-11, 15e-11, 3e-11))
+
+
+@pytest.mark.parametrize("spec, needle", [("sim.physics_dt", "cannot estimate"), ("friction.coulomb[3]", "indexed"),
+                                          ("hydraulics.bulk_modulus[0]", "scalar"), ("", "no parameters")])
+def test_bad_keys_are_one_line_errors(spec, needle):
+    with pytest.raises(ValueError, match=needle) as info:
+        parse_parameters(spec)
+    assert "\n" not in str(info.value)
+
+
+# ------------------------------------------------------------------ data
+
+
+def test_csv_parquet_and_run_folder_give_the_same_data(run4, tmp_path):
+    frame = run4.to_pandas(wide=True)
+    frame.to_csv(tmp_path / "log.csv", index=False)
+    run4.to_parquet(tmp_path / "wide.parquet", wide=True)
+    run4.to_parquet(tmp_path / "long.parquet")
+    run4.save(tmp_path / "run")
+    ref = from_run(run4)
+    for path in ("log.csv", "wide.parquet", "long.parquet", "run"):
+        d = load_data(tmp_path / path)
+        for name in ("time", "command", "position", "velocity", "head_pressure", "rod_pressure", "payload"):
+            np.testing.assert_allclose(getattr(d, name), getattr(ref, name), rtol=1e-12, err_msg=f"{path} {name}")
+
+
+def _csv(tmp_path, text):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    return path
+
+
+def _good_rows(n=30):
+    head = "time,command_1,command_2,command_3,position_1,position_2,position_3\n"
+    return head + "".join(f"{k * 0.01:.2f},0,0,0,0,0.3,0.8\n" for k in range(n))
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("", "empty"),
+    ("time,command_1\n0,1\n", "missing column 'command_2'"),
+    (_good_rows().replace("0.10,0,0,0", "0.10,x,0,0"), "'x' is not a number"),
+    (_good_rows().replace("0.10,", "0.11,"), "equal steps"),
+    (_good_rows(5), "at least 20 samples"),
+    (_good_rows().replace("0.10,0,0,0,0,0.3,0.8", "0.10,0,0,0,nan,0.3,0.8"), "not a finite number at row 12"),
+    (_good_rows().replace("0.10,0,0,0,0,0.3,0.8", "0.10,0,0,0"), "row 12 has 4 fields"),
+])
+def test_a_bad_csv_is_one_line(tmp_path, text, needle):
+    with pytest.raises(DataError, match=needle) as info:
+        load_data(_csv(tmp_path, text))
+    assert "\n" not in str(info.value)
+
+
+def test_other_bad_sources_are_one_line(tmp_path):
+    (tmp_path / "x.txt").write_text("1")
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "p.parquet").write_text("not parquet")
+    for path, needle in (("nope.csv", "not found"), ("x.txt", "unknown data format"), ("folder", "not a saved run"),
+                         ("p.parquet", "not a readable Parquet")):
+        with pytest.raises(DataError, match=needle):
+            load_data(tmp_path / path)
+
+
+def test_sensor_model_rounds_angles_to_counts_and_drops_velocities(run4):
+    d = with_sensors(from_run(run4), SensorParams(encoder_resolution=0.0015, pressure_noise=1e4), seed=3)
+    counts = d.position / 0.0015
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-9)
+    assert d.velocity is None
+    noise = d.head_pressure - run4.head_pressure
+    assert 0.9e4 < noise.std() < 1.1e4
+
+
+# ------------------------------------------------------------------ the replay and the fit
+
+
+def test_segments_cover_the_data_and_fold_a_short_tail():
+    assert cut_segments(11, 5) == [(0, 5), (5, 10)]
+    assert cut_segments(12, 5) == [(0, 5), (5, 11)]
+    assert cut_segments(14, 5) == [(0, 5), (5, 10), (10, 13)]
+
+
+def test_replay_at_the_true_parameters_reproduces_the_log(run4):
+    # a segment restarted from the logged state and driven by the logged commands is the run itself
+    data = from_run(run4)
+    ps = parse_parameters("hydraulics.bulk_modulus", TRUE)
+    model = SegmentModel(data, ps, FitOptions(), cut_segments(len(data), 100))
+    for s in (0, 2):
+        sim = model.simulate(ps.start(), s, np.zeros(0))
+        np.testing.assert_allclose(sim, model.measured(s), rtol=0, atol=1e-6 * np.abs(model.measured(s)).max())
+
+
+def test_nrmse_fit_is_compare_s_formula():
+    y = np.sin(np.linspace(0, 6, 200))
+    assert nrmse_fit(y, y)[0] == 100.0
+    assert nrmse_fit(y, np.full_like(y, y.mean()))[0] == pytest.approx(0.0)
+    e = 0.1 * np.cos(np.linspace(0, 6, 200))
+    assert nrmse_fit(y, y + e)[0] == pytest.approx(100 * (1 - np.linalg.norm(e) / np.linalg.norm(y - y.mean())))
+
+
+def test_small_fit_recovers_unknown_parameters_from_a_wrong_start(run4):
+    # the suite's outcome check on a smaller problem: 3 s fitted, 1 s held out, two unknowns 20 % off
+    data = from_run(run4)
+    result = identify(data, "hydraulics.bulk_modulus,friction.coulomb[1]", PlantConfig(),
+                      FitOptions(segment=1.0, max_iterations=8), fit_window=(0.0, 3.0), validation_window=(3.0, 4.0))
+    truth = np.array([1.5e9, 5.2])
+    np.testing.assert_allclose(result.value, truth, rtol=0.02)
+    lo, hi = result.ci95.T
+    assert np.all(hi - lo > 0)
+    assert result.correlation.shape == (2, 2) and result.correlation[0, 0] == pytest.approx(1.0)
+    assert np.all(result.validation.fit_of("position") > 99.0)
+
+
+# ------------------------------------------------------------------ the config file
+
+
+def test_the_written_config_loads_and_reproduces_the_estimates(tmp_path):
+    overrides = {"hydraulics.bulk_modulus": 1.3e9, "friction.coulomb": (3.5, 4.25, 5.0)}
+    path = write_config(tmp_path / "cal.toml", overrides, header="test")
+    cfg = load_config(path)
+    assert cfg.hydraulics.bulk_modulus == 1.3e9 and cfg.friction.coulomb == (3.5, 4.25, 5.0)
+    assert cfg.hydraulics.leakage_coeff == PlantConfig().hydraulics.leakage_coeff
+    write_config(path, {"hydraulics.bulk_modulus": 1.1e9})  # its own file: replaced
+    assert load_config(path).hydraulics.bulk_modulus == 1.1e9
+
+
+def test_the_written_config_keeps_the_base_file_and_never_replaces_a_foreign_file(tmp_path):
+    base = tmp_path / "rig.toml"
+    base.write_text("[payload]\nnewtons = 20.0\n\n[controller.bsmc]\nlam1 = [30.0, 30.0, 50.0]\n")
+    out = write_config(tmp_path / "cal.toml", {"friction.viscous": (1.0, 2.0, 3.0)}, base)
+    cfg = load_config(out)
+    assert cfg.payload.newtons == 20.0 and cfg.friction.viscous == (1.0, 2.0, 3.0)
+    assert "[controller.bsmc]" in out.read_text()
+    with pytest.raises(ValueError, match="not written by identify"):
+        write_config(base, {"friction.viscous": (1.0, 2.0, 3.0)})
+    assert base.read_text().startswith("[payload]")
