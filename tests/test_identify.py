@@ -5,6 +5,8 @@ sensors) is ``scripts/identify_outcome.py``, too slow for the suite; its numbers
 docs/identification.md. Here a smaller problem checks the same path: 4 s of data, two parameters.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -79,7 +81,7 @@ def _good_rows(n=30):
     (_good_rows().replace("0.10,0,0,0", "0.10,x,0,0"), "'x' is not a number"),
     (_good_rows().replace("0.10,", "0.11,"), "equal steps"),
     (_good_rows(5), "at least 20 samples"),
-    (_good_rows().replace("0.10,0,0,0,0,0.3,0.8", "0.10,0,0,0,nan,0.3,0.8"), "not a finite number at row 12"),
+    (_good_rows().replace("0.10,0,0,0,0,0.3,0.8", "0.10,0,0,0,nan,0.3,0.8"), "not a finite number at data row 11"),
     (_good_rows().replace("0.10,0,0,0,0,0.3,0.8", "0.10,0,0,0"), "row 12 has 4 fields"),
 ])
 def test_a_bad_csv_is_one_line(tmp_path, text, needle):
@@ -122,8 +124,14 @@ def test_replay_at_the_true_parameters_reproduces_the_log(run4):
     ps = parse_parameters("hydraulics.bulk_modulus", TRUE)
     model = SegmentModel(data, ps, FitOptions(), cut_segments(len(data), 100))
     for s in (0, 2):
-        sim = model.simulate(ps.start(), s, np.zeros(0))
-        np.testing.assert_allclose(sim, model.measured(s), rtol=0, atol=1e-6 * np.abs(model.measured(s)).max())
+        sim, meas = model.simulate(ps.start(), s, np.zeros(0)), model.measured(s)
+        # not bit for bit: the log holds the joints' state, not the linkage's few-nm pin gap or MuJoCo's warm start
+        np.testing.assert_allclose(sim[:, :3], meas[:, :3], rtol=0, atol=1e-7)  # rad
+        np.testing.assert_allclose(sim[:, 3:], meas[:, 3:], rtol=0, atol=1e3)  # Pa: a tenth of the sensors' noise
+    # one period late with the commands is far outside those bounds
+    late = dataclasses.replace(data, command=np.vstack([data.command[:1], data.command[:-1]]))
+    off = SegmentModel(late, ps, FitOptions(), cut_segments(len(data), 100))
+    assert np.abs(off.simulate(ps.start(), 2, np.zeros(0))[:, :3] - off.measured(2)[:, :3]).max() > 1e-5
 
 
 def test_nrmse_fit_is_compare_s_formula():

@@ -92,8 +92,8 @@ def _check(d: IdentificationData, src: str) -> None:
     for name in ("time", "command", "position", "velocity", "head_pressure", "rod_pressure", "payload"):
         a = getattr(d, name)
         if a is not None and not np.all(np.isfinite(a)):
-            row = int(np.flatnonzero(~np.isfinite(a.reshape(n, -1)).any(axis=1))[0])
-            raise DataError(f"{src}: {name} is not a finite number at row {row + 1} (t = {d.time[row]:g} s)")
+            row = int(np.flatnonzero((~np.isfinite(a.reshape(n, -1))).any(axis=1))[0])
+            raise DataError(f"{src}: {name} is not a finite number at data row {row + 1} (t = {d.time[row]:g} s)")
     step = np.diff(d.time)
     dt = step[0]
     if not dt > 0 or np.max(np.abs(step - dt)) > 1e-6 * max(dt, 1e-12) + 1e-9:

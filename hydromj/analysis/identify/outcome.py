@@ -1,0 +1,68 @@
+"""The identification outcome check of issue 22: recover parameters the fit does not know, from the excitation.
+
+:func:`outcome` draws the true plant at random within +-30 % of Table 1 (bulk modulus, leakage,
+viscous and Coulomb friction, head and rod flow gains: 16 scalars), runs the excitation experiment
+(:mod:`hydromj.scenarios.excitation`) under the tuned PID built on Table 1's nominal model (a rig's
+controller does not know the truth either), fits the first ``fit_seconds`` from Table 1 as the
+start, and validates on the ``hold_seconds`` after them. With ``sensors`` the controller runs on the
+README's sensor set and the fit sees the log as those sensors give it (encoder counts, pressure
+noise, no velocities). ``scripts/identify_outcome.py`` prints it; docs/identification.md has the numbers.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from ...controllers import make_controller
+from ...controllers.nominal import NominalModel
+from ...params import PlantConfig, SensorParams
+from ...scenarios.excitation import excitation_scenario
+from ...sim.simulator import simulate
+from .data import from_run, with_sensors
+from .fit import identify
+from .parameters import parse_parameters
+from .segments import FitOptions
+
+__all__ = ["OUTCOME_KEYS", "README_SENSORS", "draw_truth", "outcome"]
+
+#: The parameters the outcome is judged on.
+OUTCOME_KEYS = ("hydraulics.bulk_modulus,hydraulics.leakage_coeff,friction.viscous,friction.coulomb,"
+                "hydraulics.flow_gain_head,hydraulics.flow_gain_rod")
+#: The README's sensor set (hydromj.physics.sensors): encoder counts of 0.0015 rad, 1e4 Pa pressure noise.
+README_SENSORS = SensorParams(encoder_resolution=0.0015, pressure_noise=1e4)
+
+
+def draw_truth(seed: int, keys: str = OUTCOME_KEYS, spread: float = 0.3) -> PlantConfig:
+    """Table 1 with every scalar of ``keys`` scaled by a factor drawn uniformly in [1 - spread, 1 + spread]."""
+    pset = parse_parameters(keys)
+    factors = np.random.default_rng(seed).uniform(1 - spread, 1 + spread, len(pset))
+    return pset.config(pset.start() * factors)
+
+
+def outcome(seed: int = 0, sensors: bool = False, fit_seconds: float = 20.0, hold_seconds: float = 10.0,
+            keys: str = OUTCOME_KEYS, workers: int = 2, max_iterations: int = 25,
+            progress: Callable[[int, int], None] | None = None) -> dict:
+    """Run the check; returns truth, estimates, relative errors (%), intervals, validation fits and timings."""
+    truth = draw_truth(seed, keys)
+    cfg = truth.replace(sensors=README_SENSORS) if sensors else truth
+    controller = make_controller("pid", NominalModel.from_config(PlantConfig()), cfg.sim.ctrl_dt)
+    t0 = time.perf_counter()
+    run = simulate(controller, excitation_scenario(fit_seconds + hold_seconds), cfg, seed=seed)
+    if run.status != "ok":
+        raise RuntimeError(f"the excitation experiment failed on the drawn plant: {run.message or run.status}")
+    data = from_run(run, "excitation")
+    if sensors:
+        data = with_sensors(data, README_SENSORS, seed=seed + 1000)
+    t1 = time.perf_counter()
+    result = identify(data, keys, PlantConfig(), FitOptions(workers=workers, max_iterations=max_iterations),
+                      fit_window=(0.0, fit_seconds), validation_window=(fit_seconds, fit_seconds + hold_seconds),
+                      progress=progress)
+    t2 = time.perf_counter()
+    true_values = parse_parameters(keys).to_values_of(truth)
+    return {"seed": seed, "sensors": sensors, "names": result.names, "truth": true_values, "estimate": result.value,
+            "error_percent": 100.0 * (result.value / true_values - 1.0), "ci95": result.ci95,
+            "validation_fit": dict(zip(result.validation.signals, result.validation.fit.tolist())),
+            "experiment_s": t1 - t0, "fit_s": t2 - t1, "result": result}

@@ -1,0 +1,50 @@
+"""Command line of ``scripts/identify_outcome.py``: issue 22's full-size identification check, as a table.
+
+Draws a plant within +-30 % of Table 1, runs 30 s of the excitation experiment, fits 16 parameters
+on the first 20 s and validates on the last 10 s, with ideal sensors and with the README's sensor
+set (hydromj.analysis.identify.outcome). Prints each parameter's error and the validation fits.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Sequence
+
+import numpy as np
+
+from ..analysis.identify.outcome import outcome
+from .common import OneLineParser, UsageError, nonneg_int, positive_int, progress_bar
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = OneLineParser(prog="identify_outcome.py", description="Issue 22's identification outcome on a plant "
+                      "drawn within +-30 % of Table 1 (ideal sensors, then the README's sensor set).")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="draws the true plant (default 0)")
+    p.add_argument("--sensors", choices=("ideal", "readme", "both"), default="both")
+    p.add_argument("--workers", type=positive_int, default=2)
+    p.add_argument("--max-iterations", type=positive_int, default=25)
+    p.add_argument("--quiet", action="store_true")
+    try:
+        args = p.parse_args(argv)
+    except UsageError as exc:
+        print(f"identify_outcome.py: error: {exc}", file=sys.stderr)
+        return 2
+    cases = {"ideal": [False], "readme": [True], "both": [False, True]}[args.sensors]
+    worst = {}
+    for sensors in cases:
+        label = "README sensors" if sensors else "ideal sensors"
+        update, close = progress_bar(f"fit, {label}", args.quiet, unit="evaluation")
+        out = outcome(args.seed, sensors, workers=args.workers, max_iterations=args.max_iterations, progress=update)
+        close()
+        print(f"\n## seed {args.seed}, {label}: experiment {out['experiment_s']:.0f} s, fit {out['fit_s']:.0f} s "
+              f"({out['result'].evaluations} evaluations)")
+        print(f"{'parameter':30s} {'truth':>11s} {'estimate':>11s} {'error %':>8s} {'95% CI +-%':>10s}")
+        for n, t, e, err, (lo, hi) in zip(out["names"], out["truth"], out["estimate"], out["error_percent"], out["ci95"]):
+            print(f"{n:30s} {t:11.4g} {e:11.4g} {err:8.2f} {50 * (hi - lo) / abs(e):10.2f}")
+        print("held-out 10 s, NRMSE fit %: " + "  ".join(f"{k} {v:.2f}" for k, v in out["validation_fit"].items()))
+        pairs = out["result"].correlated_pairs()
+        if pairs:
+            print("not separable (|corr| > 0.9): " + "; ".join(f"{a}~{b} {c:+.2f}" for a, b, c in pairs))
+        worst[label] = float(np.max(np.abs(out["error_percent"])))
+    print("\nworst |error| %: " + ", ".join(f"{k} {v:.2f}" for k, v in worst.items()))
+    return 0
