@@ -28,6 +28,7 @@ _LAZY = {
     "Scenario": "hydromj.scenarios",
     "LinearModel": "hydromj.analysis.linearize",
     "linearize": "hydromj.analysis.linearize",
+    "identify": "hydromj.analysis.identify",
 }
 
 __all__ = ["ConfigError", "PlantConfig", "load_config", "Measurements", "Reference", *_LAZY]

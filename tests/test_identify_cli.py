@@ -71,6 +71,11 @@ def test_a_fit_writes_a_config_that_every_command_can_load(log_csv, tmp_path, ca
     assert cfg.friction.coulomb[2] == pytest.approx(4.8, rel=0.03)
     assert cfg.friction.coulomb[:2] == (4.0, 4.0)
     assert (tmp_path / "val.png").stat().st_size > 0
+    (tmp_path / "photo.png").write_bytes(b"\x89PNG not ours")
+    assert main([str(log_csv), "--params", "friction.coulomb[2]", "--figure", str(tmp_path / "photo.png"),
+                 "--quiet"]) == 2
+    assert "not written by identify" in _err(capsys)
+    assert (tmp_path / "photo.png").read_bytes() == b"\x89PNG not ours"
     # run.py takes it
     from hydromj.cli.run import main as run_main
 

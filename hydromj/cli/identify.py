@@ -17,6 +17,7 @@ from typing import Sequence
 from ..analysis.identify import (DataError, FitOptions, identify, load_data, parse_parameters, plot_validation,
                                  write_config)
 from ..analysis.identify.config_file import IDENTIFY_MARKER
+from ..analysis.identify.validation import figure_written_here
 from ..params import ConfigError, load_config
 from .common import EXIT_INTERRUPTED, OneLineParser, UsageError, positive_float, positive_int, progress_bar
 
@@ -76,8 +77,10 @@ def _check_out(path: Path | None, what: str, marker: str | None) -> None:
             first = []
         if first != [marker]:
             raise UsageError(f"{what} {path} exists and was not written by identify; choose another name")
-    if path.exists() and marker is None:
-        raise UsageError(f"{what} {path} exists; choose another name")
+    if path.exists() and marker is None and not figure_written_here(path):
+        raise UsageError(f"{what} {path} exists and was not written by identify; choose another name")
+    if marker is None and path.suffix.lower() != ".png":
+        raise UsageError(f"{what} {path}: the figure is a .png file")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

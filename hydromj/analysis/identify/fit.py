@@ -126,6 +126,10 @@ def identify(data: IdentificationData, params: str | list[str] | ParameterSet, b
     if fit_window is None and validation_window is None:
         split = t0 + (t1 - t0) * 2.0 / 3.0
         fit_window, validation_window = (t0, split), (split, t1)
+    elif fit_window is None:  # fit what comes before the held-out part
+        if validation_window[0] <= t0 + 2 * data.dt:
+            raise DataError(f"{data.source}: nothing left to fit before the validation window")
+        fit_window = (t0, validation_window[0])
     fit_data = data.window(*fit_window) if fit_window else data
     per = int(round(options.segment / data.dt))
     segments = cut_segments(len(fit_data), per)

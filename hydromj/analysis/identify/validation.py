@@ -17,7 +17,21 @@ from ...params import PlantConfig
 from .data import IdentificationData
 from .parameters import ParameterSet
 
-__all__ = ["Validation", "validate", "nrmse_fit", "plot_validation"]
+__all__ = ["Validation", "validate", "nrmse_fit", "plot_validation", "FIGURE_SOFTWARE", "figure_written_here"]
+
+#: The PNG "Software" text of the validation figure: a file that carries it may be replaced by the next one.
+FIGURE_SOFTWARE = "hydromj identify validation figure"
+
+
+def figure_written_here(path: str | Path) -> bool:
+    """True if ``path`` is a PNG that :func:`plot_validation` wrote."""
+    try:
+        from PIL import Image
+
+        with Image.open(path) as im:
+            return im.info.get("Software") == FIGURE_SOFTWARE
+    except Exception:  # not an image, unreadable: not ours
+        return False
 
 
 def nrmse_fit(measured: np.ndarray, predicted: np.ndarray) -> np.ndarray:
@@ -97,6 +111,6 @@ def plot_validation(v: Validation, path: str | Path, title: str = "") -> Path:
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, metadata={"Software": FIGURE_SOFTWARE})  # the mark written_by_identify reads
     plt.close(fig)
     return path
