@@ -17,8 +17,8 @@ from hydromj.analysis.identify.segments import SegmentModel
 from hydromj.params import SensorParams
 from hydromj.scenarios.excitation import excitation_scenario
 
-TRUE = PlantConfig().replace(**{"hydraulics.bulk_modulus": 1.5e9, "friction.coulomb": (4.0, 5.2, 4.0),
-                                "hydraulics.flow_gain_head": (2.4e-8, 2.16e-8, 3.5e-8)})
+#: The plant that logs the data: Table 1 but for the two parameters the small fit estimates.
+TRUE = PlantConfig().replace(**{"hydraulics.bulk_modulus": 1.5e9, "friction.coulomb": (4.0, 5.2, 4.0)})
 
 
 @pytest.fixture(scope="module")
