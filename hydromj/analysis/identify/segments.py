@@ -38,9 +38,9 @@ FAILED_RESIDUAL = 1e3
 class FitOptions:
     """How the data is cut and weighed (see docs/identification.md).
 
-    segment: seconds per segment; free_initial: estimate each segment's initial joint angles and
-    velocities (True for rig data: the encoder rounds the angles and no velocity is logged; default:
-    when the data has no velocities); position_noise, pressure_noise: the sensors' standard
+    segment: seconds per segment; free_initial: estimate each segment's initial joint angles,
+    velocities and chamber pressures (True for rig data: the encoder rounds the angles, no velocity
+    is logged and the pressures are noisy; default: when the data has no velocities); position_noise, pressure_noise: the sensors' standard
     deviations (rad, Pa), the residuals' weights; use_pressures: fit the logged pressures too.
     """
 
@@ -98,15 +98,20 @@ class SegmentModel:
 
     @property
     def n_local(self) -> int:
-        """Unknowns of each segment: its initial angles and velocities when they are free."""
-        return 6 if self.free_initial else 0
+        """Unknowns of each segment when its initial state is free: angles, velocities and (if logged) pressures."""
+        if not self.free_initial:
+            return 0
+        return 12 if self.data.has_pressures else 6
 
     def local_start(self) -> np.ndarray:
         """Starting values of every segment's unknowns, (n_segments, n_local)."""
         if not self.free_initial:
             return np.zeros((len(self.segments), 0))
         k0 = np.array([k for k, _ in self.segments])
-        return np.hstack([self.data.position[k0], self.velocity0[k0]])
+        cols = [self.data.position[k0], self.velocity0[k0]]
+        if self.data.has_pressures:
+            cols += [self.head0[k0], self.rod0[k0]]
+        return np.hstack(cols)
 
     def measured(self, s: int) -> np.ndarray:
         """The logged outputs of segment ``s`` after its first instant, (length, n_channels)."""
@@ -143,7 +148,10 @@ class SegmentModel:
         except ValueError:  # an initial angle beyond the joint's range
             return None
         ud = plant.data.userdata
-        if d.has_pressures:
+        if d.has_pressures and self.free_initial:
+            ud[UD_HEAD] = local[6:9]
+            ud[UD_ROD] = local[9:12]
+        elif d.has_pressures:
             ud[UD_HEAD] = self.head0[k0]
             ud[UD_ROD] = self.rod0[k0]
         ud[UD_SPOOL] = d.command[k0 - 1] if k0 > 0 else 0.0
@@ -196,7 +204,7 @@ class SegmentModel:
         for s in segs:
             jl[s] = np.empty((r[s].size, self.n_local))
             for i in range(self.n_local):
-                h = 1e-6 if i < 3 else 1e-4  # rad, rad/s
+                h = 1e-6 if i < 3 else (1e-4 if i < 6 else 10.0)  # rad, rad/s, Pa
                 lp = local[s].copy()
                 lp[i] += h
                 jl[s][:, i] = (self.residual(x, s, lp) - r[s]) / h
