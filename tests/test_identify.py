@@ -178,3 +178,13 @@ def test_the_written_config_keeps_the_base_file_and_never_replaces_a_foreign_fil
     with pytest.raises(ValueError, match="not written by identify"):
         write_config(base, {"friction.viscous": (1.0, 2.0, 3.0)})
     assert base.read_text().startswith("[payload]")
+
+
+def test_the_outcome_s_truth_is_drawn_within_30_percent_of_table_1_and_seeded():
+    from hydromj.analysis.identify.outcome import OUTCOME_KEYS, draw_truth
+
+    ps = parse_parameters(OUTCOME_KEYS)
+    ratio = ps.to_values_of(draw_truth(0)) / ps.to_values_of(PlantConfig())
+    assert len(ratio) == 16 and np.all(np.abs(ratio - 1) <= 0.3) and np.ptp(ratio) > 0.2
+    np.testing.assert_array_equal(ps.to_values_of(draw_truth(0)), ps.to_values_of(draw_truth(0)))
+    assert not np.array_equal(ps.to_values_of(draw_truth(1)), ps.to_values_of(draw_truth(0)))
