@@ -188,3 +188,11 @@ def test_the_outcome_s_truth_is_drawn_within_30_percent_of_table_1_and_seeded():
     assert len(ratio) == 16 and np.all(np.abs(ratio - 1) <= 0.3) and np.ptp(ratio) > 0.2
     np.testing.assert_array_equal(ps.to_values_of(draw_truth(0)), ps.to_values_of(draw_truth(0)))
     assert not np.array_equal(ps.to_values_of(draw_truth(1)), ps.to_values_of(draw_truth(0)))
+
+
+def test_a_payload_is_weighed_through_the_plant():
+    # 20 N at the tool, logged with ideal sensors; the fit starts from no payload and ignores the log's column
+    run = simulate("pid", excitation_scenario(2.0, payload=20.0), PlantConfig())
+    result = identify(from_run(run), "payload.newtons", PlantConfig(), FitOptions(max_iterations=6),
+                      fit_window=(0.0, 1.5), validation_window=(1.5, 2.0))
+    assert result.value[0] == pytest.approx(20.0, rel=0.01)

@@ -82,8 +82,14 @@ class ParameterSet:
         return list(dict.fromkeys(p.key for p in self.parameters))
 
     def start(self) -> np.ndarray:
-        """The scaled starting vector: the base config's values (Table 1's where zero)."""
-        return np.clip(self.to_values_of(self.base) / self.scale, self.lower, self.upper)
+        """The scaled starting vector: the base config's values, its scale where a value is zero.
+
+        A zero start (no payload, no leakage in the base) starts from the scale instead (Table 1's value,
+        10 N for a payload): least_squares sizes its first trust region by the start, and at zero it
+        would creep.
+        """
+        x = self.to_values_of(self.base) / self.scale
+        return np.clip(np.where(x == 0.0, 1.0, x), self.lower, self.upper)
 
     def to_values_of(self, cfg: PlantConfig) -> np.ndarray:
         """The parameters' values (SI) in ``cfg``."""
