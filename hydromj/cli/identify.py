@@ -19,7 +19,8 @@ from ..analysis.identify import (DataError, FitOptions, identify, load_data, par
 from ..analysis.identify.config_file import IDENTIFY_MARKER
 from ..analysis.identify.validation import figure_written_here
 from ..params import ConfigError, load_config
-from .common import EXIT_INTERRUPTED, OneLineParser, UsageError, positive_float, positive_int, progress_bar
+from .common import (EXIT_INTERRUPTED, OneLineParser, UsageError, nonneg_int, positive_float, positive_int,
+                     progress_bar)
 
 
 def _window(text: str) -> tuple[float, float]:
@@ -52,6 +53,10 @@ def build_parser() -> OneLineParser:
     p.add_argument("--segment", type=positive_float, default=1.0, help="seconds per segment (default 1)")
     p.add_argument("--free-initial", choices=("auto", "yes", "no"), default="auto",
                    help="estimate each segment's initial angles and velocities (auto: when DATA has no velocities)")
+    p.add_argument("--free-pressures", action="store_true",
+                   help="with free initial states, each segment's initial chamber pressures are unknowns too")
+    p.add_argument("--burn-in", type=nonneg_int, default=0,
+                   help="instants left out of each segment's residual at its start (default 0)")
     p.add_argument("--position-noise", type=positive_float, default=FitOptions.position_noise,
                    help="angle sensor's standard deviation, rad (the residuals' weight)")
     p.add_argument("--pressure-noise", type=positive_float, default=FitOptions.pressure_noise,
@@ -108,7 +113,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         options = FitOptions(segment=args.segment, free_initial={"auto": None, "yes": True, "no": False}[args.free_initial],
                              position_noise=args.position_noise, pressure_noise=args.pressure_noise,
                              use_pressures=not args.no_pressures, workers=args.workers,
-                             max_iterations=args.max_iterations)
+                             max_iterations=args.max_iterations, free_pressures=args.free_pressures,
+                             burn_in=args.burn_in)
     except (UsageError, ConfigError, DataError, ValueError) as exc:
         print(f"identify.py: error: {exc}", file=sys.stderr)
         return 2

@@ -23,6 +23,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--sensors", choices=("ideal", "readme", "both"), default="both")
     p.add_argument("--workers", type=positive_int, default=2)
     p.add_argument("--max-iterations", type=positive_int, default=25)
+    p.add_argument("--burn-in", type=nonneg_int, default=0, help="instants left out at each segment's start")
+    p.add_argument("--free-pressures", action="store_true", help="each segment's initial pressures are unknowns")
     p.add_argument("--quiet", action="store_true")
     try:
         args = p.parse_args(argv)
@@ -34,7 +36,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     for sensors in cases:
         label = "README sensors" if sensors else "ideal sensors"
         update, close = progress_bar(f"fit, {label}", args.quiet, unit="evaluation")
-        out = outcome(args.seed, sensors, workers=args.workers, max_iterations=args.max_iterations, progress=update)
+        out = outcome(args.seed, sensors, workers=args.workers, max_iterations=args.max_iterations, progress=update,
+                      burn_in=args.burn_in, free_pressures=args.free_pressures)
         close()
         print(f"\n## seed {args.seed}, {label}: experiment {out['experiment_s']:.0f} s, fit {out['fit_s']:.0f} s "
               f"({out['result'].evaluations} evaluations)")

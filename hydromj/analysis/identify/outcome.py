@@ -44,7 +44,7 @@ def draw_truth(seed: int, keys: str = OUTCOME_KEYS, spread: float = 0.3) -> Plan
 
 def outcome(seed: int = 0, sensors: bool = False, fit_seconds: float = 20.0, hold_seconds: float = 10.0,
             keys: str = OUTCOME_KEYS, workers: int = 2, max_iterations: int = 25,
-            progress: Callable[[int, int], None] | None = None) -> dict:
+            progress: Callable[[int, int], None] | None = None, **fit_options) -> dict:
     """Run the check; returns truth, estimates, relative errors (%), intervals, validation fits and timings."""
     truth = draw_truth(seed, keys)
     cfg = truth.replace(sensors=README_SENSORS) if sensors else truth
@@ -57,7 +57,7 @@ def outcome(seed: int = 0, sensors: bool = False, fit_seconds: float = 20.0, hol
     if sensors:
         data = with_sensors(data, README_SENSORS, seed=seed + 1000)
     t1 = time.perf_counter()
-    result = identify(data, keys, PlantConfig(), FitOptions(workers=workers, max_iterations=max_iterations),
+    result = identify(data, keys, PlantConfig(), FitOptions(workers=workers, max_iterations=max_iterations, **fit_options),
                       fit_window=(0.0, fit_seconds), validation_window=(fit_seconds, fit_seconds + hold_seconds),
                       progress=progress)
     t2 = time.perf_counter()

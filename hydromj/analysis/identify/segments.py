@@ -39,9 +39,12 @@ class FitOptions:
     """How the data is cut and weighed (see docs/identification.md).
 
     segment: seconds per segment; free_initial: estimate each segment's initial joint angles,
-    velocities and chamber pressures (True for rig data: the encoder rounds the angles, no velocity
-    is logged and the pressures are noisy; default: when the data has no velocities); position_noise, pressure_noise: the sensors' standard
-    deviations (rad, Pa), the residuals' weights; use_pressures: fit the logged pressures too.
+    velocities (True for rig data: the encoder rounds the angles and no velocity is logged; default:
+    when the data has no velocities); position_noise, pressure_noise: the sensors' standard
+    deviations (rad, Pa), the residuals' weights; use_pressures: fit the logged pressures too;
+    free_pressures: with free initial states, the initial chamber pressures are unknowns too (else they
+    come from a local fit of the log); burn_in: instants left out of each segment's residual at its
+    start, where an error in its initial pressures rings out.
     """
 
     segment: float = 1.0
@@ -50,6 +53,8 @@ class FitOptions:
     pressure_noise: float = 1e4
     use_pressures: bool = True
     workers: int = 1
+    free_pressures: bool = False
+    burn_in: int = 0
     max_iterations: int = 20
 
 
@@ -76,6 +81,7 @@ class SegmentModel:
                  segments: list[tuple[int, int]]):
         self.data, self.params, self.options, self.segments = data, params, options, segments
         self.free_initial = data.velocity is None if options.free_initial is None else options.free_initial
+        self.free_pressures = self.free_initial and options.free_pressures and data.has_pressures
         self.use_pressures = options.use_pressures and data.has_pressures
         self.n_channels = 9 if self.use_pressures else 3
         w = [1.0 / options.position_noise] * 3 + ([1.0 / options.pressure_noise] * 6 if self.use_pressures else [])
@@ -101,7 +107,7 @@ class SegmentModel:
         """Unknowns of each segment when its initial state is free: angles, velocities and (if logged) pressures."""
         if not self.free_initial:
             return 0
-        return 12 if self.data.has_pressures else 6
+        return 12 if self.free_pressures else 6
 
     def local_start(self) -> np.ndarray:
         """Starting values of every segment's unknowns, (n_segments, n_local)."""
@@ -109,7 +115,7 @@ class SegmentModel:
             return np.zeros((len(self.segments), 0))
         k0 = np.array([k for k, _ in self.segments])
         cols = [self.data.position[k0], self.velocity0[k0]]
-        if self.data.has_pressures:
+        if self.free_pressures:
             cols += [self.head0[k0], self.rod0[k0]]
         return np.hstack(cols)
 
@@ -148,7 +154,7 @@ class SegmentModel:
         except ValueError:  # an initial angle beyond the joint's range
             return None
         ud = plant.data.userdata
-        if d.has_pressures and self.free_initial:
+        if self.free_pressures:
             ud[UD_HEAD] = local[6:9]
             ud[UD_ROD] = local[9:12]
         elif d.has_pressures:
@@ -179,9 +185,10 @@ class SegmentModel:
         """Weighted residual (simulated - measured) of segment ``s``, flattened."""
         sim = self.simulate(x, s, local)
         meas = self.measured(s)
+        b = min(self.options.burn_in, len(meas) - 1)  # the first instants of a segment left out
         if sim is None:
-            return np.full(meas.size, FAILED_RESIDUAL)
-        return ((sim - meas) * self.weights).ravel()
+            return np.full(meas[b:].size, FAILED_RESIDUAL)
+        return ((sim[b:] - meas[b:]) * self.weights).ravel()
 
     def block(self, x: np.ndarray, segs: list[int], local: np.ndarray, want_jacobian: bool):
         """Residuals of segments ``segs`` and, if asked, their Jacobian columns by forward differences.

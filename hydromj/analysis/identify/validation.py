@@ -66,6 +66,9 @@ def validate(data: IdentificationData, config: PlantConfig, options) -> Validati
     """Replay ``data`` through the plant of ``config`` from its first logged state; compare every output."""
     from .segments import SegmentModel  # segments import this module's neighbours, not this one
 
+    import dataclasses
+
+    options = dataclasses.replace(options, burn_in=0)  # every instant of the held-out data counts
     model = SegmentModel(data, ParameterSet([], config), options, [(0, len(data) - 1)])
     local = model.local_start()[0]
     sim = model.simulate(np.zeros(0), 0, local)
