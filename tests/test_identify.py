@@ -196,3 +196,13 @@ def test_a_payload_is_weighed_through_the_plant():
     result = identify(from_run(run), "payload.newtons", PlantConfig(), FitOptions(max_iterations=6),
                       fit_window=(0.0, 1.5), validation_window=(1.5, 2.0))
     assert result.value[0] == pytest.approx(20.0, rel=0.01)
+
+
+def test_burn_in_leaves_each_segment_s_first_instants_out(run4):
+    data = from_run(run4)
+    ps = parse_parameters("hydraulics.bulk_modulus", TRUE)
+    full = SegmentModel(data, ps, FitOptions(), cut_segments(len(data), 100))
+    cut = SegmentModel(data, ps, FitOptions(burn_in=5), cut_segments(len(data), 100))
+    r_full, r_cut = full.residual(ps.start(), 1, np.zeros(0)), cut.residual(ps.start(), 1, np.zeros(0))
+    assert r_full.size - r_cut.size == 5 * 9
+    np.testing.assert_array_equal(r_cut, r_full[5 * 9:])
