@@ -55,8 +55,9 @@ def build_parser() -> OneLineParser:
                    help="estimate each segment's initial angles and velocities (auto: when DATA has no velocities)")
     p.add_argument("--free-pressures", action="store_true",
                    help="with free initial states, each segment's initial chamber pressures are unknowns too")
-    p.add_argument("--burn-in", type=nonneg_int, default=0,
-                   help="instants left out of each segment's residual at its start (default 0)")
+    p.add_argument("--burn-in", type=nonneg_int, default=None,
+                   help="instants left out of each segment's residual at its start (default: 5 with free "
+                        "initial states, else 0)")
     p.add_argument("--position-noise", type=positive_float, default=FitOptions.position_noise,
                    help="angle sensor's standard deviation, rad (the residuals' weight)")
     p.add_argument("--pressure-noise", type=positive_float, default=FitOptions.pressure_noise,

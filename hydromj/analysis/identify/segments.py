@@ -44,7 +44,8 @@ class FitOptions:
     deviations (rad, Pa), the residuals' weights; use_pressures: fit the logged pressures too;
     free_pressures: with free initial states, the initial chamber pressures are unknowns too (else they
     come from a local fit of the log); burn_in: instants left out of each segment's residual at its
-    start, where an error in its initial pressures rings out.
+    start, where an error in its initial pressures rings out (default: 5 with free initial states,
+    where the pressures are noisy, else 0).
     """
 
     segment: float = 1.0
@@ -54,7 +55,7 @@ class FitOptions:
     use_pressures: bool = True
     workers: int = 1
     free_pressures: bool = False
-    burn_in: int = 0
+    burn_in: int | None = None
     max_iterations: int = 20
 
 
@@ -82,6 +83,7 @@ class SegmentModel:
         self.data, self.params, self.options, self.segments = data, params, options, segments
         self.free_initial = data.velocity is None if options.free_initial is None else options.free_initial
         self.free_pressures = self.free_initial and options.free_pressures and data.has_pressures
+        self.burn_in = (5 if self.free_initial else 0) if options.burn_in is None else int(options.burn_in)
         self.use_pressures = options.use_pressures and data.has_pressures
         self.n_channels = 9 if self.use_pressures else 3
         w = [1.0 / options.position_noise] * 3 + ([1.0 / options.pressure_noise] * 6 if self.use_pressures else [])
@@ -185,7 +187,7 @@ class SegmentModel:
         """Weighted residual (simulated - measured) of segment ``s``, flattened."""
         sim = self.simulate(x, s, local)
         meas = self.measured(s)
-        b = min(self.options.burn_in, len(meas) - 1)  # the first instants of a segment left out
+        b = min(self.burn_in, len(meas) - 1)  # the first instants of a segment left out
         if sim is None:
             return np.full(meas[b:].size, FAILED_RESIDUAL)
         return ((sim[b:] - meas[b:]) * self.weights).ravel()
