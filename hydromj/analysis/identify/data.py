@@ -50,8 +50,18 @@ class IdentificationData:
     rod_pressure: np.ndarray | None = None
     payload: np.ndarray | None = None    # (n,)
     source: str = "data"
+    #: How the valve input reached each new command (s, per valve): 0 holds it (a zero-order hold, the
+    #: default); the sampled-data presets ramp joints 1-2 over the period (a run folder says so in its meta).
+    command_ramp: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: The valve command in effect before the first sample (V), where known: a run starts from closed
+    #: valves, a window of a log from the sample before it; None (unknown) takes the first sample's.
+    command_before: tuple[float, float, float] | None = None
 
     def __post_init__(self):
+        ramp = np.broadcast_to(np.asarray(self.command_ramp, dtype=float), (3,))
+        if not (np.all(np.isfinite(ramp)) and np.all(ramp >= 0.0)):
+            raise DataError(f"{self.source}: the command ramp must be three durations >= 0 s, got {self.command_ramp}")
+        object.__setattr__(self, "command_ramp", tuple(float(v) for v in ramp))
         _check(self, self.source)
 
     @property
@@ -73,8 +83,16 @@ class IdentificationData:
         if len(idx) < 2:
             raise DataError(f"{self.source}: no samples between {start:g} s and {stop:g} s")
         sl = slice(idx[0], idx[-1] + 1)
-        return dataclasses.replace(self, **{f.name: getattr(self, f.name)[sl] for f in dataclasses.fields(self)
-                                            if isinstance(getattr(self, f.name), np.ndarray)})
+        before = tuple(float(v) for v in self.command[idx[0] - 1]) if idx[0] > 0 else self.command_before
+        return dataclasses.replace(self, command_before=before,
+                                   **{f.name: getattr(self, f.name)[sl] for f in dataclasses.fields(self)
+                                      if isinstance(getattr(self, f.name), np.ndarray)})
+
+    def previous_command(self, k: int) -> np.ndarray:
+        """The command in effect before sample ``k`` (see :attr:`command_before`)."""
+        if k > 0:
+            return self.command[k - 1]
+        return np.asarray(self.command_before if self.command_before is not None else self.command[0], float)
 
 
 def _check(d: IdentificationData, src: str) -> None:
@@ -186,7 +204,9 @@ def from_run(result, source: str = "run") -> IdentificationData:
     return IdentificationData(np.asarray(result.time, float), np.asarray(result.command, float),
                               np.asarray(result.position, float), np.asarray(result.velocity, float),
                               np.asarray(result.head_pressure, float), np.asarray(result.rod_pressure, float),
-                              np.asarray(result.payload, float), source=source)
+                              np.asarray(result.payload, float), source=source,
+                              command_ramp=tuple((result.meta or {}).get("command_ramp_s", (0.0, 0.0, 0.0))),
+                              command_before=(0.0, 0.0, 0.0))  # a run starts from closed valves
 
 
 def load_data(path: str | Path) -> IdentificationData:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...params import PlantConfig
-from ...physics.callback import UD_HEAD, UD_ROD, UD_SPOOL
+from ...physics.callback import UD_HEAD, UD_ROD, UD_SPOOL, UD_VALVE
 from ...physics.plant import Plant
 from .data import IdentificationData
 from .parameters import ParameterSet
@@ -162,7 +162,11 @@ class SegmentModel:
         elif d.has_pressures:
             ud[UD_HEAD] = self.head0[k0]
             ud[UD_ROD] = self.rod0[k0]
-        ud[UD_SPOOL] = d.command[k0 - 1] if k0 > 0 else 0.0
+        before = d.previous_command(k0)
+        ud[UD_SPOOL] = before
+        if any(d.command_ramp):  # the valve input ramps to each command as it did in the logged run
+            ud[UD_VALVE] = before
+            plant.set_command_ramp(d.command_ramp)
         out = np.empty((k1 - k0, self.n_channels))
         for i, k in enumerate(range(k0, k1)):
             if d.payload is not None and not self.estimates_payload and d.payload[k] != plant.payload:
