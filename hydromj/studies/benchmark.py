@@ -165,7 +165,7 @@ def run_benchmark_case(case: Case) -> dict[str, Any]:
             controller = make_controller(case.controller, NominalModel.from_config(config), config.sim.controller_dt)
             result = simulate(controller, scenario, config, duration=scenario.duration)
         row.update(status=result.status, message=result.message, controller_name=controller.name,
-                   preset=str(result.meta.get("preset")), loop=result.meta["loop"])
+                   preset=str(result.meta.get("preset")), label=result.label, loop=result.meta["loop"])
         row.update(case_metrics(row["kind"], scenario, result, valve_rating(config)))
     except Exception as exc:  # a case can fail in any way; it is recorded, not dropped
         text = str(exc).splitlines()[0] if str(exc) else ""

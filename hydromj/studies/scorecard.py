@@ -31,6 +31,9 @@ def _joints(row: dict, name: str, nan_text: str = "n/a") -> str:
 
 
 def _label(row: dict) -> str:
+    """The controller with the form that ran (the run's label), else its name and preset."""
+    if isinstance(row.get("label"), str) and row["label"]:
+        return row["label"]
     name = display_name(row["controller"]) if ":" not in row["controller"] else row["controller"]
     preset = row.get("preset")
     return f"{name} ({preset})" if preset and preset != "None" else name
@@ -45,7 +48,7 @@ def scorecard_markdown(rows: list[dict[str, Any]], ctrl_dt: float, rating: float
     by = {(r["controller"], r["case"]): r for r in rows}
     ctrls = _controllers(rows)
     out = [f"# Benchmark scorecard (suite v{SUITE_VERSION})", "",
-           f"Control every {ctrl_dt * 1e3:g} ms; joints 1/2/3; controllers named with the preset that ran; "
+           f"Control every {ctrl_dt * 1e3:g} ms; joints 1/2/3; controllers named with the form that ran; "
            f"valve rating {rating:g} V. Cases: `hydromj/studies/benchmark.py`.", ""]
     failed = [r for r in rows if r.get("status") != "ok"]
     for r in failed:
