@@ -84,7 +84,7 @@ def test_command_line_writes_the_scorecard_and_resumes(tmp_path):
     p = _run("--ctrl", "pid,examples/my_controller.py:MyController", "--cases", "step,tool_force", "--serial",
              "--out", str(out), "--quiet")
     assert p.returncode == 0, p.stderr
-    assert "## Steps of 3 deg" in p.stdout and "MyController" in p.stdout
+    assert "## Steps of 3 deg" in p.stdout and "my_controller (every 10 ms)" in p.stdout  # the form that ran
     for name in ("scorecard.md", "scorecard.png", "results.parquet", "results.csv", "benchmark.json"):
         assert (out / name).is_file()
     rows = read_results(out)
