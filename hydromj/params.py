@@ -228,6 +228,9 @@ class MismatchParams:
     flow_gain_scale: Vec3 = field(default=(1.0, 1.0, 1.0), metadata=_check("positive"))
     #: The nominal internal-leakage coefficient over the plant's (what a leak compensation believes).
     leakage_scale: Vec3 = field(default=(1.0, 1.0, 1.0), metadata=_check("positive"))
+    #: The nominal supply pressure over the plant's (1.25 with the plant's supply scaled by 0.8: a pump
+    #: that delivers 20 % less than the controllers believe).
+    supply_pressure_scale: float = field(default=1.0, metadata=_check("positive"))
 
 
 @dataclass(frozen=True)

@@ -205,7 +205,8 @@ class NominalModel:
             h, bulk_modulus=h.bulk_modulus * mm.bulk_modulus_scale,
             flow_gain_head=tuple(k * s for k, s in zip(h.flow_gain_head, mm.flow_gain_scale)),
             flow_gain_rod=tuple(k * s for k, s in zip(h.flow_gain_rod, mm.flow_gain_scale)),
-            leakage_coeff=tuple(k * s for k, s in zip(h.leakage_coeff, mm.leakage_scale)))
+            leakage_coeff=tuple(k * s for k, s in zip(h.leakage_coeff, mm.leakage_scale)),
+            supply_pressure=h.supply_pressure * mm.supply_pressure_scale)
         return cls(arm, hyd, cfg.sensors)
 
     @property
