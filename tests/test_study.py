@@ -264,3 +264,23 @@ def test_resume_reruns_cases_finished_by_other_code(tmp_path):
     path.write_text(json.dumps(row))
     assert S.pending(cases, out)[1] == 2
     assert [c.case_id for c in S.pending(cases, out, retry_errors=True)[0]] == [cases[0].case_id]
+
+
+@pytest.mark.parametrize("name, cells", [("robustness-mismatch", 9), ("robustness-plant", 16)])
+def test_the_mismatch_study_files_plan_their_cells(name, cells):
+    """The studies of docs/results.md's mismatch tables: every cell for each of the three controllers, and
+    the weaker pump reaching the plant while the nominal model keeps the full supply."""
+    study = S.load_study(ROOT / "examples" / f"{name}.toml")
+    cases = S.plan(study)
+    assert len(cases) == 3 * cells
+    if name == "robustness-plant":
+        from hydromj.controllers.nominal import NominalModel
+        from hydromj.params import config_from_dict
+
+        (weak,) = [c for c in cases if c.controller == "pid" and c.point == {
+            "payload.newtons": 20, "scale.hydraulics.supply_pressure": 0.8, "mismatch.supply_pressure_scale": 1.25,
+            "scale.friction.viscous": 1.0, "scale.friction.coulomb": 1.0}]
+        cfg = config_from_dict(weak.config)
+        full = PlantConfig().hydraulics.supply_pressure
+        assert cfg.hydraulics.supply_pressure == pytest.approx(0.8 * full)
+        assert NominalModel.from_config(cfg).hydraulics.supply_pressure == pytest.approx(full)
