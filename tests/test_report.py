@@ -201,3 +201,15 @@ def test_runs_not_run_alike_say_what_differs(tmp_path):
     alike = synthetic("absmc", 0.1, True)
     alike.meta.update(b.meta)
     assert report.run_differences([b, alike]) == []
+
+
+def test_the_torque_error_sentence_explains_an_open_force_loop():
+    """Issue 20 item 16: the desired-vs-actual torque gap of a form that leaves the force loop open is
+    explained where the figure is described; a form that closes it gets no such sentence."""
+    open_run = synthetic("bsmc", 0.1, True)
+    open_run.meta["label"] = "BSMC (sampled-data: force loop open, every 10 ms)"
+    closed_run = synthetic("bsmc", 0.1, True)
+    closed_run.meta["label"] = "BSMC (paper form, Table 2, continuous)"
+    said = report.describe_figure("torque_errors", [open_run], [open_run.label])
+    assert "force loop open" in said and "by design" in said
+    assert "by design" not in report.describe_figure("torque_errors", [closed_run], [closed_run.label])

@@ -167,7 +167,13 @@ def describe_figure(key: str, runs: Sequence[RunResult], labels: Sequence[str]) 
             if d is not None:
                 e = d - r.torque
                 parts.append(f"{display_name(lab)} {_per_joint(np.sqrt(np.mean(e**2, axis=0)), 'N m')}")
-        return f"Desired minus actual torque, one panel per controller (RMS, joints 1/2/3: {'; '.join(parts)})."
+        open_loop = [display_name(lab) for r, lab in zip(runs, labels)
+                     if desired_torque(r) is not None and "force loop open" in (r.label or "")]
+        why = (f" For {', '.join(open_loop)} the gap is by design: its sampled-data form leaves the force loop "
+               "open (the valve gets the flow of the desired velocity, not a correction of this torque error), "
+               "so the desired torque is a reference the plant is not driven to.") if open_loop else ""
+        return (f"Desired minus actual torque, one panel per controller (RMS, joints 1/2/3: {'; '.join(parts)})."
+                + why)
     if key == "control_signals":
         parts = [f"{display_name(lab)} {_per_joint(r.metrics()['command_increment_rms_V'], 'V')}"
                  for r, lab in zip(runs, labels)]
