@@ -114,3 +114,17 @@ def test_script_is_one_line_and_exit_2_on_a_missing_file(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
     assert "not found" in proc.stderr and proc.stdout == ""
+
+
+def test_a_user_controller_raising_in_its_constructor_is_one_line(tmp_path):
+    """Issue 20 item 7: an ablation variant naming a user controller whose __init__ raises (anything, not only
+    ValueError/TypeError) is one line naming the variant's controller, through run.py's check."""
+    user = tmp_path / "broken.py"
+    user.write_text("from hydromj.controllers import Controller\n\n"
+                    "class Broken(Controller):\n    name = 'broken'\n"
+                    "    def __init__(self, *a, **k):\n        raise RuntimeError('no valve today')\n")
+    path = tmp_path / "bad.toml"
+    path.write_text(f'[variants.a]\ncontroller = "{user}:Broken"\n')
+    with pytest.raises(ConfigError, match="no valve today") as info:
+        load_ablation(path)
+    assert "\n" not in str(info.value)
