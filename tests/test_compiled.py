@@ -102,9 +102,15 @@ def test_only_unchanged_kernel_controllers_run_compiled():
 
 
 def test_kernel_cache_stamp_covers_every_kernel_file():
+    package = Path(_jit.__file__).parent
     for name in _jit.KERNEL_SOURCES:
-        assert (Path(_jit.__file__).parent / name).is_file(), name
+        assert (package / name).is_file(), name
     assert len(_jit.sources_stamp()) == 40
+    # every file that compiles a kernel is stamped: numba's cache sees only a kernel's own file, so a
+    # kernel compiled into another (the loop into which the controllers' kernels are compiled) must be
+    defining = {p.relative_to(package).as_posix() for p in package.rglob("*.py")
+                if "@kernel" in p.read_text() or "@_jit.kernel" in p.read_text()}
+    assert defining <= set(_jit.KERNEL_SOURCES), sorted(defining - set(_jit.KERNEL_SOURCES))
 
 
 @pytest.mark.skipif(not _jit.ENABLED, reason="needs numba")

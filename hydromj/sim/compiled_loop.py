@@ -82,6 +82,19 @@ def _controller_step(kind, g, s, w, x, u, sig):
 
 
 @_jit.kernel
+def _sense(x, qpos, qvel, ud, idx, ud_head, ud_rod, ref_pos, ref_vel, ref_acc, r):
+    """The controller's inputs ``x`` (layout ``X``): the joint state and pressures, and the reference at row ``r``."""
+    for j in range(3):
+        x[X.q + j] = qpos[idx[I.qpos + j]]
+        x[X.qd + j] = qvel[idx[I.dof + j]]
+        x[X.p_head + j] = ud[ud_head + j]
+        x[X.p_rod + j] = ud[ud_rod + j]
+        x[X.q_ref + j] = ref_pos[r, j]
+        x[X.qd_ref + j] = ref_vel[r, j]
+        x[X.qdd_ref + j] = ref_acc[r, j]
+
+
+@_jit.kernel
 def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, site_xpos, warn, idx, lim,
                   k0, k1, n, ctrl_dt, substeps, payload, ref_pos, ref_vel, ref_acc, inner, ref_base,
                   o_time, o_pos, o_vel, o_p1, o_p2, o_cmd, o_load, o_gap, o_open, o_sig):
@@ -109,14 +122,7 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
         # command it ran under), so that the pressures are at time t like the positions
         if time[0] > ud[ud_last]:
             _hydraulics_control(model, data)
-        for j in range(3):
-            x[X.q + j] = qpos[idx[I.qpos + j]]
-            x[X.qd + j] = qvel[idx[I.dof + j]]
-            x[X.p_head + j] = ud[ud_head + j]
-            x[X.p_rod + j] = ud[ud_rod + j]
-            x[X.q_ref + j] = ref_pos[r, j]
-            x[X.qd_ref + j] = ref_vel[r, j]
-            x[X.qdd_ref + j] = ref_acc[r, j]
+        _sense(x, qpos, qvel, ud, idx, ud_head, ud_rod, ref_pos, ref_vel, ref_acc, r)
         _controller_step(kind, g, s, w, x, u, sig)
         o_time[k] = t
         o_load[k] = payload
@@ -153,14 +159,7 @@ def _run_instants(kind, g, s, w, x, u, sig, model, data, time, qpos, qvel, ud, s
             if inner != 0 and i > 0:  # continuous mode: the controller at every physics step
                 if time[0] > ud[ud_last]:
                     _hydraulics_control(model, data)
-                for j in range(3):
-                    x[X.q + j] = qpos[idx[I.qpos + j]]
-                    x[X.qd + j] = qvel[idx[I.dof + j]]
-                    x[X.p_head + j] = ud[ud_head + j]
-                    x[X.p_rod + j] = ud[ud_rod + j]
-                    x[X.q_ref + j] = ref_pos[r + i, j]
-                    x[X.qd_ref + j] = ref_vel[r + i, j]
-                    x[X.qdd_ref + j] = ref_acc[r + i, j]
+                _sense(x, qpos, qvel, ud, idx, ud_head, ud_rod, ref_pos, ref_vel, ref_acc, r + i)
                 _controller_step(kind, g, s, w, x, u, sig)
                 for j in range(3):
                     if not math.isfinite(u[j]):
