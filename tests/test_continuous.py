@@ -124,3 +124,19 @@ def test_centre_and_width_laws_move_d1hat_the_way_the_weights_do(law):
     sig = c.signals()
     assert np.all(sig["s1"] < 0)
     assert np.all(sig["d1_hat"] > first)
+
+
+def test_a_ramping_preset_in_continuous_mode_steps_its_commands_alike_in_both_loops():
+    """The tuned presets ramp each new command over their 10 ms period; in continuous mode the controller
+    updates at every physics step, so there is no ramp, and the two loops agree bit for bit."""
+    import numpy as np
+
+    from hydromj import PlantConfig, get_scenario, simulate
+    from hydromj.sim.continuous import continuous_config
+
+    cfg = continuous_config(PlantConfig())
+    runs = {loop: simulate("bsmc", get_scenario("exp"), cfg, duration=0.03, loop=loop) for loop in ("compiled", "python")}
+    assert all(r.meta["command_ramp_s"] == [0.0, 0.0, 0.0] for r in runs.values())
+    assert runs["compiled"].meta["loop"] == "compiled" and runs["python"].meta["loop"] == "python"
+    assert np.array_equal(runs["compiled"].position, runs["python"].position)
+    assert np.array_equal(runs["compiled"].command, runs["python"].command)

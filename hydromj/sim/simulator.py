@@ -179,6 +179,15 @@ def _forces_and_torques(position: np.ndarray, p_head: np.ndarray, p_rod: np.ndar
     return force, torque
 
 
+def _command_ramp(controller, config) -> np.ndarray:
+    """Seconds over which each valve's input ramps to a new command: the controller's ``command_ramp``
+    (fractions of its period) times the period; none in continuous mode, where the controller already
+    updates at every physics step (a ramp over one step would only be a step taken differently by the loops)."""
+    if config.sim.continuous:
+        return np.zeros(3)
+    return np.broadcast_to(np.asarray(getattr(controller, "command_ramp", 0.0), dtype=float), (3,)) * config.sim.ctrl_dt
+
+
 def _controller_command(controller, t, ref, meas) -> np.ndarray:
     """The controller's command for one call, or a one-line ControllerError naming the time and the cause."""
     try:
@@ -351,7 +360,7 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
     except (Exception, SystemExit) as exc:  # a user's reset() can fail in any way (sys.exit too)
         raise ControllerError(f"controller '{controller.name}' failed in reset(): {type(exc).__name__}: "
                               f"{_first_line(exc)}{_failure_site(exc, controller)}") from None
-    plant.set_command_ramp(np.asarray(getattr(controller, "command_ramp", 0.0)) * config.sim.controller_dt)
+    plant.set_command_ramp(_command_ramp(controller, config))
     plant.start_chatter_sums(plant.time + TRANSIENT_S)
     sensors = Sensors(config.sensors, np.random.default_rng(seed))
     log = _Log(n)
@@ -382,7 +391,7 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
             "form": controller.form(config.sim.continuous), "label": controller.label(config.sim.continuous),
             "loop": "python" if why_python else "compiled",
             "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config),
-            "command_ramp_s": (np.asarray(getattr(controller, "command_ramp", 0.0)) * config.sim.controller_dt).tolist(),
+            "command_ramp_s": _command_ramp(controller, config).tolist(),
             "physics_chatter": {"force_increment_sq_sum": chatter_sq.tolist(), "steps": chatter_steps}}
     if getattr(scenario, "events", ()):  # the tool wrenches the run was under (N, N m, world frame)
         meta["events"] = [dataclasses.asdict(e) for e in scenario.events]
