@@ -8,6 +8,7 @@ wherever it is typed.
 from __future__ import annotations
 
 import argparse
+import os
 import contextlib
 import math
 import signal
@@ -40,8 +41,23 @@ class Terminated(KeyboardInterrupt):
 STOP = {"signal": None}
 
 
+def _inside_a_c_callback(frame) -> bool:
+    """Whether the interrupted Python code runs inside a callback from C that would swallow an exception
+    and print it as "Exception ignored ...": llvmlite's (numba compiling) or the plant's Python hydraulics
+    callback called by MuJoCo."""
+    if frame is not None and frame.f_code.co_name == "control_callback":
+        return True
+    while frame is not None:
+        if f"{os.sep}llvmlite{os.sep}" in frame.f_code.co_filename:
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _on_stop_signal(signum, frame):
     STOP["signal"] = signum
+    if _inside_a_c_callback(frame):
+        return  # remembered: the next progress report (check_stop) raises it, outside the callback
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
 
