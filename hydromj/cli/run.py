@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
-import math
 import os
 import shutil
 import sys
@@ -25,18 +23,18 @@ from typing import Sequence
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering for --video (hydromj.outputs.video also falls back to osmesa)
 
-from ..controllers import (PAPER_CONTROLLERS, ControllerLoadError, canonical_name, check_controller,  # noqa: F401
-                           check_finite_gains, controller_class)
+from ..controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, check_controller, controller_class
 from ..params import MAX_CTRL_DT, MAX_PAYLOAD_N, ConfigError, PlantConfig, load_config, read_toml, read_toml_section
 from ..physics.plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model, start_pose_problem
 from ..scenarios import SCENARIOS, get_scenario, parse_payload_schedule
 from ..sim.metrics import VALVE_LIMIT_NOTICE
-from ..sim.simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, check_run_size, simulate
+from ..sim.simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, simulate
 from ..outputs.style import ordered_names
 from ..controllers.nominal import NominalModel
 from ..sim import simulator
 from ..sim.run_folder import STAGING_MARKER, FolderBusy, Staging, adopt, out_folder_problem, snapshot  # noqa: F401
 from .common import (stop_on_signals, stop_words)
+from .run_table import format_table, write_summary  # noqa: F401 (the table is this command's output)
 from .common import (CompileTicker, EXIT_INTERRUPTED, MAX_DURATION_S, MIN_CONTROL_PERIODS, OneLineParser, UsageError,  # noqa: F401
                      check_duration, check_out_folder, nonneg_int, payload_newtons, positive_float, positive_int,
                      progress_bar)
@@ -319,46 +317,6 @@ def execute(plan: RunPlan, quiet: bool = False, folder: Path | None = None,
     if len(plan.controllers) > 1:
         write_summary(results, folder)
     return results
-
-
-def write_summary(results: dict[str, RunResult], folder: Path) -> None:
-    """``summary.json``: status, message and metrics of each controller's run."""
-    summary = {n: {"label": r.label, "status": r.status, "message": r.message, "metrics": r.metrics()}
-               for n, r in results.items()}
-    (folder / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-
-
-def _cell(value: float, width: int, digits: int) -> str:
-    """A right-aligned number in significant digits that never runs into its neighbour (wide ones go to %e)."""
-    if value != value:  # NaN: a figure that does not apply (e.g. after 1 s in a shorter run)
-        text = "n/a"
-    else:
-        text = f"{value:.{digits}g}"  # significant digits: milli-degree errors stay readable
-        if len(text) >= width:
-            text = f"{value:.2e}"
-    return " " + text.rjust(width - 1)
-
-
-def format_table(results: dict[str, RunResult]) -> str:
-    """Per-joint comparison table: the after-1 s RMS error (the headline), whole-run RMS, max after 1 s,
-    chatter (command increment RMS, fraction of sign reversals) and command RMS and peak."""
-    cols = [("RMS>1s [deg]", "rms_error_after_1s_deg", 4), ("RMS all [deg]", "rms_error_deg", 4),
-            ("max>1s [deg]", "max_error_after_1s_deg", 4), ("dU rms [V]", "command_increment_rms_V", 3),
-            ("dU rev", "command_reversal_fraction", 2), ("dTq [N m]", "torque_increment_rms_Nm", 3),
-            ("dTq 1e-4 [N m]", "torque_increment_physics_rms_Nm", 3),
-            ("RMS u [V]", "rms_command_V", 4), ("peak u>1s [V]", "peak_command_after_1s_V", 4),
-            ("at limit", "valve_limit_fraction", 2)]  # the headline's peak (after 1 s), one name for it
-    widths = [max(len(h) + 2, 10) for h, _, _ in cols]
-    first = max([12] + [len(r.label) + 2 for r in results.values()])  # the controller with the form that ran
-    head = f"{'controller':<{first}}{'joint':>6}" + "".join(h.rjust(w) for (h, _, _), w in zip(cols, widths))
-    lines = [head, "-" * len(head)]
-    for name, r in results.items():
-        m = r.metrics()
-        for j in range(3):
-            row = f"{r.label if j == 0 else '':<{first}}{j + 1:>6}"
-            row += "".join(_cell(m[key][j], w, d) for (_, key, d), w in zip(cols, widths))
-            lines.append(row)
-    return "\n".join(lines)
 
 
 def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
