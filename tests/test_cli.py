@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from hydromj.cli import run as cli
+from hydromj.cli import run_table
 from hydromj.sim.simulator import RunResult
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -233,7 +234,7 @@ def test_table_columns_stay_apart_for_wide_values():
     cmd = np.tile([3.7e6, -1.2e5, 9.99e9], (n, 1))
     cmd[::2] *= -1
     r = RunResult("absmc", "sim", t, z, z, err, z, z, z, z, z, cmd, np.zeros(n))
-    lines = cli.format_table({"absmc": r}).splitlines()
+    lines = run_table.format_table({"absmc": r}).splitlines()
     assert [len(line.split()) for line in lines[2:]] == [12, 11, 11]  # name, joint and 10 numbers, each apart
     for line in lines[2:]:
         for field in line.split()[-10:]:
