@@ -99,7 +99,7 @@ class HydroArmEnv(gym.Env, EzPickle):
     A step that ends in divergence adds $-$`termination_penalty` (default 1e5, ten times the return of
     Table 2's PID over a whole 20 s episode on `exp`, about -9e3), so that dying early does not pay.
     `info` holds each term (`reward_tracking`, `reward_effort`, `reward_rate`). Returns of whole `exp`
-    episodes with a zero residual: PID `paper` -9285, the tuned PID -1.09, BSMC -1.01, ABSMC -0.71.
+    episodes with a zero residual: PID `paper` -9285, the tuned PID -1.09, BSMC -0.32, ABSMC -0.25.
 
     ## Starting State
     At rest at the reference's start $q_d(0)$ plus the drawn `initial_offset` (if randomised), the
