@@ -110,6 +110,10 @@ def test_kernel_cache_stamp_covers_every_kernel_file():
     # kernel compiled into another (the loop into which the controllers' kernels are compiled) must be
     defining = {p.relative_to(package).as_posix() for p in package.rglob("*.py")
                 if "@kernel" in p.read_text() or "@_jit.kernel" in p.read_text()}
+    # and every module a kernel is made of by a call (``_jit.kernel(module.function)``)
+    for p in package.rglob("*.py"):
+        for module in __import__("re").findall(r"_jit\.kernel\((\w+)\.", p.read_text()):
+            defining |= {f.relative_to(package).as_posix() for f in package.rglob(f"{module}.py")}
     assert defining <= set(_jit.KERNEL_SOURCES), sorted(defining - set(_jit.KERNEL_SOURCES))
 
 

@@ -22,10 +22,9 @@ import numpy as np
 
 from . import hydraulics
 from ..measurements import Measurements
-from .callback import (UD_CHATTER_FROM, UD_CHATTER_SQ, UD_CHATTER_STEPS, UD_FORCE_PREV, UD_RAMP, UD_VALVE_FROM,
-                       UD_VALVE_SINCE)
-from .callback import (ACTUATED_JOINTS, JOINTS, UD_HEAD, UD_LAST_TIME, UD_ROD, UD_SIZE, UD_SPOOL, UD_VALVE,
-                       callback_constants, make_python_callback)
+from .callback import (ACTUATED_JOINTS, JOINTS, UD_CHATTER_FROM, UD_CHATTER_SQ, UD_CHATTER_STEPS, UD_FORCE_PREV,
+                       UD_HEAD, UD_LAST_TIME, UD_RAMP, UD_ROD, UD_SIZE, UD_SPOOL, UD_VALVE, UD_VALVE_FROM,
+                       UD_VALVE_SINCE, callback_constants, make_python_callback)
 from .linkage import cylinder_jacobian, linkage_coordinates
 from .model_params import apply_arm, apply_joint_friction
 from ..params import PlantConfig

@@ -43,7 +43,7 @@ from .events import ToolLoads
 __all__ = ["compiled_loop_unavailable", "FATAL_CLEANUPS", "simulate_compiled", "CompiledRun"]
 
 #: What the loop's integer index array holds: the joints' qpos and dof addresses, the two sites of the
-#: linkage pin, the userdata offsets of the plant's state, the three MuJoCo warnings it watches.
+#: linkage pin, the userdata offsets of the plant's state, the four MuJoCo warnings it watches.
 INDEX = Layout("LoopIndex", [("qpos", 3), ("dof", 3), ("rod_end", 1), ("rod_anchor", 1), ("ud_head", 1),
                              ("ud_rod", 1), ("ud_valve", 1), ("ud_last", 1), ("warnings", 4), ("ud_spool", 1),
                              ("ud_valve_from", 1), ("ud_valve_since", 1), ("ud_ramp", 1)])
