@@ -110,5 +110,16 @@ def test_bad_input_is_one_line_exit_2(tmp_path, args, needle):
 def test_a_foreign_out_folder_is_refused(tmp_path):
     (tmp_path / "mine.txt").write_text("keep")
     p = _run("--out", str(tmp_path))
-    assert p.returncode == 2 and "not a benchmark's" in p.stderr
+    assert p.returncode == 2 and "not a benchmark" in p.stderr
     assert sorted(x.name for x in tmp_path.iterdir()) == ["mine.txt"]
+
+
+def test_a_folder_with_a_users_own_benchmark_json_is_refused(tmp_path):
+    """The benchmark's folder rule is run.py's (a manifest listing every file), not one file's name: a
+    user's folder that happens to hold a benchmark.json (and a scorecard.md) is left alone."""
+    (tmp_path / "benchmark.json").write_text("{}")
+    (tmp_path / "scorecard.md").write_text("my own notes")
+    p = _run("--out", str(tmp_path))
+    assert p.returncode == 2 and "not a benchmark" in p.stderr
+    assert (tmp_path / "scorecard.md").read_text() == "my own notes"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["benchmark.json", "scorecard.md"]

@@ -12,18 +12,18 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import sys
 import time
 from pathlib import Path
 
 from .. import studies as S
-from ..controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, controller_class
+from ..controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, check_controller, controller_class
 from ..controllers.nominal import NominalModel
-from ..params import ConfigError, load_config
+from ..params import ConfigError, load_config, read_toml_section
+from ..sim.run_folder import out_folder_problem, write_manifest
 from ..studies import benchmark as B
 from ..studies import scorecard as SC
-from .common import OneLineParser, UsageError, positive_float, positive_int
+from .common import OneLineParser, UsageError, positive_float, positive_int, stop_on_signals, stop_words
 
 ROOT = Path(__file__).resolve().parents[2]
 MARKER = "benchmark.json"
@@ -77,14 +77,6 @@ def _controllers(specs) -> list[str]:
     return names
 
 
-def _out_folder(out: Path) -> None:
-    """Refuse an --out that exists and holds anything but an earlier benchmark."""
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out} exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / MARKER).is_file():
-        raise UsageError(f"--out {out} holds files that are not a benchmark's; choose another folder")
-
-
 def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
@@ -93,19 +85,24 @@ def main(argv=None) -> int:
             config = load_config(args.config)
             if args.ctrl_dt is not None:
                 config = config.replace(**{"sim.ctrl_dt": args.ctrl_dt})
+            if args.config and read_toml_section(args.config, "controller"):
+                raise UsageError(f"{args.config}: [controller.*] tables are not used here: the benchmark scores "
+                                 "each controller's default preset (give a file.py:Class for other gains)")
         except ConfigError as exc:
             raise UsageError(str(exc)) from None
-        for name in names:  # each builds for this configuration, or says why now
+        for name in names:  # each builds for this configuration, or says why now: run.py's check
             try:
-                controller_class(name)(NominalModel.from_config(config), config.sim.ctrl_dt)
-            except (ValueError, TypeError) as exc:
-                raise UsageError(f"{name}: {str(exc).splitlines()[0]}") from None
+                check_controller(name, NominalModel.from_config(config), config.sim.controller_dt)
+            except ControllerLoadError as exc:
+                raise UsageError(str(exc)) from None
         cases = [c.strip() for c in args.cases.split(",")] if args.cases else list(B.SUITE)
         unknown = [c for c in cases if c not in B.SUITE]
         if unknown:
             raise UsageError(f"--cases: unknown case '{unknown[0]}' (choose from: {', '.join(B.SUITE)})")
         out = Path(args.out) if args.out else ROOT / "renders" / "benchmark"
-        _out_folder(out)
+        problem = out_folder_problem(out, writer="benchmark.py")  # run.py's rule: only a folder it wrote itself
+        if problem:
+            raise UsageError(problem)
     except UsageError as exc:
         print(f"benchmark.py: error: {exc}", file=sys.stderr)
         return 2
@@ -116,10 +113,10 @@ def main(argv=None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         (out / MARKER).write_text(json.dumps({"suite_version": B.SUITE_VERSION, "controllers": names,
                                               "cases": cases, "ctrl_dt": config.sim.ctrl_dt}, indent=1) + "\n")
+        write_manifest(out, "benchmark.py")
     except OSError as exc:
         print(f"benchmark.py: error: cannot write {out}: {exc.strerror or exc}", file=sys.stderr)
         return 2
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     todo, done, stale = S.pending(plan, out)
     n_workers = 1 if args.serial else min(args.workers or os.cpu_count() or 1, max(1, len(todo)))
     if not args.quiet:
@@ -134,17 +131,21 @@ def main(argv=None) -> int:
 
     start = time.perf_counter()
     try:
-        S.run_cases(todo, out, serial=args.serial or n_workers == 1, workers=n_workers, on_row=on_row,
-                    runner=B.run_benchmark_case)
-    except KeyboardInterrupt:
-        print(f"benchmark.py: interrupted; finished cases are kept in {out / S.CASES_DIR}, "
+        with stop_on_signals():  # SIGTERM like Ctrl-C, as every command line (exit 143 / 130)
+            S.run_cases(todo, out, serial=args.serial or n_workers == 1, workers=n_workers, on_row=on_row,
+                        runner=B.run_benchmark_case)
+    except KeyboardInterrupt as exc:
+        write_manifest(out, "benchmark.py")
+        words, status = stop_words(exc)
+        print(f"benchmark.py: {words}; finished cases are kept in {out / S.CASES_DIR}, "
               "run the same command to resume", file=sys.stderr)
-        return 130
+        return status
     rows = S.merge_results(out, plan)
     text = SC.scorecard_markdown(rows, config.sim.ctrl_dt, rating)
     (out / SC.SCORECARD_MD).write_text(text + "\n")
     if not args.no_plot and rows:
         SC.plot_scorecard(rows, out / SC.SCORECARD_PNG, rating)
+    write_manifest(out, "benchmark.py")
     print(text)
     errors = sum(r.get("status") == "error" for r in rows)
     if not args.quiet:

@@ -30,11 +30,9 @@ from pathlib import Path
 MANIFEST = ".hydromj-manifest.json"
 #: The marker a staging folder carries: {"pid": ..., "host": ...}.
 STAGING_MARKER = ".hydromj-staging.json"
-#: Kept for callers that looked for a run by these names (a run writes one of them).
-RUN_MARKERS = ("metrics.json", "summary.json")
 #: Files a writer adds while it runs, before it can list them (a study's cases, written by its workers).
 #: (and the temporaries of atomic writes a kill can leave behind).
-GROWING = {"sweep.py": ("cases/*.json", "cases/.*.tmp", ".*.tmp", ".*.tmp.png")}
+GROWING = {writer: ("cases/*.json", "cases/.*.tmp", ".*.tmp", ".*.tmp.png") for writer in ("sweep.py", "benchmark.py")}
 #: The longest file or folder name most file systems take, in bytes.
 NAME_MAX = 255
 
@@ -105,12 +103,6 @@ def foreign_files(folder: Path, writer: str | None = None) -> list[str]:
                   if known.get(rel) != size and not any(fnmatch.fnmatchcase(rel, g) for g in growing))
 
 
-def is_run_folder(folder: Path, writer: str = "run.py") -> bool:
-    """Whether ``folder`` holds exactly what ``writer`` wrote there (and so may be replaced)."""
-    folder = Path(folder)
-    return folder.is_dir() and not folder.is_symlink() and not foreign_files(folder, writer)
-
-
 def name_problem(name: str, what: str = "name") -> str:
     """Why ``name`` is not a plain file or folder name ("" when it is): empty, a path, '.' or '..', too long."""
     if not isinstance(name, str) or not name.strip():
@@ -157,7 +149,7 @@ def out_folder_problem(out: Path, writer: str = "run.py", what: str = "--out") -
         if not empty:
             foreign = foreign_files(out, writer)
             if foreign:
-                kind = "a run" if writer == "run.py" else "a study"
+                kind = {"run.py": "a run", "benchmark.py": "a benchmark"}.get(writer, "a study")
                 return (f"{what} {out} holds files that are not {kind} written by {writer} "
                         f"({foreign[0]}{', ...' if len(foreign) > 1 else ''}); choose a new or empty folder")
     return ""
@@ -326,6 +318,5 @@ class Staging:
                 break
 
 
-__all__ = ["name_problem", "Staging", "FolderLock", "FolderBusy", "out_folder_problem", "path_problem", "is_run_folder",
-           "foreign_files", "write_manifest", "adopt", "snapshot", "stale_staging", "MANIFEST", "STAGING_MARKER",
-           "RUN_MARKERS"]
+__all__ = ["name_problem", "Staging", "FolderLock", "FolderBusy", "out_folder_problem", "path_problem",
+           "foreign_files", "write_manifest", "adopt", "snapshot", "stale_staging", "MANIFEST", "STAGING_MARKER"]

@@ -100,6 +100,11 @@ def _per_joint(row: dict, name: str, values) -> None:
         row[f"{name}_j{j + 1}"] = float(v)
 
 
+def within_rating(row: dict, rating: float) -> bool:
+    """Whether a row's peak command after the first second stays within ``rating`` (V) on every joint."""
+    return bool(np.nanmax([row[f"peak_command_after_1s_V_j{j}"] for j in (1, 2, 3)]) <= rating)
+
+
 def case_metrics(kind: str, scenario: Scenario, result, rating: float) -> dict[str, float]:
     """The scorecard's numbers of one run (per joint columns ``<name>_j1..3``)."""
     from ..analysis import response as R
@@ -112,7 +117,7 @@ def case_metrics(kind: str, scenario: Scenario, result, rating: float) -> dict[s
     _per_joint(row, "command_increment_rms_V", m["command_increment_rms_V"])
     _per_joint(row, "command_reversal_fraction", m["command_reversal_fraction"])
     _per_joint(row, "peak_command_after_1s_V", m["peak_command_after_1s_V"])
-    row["valve_ok"] = bool(np.nanmax(m["peak_command_after_1s_V"]) <= rating)
+    row["valve_ok"] = within_rating(row, rating)  # against the configuration's rating; the scorecard re-judges
     if kind == "tracking":
         _per_joint(row, "rms_error_after_1s_deg", m["rms_error_after_1s_deg"])
         _per_joint(row, "max_error_after_1s_deg", m["max_error_after_1s_deg"])
@@ -140,11 +145,11 @@ def case_metrics(kind: str, scenario: Scenario, result, rating: float) -> dict[s
     elif kind == "frequency":
         ref = scenario.reference
         sweep = (t >= ref.start_time) & (t <= ref.start_time + ref.sweep_time)
+        frequencies = np.r_[CHIRP_FREQUENCIES, 1.0]  # the band, and 1 Hz for the lag: one estimate
         for j in range(3):
-            h = R.frequency_response(t[sweep], qd[sweep, j], q[sweep, j], CHIRP_FREQUENCIES)
-            row[f"bandwidth_hz_j{j + 1}"] = R.bandwidth(CHIRP_FREQUENCIES, h)
-            h1 = R.frequency_response(t[sweep], qd[sweep, j], q[sweep, j], [1.0])[0]
-            row[f"phase_lag_1hz_deg_j{j + 1}"] = R.phase_lag_deg(h1)
+            h = R.frequency_response(t[sweep], qd[sweep, j], q[sweep, j], frequencies)
+            row[f"bandwidth_hz_j{j + 1}"] = R.bandwidth(CHIRP_FREQUENCIES, h[:-1])
+            row[f"phase_lag_1hz_deg_j{j + 1}"] = R.phase_lag_deg(h[-1])
     return row
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from ..outputs.style import color_of, display_name, ordered_names
-from .benchmark import KIND, SUITE, SUITE_VERSION
+from .benchmark import KIND, SUITE, SUITE_VERSION, within_rating
 
 __all__ = ["scorecard_markdown", "plot_scorecard", "SCORECARD_MD", "SCORECARD_PNG"]
 
@@ -88,7 +88,7 @@ def scorecard_markdown(rows: list[dict[str, Any]], ctrl_dt: float, rating: float
     table(f"Chatter and command after the first second, every case (valve rating {rating:g} V)",
           ["case", "controller", "command increment RMS (V)", "reversal fraction", "peak command (V)", "valve"], cases,
           lambda r: [_joints(r, "command_increment_rms_V"), _joints(r, "command_reversal_fraction"),
-                     _joints(r, "peak_command_after_1s_V"), _fmt(r.get("valve_ok"))])
+                     _joints(r, "peak_command_after_1s_V"), _fmt(within_rating(r, rating))])
     return "\n".join(out)
 
 
