@@ -284,3 +284,22 @@ def test_the_mismatch_study_files_plan_their_cells(name, cells):
         full = PlantConfig().hydraulics.supply_pressure
         assert cfg.hydraulics.supply_pressure == pytest.approx(0.8 * full)
         assert NominalModel.from_config(cfg).hydraulics.supply_pressure == pytest.approx(full)
+
+
+def test_a_study_refuses_the_durations_the_simulator_refuses(tmp_path):
+    """One rule for one input: 7200 s is refused by run.py and simulate, so by a study too (every case
+    would have failed)."""
+    from hydromj.params import ConfigError
+
+    with pytest.raises(ConfigError, match="at most 3600 s"):
+        S.study_from_dict({"controllers": ["pid"], "duration": 7200.0})
+
+
+def test_a_scenario_file_with_an_upper_case_suffix_runs(tmp_path):
+    """`HOLD.TOML` was recognised as a file when loaded and then looked up as a scenario name per case."""
+    import shutil
+
+    shutil.copyfile(ROOT / "examples" / "scenarios" / "pick_and_place.toml", tmp_path / "HOLD.TOML")
+    study = S.study_from_dict({"controllers": ["pid"], "scenario": "HOLD.TOML", "duration": 1.0}, base_dir=tmp_path)
+    (case,) = S.plan(study)
+    assert S.run_case(case)["status"] == "ok"

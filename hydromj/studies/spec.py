@@ -169,7 +169,8 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
 
     # scenario, duration, seed
     scenario_key = str(data.get("scenario", "exp"))
-    if scenario_key.lower().endswith((".toml", ".csv")):  # a scenario file, relative to the study file
+    is_file = scenario_key.lower().endswith((".toml", ".csv"))  # a scenario file, relative to the study file
+    if is_file:
         scenario_key = str((Path(base_dir) / scenario_key).resolve())
     try:
         scenario = get_scenario(scenario_key)
@@ -256,7 +257,13 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
         if key in grid:
             raise ConfigError(f"'{key}' is both in [grid] and in [montecarlo]")
 
-    study = Study(name, None, controllers, scenario_key if scenario_key.endswith((".toml", ".csv")) else scenario.name,
+    from ..sim.simulator import check_duration_value
+
+    try:  # the simulator's rule, as run.py and the environment apply it: every case would fail otherwise
+        check_duration_value(float(duration), base.sim.ctrl_dt)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    study = Study(name, None, controllers, scenario_key if is_file else scenario.name,
                   float(duration), preset, seed, base, base_gains,
                   grid, montecarlo, int(mc_n or 0), int(mc_seed))
     # every key and value of the grid is checked now, not when its case runs
