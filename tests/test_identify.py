@@ -206,3 +206,15 @@ def test_burn_in_leaves_each_segment_s_first_instants_out(run4):
     r_full, r_cut = full.residual(ps.start(), 1, np.zeros(0)), cut.residual(ps.start(), 1, np.zeros(0))
     assert r_full.size - r_cut.size == 5 * 9
     np.testing.assert_array_equal(r_cut, r_full[5 * 9:])
+
+
+def test_the_bounds_never_ask_for_a_plant_the_config_refuses():
+    """A base with 50 N of payload and 150 bar of supply: the fit's upper bounds (20x, 1.9x their scale)
+    were 1000 N and 285 bar, which the config refuses, and a trial there ended the fit in a traceback."""
+    from hydromj.analysis.identify.parameters import parse_parameters
+
+    base = PlantConfig().replace(**{"payload.newtons": 50.0, "hydraulics.supply_pressure": 150e5})
+    ps = parse_parameters("payload.newtons,hydraulics.supply_pressure", base)
+    scale = np.array([p.scale for p in ps.parameters])
+    for corner in ("lower", "upper"):
+        ps.config(np.array([getattr(p, corner) for p in ps.parameters]) / scale)  # builds: no ConfigError

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...params import ConfigError, PlantConfig, apply_overrides
+from ...params import MAX_PAYLOAD_N, MAX_SUPPLY_PRESSURE, ConfigError, PlantConfig, apply_overrides
 
 __all__ = ["IDENTIFIABLE", "Parameter", "ParameterSet", "parse_parameters"]
 
@@ -148,7 +148,13 @@ def parse_parameters(spec: str | list[str], base: PlantConfig | None = None) -> 
             v = float(value if i is None else value[i])
             d = _value(default, key)
             scale = abs(v) or abs(float(d if i is None else d[i])) or _ZERO_SCALE.get(key, 1.0)
-            params.append(Parameter(key, i, scale, lo * scale, hi * scale))
+            upper = hi * scale
+            # the fit never tries a plant the config refuses: the payload's and supply's own limits
+            if key == "payload.newtons":
+                upper = min(upper, MAX_PAYLOAD_N)
+            elif key == "hydraulics.supply_pressure":
+                upper = min(upper, MAX_SUPPLY_PRESSURE, base.hydraulics.relief_pressure * (1.0 - 1e-6))
+            params.append(Parameter(key, i, scale, lo * scale, upper))
     pset = ParameterSet(params, base)
     try:
         pset.config(pset.start())
