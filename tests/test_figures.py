@@ -206,3 +206,19 @@ def test_torque_figures_are_scaled_to_the_steady_torque(trio):
         assert hi < 80.0 and hi >= max(float(np.max(r.torque[late, j])) for r in spiked)
     assert "y scale: after the first 1 s" in fig._suptitle.get_text()
     figures._pyplot().close(fig)
+
+
+def test_the_open_force_loop_is_named_only_for_forms_that_leave_it_open(trio):
+    """The clipped torque figure explained every run set as "force loop open", paper forms and the
+    1e-4 s presets (which close it) included: it now follows the form that ran."""
+    runs, names, colors = trio
+    for label, said in (("BSMC (sampled-data: force loop open, every 10 ms)", True),
+                        ("BSMC (paper form, Table 2, continuous)", False)):
+        spiked = []
+        for r in runs:
+            r = dataclasses.replace(r, torque=r.torque.copy(), meta={**r.meta, "label": label})
+            r.torque[:5] += 80.0
+            spiked.append(r)
+        fig = figures.plot_torque_responses(spiked, names, colors)
+        assert ("force loop open" in fig._suptitle.get_text()) is said
+        figures._pyplot().close(fig)

@@ -50,10 +50,11 @@ def test_no_ringing_without_leakage_at_the_papers_rate(ctrl):
 
 @pytest.mark.parametrize("ctrl", CONTROLLERS)
 def test_no_ringing_between_the_samples_at_10ms(ctrl):
-    """The command ramp over the period: the actuator torque's change per physics step <= 0.3 N m RMS on
-    joints 1-2 (1.09 N m of 200 Hz ringing with a stepped command)."""
+    """The command ramp over the period: the actuator torque's change per physics step <= 0.05 N m RMS on
+    joints 1-2 (ramped 0.0012/0.0099; a stepped command's 200 Hz ringing gives 0.17/0.10, which the issue's
+    0.3 N m bound, set on another measure of that ringing, would not catch)."""
     m = run(ctrl).metrics()
-    assert max(m["torque_increment_physics_rms_Nm"][:2]) <= 0.3, m["torque_increment_physics_rms_Nm"]
+    assert max(m["torque_increment_physics_rms_Nm"][:2]) <= 0.05, m["torque_increment_physics_rms_Nm"]
 
 
 def test_the_ramp_is_what_removes_the_ringing():

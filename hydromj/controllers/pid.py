@@ -101,7 +101,7 @@ class PID(KernelController):
     PRESETS = {"tuned-10ms": TUNED_10MS_PID, "tuned-1e-4": TUNED_1E4_PID, "paper": PAPER_PID,
                "bsmc-equivalent": BSMC_EQUIVALENT_PID}
     FORMS = {"paper": "Table 2 gains", "tuned-10ms": "retuned baseline: flow feed-forward",
-             "tuned-1e-4": "retuned baseline: flow feed-forward",
+             "tuned-1e-4": "retuned baseline: flow feed-forward, F2 from 5 Hz-filtered pressures",
              "bsmc-equivalent": "BSMC's equivalent gains, flow feed-forward"}
 
     KERNEL_ID = KERNEL_PID

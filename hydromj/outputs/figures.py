@@ -271,8 +271,9 @@ def plot_torque_responses(runs, labels, colors):
     handles["desired (virtual control)"] = handles.pop("desired (virtual control)", None)  # last
     handles = {k: h for k, h in handles.items() if h is not None}
     _legend_below(fig, list(handles.values()), list(handles))
+    open_loop = any("force loop open" in (r.label or "") for r in runs)  # the form that ran says so
     _steady_scale(fig, axes, runs, lambda r: [r.torque] + ([desired_torque(r)] if desired_torque(r) is not None else []),
-                  "force loop open at 10 ms: actual follows the valve flow, not the desired")
+                  "force loop open at 10 ms: actual follows the valve flow, not the desired" if open_loop else "")
     return fig
 
 
