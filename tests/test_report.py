@@ -213,3 +213,20 @@ def test_the_torque_error_sentence_explains_an_open_force_loop():
     said = report.describe_figure("torque_errors", [open_run], [open_run.label])
     assert "force loop open" in said and "by design" in said
     assert "by design" not in report.describe_figure("torque_errors", [closed_run], [closed_run.label])
+
+
+def test_report_into_a_users_folder_replaces_nothing_it_did_not_write(saved, tmp_path, capsys):
+    """`--out` at a folder of the user's holding a report.md of their own: one line, exit 2, the file
+    untouched; an earlier report of report.py's own in that folder is replaced as before."""
+    all_dir, _, _ = saved
+    mine = tmp_path / "notes"
+    mine.mkdir()
+    (mine / "report.md").write_text("my thesis notes\n")
+    assert report_cli.main([str(all_dir), "--out", str(mine)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not written by report.py" in err[0]
+    assert sorted(p.name for p in mine.iterdir()) == ["report.md"]
+    assert (mine / "report.md").read_text() == "my thesis notes\n"
+    ours = tmp_path / "ours"
+    assert report_cli.main([str(all_dir), "--out", str(ours)]) == 0
+    assert report_cli.main([str(all_dir), "--out", str(ours)]) == 0  # its own earlier report: replaced

@@ -10,10 +10,11 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from ..outputs.figures import FORMATS
-from ..outputs.report import DEFAULT_DPI, build_report, find_runs
+from ..outputs.figures import FORMATS, PLOTS
+from ..outputs.report import DEFAULT_DPI, REPORT_FILE, REPORT_HEADING, build_report, find_runs
 from ..sim.simulator import METRICS_FILE, RunResult
-from ..sim.run_folder import adopt, snapshot
+from ..sim.run_folder import adopt, foreign_files, snapshot
+
 from .common import OneLineParser, UsageError, positive_float
 
 
@@ -57,6 +58,30 @@ def _check_loadable(folders: Sequence[Path]) -> None:
             raise ValueError(f"{series}: corrupt or not a saved series (run the simulation again)") from None
 
 
+def overwrite_problem(target: Path, fmt: str) -> str:
+    """Why writing the report into ``target`` would replace a file report.py did not write ("" if none would).
+
+    A file of the report's names may be replaced when the folder's manifest lists it (a run folder whose
+    earlier report joined it) or when the folder holds a report.md of report.py's own (an earlier report).
+    """
+    target = Path(target)
+    names = [REPORT_FILE] + [f"{key}.{fmt}" for key in PLOTS]
+    existing = [n for n in names if (target / n).exists()]
+    if not existing:
+        return ""
+    try:
+        with open(target / REPORT_FILE, encoding="utf-8", errors="replace") as f:
+            ours = f.readline().rstrip("\n") == REPORT_HEADING
+    except OSError:
+        ours = False
+    foreign = set(foreign_files(target))
+    theirs = [n for n in existing if n in foreign and not ours]
+    if theirs:
+        return (f"{target / theirs[0]} exists and was not written by report.py; choose another --out "
+                "(nothing is replaced that the program did not write)")
+    return ""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = OneLineParser(prog="report.py", description="Figures like the paper's Figs. 4-8 and report.md "
                                                     "for saved runs (no simulation).")
@@ -79,6 +104,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise UsageError(f"no run folder (holding {METRICS_FILE}) under {', '.join(args.run_dirs)}")
         _check_loadable(folders)
         target = out if out is not None else Path(args.run_dirs[0])
+        problem = overwrite_problem(target, args.format) if target.is_dir() else ""
+        if problem:
+            raise UsageError(problem)
         before = snapshot(target) if target.is_dir() else None
         report = build_report(args.run_dirs, args.out, fmt=args.format, dpi=args.dpi)
         adopt(target, "run.py", before)  # figures drawn into a run folder become its files (run.py may replace it)

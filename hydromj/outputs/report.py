@@ -29,12 +29,14 @@ from ..sim.simulator import METRICS_FILE, RAD2DEG, RunResult
 from .style import colors_for, display_name, order_key
 
 __all__ = ["run_differences", "build_report", "find_runs", "label_runs", "metrics_table", "headline_table", "main", "FIGURES",
-           "METRIC_LABELS", "REPORT_FILE", "DEFAULT_DPI"]
+           "METRIC_LABELS", "REPORT_FILE", "REPORT_HEADING", "DEFAULT_DPI"]
 
 DESIRED_TORQUE = "torque_desired"
 #: Figure file stem -> what it shows.
 FIGURES = dict(FIGURE_KEYS)
 REPORT_FILE = "report.md"
+#: report.md's first line: how report.py knows an earlier report of its own (and may replace it).
+REPORT_HEADING = "# Tracking report"
 DEFAULT_DPI = 150
 #: Column heads of the metrics (those not named here show their key).
 METRIC_LABELS = {
@@ -212,7 +214,7 @@ def build_report(paths: Iterable[str | Path], out: str | Path | None = None, *, 
             titles[key] = figure_title(key, runs).replace("\n", ", ")
             drawn[key] = save_figure(fig, out / f"{key}.{fmt}", dpi)
 
-    doc = ["# Tracking report", ""]
+    doc = [REPORT_HEADING, ""]
     scen = list(dict.fromkeys(r.scenario for r in runs))
     doc.append(f"Scenario{'s' if len(scen) > 1 else ''}: {', '.join(scen)}. Built from saved runs "
                "(series.npz, metrics.json); angles in degrees, errors are q - q_d.")
