@@ -207,6 +207,20 @@ def scenario_from_dict(doc: dict, name: str = "scenario", folder: Path = Path(".
     return Scenario(doc.get("name", name), str(doc.get("description", "")), ref, float(duration), schedule, wrenches)
 
 
+def scenario_file_inputs(path) -> list[Path]:
+    """The files a scenario file is read from: itself, and the CSV recording a TOML's reference names."""
+    path = Path(path)
+    files = [path]
+    if path.suffix.lower() == ".toml":
+        try:
+            reference = read_toml(path, "scenario file").get("reference", {})
+        except ConfigError:
+            return files
+        if isinstance(reference, dict) and reference.get("type") == "csv" and isinstance(reference.get("file"), str):
+            files.append(path.parent / reference["file"])
+    return files
+
+
 def load_scenario_file(path) -> Scenario:
     """A scenario from ``path`` (``.toml`` or ``.csv``); one-line ConfigError naming the file on bad input."""
     path = Path(path)

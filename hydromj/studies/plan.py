@@ -102,8 +102,13 @@ def make_case(study: Study, controller: str, point: dict[str, Any], sample: int 
     if error:
         base["point"] = point_json  # the config is the base one; the draw itself tells cases apart
     if study.scenario.lower().endswith((".toml", ".csv")):  # a scenario file: its content is an input too
+        from ..scenarios.files import scenario_file_inputs
+
+        digest = hashlib.sha256()
         try:
-            base["scenario_sha256"] = hashlib.sha256(Path(study.scenario).read_bytes()).hexdigest()
+            for path in scenario_file_inputs(study.scenario):  # the CSV a TOML names as well
+                digest.update(path.read_bytes())
+            base["scenario_sha256"] = digest.hexdigest()
         except OSError:
             pass
     case_id = hashlib.sha256(_canonical(base).encode()).hexdigest()[:16]
