@@ -222,3 +222,15 @@ def test_tuned_runs_are_stable_and_log_signals():
     for name in ("torque_desired", "force_desired", "s1", "s2"):
         assert r.signals[name].shape == (len(r.time), 3)
     assert max(r.metrics()["rms_error_deg"]) < 0.5
+
+
+def test_the_label_names_gains_changed_from_the_preset():
+    """A k2 sweep on the 10 ms preset is not "force loop open" any more: the label says which gains differ
+    from the preset's (a value equal to the preset's is no change)."""
+    from hydromj.controllers import make_controller
+
+    assert "gains changed" not in make_controller("bsmc", NOM, 0.01).label()
+    changed = make_controller("bsmc", NOM, 0.01, k2=(100.0, 100.0, 0.0)).label()
+    assert changed == "BSMC (sampled-data: force loop open, gains changed: k2, every 10 ms)"
+    preset_k2 = make_controller("bsmc", NOM, 0.01).params["k2"]
+    assert "gains changed" not in make_controller("bsmc", NOM, 0.01, k2=tuple(preset_k2)).label()

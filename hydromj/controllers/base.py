@@ -64,6 +64,14 @@ def check_gain(controller: str, key: str, value: Any, default: Any) -> None:
         raise ValueError(f"{controller}: gain 'u_max' must be positive (a command limit in V), got {value!r}"[:300])
 
 
+def _same_gain(a, b) -> bool:
+    """Whether two gain values are the same numbers (a scalar equals its value repeated per joint)."""
+    try:
+        return bool(np.all(np.asarray(a, dtype=float) == np.asarray(b, dtype=float)))
+    except (TypeError, ValueError):
+        return a == b
+
+
 class Controller:
     """Base class for a valve-voltage controller.
 
@@ -106,6 +114,8 @@ class Controller:
             raise ValueError(f"{self.name}: unknown parameter '{sorted(unknown)[0]}' (known: {', '.join(sorted(params))})")
         for key, value in gains.items():
             check_gain(self.name, key, value, params.get(key))
+        #: The gains given over the preset's that change it (the label names them: what runs is not the preset).
+        self.changed_gains = sorted(k for k, v in gains.items() if not _same_gain(v, params.get(k)))
         params.update(gains)
         self.params = {k: (np.asarray(v, dtype=float) if isinstance(v, (list, tuple)) else v) for k, v in params.items()}
         #: The measurement filter between the sensors and the loops (hydromj.controllers.observer), or None.
@@ -123,6 +133,9 @@ class Controller:
     def form(self, continuous: bool = False) -> str:
         """The form that runs: the preset's words (:attr:`FORMS`) and the rate, e.g. "paper form, continuous"."""
         words = self.FORMS.get(self.preset, "")
+        changed = getattr(self, "changed_gains", ())
+        if changed:
+            words = f"{words}, gains changed: {', '.join(changed)}" if words else f"gains changed: {', '.join(changed)}"
         rate = "continuous" if continuous else f"every {self.dt * 1e3:g} ms"
         return f"{words}, {rate}" if words else rate
 

@@ -13,7 +13,7 @@ the same element-wise operations.
   at each; :meth:`PointToPoint.phases` says when each move starts and ends (payload events use it).
 - :class:`MultiSine`: ``offset + sum_i a_i sin(2 pi f_i t + phi_i)`` per joint (identification).
 - :class:`Chirp`: a linear sweep ``f0 -> f1`` over ``sweep_time`` (bandwidth), then held at ``f1``.
-- :class:`SplineReference`: a C2 cubic spline through ``(t, q)`` knots (natural ends unless clamped),
+- :class:`SplineReference`: a C2 cubic spline through ``(t, q)`` knots (clamped ends by default, or natural),
   held at the last knot after it.
 """
 
@@ -277,7 +277,8 @@ class Chirp(Trajectory):
 class SplineReference(Trajectory):
     """A cubic spline through knots ``times`` (s, increasing) and ``positions`` (rad, (m, 3)).
 
-    Natural ends (zero acceleration) unless ``clamped`` (zero velocity at both ends). Before the first knot
+    Clamped ends (zero velocity at both ends, the default) or, with ``clamped=False``, natural ends (zero
+    acceleration). Before the first knot
     and after the last the position is held (velocity and acceleration zero).
     """
 
