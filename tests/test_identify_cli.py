@@ -45,6 +45,7 @@ def test_the_script_refuses_a_bad_file_in_one_line(tmp_path):
     (["--params", "friction.coulomb", "--fit", "0:50"], "outside the data"),
     (["--params", "friction.coulomb", "--segment", "-1"], "positive"),
     (["--params", "friction.coulomb", "--config", "missing.toml"], "not found"),
+    (["--params", "friction.coulomb", "--figure", "v.png"], "give --validate"),  # nothing to plot: said, not skipped
 ])
 def test_bad_options_are_one_line_exit_2(log_csv, tmp_path, capsys, extra, needle):
     assert main([str(log_csv), *extra, "--out", str(tmp_path / "c.toml"), "--quiet"]) == 2

@@ -16,7 +16,7 @@ from typing import Sequence
 
 from ..analysis.identify import (DataError, FitOptions, identify, load_data, parse_parameters, plot_validation,
                                  write_config)
-from ..analysis.identify.config_file import IDENTIFY_MARKER
+from ..analysis.identify.config_file import config_text, config_written_here
 from ..analysis.identify.validation import figure_written_here
 from ..params import ConfigError, load_config
 from .common import (EXIT_INTERRUPTED, OneLineParser, UsageError, nonneg_int, positive_float, positive_int,
@@ -71,21 +71,15 @@ def build_parser() -> OneLineParser:
     return p
 
 
-def _check_out(path: Path | None, what: str, marker: str | None) -> None:
+def _check_out(path: Path | None, what: str, written_here) -> None:
+    """UsageError unless ``path`` is new or a file identify wrote (``written_here(path)``)."""
     if path is None:
         return
     if path.is_dir():
         raise UsageError(f"{what} {path} is a folder")
-    if path.exists() and marker is not None:
-        try:
-            first = path.read_text().splitlines()[:1]
-        except (OSError, UnicodeDecodeError):
-            first = []
-        if first != [marker]:
-            raise UsageError(f"{what} {path} exists and was not written by identify; choose another name")
-    if path.exists() and marker is None and not figure_written_here(path):
+    if path.exists() and not written_here(path):
         raise UsageError(f"{what} {path} exists and was not written by identify; choose another name")
-    if marker is None and path.suffix.lower() != ".png":
+    if written_here is figure_written_here and path.suffix.lower() != ".png":
         raise UsageError(f"{what} {path}: the figure is a .png file")
 
 
@@ -98,8 +92,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         data = load_data(args.data)
         out = Path(args.out) if args.out else None
         figure = Path(args.figure) if args.figure else None
-        _check_out(out, "--out", IDENTIFY_MARKER)
-        _check_out(figure, "--figure", None)
+        _check_out(out, "--out", config_written_here)
+        _check_out(figure, "--figure", figure_written_here)
         span = (float(data.time[0]), float(data.time[-1]))
         for name, w in (("--fit", args.fit), ("--validate", args.validate)):
             if w is not None and (w[0] < span[0] - 1e-9 or w[1] > span[1] + 1e-9):
@@ -111,6 +105,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         fit_w, val_w = args.fit, args.validate
         if fit_w is not None and val_w is None and fit_w[1] < span[1] - data.dt:
             val_w = (fit_w[1], span[1])
+        if figure is not None and val_w is None:
+            raise UsageError("--figure plots the held-out validation: give --validate (or a --fit that leaves "
+                             "data after it)")
         options = FitOptions(segment=args.segment, free_initial={"auto": None, "yes": True, "no": False}[args.free_initial],
                              position_noise=args.position_noise, pressure_noise=args.pressure_noise,
                              use_pressures=not args.no_pressures, workers=args.workers,
@@ -148,14 +145,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             write_config(out, result.overrides, args.config, comments, header)
             print(f"wrote {out} (use it as --config)")
         else:
-            from ..analysis.identify.config_file import to_toml
-            from ..params import read_toml
-
-            tables = read_toml(args.config) if args.config else {}
-            for dotted, value in result.overrides.items():
-                section, key = dotted.split(".")
-                tables.setdefault(section, {})[key] = list(value) if isinstance(value, tuple) else value
-            print("\n" + IDENTIFY_MARKER + "\n" + to_toml(tables, comments), end="")
+            print("\n" + config_text(result.overrides, args.config, comments, header), end="")
     except (ValueError, OSError) as exc:
         print(f"identify.py: error: {exc}", file=sys.stderr)
         return 2

@@ -50,6 +50,29 @@ def to_toml(tables: dict[str, Any], comments: dict[str, str] | None = None, pref
     return "\n".join(out).strip("\n") + "\n"
 
 
+def config_written_here(path: str | Path) -> bool:
+    """Whether ``path`` is a config file :func:`write_config` wrote (its first line is the marker)."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            return f.readline().rstrip("\n") == IDENTIFY_MARKER
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def config_text(overrides: dict[str, Any], base_file: str | Path | None = None, comments: dict[str, str] | None = None,
+                header: str = "") -> str:
+    """The TOML :func:`write_config` writes: ``base_file``'s tables with ``overrides`` (dotted keys) over them."""
+    tables: dict[str, Any] = read_toml(base_file, "config file") if base_file is not None else {}
+    for dotted, value in overrides.items():
+        node = tables
+        parts = dotted.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = list(value) if isinstance(value, tuple) else value
+    lines = [IDENTIFY_MARKER] + [f"# {line}" for line in header.splitlines() if line.strip()]
+    return "\n".join(lines) + "\n\n" + to_toml(tables, comments)
+
+
 def write_config(path: str | Path, overrides: dict[str, Any], base_file: str | Path | None = None,
                  comments: dict[str, str] | None = None, header: str = "") -> Path:
     """Write ``overrides`` (dotted keys, SI) over ``base_file``'s tables to ``path`` as TOML; returns the path.
@@ -60,22 +83,9 @@ def write_config(path: str | Path, overrides: dict[str, Any], base_file: str | P
     path = Path(path)
     if path.is_dir():
         raise ValueError(f"{path} is a folder; give a file name for the config")
-    if path.exists():
-        try:
-            first = path.read_text().splitlines()[:1]
-        except (OSError, UnicodeDecodeError):
-            first = []
-        if first != [IDENTIFY_MARKER]:
-            raise ValueError(f"{path} exists and was not written by identify; choose another --out")
-    tables: dict[str, Any] = read_toml(base_file, "config file") if base_file is not None else {}
-    for dotted, value in overrides.items():
-        node = tables
-        parts = dotted.split(".")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = list(value) if isinstance(value, tuple) else value
-    lines = [IDENTIFY_MARKER] + [f"# {line}" for line in header.splitlines() if line.strip()]
-    text = "\n".join(lines) + "\n\n" + to_toml(tables, comments)
+    if path.exists() and not config_written_here(path):
+        raise ValueError(f"{path} exists and was not written by identify; choose another --out")
+    text = config_text(overrides, base_file, comments, header)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
     tmp.write_text(text)
