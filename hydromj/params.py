@@ -371,17 +371,15 @@ def check_config(cfg: "PlantConfig") -> None:
             raise ConfigError(f"{f.name}: expected a {f.type} section, got {section!r}"[:300])
         hints = get_type_hints(type(section))
         for g in dataclasses.fields(section):
-            _coerce(getattr(section, g.name), hints[g.name], f"{f.name}.{g.name}")
+            # stored as a config file's value would be (a list becomes the tuple a TOML array gives)
+            object.__setattr__(section, g.name, _coerce(getattr(section, g.name), hints[g.name], f"{f.name}.{g.name}"))
     _validate(cfg, "")
     _check_cross(cfg)
 
 
 def config_from_dict(mapping: dict[str, Any], base: PlantConfig | None = None) -> PlantConfig:
     """Merge a nested mapping (as read from TOML) over ``base`` (default: Table 1)."""
-    cfg = _merge(base or PlantConfig(), mapping, "")
-    _validate(cfg, "")
-    _check_cross(cfg)
-    return cfg
+    return _merge(base or PlantConfig(), mapping, "")  # PlantConfig checks itself when built (check_config)
 
 
 def apply_overrides(cfg: PlantConfig, overrides: dict[str, Any]) -> PlantConfig:

@@ -146,3 +146,14 @@ def test_physics_dt_far_too_small_is_one_line_from_a_file(tmp_path):
     path.write_text("[sim]\nphysics_dt = 1e-300\n")
     with pytest.raises(ConfigError, match="physics_dt: must be at least 1e-06"):
         load_config(path)
+
+
+def test_a_list_in_the_api_is_taken_as_a_config_file_takes_it():
+    """`PlantConfig(arm=ArmParams(link_masses=[5, 5, 5]))` raised a TypeError deep in the checks where a
+    TOML array is accepted: the API now stores what the file would (a tuple) and refuses a bad entry as
+    a config file does (ConfigError naming the key)."""
+    from hydromj.params import ArmParams, ConfigError
+
+    assert PlantConfig(arm=ArmParams(link_masses=[5.0, 5.0, 5.0])).arm.link_masses == (5.0, 5.0, 5.0)
+    with pytest.raises(ConfigError, match=r"arm.link_masses\[2\]"):
+        PlantConfig(arm=ArmParams(link_masses=[5.0, 5.0, "x"]))
