@@ -257,10 +257,10 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
         if key in grid:
             raise ConfigError(f"'{key}' is both in [grid] and in [montecarlo]")
 
-    from ..sim.simulator import check_duration_value
+    from ..sim.simulator import MIN_CONTROL_PERIODS, check_duration_value
 
-    try:  # the simulator's rule, as run.py and the environment apply it: every case would fail otherwise
-        check_duration_value(float(duration), base.sim.ctrl_dt)
+    try:  # run.py's rule (a study runs from the command line): every case would fail or mean nothing otherwise
+        check_duration_value(float(duration), base.sim.ctrl_dt, min_periods=MIN_CONTROL_PERIODS)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     study = Study(name, None, controllers, scenario_key if is_file else scenario.name,
