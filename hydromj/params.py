@@ -119,6 +119,10 @@ class HydraulicParams:
     valve_limit: float = field(default=0.0, metadata=_check("nonneg"))
     #: Servo-valve spool bandwidth (Hz) of a first-order lag from command to opening; 0 = ideal valve.
     spool_bandwidth: float = field(default=0.0, metadata=_check("nonneg"))
+    #: Valve null offset (V) per actuator: the spool opening at zero command, as a real servo valve's
+    #: null bias gives (the valve acts on the clipped command plus this). The nominal model does not
+    #: know it; a controller must reject it like any other flow disturbance.
+    valve_null_offset: Vec3 = field(default=(0.0, 0.0, 0.0), metadata=_check("finite", minimum=-1.0, maximum=1.0))
 
     def spool_gain(self, dt: float) -> float:
         """Per-step gain of the spool lag, 1 - exp(-2 pi f dt) (exact for a command held over the step)."""
@@ -314,6 +318,8 @@ def _validate(obj: Any, prefix: str) -> None:
                 raise ConfigError(f"{key}: must be positive, got {value!r}")
             if rule == "nonneg" and not v >= 0:
                 raise ConfigError(f"{key}: must not be negative, got {value!r}")
+            if rule == "finite" and not math.isfinite(v):
+                raise ConfigError(f"{key}: must be a finite number, got {value!r}")
             lo, hi = f.metadata.get("min"), f.metadata.get("max")
             if lo is not None and v < lo:
                 raise ConfigError(f"{key}: must be at least {lo:g} (the model is not valid below), got {value!r}")

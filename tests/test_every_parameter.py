@@ -24,6 +24,7 @@ from hydromj.sim.simulator import check_state, simulate
 SWITCH_ON = {
     "hydraulics.valve_limit": 3.0,
     "hydraulics.spool_bandwidth": 30.0,
+    "hydraulics.valve_null_offset": (0.2, -0.2, 0.05),
     "payload.newtons": 20.0,
     "payload.schedule": ((0.0, 10.0), (0.02, 30.0)),
     "sensors.encoder_resolution": 1e-3,

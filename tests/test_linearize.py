@@ -174,6 +174,17 @@ def test_default_operating_point_holds_the_pose_against_leakage():
     np.testing.assert_allclose(lin.drift[6:], 0.0, atol=1e-3 * cfg.hydraulics.bulk_modulus * 1e-6)
 
 
+def test_operating_point_commands_cancel_the_valve_null_offset():
+    """With null offsets the holding commands are the offset-free ones minus the offsets, and the
+    plant run from the operating point under them stays put."""
+    offset = (0.05, -0.04, 0.02)
+    cfg = PlantConfig().replace(**{"hydraulics.valve_null_offset": offset})
+    lin, plain = linearize(cfg, POSES[0]), linearize(PlantConfig(), POSES[0])
+    np.testing.assert_allclose(lin.valve_commands, plain.valve_commands - np.asarray(offset), atol=1e-12)
+    held = plant_run(cfg, lin, 100)
+    assert np.abs(held[:, :3] - held[0, :3]).max() < 1e-6  # rad
+
+
 def test_without_leakage_the_operating_point_is_the_reset_state():
     cfg = PlantConfig().replace(**{"leakage.enabled": False})
     lin = linearize(cfg, POSES[1], payload=20.0)

@@ -337,6 +337,44 @@ def test_spool_lag_is_first_order_and_saturation_clips():
         assert openings[2] == pytest.approx(0.5 * expected, rel=1e-12)
 
 
+@pytest.mark.parametrize("engine", ["python", "native"])
+def test_valve_null_offset_opens_the_valve_at_zero_command(engine):
+    """A valve with null offsets o and no command moves the arm exactly as an offset-free valve
+    commanded with o (the bias is on the spool: it adds to the command after the amplifier's clip),
+    and the arm really moves: every joint drifts off its hold, in the offset's direction, within 0.2 s."""
+    from hydromj.params import PlantConfig
+
+    offset = (0.3, -0.2, 0.05)
+    biased = Plant(PlantConfig().replace(**{"hydraulics.valve_null_offset": offset}), engine=engine)
+    plain = Plant(engine=engine)
+    for plant in (biased, plain):
+        plant.reset()
+    rest = biased.joint_positions
+    biased.set_valve_commands([0.0, 0.0, 0.0])
+    plain.set_valve_commands(offset)
+    for _ in range(20):
+        biased.step(100)
+        plain.step(100)
+        np.testing.assert_array_equal(biased.joint_positions, plain.joint_positions)
+        np.testing.assert_array_equal(biased.head_pressures, plain.head_pressures)
+    moved = biased.joint_positions - rest
+    assert np.all(np.sign(moved) == np.sign(offset)) and np.all(np.abs(moved) > 5e-4), moved
+    clipped = Plant(PlantConfig().replace(**{"hydraulics.valve_null_offset": (0.5, 0.0, 0.0),
+                                             "hydraulics.valve_limit": 2.0}), engine=engine)
+    clipped.reset()
+    clipped.set_valve_commands([-5.0, 0.0, 0.0])
+    clipped.step(3)
+    assert clipped.valve_openings[0] == pytest.approx(-1.5)  # -2 V clipped command + 0.5 V bias
+
+
+def test_valve_null_offset_is_a_finite_voltage_within_a_volt():
+    from hydromj.params import ConfigError, PlantConfig
+
+    for bad in ((float("nan"), 0.0, 0.0), (0.0, 1.5, 0.0)):
+        with pytest.raises(ConfigError, match="valve_null_offset"):
+            PlantConfig().replace(**{"hydraulics.valve_null_offset": bad})
+
+
 def test_ideal_valve_opens_at_once():
     plant = Plant()
     plant.reset()

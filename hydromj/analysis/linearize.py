@@ -214,6 +214,7 @@ class _PlantRates:
         c = callback_constants(plant.model, plant.config)
         self.rows = [tuple(float(v) for v in r[:11]) for r in c["rows"]]
         self.limit = c["limit"]
+        self.null_offset = c["null_offset"]
         self.spool_rate = 2 * math.pi * plant.config.hydraulics.spool_bandwidth
         self.nx = 15 if self.spool_rate > 0 else 12
         self.dofs = [int(plant.model.jnt_dofadr[plant.model.joint(n).id]) for n in JOINTS]
@@ -227,7 +228,8 @@ class _PlantRates:
         d.userdata[UD_LAST_TIME] = d.time  # the callback then only writes the forces from these pressures
         mujoco.mj_forward(p.model, d)
         xa, va = p.actuator_positions, p.actuator_velocities
-        commanded = [hydraulics.valve_opening(0.0, float(u[j]), self.limit, 1.0) for j in range(3)]
+        commanded = [hydraulics.valve_opening(0.0, float(u[j]), self.limit, 1.0, self.null_offset[j])
+                     for j in range(3)]
         opening = x[12:15] if self.spool_rate > 0 else commanded
         out = np.empty(self.nx)
         out[:3] = x[3:6]
@@ -473,6 +475,7 @@ def _operating_point(plant: Plant, rates: _PlantRates, pressures, valve_commands
             hold = hydraulics.leak_holding_point(float(force[j]), rows[j])
             if hold is not None:
                 x0[6 + j], x0[9 + j], u0[j] = hold
+        u0 = u0 - np.asarray(rates.null_offset)  # the command that gives the holding opening
     else:
         head, rod = (np.asarray(p, dtype=float) for p in pressures)
         if head.shape != (3,) or rod.shape != (3,) or not (np.all(head > 0) and np.all(rod > 0)):
@@ -488,7 +491,7 @@ def _operating_point(plant: Plant, rates: _PlantRates, pressures, valve_commands
         raise ValueError(f"the operating point needs valve commands {np.round(u0, 4).tolist()} V, beyond "
                          f"hydraulics.valve_limit = {limit:g} V (the valve saturates there: no linear model)")
     if rates.nx == 15:
-        x0[12:15] = [hydraulics.valve_opening(0.0, float(v), rates.limit, 1.0) for v in u0]
+        x0[12:15] = [hydraulics.valve_opening(0.0, float(v), rates.limit, 1.0, o) for v, o in zip(u0, rates.null_offset)]
     return x0, u0
 
 

@@ -43,7 +43,8 @@ ACTUATED_JOINTS = ("joint1", "joint2", "cylinder")
 
 def callback_constants(model: mujoco.MjModel, cfg: PlantConfig) -> dict:
     """What either hydraulics callback needs: per-actuator parameter rows (hydraulics.actuator_parameters),
-    qpos/dof addresses of the actuated joints, the physics step, the valve limit and the spool gain."""
+    qpos/dof addresses of the actuated joints, the physics step, the valve limit, the spool gain and the
+    valves' null offsets."""
     dt = float(model.opt.timestep)
     return {
         "rows": hydraulics.actuator_parameters(cfg.hydraulics, cfg.leakage.enabled),
@@ -52,6 +53,7 @@ def callback_constants(model: mujoco.MjModel, cfg: PlantConfig) -> dict:
         "dt": dt,
         "limit": float(cfg.hydraulics.valve_limit),
         "spool_gain": cfg.hydraulics.spool_gain(dt),
+        "null_offset": [float(v) for v in cfg.hydraulics.valve_null_offset],
     }
 
 
@@ -67,6 +69,7 @@ def make_python_callback(model: mujoco.MjModel, cfg: PlantConfig):
     c = callback_constants(model, cfg)
     rows = [tuple(float(v) for v in r) for r in c["rows"]]  # plain floats: the fastest to unpack per step
     qadr, vadr, dt, limit, spool_gain = c["qadr"], c["vadr"], c["dt"], c["limit"], c["spool_gain"]
+    null_offset = c["null_offset"]
     step = hydraulics.step_chamber_pressures
     opening = hydraulics.valve_opening
     held = hydraulics.held_command
@@ -82,7 +85,8 @@ def make_python_callback(model: mujoco.MjModel, cfg: PlantConfig):
             elapsed = d.time - ud[UD_VALVE_SINCE]
             summed = d.time > ud[UD_CHATTER_FROM]
             for j in range(3):
-                u = opening(ud[spool + j], held(ud[start + j], ud[valve + j], elapsed, ud[ramp + j]), limit, spool_gain)
+                u = opening(ud[spool + j], held(ud[start + j], ud[valve + j], elapsed, ud[ramp + j]), limit, spool_gain,
+                            null_offset[j])
                 ud[spool + j] = u
                 p1, p2 = step(qpos[qadr[j]], qvel[vadr[j]], ud[head + j], ud[rod + j], u, dt, *rows[j])
                 ud[head + j] = p1

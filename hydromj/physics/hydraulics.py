@@ -102,12 +102,15 @@ def held_command(start, target, elapsed, ramp):
     return start + (target - start) * (elapsed / ramp)
 
 
-def valve_opening(spool, command, limit, gain):
-    """The servo valve's opening (V) after one step: the command clipped to +-limit (when limit > 0)
-    and passed through a first-order spool lag whose per-step gain is ``gain`` (1 = ideal valve)."""
+def valve_opening(spool, command, limit, gain, null_offset=0.0):
+    """The servo valve's opening (V) after one step: the command clipped to +-limit (when limit > 0),
+    plus the valve's null offset (the opening at zero command: a spool bias, so it is not clipped
+    with the amplifier's command), passed through a first-order spool lag whose per-step gain is
+    ``gain`` (1 = ideal valve)."""
     u = command
     if limit > 0.0:
         u = -limit if u < -limit else (limit if u > limit else u)
+    u = u + null_offset
     if gain >= 1.0:
         return u
     return spool + gain * (u - spool)

@@ -56,13 +56,15 @@ NSLOTS = 64
 ROW = 64  # 8-byte words per table row
 NPARAM = 12
 #: A row of the table: the mjData's address (the key), byte offsets of its fields, the actuated joints'
-#: addresses, the step, valve limit and spool gain, then 3 x NPARAM actuator parameters.
+#: addresses, the step, valve limit and spool gain, the valves' null offsets, then 3 x NPARAM actuator
+#: parameters.
 ROW_LAYOUT = Layout("NativeRow", [("key", 1), ("time", 1), ("qpos", 1), ("qvel", 1), ("ctrl", 1), ("userdata", 1),
                                   ("qadr", 3), ("vadr", 3), ("dt", 1), ("limit", 1), ("spool_gain", 1),
-                                  ("spare", 1), ("params", 3 * NPARAM)])
+                                  ("spare", 1), ("null_offset", 3), ("params", 3 * NPARAM)])
 _W = ROW_LAYOUT.at
 W_KEY, W_TIME, W_QPOS, W_QVEL, W_CTRL, W_USERDATA = _W.key, _W.time, _W.qpos, _W.qvel, _W.ctrl, _W.userdata
 W_QADR, W_VADR, W_DT, W_LIMIT, W_SPOOL, W_PARAMS = _W.qadr, _W.vadr, _W.dt, _W.limit, _W.spool_gain, _W.params
+W_OFFSET = _W.null_offset
 assert ROW_LAYOUT.size <= ROW
 TABLE_SYMBOL = "hydromj_native_table_v1"
 
@@ -173,7 +175,8 @@ if numba is not None:
             for j in range(3):
                 held = _held_command(_load_f64(ud + 8 * (UD_FROM0 + j)), _load_f64(ud + 8 * (UD_VALVE0 + j)),
                                      elapsed, _load_f64(ud + 8 * (UD_RAMP0 + j)))
-                u = _valve_opening(_load_f64(ud + 8 * (UD_SPOOL0 + j)), held, limit, spool_gain)
+                u = _valve_opening(_load_f64(ud + 8 * (UD_SPOOL0 + j)), held, limit, spool_gain,
+                                   _load_f64(row + 8 * (W_OFFSET + j)))
                 _store_f64(ud + 8 * (UD_SPOOL0 + j), u)
                 x = _load_f64(qpos + 8 * _load_i64(row + 8 * (W_QADR + j)))
                 xdot = _load_f64(qvel + 8 * _load_i64(row + 8 * (W_VADR + j)))
@@ -319,7 +322,7 @@ class NativeHydraulics:
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, rows: np.ndarray, qadr, vadr,
-                 dt: float, limit: float, spool_gain: float = 1.0):
+                 dt: float, limit: float, spool_gain: float = 1.0, null_offset=(0.0, 0.0, 0.0)):
         cf = load()
         self._pointer = cf.ctypes
         off = struct_offsets(model, data)
@@ -333,6 +336,7 @@ class NativeHydraulics:
         fwords[W_DT] = float(dt)
         fwords[W_LIMIT] = float(limit)
         fwords[W_SPOOL] = float(spool_gain)
+        fwords[W_OFFSET:W_OFFSET + 3] = np.asarray(null_offset, dtype=np.float64)
         rows = np.asarray(rows, dtype=np.float64)
         if rows.shape != (3, NPARAM):
             raise ValueError(f"actuator parameters must be (3, {NPARAM}), got {rows.shape}")

@@ -223,7 +223,7 @@ class Plant:
 
             def make(data):
                 return native.NativeHydraulics(m, data, c["rows"], c["qadr"], c["vadr"], c["dt"], c["limit"],
-                                               c["spool_gain"])
+                                               c["spool_gain"], c["null_offset"])
 
             problem = native.self_check(m, self.data, self._callback, make)
             if problem:
