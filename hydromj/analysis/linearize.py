@@ -66,6 +66,7 @@ from ..physics import hydraulics
 from ..params import PlantConfig
 from ..physics.callback import JOINTS, UD_HEAD, UD_LAST_TIME, UD_ROD, UD_SPOOL, UD_VALVE, callback_constants
 from ..physics.plant import Plant
+from .operating_point import check_pose as _check_pose, operating_point as _operating_point, plant_for as _plant_for
 
 __all__ = ["LinearModel", "Modes", "linearize", "modes", "FD_RELATIVE_STEP", "METHODS"]
 
@@ -435,64 +436,6 @@ def linearize(config: PlantConfig | None, pose, pressures=None, payload: float =
     return LinearModel(a, b, c, np.zeros((len(outputs), 3)), tuple(state_names),
                        tuple(f"u[{n}]" for n in _ACTUATORS), tuple(state_names[i] for i in outputs),
                        x0, u0, float(payload), drift)
-
-
-def _check_pose(plant: Plant, pose: np.ndarray) -> None:
-    m = plant.model
-    for j, name in enumerate(JOINTS):
-        jid = m.joint(name).id
-        lo, hi = m.jnt_range[jid]
-        if m.jnt_limited[jid] and not lo <= pose[j] <= hi:
-            raise ValueError(f"pose: joint {j + 1} at {pose[j]:.4g} rad is outside its range [{lo:.4g}, {hi:.4g}] rad")
-
-
-_PLANTS: dict[PlantConfig, Plant] = {}
-
-
-def _plant_for(cfg: PlantConfig) -> Plant:
-    """A plant of this configuration for linearising: compiled once (the MJCF compile is most of a
-    linearisation's cost), reset before every use, and private to this module."""
-    try:
-        plant = _PLANTS.get(cfg)
-    except TypeError:  # an unhashable config: build one each time
-        return Plant(cfg, engine="python")
-    if plant is None:
-        if len(_PLANTS) >= 4:
-            _PLANTS.pop(next(iter(_PLANTS)))
-        plant = _PLANTS[cfg] = Plant(cfg, engine="python")
-    return plant
-
-
-def _operating_point(plant: Plant, rates: _PlantRates, pressures, valve_commands):
-    x0 = np.zeros(rates.nx)
-    x0[:3] = plant.joint_positions
-    if pressures is None:
-        rows = callback_constants(plant.model, plant.config)["rows"]
-        force = plant.holding_forces()
-        x0[6:9], x0[9:12] = hydraulics.hold_pressures(force, plant.config.hydraulics)  # what reset puts
-        u0 = np.zeros(3)
-        for j in range(3):
-            hold = hydraulics.leak_holding_point(float(force[j]), rows[j])
-            if hold is not None:
-                x0[6 + j], x0[9 + j], u0[j] = hold
-        u0 = u0 - np.asarray(rates.null_offset)  # the command that gives the holding opening
-    else:
-        head, rod = (np.asarray(p, dtype=float) for p in pressures)
-        if head.shape != (3,) or rod.shape != (3,) or not (np.all(head > 0) and np.all(rod > 0)):
-            raise ValueError("pressures must be (head, rod): three positive pressures (Pa) each")
-        x0[6:9], x0[9:12] = head, rod
-        u0 = np.zeros(3)
-    if valve_commands is not None:
-        u0 = np.asarray(valve_commands, dtype=float)
-        if u0.shape != (3,) or not np.all(np.isfinite(u0)):
-            raise ValueError(f"valve_commands must be three finite voltages, got {u0.tolist()}")
-    limit = rates.limit
-    if limit > 0 and np.any(np.abs(u0) > limit):
-        raise ValueError(f"the operating point needs valve commands {np.round(u0, 4).tolist()} V, beyond "
-                         f"hydraulics.valve_limit = {limit:g} V (the valve saturates there: no linear model)")
-    if rates.nx == 15:
-        x0[12:15] = [hydraulics.valve_opening(0.0, float(v), rates.limit, 1.0, o) for v, o in zip(u0, rates.null_offset)]
-    return x0, u0
 
 
 def _state_scale(cfg: PlantConfig, nx: int) -> np.ndarray:
