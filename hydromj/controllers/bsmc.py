@@ -276,7 +276,10 @@ PAPER_EXP_BSMC = dict(PAPER_BSMC, lam1=(60.0, 70.0, 35.0), lam2=(250.0, 850.0, 4
 #: The rig's input and output: the measurement filter behind real sensors (hydromj.controllers.observer; off with
 #: ideal sensors) and the command ramped over each period (docs/paper-notes.md).
 ESTIMATOR = {"estimator": 1.0, "estimator_position_hz": 0.25, "estimator_pressure_hz": 10.0,
-             "command_ramp": (1.0, 1.0, 0.0)}
+             "command_ramp": (1.0, 1.0, 0.0),
+             # joints 1-2: the estimate projected onto the encoder count's interval, a 0.02 Hz pull to its
+             # centre inside (observer.py; joint 3 keeps the first-order correction)
+             "estimator_count_interval": (1.0, 1.0, 0.0), "estimator_dwell_hz": 0.02}
 
 #: 10 ms control: the sampled-data form (module docstring, docs/paper-notes.md).
 TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(30.0, 30.0, 60.0), lam_i=(300.0, 300.0, 0.0), ki_valve=(0.0, 0.0, 110.0),
