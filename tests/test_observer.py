@@ -55,6 +55,29 @@ def test_quantisation_noise_is_reduced_by_the_first_order_factor():
     assert np.all(rms < 0.2 * res / math.sqrt(12))
 
 
+def test_the_count_interval_keeps_the_estimate_in_the_count_and_off_the_sawtooth():
+    """Joints 1-2 projected onto the encoder count's interval, joint 3 with the first-order correction,
+    the same motion on all three (a sinusoid, exact velocity samples): the projected estimate lies in its
+    count's interval at every sample (what the count says), its error is under a third of the first-order
+    filter's, and joint 3's estimate is bit for bit the plain filter's."""
+    res, hz = 0.0015, 0.25
+    f = MeasurementFilter(DT, hz, 10.0, count_interval=(res, res, -1.0), dwell_hz=0.02)
+    plain = MeasurementFilter(DT, hz, 10.0)
+    err = []
+    for k in range(6000):
+        t = k * DT
+        q = np.full(3, 0.5 * math.sin(1.3 * t) + 0.1)
+        qd = np.full(3, 0.65 * math.cos(1.3 * t))
+        enc = np.round(q / res) * res
+        est = f.update(_meas(t, enc, qd)).joint_positions
+        assert np.all(np.abs(est[:2] - enc[:2]) <= res / 2 * (1 + 1e-12)), (t, est - enc)
+        assert est[2] == plain.update(_meas(t, enc, qd)).joint_positions[2]
+        if k > 1000:
+            err.append(est - q)
+    rms = np.sqrt(np.mean(np.square(err), axis=0))
+    assert np.all(rms[:2] < rms[2] / 3), rms  # 0.22 of it: the trapezoid's drift, held by the counts' edges
+
+
 def test_pressure_noise_is_low_passed():
     f = MeasurementFilter(DT, 0.25, 10.0)
     rng = np.random.default_rng(2)
@@ -76,6 +99,10 @@ def test_the_filter_is_on_only_behind_real_sensors_and_in_presets_that_ask_for_i
     nominal = NominalModel.from_config(cfg)
     for name in ("pid", "bsmc", "absmc"):
         assert controller_class(name)(nominal, DT).estimator is not None
+        # the count interval on joints 1-2 at the data sheet's resolution; joint 3's path unchanged
+        estimator = controller_class(name)(nominal, DT).estimator
+        assert estimator.count_interval.tolist() == [True, True, False]
+        np.testing.assert_array_equal(estimator.half_count, [0.00075, 0.00075, 0.0])
         assert controller_class(name)(nominal, DT, preset="paper").estimator is None
         assert controller_class(name)(NominalModel.from_config(PlantConfig()), DT).estimator is None
 

@@ -80,6 +80,16 @@ def test_real_sensors_behind_the_measurement_filter(ctrl):
 
 
 @pytest.mark.parametrize("ctrl", ["bsmc", "absmc"])
+def test_sliding_mode_no_worse_than_pid_behind_real_sensors(ctrl):
+    """The README's sensors, joints 1-2: BSMC and ABSMC no worse than the tuned PID (issue 18, item 1). With
+    the first-order position correction (no count interval) BSMC trailed PID on joint 1 by 12 % here: the
+    error was the estimate's low-passed quantisation, not the loop's (docs/paper-notes.md)."""
+    sensors = dict(duration=5.0, sensors__encoder_resolution=0.0015, sensors__pressure_noise=1e4)
+    ours, pid = (run(name, **sensors).metrics()["rms_error_after_1s_deg"][:2] for name in (ctrl, "pid"))
+    assert np.all(np.array(ours) <= np.array(pid)), (ours, pid)
+
+
+@pytest.mark.parametrize("ctrl", ["bsmc", "absmc"])
 @pytest.mark.parametrize("scale", [0.5, 2.0])
 def test_a_wrong_nominal_leak_neither_diverges_nor_loses_tracking(ctrl, scale):
     r = run(ctrl, duration=5.0, payload=40.0, mismatch__leakage_scale=(scale, scale, scale))
