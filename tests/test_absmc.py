@@ -86,11 +86,24 @@ def test_switching_gain_law():
     np.testing.assert_allclose(switching_gain_rate(eta, s_abs, eps, eps0, rate), [20.0, -5.0, 0.0, 0.0])
 
 
+def test_switching_gain_law_by_loop():
+    """Eq 42 with the proof's cases: a loop is outside when any joint's |s| > eps, and then every joint's gain
+    grows at its own rate*|s| (joint 1 inside its eps too); inside when all are, shrinking where one is >= eps0."""
+    eps, eps0, rate = np.full(6, 1.0), np.full(6, 0.01), np.full(6, 10.0)
+    eta = np.full(6, 5.0)
+    s_abs = np.array([0.5, 2.0, 0.001, 0.5, 0.3, 0.001])   # loop 1: joint 2 outside; loop 2: all inside eps
+    np.testing.assert_allclose(switching_gain_rate(eta, s_abs, eps, eps0, rate, loops=True),
+                               [5.0, 20.0, 0.01, -5.0, -3.0, -0.01])
+    low = np.array([0.001, 0.002, 0.003, 0.5, 0.5, 0.5])   # loop 1 all below eps0: held
+    np.testing.assert_allclose(switching_gain_rate(eta, low, eps, eps0, rate, loops=True)[:3], 0.0)
+
+
 def test_robust_gains_grow_outside_shrink_inside_never_negative():
     kw = dict(FROZEN, kappa1=(1.0, 1.0, 1.0), kappa2=(1.0, 1.0, 1.0), gamma_eta1=1.0, gamma_eta2=1e-3,
               eps1=(1e-6, 10.0, 10.0), eps2=(1e-6, 1e9, 1e9), eps1_ratio=1e-9, eps2_ratio=1e-9,
               eta1=(5.0, 5.0, 1e-3), eta2=(5.0, 5.0, 1e-3),
-              eta1_min=0.0, eta2_min=0.0, eta1_max=np.inf, eta2_max=np.inf)   # the law itself, unprojected
+              eta1_min=0.0, eta2_min=0.0, eta1_max=np.inf, eta2_max=np.inf,   # the law itself, unprojected
+              eps_loop=0)                                                      # per joint (the loops' test above)
     c = make_controller("absmc", NOM, 0.01, preset="paper", **kw)
     c.step(0.0, REF, M0)
     s1, s2 = np.abs(c.signals()["s1"]), np.abs(c.signals()["s2"])
@@ -229,7 +242,8 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
     widths[3:, :, 2] = before["s"][3:, :, 2]  # a torque row's padded third input (r = 0) is not stepped
     np.testing.assert_allclose(c.widths, widths, rtol=1e-12, atol=1e-14)
     eps, eps0, rate = (GAINS.view(g, k) for k in ("eps", "eps0", "eta_rate"))
-    d_eta = np.where(frozen, 0.0, switching_gain_rate(before["eta"], np.abs(slide), eps, eps0, rate))
+    d_eta = np.where(frozen, 0.0, switching_gain_rate(before["eta"], np.abs(slide), eps, eps0, rate,
+                                                      loops=bool(p["eps_loop"])))
     lo, hi = GAINS.view(g, "eta_min"), GAINS.view(g, "eta_max")
     np.testing.assert_allclose(np.concatenate([c.eta1_hat, c.eta2_hat]),
                                np.where(frozen, before["eta"], np.clip(before["eta"] + dt * d_eta, lo, hi)),

@@ -52,8 +52,7 @@ def test_paper_ordering_absmc_bsmc_pid_and_peak_commands():
     assert all(r.status == "ok" for r in runs.values())
     rms = {n: np.asarray(r.metrics()["rms_error_after_1s_deg"]) for n, r in runs.items()}
     assert np.all(rms["bsmc"] < rms["pid"] / 100)
-    assert np.all(rms["absmc"][1:] < 0.8 * rms["bsmc"][1:])     # joints 2-3: the adaptive gains act
-    assert rms["absmc"][0] < 1.01 * rms["bsmc"][0]               # joint 1: a tie (docs/paper-notes.md)
+    assert np.all(rms["absmc"] < 0.8 * rms["bsmc"])             # every joint: eq 42's gains act (joint 1 by its loop)
     peak = {n: np.max(np.abs(r.command[r.time >= 1.0]), axis=0) for n, r in runs.items()}  # after 1 s
     assert np.all(peak["absmc"] <= 1.5 * peak["bsmc"])
 
@@ -65,6 +64,19 @@ def test_eq42_grows_outside_eps_and_stays_in_its_projection():
     eta1, eta2 = r.signals["eta1"], r.signals["eta2"]
     assert np.all(eta1 >= 50.0) and np.all(eta1 <= 100.0) and np.all(eta2 >= 100.0) and np.all(eta2 <= 200.0)
     assert eta2[-1, 2] == 200.0 and eta1[-1, 2] > 50.0           # joint 3's |s| stays outside eps: grown
+
+
+def test_eq42_grows_joint_1s_gain_while_its_loop_is_outside_eps():
+    """Joint 1's |s1| sits inside eps1 = 0.02 rad/s, joints 2-3's outside their 1e-4: loop 1 is outside (eq 42 with
+    the proof's cases), so joint 1's robust gain grows too, at its own kappa Gamma4 |s1|; per joint it would not."""
+    r = _run("absmc", duration=0.6)
+    late = r.time > 0.3
+    s1 = np.abs(r.signals["s1"][late])
+    assert np.all(s1[:, 0] < 0.02) and np.all(np.any(s1[:, 1:] > 1e-4, axis=1))
+    assert r.signals["eta1"][-1, 0] == 100.0
+    c = make_controller("absmc", NOM, CFG.sim.controller_dt, preset="paper", eps_loop=0)
+    per_joint = simulate(c, get_scenario("sim"), CFG, duration=0.6)
+    assert per_joint.signals["eta1"][-1, 0] == 50.0
 
 
 def test_paper_exp_gains_diverge_at_10ms_where_1_minus_k2_ts_leaves_the_unit_circle():

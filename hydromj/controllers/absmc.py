@@ -34,6 +34,8 @@ Switching robust gains (42), per joint and loop:
               -kappa Gamma4 |s|   if eps0 <= |s| <= eps  (and eta > 0)
                0                  otherwise
     clamped to 0 <= eta_min <= eta <= eta_max (eta_min = 0, eta_max = inf in the paper preset).
+    With ``eps_loop`` (the paper presets) the case is the loop's, as the proof's cases (44)-(46) read:
+    outside when any joint's |s| > eps, inside [eps0, eps] when all are inside eps and one is >= eps0.
 
 All adaptive states are integrated by forward Euler at the control period,
 after the command of the step is formed from the current estimates.
@@ -81,6 +83,7 @@ GAINS = Layout("AbsmcGains", [
     ("input_offset", 3),     # q0 per joint (the reference's centre) for state inputs
     ("learn_error_max", 3),  # rad: the torque-loop networks learn only while |e| is below this (a dead zone inverted:
                              # no learning from transients far off the reference); inf: always
+    ("eps_loop", 1),         # eq 42's regions: 1 per loop (||s_i|| against the box eps_i, the proof's cases), 0 per joint
 ], base=_b.GAINS)
 #: State after BSMC's: weights (6, n), centres (6, n, 3), widths (6, n, 3), robust gains (6), D1hat, D2hat.
 STATE = Layout("AbsmcState", [("weights", _R * N_NODES), ("centres", _R * N_NODES * 3),
@@ -116,6 +119,10 @@ PAPER_ADAPT = {
     "sigma_min": 0.1, "sigma_max": 10.0, "centre_max": 5.0,
     "weight_max1": np.inf, "weight_max2": np.inf,   # projection bounds on |W| (none in the paper)
     "state_inputs": 0, "learn_on_s1": 0, "input_offset": (0.0, 0.0, 0.0), "learn_error_max": np.inf,
+    # eq 42's case is the loop's (docs/paper-notes.md "Eq 42's regions are the loop's"): s_i is outside eps_i when
+    # any joint's |s_ij| > eps_ij, inside [eps_i0, eps_i] when every joint is inside eps_i and one is at or above
+    # eps_i0; the proof's cases (44)-(46) ("exists ||s_i|| >= eps_i", "for all ||s_i|| < eps_i") need exactly that.
+    "eps_loop": 1,
 }
 
 #: The sampled-data form (docs/paper-notes.md): on BSMC's sampled-data loops the paper's position
@@ -170,10 +177,21 @@ def rbf_rates(mu, r, widths, weights, centres, s_signed, gains):
     return d_w, d_m, d_s
 
 
-def switching_gain_rate(eta, s_abs, eps, eps0, rate):
-    """Eq 42 per joint: grow at rate*|s| outside eps, shrink inside [eps0, eps], hold below eps0."""
+def switching_gain_rate(eta, s_abs, eps, eps0, rate, loops=False):
+    """Eq 42 per joint: grow at rate*|s| outside eps, shrink inside [eps0, eps], hold below eps0.
+
+    ``loops``: the regions are each loop's (rows of 3 joints): the loop is outside when any joint's |s| > eps,
+    inside [eps0, eps] when every joint is inside eps and one is at or above eps0; each joint's rate is its own.
+    """
     grow = s_abs > eps
-    shrink = (s_abs >= eps0) & (s_abs <= eps) & (eta > 0.0)   # the caller clamps to [eta_min >= 0, eta_max]
+    shrink = (s_abs >= eps0) & (s_abs <= eps)
+    if loops:
+        shape = np.shape(s_abs)
+        out = np.any(np.reshape(grow, (-1, 3)), axis=1, keepdims=True)
+        band = ~out & np.any(np.reshape(s_abs >= eps0, (-1, 3)), axis=1, keepdims=True)
+        grow = np.broadcast_to(out, (len(out), 3)).reshape(shape)
+        shrink = np.broadcast_to(band, (len(band), 3)).reshape(shape)
+    shrink = shrink & (eta > 0.0)   # the caller clamps to [eta_min >= 0, eta_max]
     return np.where(grow, rate * s_abs, np.where(shrink, -rate * s_abs, 0.0))
 
 
@@ -206,6 +224,29 @@ def _clip(v, lo, hi):
 
 
 @kernel
+def _slide(g, sig, row):
+    """The sliding variable network ``row`` adapts on: s1 for rows 0-2, s2 (or s1, ``learn_on_s1``) for 3-5."""
+    if row >= 3 and g[G.learn_on_s1] != 0.0:
+        return sig[Y.s1 + row - 3]
+    return sig[Y.s1 + row]  # s2 is stored right after s1
+
+
+@kernel
+def _loop_regions(g, sig, loop):
+    """Eq 42's regions of loop ``loop`` (0, 1): (outside eps, inside [eps0, eps]) as 1.0/0.0."""
+    out = 0.0
+    above0 = 0.0
+    for j in range(3):
+        row = 3 * loop + j
+        a = abs(_slide(g, sig, row))
+        if a > g[G.eps + row]:
+            out = 1.0
+        if a >= g[G.eps0 + row]:
+            above0 = 1.0
+    return out, (1.0 - out) * above0
+
+
+@kernel
 def adapt(g, s, w, sig):
     """One forward-Euler step of (36)-(38) and (42) for all six networks, from this step's mu, r and s.
 
@@ -214,14 +255,14 @@ def adapt(g, s, w, sig):
     """
     dt = g[G.dt]
     cmax, smin, smax = g[G.centre_max], g[G.sigma_min], g[G.sigma_max]
+    out1, band1 = _loop_regions(g, sig, 0)
+    out2, band2 = _loop_regions(g, sig, 1)
     for row in range(_R):
         if s[S.saturated + row % 3] != 0.0:
             continue
         if row >= 3 and abs(w[_b.W.e + row - 3]) > g[G.learn_error_max + row - 3]:
             continue
-        sv = sig[Y.s1 + row]  # s1 for rows 0-2, s2 (stored right after s1) for rows 3-5
-        if row >= 3 and g[G.learn_on_s1] != 0.0:
-            sv = sig[Y.s1 + row - 3]
+        sv = _slide(g, sig, row)
         ss = g[G.sign + row] * sv
         gw, lw, gm, lm = g[G.gamma_w + row], g[G.lambda_w + row], g[G.gamma_m + row], g[G.lambda_m + row]
         gs, ls = g[G.gamma_s + row], g[G.lambda_s + row]
@@ -243,9 +284,12 @@ def adapt(g, s, w, sig):
         a = abs(sv)
         eta = s[S.eta + row]
         eps, eps0, rate = g[G.eps + row], g[G.eps0 + row], g[G.eta_rate + row]
-        if a > eps:
+        outside, band = a > eps, a >= eps0 and a <= eps
+        if g[G.eps_loop] != 0.0:  # the loop's regions (eq 42 with the proof's cases)
+            outside, band = (out1 if row < 3 else out2) != 0.0, (band1 if row < 3 else band2) != 0.0
+        if outside:
             d_eta = rate * a
-        elif a >= eps0 and a <= eps and eta > 0.0:
+        elif band and eta > 0.0:
             d_eta = -rate * a
         else:
             d_eta = 0.0
@@ -340,7 +384,7 @@ class ABSMC(BSMC):
             eta_max=np.concatenate((p["eta1_max"], p["eta2_max"])),
             centre_max=p["centre_max"], sigma_min=p["sigma_min"], sigma_max=p["sigma_max"],
             state_inputs=float(p["state_inputs"]), learn_on_s1=float(p["learn_on_s1"]),
-            input_offset=p["input_offset"], learn_error_max=p["learn_error_max"])
+            input_offset=p["input_offset"], learn_error_max=p["learn_error_max"], eps_loop=float(p["eps_loop"]))
         if p["state_inputs"]:  # scale2 is (q_d - q0, qd_d, unused) for every joint's torque-loop network
             values["inv_scale"][9:] = np.tile(1.0 / np.broadcast_to(np.asarray(p["scale2"], float), (3,)), 3)
         return values
