@@ -134,6 +134,7 @@ SAMPLED_ADAPT = dict(
     PAPER_ADAPT,
     gamma_w1=0.0, gamma_m1=0.0, gamma_s1=0.0, kappa1=0.0, kappa2=0.0, eta2=0.0,
     state_inputs=1, learn_on_s1=1,
+    eps_loop=0,                            # eq 42 per joint, as the ablation (docs/ablation.md) ran it
     input_offset=(0.0, 0.3, 0.8),          # the home pose (rad): the networks' input origin
     scale2=(0.6, 0.4, 1.0),                # q_d - q0 (rad), qd_d (rad/s), unused: the grid spans the workspace
     width0=0.5,
