@@ -35,17 +35,13 @@ from ..sim import simulator
 from ..sim.run_folder import STAGING_MARKER, FolderBusy, Staging, adopt, out_folder_problem, snapshot  # noqa: F401
 from .common import (stop_on_signals, stop_words)
 from .run_table import format_table, write_summary  # noqa: F401 (the table is this command's output)
+from .run_outputs import MAX_FPS, check_output_args, publish
 from .common import (CompileTicker, EXIT_INTERRUPTED, MAX_DURATION_S, MIN_CONTROL_PERIODS, OneLineParser, UsageError,  # noqa: F401
                      check_duration, check_out_folder, nonneg_int, payload_newtons, positive_float, positive_int,
                      progress_bar)
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 RENDERS = REPO_ROOT / "renders"
-#: The highest video frame rate accepted (frames are drawn from the logged control instants).
-MAX_FPS = 120.0
-#: Video defaults (the options are None when not given, so that giving one without --video is an error).
-VIDEO_DEFAULTS = {"camera": "iso", "width": 640, "height": 480, "fps": 30.0}
-
 
 def _schedule_words(name: str) -> str:
     """A scenario's payload schedule in words: '20 N, then 40/0/30/20 N at 4/8/12/16 s', or '0 N'."""
@@ -330,76 +326,6 @@ def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
     return (f"scenario {plan.scenario_name}, payload {load}, {plan.duration:g} s, {rate}, engine {first.meta['engine']}, presets {presets}")
 
 
-def check_output_args(args: argparse.Namespace, plan: RunPlan) -> None:
-    """Validate the output options before anything runs (UsageError); fill in the video defaults."""
-    if args.rerun_spawn or args.rerun_connect:
-        from ..outputs.recording import viewer_problem
-
-        problem = viewer_problem(spawn=args.rerun_spawn, connect=args.rerun_connect)
-        if problem:
-            raise UsageError(f"--rerun-{'spawn' if args.rerun_spawn else 'connect'}: {problem}")
-    given = [f"--{k}" for k in VIDEO_DEFAULTS if getattr(args, k) is not None]
-    if not args.video:
-        if given:
-            raise UsageError(f"{'/'.join(given)} only apply with --video")
-        return
-    for key, value in VIDEO_DEFAULTS.items():
-        if getattr(args, key) is None:
-            setattr(args, key, value)
-    if args.fps > MAX_FPS:
-        raise UsageError(f"--fps must be at most {MAX_FPS:g}, got {args.fps:g}")
-    if args.width % 2 or args.height % 2:
-        raise UsageError(f"--width/--height must be even for H.264, got {args.width}x{args.height}")
-    try:
-        from ..physics.plant import load_model
-
-        model = load_model(plan.model)
-    except ModelError as exc:
-        raise UsageError(str(exc)) from None
-    cameras = [model.camera(i).name for i in range(model.ncam)] + ["free"]
-    if args.camera not in cameras:
-        raise UsageError(f"--camera: unknown camera '{args.camera}' (choose from: {', '.join(cameras)})")
-    g = model.vis.global_
-    if args.width > g.offwidth or args.height > g.offheight:
-        raise UsageError(f"--width/--height {args.width}x{args.height} exceed the model's off-screen buffer "
-                         f"{g.offwidth}x{g.offheight}")
-
-
-def publish(args: argparse.Namespace, plan: RunPlan, results: dict[str, RunResult]) -> int:
-    """The outputs asked for after the runs: recording, viewer stream, video, report. 0, or 1 if one failed."""
-    status = 0
-    if args.rerun or args.rerun_spawn or args.rerun_connect:
-        from ..outputs import recording
-
-        if args.rerun:
-            print(f"recording: {recording.save_rrd(results, plan.out / 'run.rrd')}")
-        if args.rerun_spawn or args.rerun_connect:
-            try:
-                recording.stream(results, spawn=args.rerun_spawn, connect=args.rerun_connect)
-                print(f"streamed to {'a spawned viewer' if args.rerun_spawn else args.rerun_connect}")
-            except Exception as exc:  # noqa: BLE001 - no viewer is not fatal: the runs are saved
-                print(f"run.py: error: cannot stream to a Rerun viewer: {str(exc).splitlines()[0]}", file=sys.stderr)
-                status = 1
-    if args.video:
-        from ..outputs.video import render_video
-
-        update, close = progress_bar("video", args.quiet, unit="frame")
-        try:
-            path = render_video(results, plan.out / "run.mp4", camera=args.camera, width=args.width,
-                                height=args.height, fps=args.fps, model_path=plan.model, progress=update,
-                                shadows=args.shadows)
-            close()
-            print(f"video: {path}")
-        except (RuntimeError, ValueError, OSError) as exc:
-            print(f"run.py: error: video: {str(exc).splitlines()[0]}", file=sys.stderr)
-            status = 1
-    if args.report:
-        from ..outputs.report import build_report
-
-        print(f"report: {build_report([plan.out], plan.out)}")
-    return status
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _main(argv)
@@ -417,7 +343,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
         plan = plan_from_args(args)
-        check_output_args(args, plan)
+        check_output_args(args, plan.model)
     except UsageError as exc:
         print(f"run.py: error: {exc}", file=sys.stderr)
         return 2
@@ -494,7 +420,7 @@ def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing
     print(f"saved to {plan.out}")
     before = snapshot(plan.out)
     try:
-        status = max(status, publish(args, plan, results))
+        status = max(status, publish(args, plan.out, plan.model, results))
     except KeyboardInterrupt as exc:
         word, code = stop_words(exc)
         print(f"run.py: {word}; the runs are saved in {plan.out}, the outputs not finished are not",
