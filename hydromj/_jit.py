@@ -34,7 +34,8 @@ ENABLED = numba is not None
 _PACKAGE = Path(__file__).resolve().parent
 #: Every file that defines a kernel; a change to any invalidates all their caches.
 KERNEL_SOURCES = ("_jit.py", "physics/linkage.py", "controllers/nominal.py", "controllers/base.py",
-                  "controllers/pid.py", "controllers/bsmc.py", "controllers/absmc.py", "sim/simulator.py",
+                  "controllers/pid.py", "controllers/bsmc.py", "controllers/absmc.py", "controllers/load_estimator.py",
+                  "sim/simulator.py",
                   "sim/compiled_loop.py",  # the loop compiles the controllers' kernels into itself
                   "physics/hydraulics.py",  # and hydraulics.held_command (the command ramp)
                   "physics/callback.py")  # physics/callback.py: the UD_* layout the loop reads

@@ -224,6 +224,11 @@ def adapt(g, s, w, sig):
             sv = sig[Y.s1 + row - 3]
         ss = g[G.sign + row] * sv
         gw, lw, gm, lm = g[G.gamma_w + row], g[G.lambda_w + row], g[G.gamma_m + row], g[G.lambda_m + row]
+        if row >= 3:
+            # normalised by the leak regime (load_estimator.leak_regime; 0 where the chambers hold their
+            # oil over a period): where the leak makes the valve set a force, the offset reaches s1 through
+            # the mass, and the law's integral action must shrink as the square of the valve damping does
+            gw *= (1.0 - w[_b.W.leak_regime + row - 3]) ** 2
         gs, ls = g[G.gamma_s + row], g[G.lambda_s + row]
         wmax = g[G.weight_max + row]
         for k in range(N_NODES):

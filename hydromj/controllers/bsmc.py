@@ -64,6 +64,7 @@ from .nominal import NominalModel
 from .nominal import (C_KQ1, C_KQ2, C_LEAK, C_PR, C_PS, C_A1, C_A2, N_CONSTANTS, T_C, T_F1, T_G, T_J, T_K1, T_K2,
                        T_M, N_TERMS, leak_command, nominal_terms_into, valve_gain)
 from .base import FAST_DT, X, KernelController, command_limit
+from .load_estimator import leak_regime, load_regressors, load_update
 from ..layout import Layout
 
 KERNEL_BSMC = 2
@@ -71,7 +72,12 @@ KERNEL_BSMC = 2
 #: Gains per joint (three each), in the order of the gains array.
 GAIN_NAMES = ("lam1", "lam2", "eta1", "eta2", "k1", "k2", "psi1", "psi2", "lam_i", "ki_valve", "u_max", "f2_floor",
               "kappa_v", "leak_ff", "f2_pressure_gain")
-GAINS = Layout("BsmcGains", [(n, 3) for n in GAIN_NAMES] + [
+#: The load estimator behind the leak feed-forward (hydromj.controllers.load_estimator), per joint:
+#: its time constant (s; 0: off), the tool-mass bounds (kg) and the Coulomb-torque bound (N m).
+LOAD_GAIN_NAMES = ("load_tau", "load_mass_min", "load_mass_max", "load_coulomb_max", "load_error_max",
+                   "leak_regime_onset", "kappa_leak")
+GAINS = Layout("BsmcGains", [(n, 3) for n in GAIN_NAMES] + [(n, 3) for n in LOAD_GAIN_NAMES] + [
+    ("load_band", 1),        # rad/s: the Coulomb regressor's linear band
     ("cross", 1),            # weight of the -J^T s1 cross term (1 in the paper)
     ("filtered", 1),         # 1: command filter on x3d, 0: backward difference
     ("filter_phi", 12),      # per joint: the filter's 2x2 transition matrix over dt, row-major
@@ -88,10 +94,13 @@ STATE = Layout("BsmcState", [
     ("saturated", 3),        # 1 where last step's command was at the limit
     ("p_head_lp", 3),        # the pressures F2 is scheduled on, low-passed (f2_pressure_hz > 0)
     ("p_rod_lp", 3),
+    ("load_mass", 3),        # the load estimator's tool mass (kg) and Coulomb torque (N m) per joint
+    ("load_coulomb", 3),
     ("started", 1),
 ])
 WORK = Layout("BsmcWork", [("terms", N_TERMS), ("e", 3), ("de", 3), ("x2s", 3), ("dx2s", 3), ("dx3d", 3),
-                           ("zero", 3)])
+                           ("zero", 3),
+                           ("leak_regime", 3)])  # load_estimator.leak_regime of this step (0: the chambers hold)
 SIGNALS = (("torque_desired", 3), ("force_desired", 3), ("force_error", 3), ("s1", 3), ("s2", 3))
 SIG = Layout("BsmcSignals", SIGNALS)
 G, S, W, Y = GAINS.at, STATE.at, WORK.at, SIG.at
@@ -180,7 +189,12 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
         s2, e3 = sig[Y.s2 + j], sig[Y.force_error + j]
         # the velocity whose flow is fed forward: x2s + kappa_v s1 = x2s + kappa_v (qd - x2s);
         # kappa_v = 1 is the measured velocity (the paper), 0 the desired one, < 0 adds damping
-        velocity = w[W.x2s + j] + g[G.kappa_v + j] * sig[Y.s1 + j]
+        # valve damping where the leak makes the actuator a force source (load_estimator.leak_regime)
+        regime = leak_regime(w[T_K1 + j], w[T_K2 + j], c[C_A1 + j], c[C_A2 + j], c[C_LEAK + j], g[G.dt],
+                             g[G.leak_regime_onset + j])
+        w[W.leak_regime + j] = regime
+        kappa_v = g[G.kappa_v + j] + g[G.kappa_leak + j] * regime
+        velocity = w[W.x2s + j] + kappa_v * sig[Y.s1 + j]
         v = (w[W.dx3d + j] - w[T_F1 + j] * velocity - g[G.k2 + j] * s2 - g[G.lam2 + j] * e3
              - g[G.cross] * w[T_J + j] * sig[Y.s1 + j] - comp2[j] - eta2[j] * math.tanh(s2 / g[G.psi2 + j]))
         p1, p2 = scheduling_pressures(g[G.f2_pressure_gain + j], s, S.p_head_lp + j, S.p_rod_lp + j,
@@ -199,6 +213,8 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
             force = (w[T_C + r] * x[X.qd_ref] + w[T_C + r + 1] * x[X.qd_ref + 1] + w[T_C + r + 2] * x[X.qd_ref + 2]
                      + w[T_M + r] * x[X.qdd_ref] + w[T_M + r + 1] * x[X.qdd_ref + 1]
                      + w[T_M + r + 2] * x[X.qdd_ref + 2] + w[T_G + j]) / w[T_J + j]
+            if g[G.load_tau + j] > 0.0:
+                force += load_force(g, s, w, x, j, c)
             cmd += g[G.leak_ff + j] * leak_command(w[T_K1 + j], w[T_K2 + j], c[C_KQ1 + j], c[C_KQ2 + j], c[C_A1 + j],
                                                    c[C_A2 + j], c[C_LEAK + j], c[C_PS], c[C_PR], force)
         limit = g[G.u_max + j]
@@ -210,6 +226,30 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
             cmd = -limit
             s[S.saturated + j] = 1.0
         u[j] = cmd
+
+
+@kernel
+def load_force(g, s, w, x, j, c):
+    """The load estimator's step for actuator ``j`` (hydromj.controllers.load_estimator): adapt the tool
+    mass and Coulomb torque on the measured force's residual at the measured state, then return the
+    force they add at the reference (pose and velocity): the share of the load the nominal model lacks."""
+    band = g[G.load_band]
+    r = 3 * j
+    nominal_force = (w[T_C + r] * x[X.qd] + w[T_C + r + 1] * x[X.qd + 1] + w[T_C + r + 2] * x[X.qd + 2]
+                     + w[T_M + r] * x[X.qdd_ref] + w[T_M + r + 1] * x[X.qdd_ref + 1]
+                     + w[T_M + r + 2] * x[X.qdd_ref + 2] + w[T_G + j]) / w[T_J + j]
+    measured = c[C_A1 + j] * x[X.p_head + j] - c[C_A2 + j] * x[X.p_rod + j]
+    phi_m, phi_c = load_regressors(j, x[X.q + 1], x[X.q + 2], x[X.qd + j], c, band)
+    mass, coulomb = s[S.load_mass + j], s[S.load_coulomb + j]
+    residual = measured - nominal_force - mass * phi_m - coulomb * phi_c
+    rate = g[G.dt] / g[G.load_tau + j]
+    if abs(w[W.e + j]) > g[G.load_error_max + j] or s[S.saturated + j] != 0.0:
+        rate = 0.0  # learn from tracking, not from transients far off the reference nor against the limit
+    mass, coulomb = load_update(mass, coulomb, phi_m, phi_c, residual, rate if rate < 1.0 else 1.0,
+                                g[G.load_mass_min + j], g[G.load_mass_max + j], g[G.load_coulomb_max + j])
+    s[S.load_mass + j], s[S.load_coulomb + j] = mass, coulomb
+    phi_m, phi_c = load_regressors(j, x[X.q_ref + 1], x[X.q_ref + 2], x[X.qd_ref + j], c, band)
+    return mass * phi_m + coulomb * phi_c
 
 
 @kernel
@@ -266,6 +306,11 @@ PAPER_BSMC = {
     "f2_floor": 1e-3,                # F2 floored at this fraction of its full-drop value (Remark 1)
     "kappa_v": 1.0,                  # -F1 qd: the measured velocity's flow (eq 21)
     "leak_ff": 0.0,                  # no leak feed-forward
+    "load_tau": 0.0,                 # no load estimator (hydromj.controllers.load_estimator)
+    "load_mass_min": 0.0, "load_mass_max": 20.0, "load_coulomb_max": 20.0, "load_band": 0.01,
+    "load_error_max": math.inf,      # rad: the estimator learns only while |e| is below this
+    "kappa_leak": 0.0,               # added to kappa_v as the leak makes the actuator a force source
+    "leak_regime_onset": math.inf,   # ... beyond this many leak time constants per control period (inf: never)
     "f2_pressure_hz": 0.0,           # F2 at the measured pressures
     "cross_term": 1.0,
     "x3d_filter_hz": 0.0,            # backward difference
@@ -282,7 +327,9 @@ ESTIMATOR = {"estimator": 1.0, "estimator_position_hz": 0.25, "estimator_pressur
 TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(30.0, 30.0, 60.0), lam_i=(300.0, 300.0, 0.0), ki_valve=(0.0, 0.0, 110.0),
                        lam2=(0.0, 0.0, 0.0), k2=(0.0, 0.0, 0.0), eta1=(5.0, 5.0, 2.0), eta2=(0.0, 0.0, 0.0),
                        k1=(30.0, 25.0, 5.0), psi1=(0.5, 0.5, 0.5), kappa_v=0.0, cross_term=0.0, x3d_filter_hz=10.0,
-                       f2_floor=0.2, leak_ff=(0.0, 0.0, 1.0), **ESTIMATOR)
+                       f2_floor=0.2, leak_ff=(0.0, 0.0, 1.0), load_tau=(0.0, 0.0, 0.5), load_error_max=0.0087,
+                       kappa_leak=(0.0, 0.0, -0.8), leak_regime_onset=(math.inf, math.inf, 30.0),
+                       **ESTIMATOR)
 
 #: One control update per 1e-4 s physics step: the same form; the hydraulic modes are now below the
 #: Nyquist rate, so joint 3 affords velocity feedback through the valve (damping) and higher gains.
@@ -312,7 +359,7 @@ def bsmc_gains(params: dict, dt: float, nominal: NominalModel) -> dict:
         for j in range(3):
             p, q = command_filter(float(hz[j]), dt)
             phi[j], gamma[j] = p.ravel(), q
-    values = {k: params[k] for k in GAIN_NAMES if k != "f2_pressure_gain"}
+    values = {k: params[k] for k in GAIN_NAMES + LOAD_GAIN_NAMES + ("load_band",) if k != "f2_pressure_gain"}
     values["f2_pressure_gain"] = lowpass_gain(params["f2_pressure_hz"], dt)
     values["u_max"] = command_limit(params["u_max"], nominal)  # never more than the rig's valves give
     values.update(cross=float(params["cross_term"]), filtered=float(np.all(hz > 0)),
@@ -345,7 +392,7 @@ class BSMC(KernelController):
 
     def reset(self) -> None:
         p = self.params
-        for key in GAIN_NAMES[:-1] + ("f2_pressure_hz",):  # f2_pressure_gain is derived from f2_pressure_hz
+        for key in GAIN_NAMES[:-1] + ("f2_pressure_hz",) + LOAD_GAIN_NAMES:  # f2_pressure_gain is derived from f2_pressure_hz
             p[key] = np.broadcast_to(np.asarray(p[key], dtype=float), (3,)).copy()
         self._init_buffers()
         self._g = type(self).GAINS.pack(self._gain_values())
