@@ -64,7 +64,7 @@ from .nominal import NominalModel
 from .nominal import (C_KQ1, C_KQ2, C_LEAK, C_PR, C_PS, C_A1, C_A2, N_CONSTANTS, T_C, T_F1, T_G, T_J, T_K1, T_K2,
                        T_M, N_TERMS, leak_command, nominal_terms_into, valve_gain)
 from .base import FAST_DT, X, KernelController, command_limit
-from .load_estimator import leak_regime, load_regressors, load_update
+from .load_estimator import leak_regime, leak_scale_update, load_regressors, load_update
 from ..layout import Layout
 
 KERNEL_BSMC = 2
@@ -75,7 +75,8 @@ GAIN_NAMES = ("lam1", "lam2", "eta1", "eta2", "k1", "k2", "psi1", "psi2", "lam_i
 #: The load estimator behind the leak feed-forward (hydromj.controllers.load_estimator), per joint:
 #: its time constant (s; 0: off), the tool-mass bounds (kg) and the Coulomb-torque bound (N m).
 LOAD_GAIN_NAMES = ("load_tau", "load_mass_min", "load_mass_max", "load_coulomb_max", "load_error_max",
-                   "leak_regime_onset", "kappa_leak")
+                   "leak_regime_onset", "kappa_leak",
+                   "leak_scale_tau", "leak_scale_max")  # the leak-size estimator: time constant (s; 0: off), bound
 GAINS = Layout("BsmcGains", [(n, 3) for n in GAIN_NAMES] + [(n, 3) for n in LOAD_GAIN_NAMES] + [
     ("load_band", 1),        # rad/s: the Coulomb regressor's linear band
     ("cross", 1),            # weight of the -J^T s1 cross term (1 in the paper)
@@ -96,6 +97,9 @@ STATE = Layout("BsmcState", [
     ("p_rod_lp", 3),
     ("load_mass", 3),        # the load estimator's tool mass (kg) and Coulomb torque (N m) per joint
     ("load_coulomb", 3),
+    ("leak_scale", 3),       # the leak-size estimator's theta_L (plant leak over nominal; 1 until it learns)
+    ("command_prev", 3),     # last step's command and measured actuator force (the period's flow balance)
+    ("force_prev", 3),
     ("started", 1),
 ])
 WORK = Layout("BsmcWork", [("terms", N_TERMS), ("e", 3), ("de", 3), ("x2s", 3), ("dx2s", 3), ("dx3d", 3),
@@ -190,7 +194,8 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
         # the velocity whose flow is fed forward: x2s + kappa_v s1 = x2s + kappa_v (qd - x2s);
         # kappa_v = 1 is the measured velocity (the paper), 0 the desired one, < 0 adds damping
         # valve damping where the leak makes the actuator a force source (load_estimator.leak_regime)
-        regime = leak_regime(w[T_K1 + j], w[T_K2 + j], c[C_A1 + j], c[C_A2 + j], c[C_LEAK + j], g[G.dt],
+        leak = c[C_LEAK + j] * leak_scale(g, s, w, x, j, c)  # the leak the plant is estimated to have
+        regime = leak_regime(w[T_K1 + j], w[T_K2 + j], c[C_A1 + j], c[C_A2 + j], leak, g[G.dt],
                              g[G.leak_regime_onset + j])
         w[W.leak_regime + j] = regime
         kappa_v = g[G.kappa_v + j] + g[G.kappa_leak + j] * regime
@@ -216,7 +221,7 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
             if g[G.load_tau + j] > 0.0:
                 force += load_force(g, s, w, x, j, c)
             cmd += g[G.leak_ff + j] * leak_command(w[T_K1 + j], w[T_K2 + j], c[C_KQ1 + j], c[C_KQ2 + j], c[C_A1 + j],
-                                                   c[C_A2 + j], c[C_LEAK + j], c[C_PS], c[C_PR], force)
+                                                   c[C_A2 + j], leak, c[C_PS], c[C_PR], force)
         limit = g[G.u_max + j]
         s[S.saturated + j] = 0.0
         if cmd > limit:
@@ -226,6 +231,33 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
             cmd = -limit
             s[S.saturated + j] = 1.0
         u[j] = cmd
+        s[S.command_prev + j] = cmd
+        s[S.force_prev + j] = c[C_A1 + j] * x[X.p_head + j] - c[C_A2 + j] * x[X.p_rod + j]
+
+
+@kernel
+def leak_scale(g, s, w, x, j, c):
+    """theta_L of actuator ``j`` after this sample (load_estimator.leak_scale_update; 1 while off): the period
+    just ended balanced the held command's flow against the motion's, the force's change and the leak."""
+    if g[G.leak_scale_tau + j] <= 0.0 or c[C_LEAK + j] <= 0.0:
+        return 1.0
+    if s[S.started] == 0.0:
+        s[S.leak_scale + j] = 1.0
+        return 1.0
+    theta = s[S.leak_scale + j]
+    if s[S.saturated + j] != 0.0:
+        return theta  # the plant's valve gave less than the command: no balance to read
+    p1, p2 = x[X.p_head + j], x[X.p_rod + j]
+    u_prev = s[S.command_prev + j]
+    f2 = valve_gain(w[T_K1 + j], w[T_K2 + j], c[C_KQ1 + j], c[C_KQ2 + j], p1, p2, c[C_PS], c[C_PR], u_prev >= 0.0)
+    force = c[C_A1 + j] * p1 - c[C_A2 + j] * p2
+    balance = f2 * u_prev + w[T_F1 + j] * x[X.qd + j] - (force - s[S.force_prev + j]) / g[G.dt]
+    drain = (w[T_K1 + j] + w[T_K2 + j]) * c[C_LEAK + j]
+    rate = g[G.dt] / g[G.leak_scale_tau + j]
+    theta = leak_scale_update(theta, balance, drain * (p1 - p2), rate if rate < 1.0 else 1.0,
+                              g[G.leak_scale_max + j], drain * 0.05 * (c[C_PS] - c[C_PR]))
+    s[S.leak_scale + j] = theta
+    return theta
 
 
 @kernel
@@ -307,10 +339,12 @@ PAPER_BSMC = {
     "kappa_v": 1.0,                  # -F1 qd: the measured velocity's flow (eq 21)
     "leak_ff": 0.0,                  # no leak feed-forward
     "load_tau": 0.0,                 # no load estimator (hydromj.controllers.load_estimator)
-    "load_mass_min": 0.0, "load_mass_max": 20.0, "load_coulomb_max": 20.0, "load_band": 0.01,
+    "load_mass_min": 0.0, "load_mass_max": 20.0, "load_coulomb_max": 40.0, "load_band": 0.01,
     "load_error_max": math.inf,      # rad: the estimator learns only while |e| is below this
     "kappa_leak": 0.0,               # added to kappa_v as the leak makes the actuator a force source
     "leak_regime_onset": math.inf,   # ... beyond this many leak time constants per control period (inf: never)
+    "leak_scale_tau": 0.0,           # s: the leak-size estimator's time constant (0: the nominal leak is believed)
+    "leak_scale_max": 4.0,           # its bound on the plant's leak over the nominal one
     "f2_pressure_hz": 0.0,           # F2 at the measured pressures
     "cross_term": 1.0,
     "x3d_filter_hz": 0.0,            # backward difference
@@ -332,7 +366,7 @@ TUNED_10MS_BSMC = dict(PAPER_BSMC, lam1=(30.0, 30.0, 60.0), lam_i=(300.0, 300.0,
                        k1=(30.0, 25.0, 5.0), psi1=(0.5, 0.5, 0.5), kappa_v=0.0, cross_term=0.0, x3d_filter_hz=10.0,
                        f2_floor=0.2, leak_ff=(0.0, 0.0, 1.0), load_tau=(0.0, 0.0, 0.5), load_error_max=0.0087,
                        kappa_leak=(0.0, 0.0, -0.8), leak_regime_onset=(math.inf, math.inf, 30.0),
-                       **ESTIMATOR)
+                       leak_scale_tau=(0.0, 0.0, 0.2), **ESTIMATOR)
 
 #: One control update per 1e-4 s physics step: the same form; the hydraulic modes are now below the
 #: Nyquist rate, so joint 3 affords velocity feedback through the valve (damping) and higher gains.

@@ -1,4 +1,5 @@
-"""A slow load estimator: the tool's mass and the joint's Coulomb friction, from the measured actuator force.
+"""Slow estimators behind the leak feed-forward: the tool's mass and the joint's Coulomb friction, from the
+measured actuator force, and the leak's size relative to the nominal model's, from the flow balance.
 
 Why (docs/paper-notes.md, "Joint 3's leak"): the leak feed-forward (:func:`.nominal.leak_command`)
 supplies the internal leak of the force the actuator holds. The nominal model knows the arm without
@@ -30,6 +31,23 @@ feed-forward fed back at full gain). At the oil column's frequency (tens of Hz) 
 1/(tau omega) ~ 1e-3 of the raw feed-forward's, so the column keeps its leak damping (tests/
 test_load_estimator.py measures it on the plant's linearisation); and since on joint 3 the force is set
 by the load, not by the command, the slow loop converges to the load whatever the leak.
+
+The leak's size. The feed-forward is the nominal leak flow divided by the nominal valve gain, so a
+nominal leakage coefficient x2 of the plant's asks twice the flow the plant drains, and on a leak-free
+plant it asks flow that only moves the cylinder (the valve integral then carries all of it: 0.095 deg
+and 0.061 deg at `exp` 20 N against 0.009 deg). The nominal model's flow balance over the last
+period (eq 9 with eq 48's leak, in force units),
+
+    y = F2(P, sign u) u_prev + F1 qd - (x3 - x3_prev) / dt  =  theta_L (kappa1 + kappa2) C_L (P1 - P2)
+
+with the command u_prev held over the period and x3 = A1 P1 - A2 P2, is linear in the ratio theta_L of
+the plant's leak to the nominal one (with a flow-gain error, of the plant's leak-to-flow-gain ratio to
+the nominal one's, which is what the feed-forward needs). The same normalized gradient of time
+constant tau_L, projected onto [0, theta_max], fits it; the feed-forward and the leak regime use
+theta_L C_L. Where the leak drains the chambers within a period the measured y / phi is the plant's
+ratio whatever the command (the feed-forward cannot feed itself); without a leak the period's flow
+balance telescopes to zero over the run and theta_L goes to 0. The pressures enter only through this
+slow ratio, as in the load estimator.
 """
 
 from __future__ import annotations
@@ -91,3 +109,13 @@ def leak_regime(kappa1, kappa2, a1, a2, leak, dt, onset):
     if n <= onset or n <= 0.0:
         return 0.0
     return 1.0 - onset / n
+
+
+@kernel
+def leak_scale_update(theta, flow_balance, nominal_leak_rate, rate, theta_max, floor):
+    """One step of the leak-size estimator: theta_L fitted to ``flow_balance`` = theta_L ``nominal_leak_rate``
+    (both in N/s for the actuator force) by the normalized gradient of gain ``rate`` = dt / tau_L (at most 1),
+    projected onto [0, theta_max]; ``floor`` (N/s) keeps a step small where the nominal leak is."""
+    phi = nominal_leak_rate
+    theta = theta + rate * phi * (flow_balance - theta * phi) / (phi * phi + floor * floor)
+    return 0.0 if theta < 0.0 else (theta_max if theta > theta_max else theta)
