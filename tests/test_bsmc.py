@@ -79,7 +79,9 @@ def test_hand_computed_first_and_second_step(preset):
     from hydromj.controllers.bsmc import command_filter
 
     dt = 1e-3
-    c = make_controller("bsmc", NOM, dt, preset=preset)
+    # the leak-size estimator off (the nominal leak believed): from the second step it scales joint 3's
+    # leak feed-forward by the flow balance it reads (tests/test_load_estimator.py tests it through the plant)
+    c = make_controller("bsmc", NOM, dt, preset=preset, leak_scale_tau=0.0)
     p = BSMC.PRESETS[preset]
     filtered = np.all(_p(p, "x3d_filter_hz") > 0)
     m0, m1 = state(0), state(1)

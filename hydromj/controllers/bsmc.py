@@ -105,7 +105,8 @@ STATE = Layout("BsmcState", [
 WORK = Layout("BsmcWork", [("terms", N_TERMS), ("e", 3), ("de", 3), ("x2s", 3), ("dx2s", 3), ("dx3d", 3),
                            ("zero", 3),
                            ("leak_regime", 3)])  # load_estimator.leak_regime of this step (0: the chambers hold)
-SIGNALS = (("torque_desired", 3), ("force_desired", 3), ("force_error", 3), ("s1", 3), ("s2", 3))
+SIGNALS = (("torque_desired", 3), ("force_desired", 3), ("force_error", 3), ("s1", 3), ("s2", 3),
+           ("leak_scale", 3))  # the leak-size estimator's theta_L (1 where it is off)
 SIG = Layout("BsmcSignals", SIGNALS)
 G, S, W, Y = GAINS.at, STATE.at, WORK.at, SIG.at
 
@@ -194,7 +195,9 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
         # the velocity whose flow is fed forward: x2s + kappa_v s1 = x2s + kappa_v (qd - x2s);
         # kappa_v = 1 is the measured velocity (the paper), 0 the desired one, < 0 adds damping
         # valve damping where the leak makes the actuator a force source (load_estimator.leak_regime)
-        leak = c[C_LEAK + j] * leak_scale(g, s, w, x, j, c)  # the leak the plant is estimated to have
+        theta = leak_scale(g, s, w, x, j, c)
+        sig[Y.leak_scale + j] = theta
+        leak = c[C_LEAK + j] * theta  # the leak the plant is estimated to have
         regime = leak_regime(w[T_K1 + j], w[T_K2 + j], c[C_A1 + j], c[C_A2 + j], leak, g[G.dt],
                              g[G.leak_regime_onset + j])
         w[W.leak_regime + j] = regime
