@@ -104,7 +104,8 @@ STATE = Layout("BsmcState", [
 ])
 WORK = Layout("BsmcWork", [("terms", N_TERMS), ("e", 3), ("de", 3), ("x2s", 3), ("dx2s", 3), ("dx3d", 3),
                            ("zero", 3),
-                           ("leak_regime", 3)])  # load_estimator.leak_regime of this step (0: the chambers hold)
+                           ("leak_regime", 3),   # load_estimator.leak_regime of this step (0: the chambers hold)
+                           ("leak_scale_rate", 3)])  # |d theta_L / dt| of this step (1/s)
 SIGNALS = (("torque_desired", 3), ("force_desired", 3), ("force_error", 3), ("s1", 3), ("s2", 3),
            ("leak_scale", 3))  # the leak-size estimator's theta_L (1 where it is off)
 SIG = Layout("BsmcSignals", SIGNALS)
@@ -242,6 +243,7 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
 def leak_scale(g, s, w, x, j, c):
     """theta_L of actuator ``j`` after this sample (load_estimator.leak_scale_update; 1 while off): the period
     just ended balanced the held command's flow against the motion's, the force's change and the leak."""
+    w[W.leak_scale_rate + j] = 0.0
     if g[G.leak_scale_tau + j] <= 0.0 or c[C_LEAK + j] <= 0.0:
         return 1.0
     if s[S.started] == 0.0:
@@ -257,9 +259,11 @@ def leak_scale(g, s, w, x, j, c):
     balance = f2 * u_prev + w[T_F1 + j] * x[X.qd + j] - (force - s[S.force_prev + j]) / g[G.dt]
     drain = (w[T_K1 + j] + w[T_K2 + j]) * c[C_LEAK + j]
     rate = g[G.dt] / g[G.leak_scale_tau + j]
-    theta = leak_scale_update(theta, balance, drain * (p1 - p2), rate if rate < 1.0 else 1.0,
-                              g[G.leak_scale_max + j], drain * 0.05 * (c[C_PS] - c[C_PR]))
-    s[S.leak_scale + j] = theta
+    new = leak_scale_update(theta, balance, drain * (p1 - p2), rate if rate < 1.0 else 1.0,
+                            g[G.leak_scale_max + j], drain * 0.05 * (c[C_PS] - c[C_PR]))
+    w[W.leak_scale_rate + j] = abs(new - theta) / g[G.dt]
+    s[S.leak_scale + j] = new
+    theta = new
     return theta
 
 
