@@ -83,6 +83,8 @@ GAINS = Layout("AbsmcGains", [
     ("input_offset", 3),     # q0 per joint (the reference's centre) for state inputs
     ("learn_error_max", 3),  # rad: the torque-loop networks learn only while |e| is below this (a dead zone inverted:
                              # no learning from transients far off the reference); inf: always
+    ("learn_after", 3),      # s: ... and only after this long (the start-up transient, while the integrators and
+                             # the slow estimators settle, is not a property of the plant to learn)
     ("learn_leak_rate_max", 3),  # 1/s: ... and only while the leak-size estimator moves slower than this (its
                              # transient is the estimator's, not a property of the plant to learn)
     ("learn_error_min", 3),  # rad: ... nor while |e| is below this (a dead zone: no learning from errors the loop
@@ -91,7 +93,8 @@ GAINS = Layout("AbsmcGains", [
 ], base=_b.GAINS)
 #: State after BSMC's: weights (6, n), centres (6, n, 3), widths (6, n, 3), robust gains (6), D1hat, D2hat.
 STATE = Layout("AbsmcState", [("weights", _R * N_NODES), ("centres", _R * N_NODES * 3),
-                              ("widths", _R * N_NODES * 3), ("eta", _R), ("d1_hat", 3), ("d2_hat", 3)],
+                              ("widths", _R * N_NODES * 3), ("eta", _R), ("d1_hat", 3), ("d2_hat", 3),
+                              ("elapsed", 1)],  # s since the first step
                base=_b.STATE)
 #: Scratch after BSMC's: mu (6, n) and r = (E - m)/sigma (6, n, 3) of this step.
 WORK = Layout("AbsmcWork", [("mu", _R * N_NODES), ("r", _R * N_NODES * 3)], base=_b.WORK)
@@ -123,7 +126,7 @@ PAPER_ADAPT = {
     "sigma_min": 0.1, "sigma_max": 10.0, "centre_max": 5.0,
     "weight_max1": np.inf, "weight_max2": np.inf,   # projection bounds on |W| (none in the paper)
     "state_inputs": 0, "learn_on_s1": 0, "input_offset": (0.0, 0.0, 0.0), "learn_error_max": np.inf,
-    "learn_error_min": 0.0, "learn_leak_rate_max": np.inf,
+    "learn_error_min": 0.0, "learn_after": 0.0, "learn_leak_rate_max": np.inf,
     # eq 42's case is the loop's (docs/paper-notes.md "Eq 42's regions are the loop's"): s_i is outside eps_i when
     # any joint's |s_ij| > eps_ij, inside [eps_i0, eps_i] when every joint is inside eps_i and one is at or above
     # eps_i0; the proof's cases (44)-(46) ("exists ||s_i|| >= eps_i", "for all ||s_i|| < eps_i") need exactly that.
@@ -146,10 +149,11 @@ SAMPLED_ADAPT = dict(
     gamma_w2=(3.0, 3.0, 5.0), lambda_w2=0.05, gamma_m2=0.0, gamma_s2=0.0,
     weight_max2=1.0,                       # V: a node never asks for more than 1 V of offset
     learn_error_max=0.0087,                # rad (0.5 deg): learn from tracking, not from transients far off it
-    # joint 3: not while the leak-size estimator is still settling (faster than 0.05/s: its transient, e.g.
-    # 1 -> 0 on a leak-free plant, is the estimator's, not the plant's), nor from errors below 1e-5 rad
-    # (where the loop already holds the joint, learning only adds the weights' noise)
-    learn_leak_rate_max=(np.inf, np.inf, 0.05), learn_error_min=(0.0, 0.0, 1e-5),
+    # joint 3: not in the first 0.5 s (the start-up transient), nor while the leak-size estimator is still
+    # settling (faster than 0.05/s: its transient, e.g. 1 -> 0 on a leak-free plant, is the estimator's, not
+    # the plant's); no joint from errors below 2e-5 rad (joints 1-2) or 1e-5 rad (joint 3), where the loop
+    # already holds the joint and learning only adds the weights' noise (docs/paper-notes.md)
+    learn_after=(0.0, 0.0, 0.5), learn_leak_rate_max=(np.inf, np.inf, 0.05), learn_error_min=(2e-5, 2e-5, 1e-5),
     eps2=np.inf,
     eta1_min=0.0, eta2_min=0.0, eta1_max=np.inf, eta2_max=np.inf,   # as before the paper preset's projection
 )
@@ -271,7 +275,7 @@ def adapt(g, s, w, sig):
         if s[S.saturated + row % 3] != 0.0:
             continue
         if row >= 3 and not (g[G.learn_error_min + row - 3] <= abs(w[_b.W.e + row - 3])
-                             <= g[G.learn_error_max + row - 3]
+                             <= g[G.learn_error_max + row - 3] and s[S.elapsed] >= g[G.learn_after + row - 3]
                              and w[_b.W.leak_scale_rate + row - 3] <= g[G.learn_leak_rate_max + row - 3]):
             continue
         sv = _slide(g, sig, row)
@@ -331,6 +335,7 @@ def absmc_step(g, s, w, x, u, sig):
     else:
         _b.valve_command(g, s, w, x, u, sig, s[S.d2_hat:S.d2_hat + 3], s[S.eta + 3:S.eta + 6], zero)
     adapt(g, s, w, sig)
+    s[S.elapsed] = s[S.elapsed] + g[G.dt]
     for j in range(3):
         sig[Y.eta1 + j] = s[S.eta + j]
         sig[Y.eta2 + j] = s[S.eta + 3 + j]
@@ -402,7 +407,8 @@ class ABSMC(BSMC):
             centre_max=p["centre_max"], sigma_min=p["sigma_min"], sigma_max=p["sigma_max"],
             state_inputs=float(p["state_inputs"]), learn_on_s1=float(p["learn_on_s1"]),
             input_offset=p["input_offset"], learn_error_max=p["learn_error_max"],
-            learn_error_min=p["learn_error_min"], learn_leak_rate_max=p["learn_leak_rate_max"], eps_loop=float(p["eps_loop"]))
+            learn_error_min=p["learn_error_min"], learn_after=p["learn_after"],
+            learn_leak_rate_max=p["learn_leak_rate_max"], eps_loop=float(p["eps_loop"]))
         if p["state_inputs"]:  # scale2 is (q_d - q0, qd_d, unused) for every joint's torque-loop network
             values["inv_scale"][9:] = np.tile(1.0 / np.broadcast_to(np.asarray(p["scale2"], float), (3,)), 3)
         return values
