@@ -141,13 +141,15 @@ def test_torque_network_learns_the_pose_dependent_valve_offset():
     inputs, adapted on s1) learns that variation in the second period: its output follows the BSMC
     integral's valve term (correlation > 0.8) and ABSMC's own integral is left to vary less than half as much.
     The load estimator is off in both (load_tau = 0): it would supply most of that offset itself
-    (tests/test_load_estimator.py).
+    (tests/test_load_estimator.py); so are ABSMC's learning gates (start-up delay, dead zone), which hold
+    joint 3's learning back where the estimators leave little to learn (tests/test_load_estimator.py).
     """
     cfg = dataclasses.replace(CFG, sim=SimParams(ctrl_dt=1e-2))
     nom = NominalModel.from_config(cfg)
     runs = {}
     for name in ("bsmc", "absmc"):
-        c = make_controller(name, nom, 1e-2, load_tau=0.0)
+        gates = dict(learn_after=0.0, learn_error_min=0.0) if name == "absmc" else {}
+        c = make_controller(name, nom, 1e-2, load_tau=0.0, **gates)
         runs[name] = (c, simulate(c, get_scenario("exp"), cfg, duration=20.0, payload_schedule=((0.0, 20.0),)))
         assert runs[name][1].status == "ok", runs[name][1].message
     ki = runs["bsmc"][0].params["ki_valve"][2]

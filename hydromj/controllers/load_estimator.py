@@ -29,7 +29,7 @@ Closed loop: a pressure perturbation reaches the valve only through theta, i.e. 
 of gain 1/tau (times the leak command's sensitivity to force, which is what the raw measured-force
 feed-forward fed back at full gain). At the oil column's frequency (tens of Hz) that gain is
 1/(tau omega) ~ 1e-3 of the raw feed-forward's, so the column keeps its leak damping (tests/
-test_load_estimator.py measures it on the plant's linearisation); and since on joint 3 the force is set
+test_load_estimator.py drives the plant: a leak-free plant does not ring); and since on joint 3 the force is set
 by the load, not by the command, the slow loop converges to the load whatever the leak.
 
 The leak's size. The feed-forward is the nominal leak flow divided by the nominal valve gain, so a
