@@ -35,7 +35,7 @@ def joint3(ctrl: str, gains: tuple = (), **cfg) -> float:
 
 @pytest.mark.parametrize("ctrl", ["bsmc", "absmc"])
 def test_joint_3_meets_the_goal_at_exp_20N(ctrl):
-    """0.0090 (BSMC) / 0.0058 (ABSMC) degrees against 0.053 / 0.036 on main before the estimators."""
+    """0.0090 (BSMC) / 0.0071 (ABSMC) degrees against 0.054 / 0.038 with the reference-force feed-forward alone."""
     assert joint3(ctrl) <= GOAL_DEG
 
 
