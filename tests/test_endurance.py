@@ -32,10 +32,30 @@ def test_600s_without_leakage_stays_bounded(name):
     stats = endurance.period_statistics(result, endurance.reference_period())
     assert endurance.boundedness_problems(stats) == []
     if name == "absmc":
-        w2 = result.signals["w2_norm"]
-        n = len(w2) // 4
-        assert np.abs(w2[-n:]).max() <= 1.05 * np.abs(w2[n:2 * n]).max() + 1e-9
+        assert weight_drift(result.time, result.signals["w2_norm"]) <= 0.5
 
+
+def weight_drift(time, weight_norms, window=10.0):
+    """The weights' trend over the run's second half, as the growth it would add over another 600 s, over
+    their level (the largest joint's): about 0.1 for a norm that wanders about a level (joint 3's network, 3-4.5
+    mV over 1800 s, measured), 1.33 for a norm growing in proportion to time, 0.67 for one growing as its root."""
+    half = time >= 0.5 * time[-1]
+    t, w = time[half], np.abs(weight_norms[half])
+    starts = np.arange(t[0], t[-1] - window + 1e-9, window)
+    peaks = np.array([w[(t >= a) & (t < a + window)].max(axis=0) for a in starts])  # (windows, joints)
+    slopes = np.polyfit(starts, peaks, 1)[0]
+    return float(np.max(np.maximum(slopes, 0.0) * 600.0 / np.maximum(peaks.mean(axis=0), 1e-12)))
+
+
+
+def test_weight_drift_tells_growth_from_wander():
+    """The weights' check fails on a norm that grows in proportion to time or to its root, not on one that
+    wanders about a level."""
+    t = np.arange(60000) * 0.01
+    wander = 0.003 + 5e-4 * np.sin(2 * np.pi * t / 97.0)[:, None] * np.ones(3)
+    assert weight_drift(t, wander) <= 0.5
+    assert weight_drift(t, 1e-5 * t[:, None] * np.ones(3)) > 0.5
+    assert weight_drift(t, 1e-4 * np.sqrt(t)[:, None] * np.ones(3)) > 0.5
 
 def synthetic_stats(n=40):
     rng = np.random.default_rng(0)
