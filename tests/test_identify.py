@@ -218,3 +218,90 @@ def test_the_bounds_never_ask_for_a_plant_the_config_refuses():
     scale = np.array([p.scale for p in ps.parameters])
     for corner in ("lower", "upper"):
         ps.config(np.array([getattr(p, corner) for p in ps.parameters]) / scale)  # builds: no ConfigError
+
+
+# ------------------------------------------------------------------ the API's checks (the CLI's, word for word)
+
+#: Bad options, as FitOptions keyword arguments; tests/test_identify_cli.py gives the same at the command line.
+BAD_OPTIONS = [({"segment": -1.0}, "segment (--segment) must be a positive number of seconds"),
+               ({"segment": 0.0}, "segment (--segment) must be a positive number"),
+               ({"segment": float("nan")}, "segment (--segment) must be a positive number"),
+               ({"workers": 0}, "workers (--workers) must be a whole number >= 1"),
+               ({"max_iterations": 2.5}, "max_iterations (--max-iterations) must be a whole number"),
+               ({"burn_in": -1}, "burn_in (--burn-in) must be a whole number of instants >= 0"),
+               ({"position_noise": 0.0}, "position_noise (--position-noise) must be a positive number"),
+               ({"encoder_resolution": -0.0015}, "encoder_resolution (--encoder-resolution) must be a number >= 0")]
+
+
+@pytest.mark.parametrize("kwargs, needle", BAD_OPTIONS)
+def test_bad_fit_options_are_refused_at_construction_in_one_line(kwargs, needle):
+    with pytest.raises(ValueError) as info:
+        FitOptions(**kwargs)
+    assert str(info.value).startswith(needle) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("call, needle", [
+    ({"fit_window": (0.0, 50.0)}, "fit_window (--fit) 0:50 lies outside the data's 0..4 s"),
+    ({"validation_window": (3.0, 4.5)}, "validation_window (--validate) 3:4.5 lies outside the data's 0..4 s"),
+    ({"fit_window": (2.0, 1.0)}, "fit_window (--fit) 2:1 must be START:STOP with START < STOP"),
+    ({"options": FitOptions(segment=0.015)}, "segment (--segment) 0.015 s is shorter than two sampling periods"),
+])
+def test_a_request_the_data_cannot_serve_is_refused_before_any_fit(run4, call, needle):
+    with pytest.raises(DataError) as info:
+        identify(from_run(run4), "hydraulics.bulk_modulus", **call)
+    assert str(info.value).startswith(needle) and "\n" not in str(info.value)
+
+
+def test_a_sampling_period_of_no_whole_number_of_physics_steps_is_refused():
+    from hydromj.analysis.identify.data import IdentificationData
+
+    n = 30
+    data = IdentificationData(np.arange(n) * 0.01005, np.zeros((n, 3)), np.tile([0.0, 0.3, 0.8], (n, 1)))
+    with pytest.raises(DataError, match=r"the sampling period 0.01005 s is not a whole number of physics steps"):
+        identify(data, "hydraulics.bulk_modulus")
+
+
+def test_a_fit_window_alone_is_validated_on_what_follows_it(run4):
+    from hydromj.analysis.identify.fit import check_request
+
+    data = from_run(run4)
+    assert check_request(data, PlantConfig(), FitOptions(), (0.0, 3.0)) == ((0.0, 3.0), (3.0, float(data.time[-1])))
+    assert check_request(data, PlantConfig(), FitOptions(), (0.0, float(data.time[-1])))[1] is None
+
+
+# ------------------------------------------------------------------ the encoder-aware residual
+
+
+def test_encoder_reading_is_the_quantiser_smoothed_over_the_blur():
+    from hydromj.analysis.identify.segments import encoder_reading
+
+    r = 0.0015
+    q = np.linspace(-0.01, 0.01, 2001)
+    sharp = encoder_reading(q, r, 0.01)
+    away = np.abs(q / r - np.round(q / r)) < 0.45  # away from the steps
+    np.testing.assert_allclose(sharp[away], np.round(q[away] / r) * r, atol=1e-9)
+    blurred = encoder_reading(q, r, 0.3)
+    assert np.all(np.diff(blurred) > 0)  # smooth and increasing: a usable Jacobian everywhere
+    assert np.abs(blurred - q).max() < 0.5 * r
+
+
+def test_the_encoder_aware_residual_matches_encoder_counts_at_the_truth(run4):
+    # the log as an encoder gives it, replayed at the true plant from the true initial states: the angles
+    # compared as the encoder reads them agree with the counts nearly everywhere, where the plain
+    # comparison keeps the rounding error (no noise: a function of the angle)
+    clean = from_run(run4)
+    counts = dataclasses.replace(clean, position=np.round(clean.position / 0.0015) * 0.0015, velocity=None)
+    ps = parse_parameters("hydraulics.bulk_modulus", TRUE)
+    segs = cut_segments(len(counts), 100)
+    options = dict(use_pressures=False, burn_in=0)
+    plain = SegmentModel(counts, ps, FitOptions(**options), segs)
+    aware = SegmentModel(counts, ps, FitOptions(encoder_resolution=0.0015, encoder_blur=0.01, **options), segs)
+    r = {}
+    for name, m in (("plain", plain), ("aware", aware)):
+        r[name] = np.concatenate([m.residual(ps.start(), s, np.concatenate([clean.position[k0], clean.velocity[k0]]))
+                                  for s, (k0, _) in enumerate(segs)])
+    rms = {k: np.sqrt(np.mean(v ** 2)) for k, v in r.items()}
+    assert 0.7 < rms["plain"] < 1.3  # the rounding error, about its std (0.0015 / sqrt(12) rad)
+    # what is left (0.41 here against 1.01): whole counts where the replay's micro-radian error puts a
+    # sample on the other side of a step, and the blur's own rounding of the steps
+    assert rms["aware"] < 0.5 * rms["plain"]

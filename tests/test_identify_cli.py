@@ -45,9 +45,10 @@ def test_the_script_refuses_a_bad_file_in_one_line(tmp_path):
     (["--params", "friction.coulomb", "--fit", "0:50"], "outside the data"),
     (["--params", "friction.coulomb", "--segment", "-1"], "positive"),
     (["--params", "friction.coulomb", "--config", "missing.toml"], "not found"),
-    (["--params", "friction.coulomb", "--figure", "v.png"], "give --validate"),  # nothing to plot: said, not skipped
+    (["--params", "friction.coulomb", "--fit", "0:1.99", "--figure", "v.png"], "give --validate"),  # nothing held out
 ])
-def test_bad_options_are_one_line_exit_2(log_csv, tmp_path, capsys, extra, needle):
+def test_bad_options_are_one_line_exit_2(log_csv, tmp_path, capsys, monkeypatch, extra, needle):
+    monkeypatch.chdir(tmp_path)  # a relative --figure lands here, should a check ever let it through
     assert main([str(log_csv), *extra, "--out", str(tmp_path / "c.toml"), "--quiet"]) == 2
     assert needle in _err(capsys)
     assert not (tmp_path / "c.toml").exists()
@@ -82,3 +83,54 @@ def test_a_fit_writes_a_config_that_every_command_can_load(log_csv, tmp_path, ca
 
     assert run_main(["--ctrl", "pid", "--scenario", "exp", "--duration", "0.2", "--config", str(out),
                      "--out", str(tmp_path / "run"), "--quiet"]) == 0
+
+
+#: The same bad request at both doors: command-line arguments and the API's keyword arguments.
+SAME_RULE = [
+    (["--segment", "-1"], {"options": {"segment": -1.0}}),
+    (["--segment", "0"], {"options": {"segment": 0.0}}),
+    (["--segment", "0.015"], {"options": {"segment": 0.015}}),  # shorter than two sampling periods
+    (["--workers", "0"], {"options": {"workers": 0}}),
+    (["--max-iterations", "0"], {"options": {"max_iterations": 0}}),
+    (["--burn-in", "-2"], {"options": {"burn_in": -2}}),
+    (["--pressure-noise", "nan"], {"options": {"pressure_noise": float("nan")}}),
+    (["--encoder-resolution=-1e-3"], {"options": {"encoder_resolution": -1e-3}}),
+    (["--encoder-blur", "0"], {"options": {"encoder_blur": 0.0}}),
+    (["--fit", "0:50"], {"fit_window": (0.0, 50.0)}),
+    (["--fit=-1:1"], {"fit_window": (-1.0, 1.0)}),
+    (["--validate", "1:3"], {"validation_window": (1.0, 3.0)}),
+    (["--fit", "1.5:0.5"], {"fit_window": (1.5, 0.5)}),
+]
+
+
+def _api_error(data_path, call):
+    from hydromj.analysis.identify import FitOptions, identify, load_data
+
+    call = dict(call)
+    try:
+        if "options" in call:
+            call["options"] = FitOptions(**call["options"])
+        identify(load_data(data_path), "friction.coulomb", **call)
+    except ValueError as exc:
+        return str(exc)
+    raise AssertionError(f"the API took {call}")
+
+
+@pytest.mark.parametrize("extra, call", SAME_RULE)
+def test_the_api_and_the_command_line_refuse_the_same_request_in_the_same_words(log_csv, tmp_path, capsys,
+                                                                                  extra, call):
+    assert main([str(log_csv), "--params", "friction.coulomb", *extra, "--out", str(tmp_path / "c.toml"),
+                 "--quiet"]) == 2
+    line = _err(capsys)
+    assert not (tmp_path / "c.toml").exists()
+    assert line == f"identify.py: error: {_api_error(log_csv, call)}"
+
+
+def test_a_sampling_period_of_no_whole_number_of_physics_steps_is_refused_at_both_doors(tmp_path, capsys):
+    path = tmp_path / "odd.csv"
+    path.write_text("time,command_1,command_2,command_3,position_1,position_2,position_3\n"
+                    + "".join(f"{k * 0.01005:.5f},0,0,0,0,0.3,0.8\n" for k in range(30)))
+    assert main([str(path), "--params", "friction.coulomb", "--out", str(tmp_path / "c.toml"), "--quiet"]) == 2
+    line = _err(capsys)
+    assert "is not a whole number of physics steps" in line and not (tmp_path / "c.toml").exists()
+    assert line == f"identify.py: error: {_api_error(path, {})}"

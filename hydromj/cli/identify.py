@@ -17,23 +17,20 @@ from typing import Sequence
 from ..analysis.identify import (DataError, FitOptions, identify, load_data, parse_parameters, plot_validation,
                                  write_config)
 from ..analysis.identify.config_file import config_text, config_written_here
+from ..analysis.identify.fit import check_request
 from ..analysis.identify.validation import figure_written_here
 from ..params import ConfigError, load_config
-from .common import (EXIT_INTERRUPTED, OneLineParser, UsageError, nonneg_int, positive_float, positive_int,
-                     progress_bar)
+from .common import EXIT_INTERRUPTED, OneLineParser, UsageError, progress_bar
 
 
 def _window(text: str) -> tuple[float, float]:
     import argparse
-    import math
 
     try:
         a, b = (float(v) for v in text.split(":"))
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{text}' is not START:STOP in seconds") from None
-    if not (math.isfinite(a) and math.isfinite(b) and 0 <= a < b):
-        raise argparse.ArgumentTypeError(f"'{text}': need 0 <= START < STOP")
-    return a, b
+    return a, b  # the rule (inside the data, START < STOP) is check_request's, the API's too
 
 
 def build_parser() -> OneLineParser:
@@ -50,25 +47,41 @@ def build_parser() -> OneLineParser:
                    "(default: the first two thirds)")
     p.add_argument("--validate", type=_window, metavar="START:STOP", help="held-out seconds to validate on "
                    "(default: the last third)")
-    p.add_argument("--segment", type=positive_float, default=1.0, help="seconds per segment (default 1)")
+    # the numbers are parsed as numbers only: FitOptions checks them (the API's rule and words)
+    p.add_argument("--segment", type=float, default=FitOptions.segment, help="seconds per segment (default 1)")
     p.add_argument("--free-initial", choices=("auto", "yes", "no"), default="auto",
                    help="estimate each segment's initial angles and velocities (auto: when DATA has no velocities)")
     p.add_argument("--free-pressures", action="store_true",
                    help="with free initial states, each segment's initial chamber pressures are unknowns too")
-    p.add_argument("--burn-in", type=nonneg_int, default=None,
+    p.add_argument("--burn-in", type=int, default=None,
                    help="instants left out of each segment's residual at its start (default: 5 with free "
                         "initial states, else 0)")
-    p.add_argument("--position-noise", type=positive_float, default=FitOptions.position_noise,
+    p.add_argument("--position-noise", type=float, default=FitOptions.position_noise,
                    help="angle sensor's standard deviation, rad (the residuals' weight)")
-    p.add_argument("--pressure-noise", type=positive_float, default=FitOptions.pressure_noise,
+    p.add_argument("--pressure-noise", type=float, default=FitOptions.pressure_noise,
                    help="pressure sensors' standard deviation, Pa (the residuals' weight)")
+    p.add_argument("--encoder-resolution", type=float, default=FitOptions.encoder_resolution,
+                   help="the angle encoder's count, rad: the simulated angles are compared as it reads them "
+                        "(default 0: not quantised)")
+    p.add_argument("--encoder-blur", type=float, default=FitOptions.encoder_blur,
+                   help="counts over which the compared encoder's steps are rounded (default 0.3)")
     p.add_argument("--no-pressures", action="store_true", help="fit the angles only, even where pressures are logged")
-    p.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1),
+    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                    help="processes over the segments (default: 2 or the cores there are)")
-    p.add_argument("--max-iterations", type=positive_int, default=20, help="evaluations of the fit (default 20)")
+    p.add_argument("--max-iterations", type=int, default=20, help="evaluations of the fit (default 20)")
     p.add_argument("--figure", metavar="FILE.png", help="plot measured against predicted on the held-out data")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
+
+
+def options_from(args) -> FitOptions:
+    """The fit's options from the parsed command line, through FitOptions' own check (ValueError, one line)."""
+    return FitOptions(segment=args.segment, free_initial={"auto": None, "yes": True, "no": False}[args.free_initial],
+                      position_noise=args.position_noise, pressure_noise=args.pressure_noise,
+                      use_pressures=not args.no_pressures, workers=args.workers,
+                      max_iterations=args.max_iterations, free_pressures=args.free_pressures,
+                      burn_in=args.burn_in, encoder_resolution=args.encoder_resolution,
+                      encoder_blur=args.encoder_blur)
 
 
 def _check_out(path: Path | None, what: str, written_here) -> None:
@@ -94,25 +107,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         figure = Path(args.figure) if args.figure else None
         _check_out(out, "--out", config_written_here)
         _check_out(figure, "--figure", figure_written_here)
-        span = (float(data.time[0]), float(data.time[-1]))
-        for name, w in (("--fit", args.fit), ("--validate", args.validate)):
-            if w is not None and (w[0] < span[0] - 1e-9 or w[1] > span[1] + 1e-9):
-                raise UsageError(f"{name} {w[0]:g}:{w[1]:g} lies outside the data's {span[0]:g}..{span[1]:g} s")
-        ratio = data.dt / base.sim.physics_dt
-        if abs(ratio - round(ratio)) > 1e-6:
-            raise UsageError(f"{args.data}: the sampling period {data.dt:g} s is not a whole number of physics "
-                             f"steps ({base.sim.physics_dt:g} s)")
-        fit_w, val_w = args.fit, args.validate
-        if fit_w is not None and val_w is None and fit_w[1] < span[1] - data.dt:
-            val_w = (fit_w[1], span[1])
+        options = options_from(args)
+        fit_w, val_w = check_request(data, base, options, args.fit, args.validate)
         if figure is not None and val_w is None:
             raise UsageError("--figure plots the held-out validation: give --validate (or a --fit that leaves "
                              "data after it)")
-        options = FitOptions(segment=args.segment, free_initial={"auto": None, "yes": True, "no": False}[args.free_initial],
-                             position_noise=args.position_noise, pressure_noise=args.pressure_noise,
-                             use_pressures=not args.no_pressures, workers=args.workers,
-                             max_iterations=args.max_iterations, free_pressures=args.free_pressures,
-                             burn_in=args.burn_in)
     except (UsageError, ConfigError, DataError, ValueError) as exc:
         print(f"identify.py: error: {exc}", file=sys.stderr)
         return 2

@@ -31,7 +31,7 @@ import numpy as np
 from ..measurements import Reference
 from .paper import DEG, Scenario
 
-__all__ = ["MultiSineExcitation", "excitation_scenario", "EXCITATION_DURATION"]
+__all__ = ["MultiSineExcitation", "excitation_scenario", "smooth_triangle", "FRICTION_SWEEPS", "EXCITATION_DURATION"]
 
 #: Seconds of the default experiment: the outcome of issue 22 is judged on 20 s of it.
 EXCITATION_DURATION = 30.0
@@ -50,11 +50,16 @@ class MultiSineExcitation:
     frequencies: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]
     amplitudes: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]
     ramp_time: float = 1.0
+    #: Speed sweeps per joint: (amplitude rad, period s) pairs, each a smooth triangle wave (see
+    #: :func:`smooth_triangle`) added to the joint's multi-sine; none by default.
+    sweeps: tuple[tuple[tuple[float, float], ...], ...] = ((), (), ())
 
     def __post_init__(self):
         for f, a in zip(self.frequencies, self.amplitudes):
             if len(f) != len(a) or not len(f):
                 raise ValueError("each joint needs as many amplitudes as frequencies (at least one)")
+        if len(self.sweeps) != 3 or any(not (a >= 0 and T > 0) for row in self.sweeps for a, T in row):
+            raise ValueError("sweeps: three tuples (one a joint) of (amplitude >= 0 rad, period > 0 s) pairs")
 
     def _phases(self, n: int) -> np.ndarray:
         k = np.arange(1, n + 1)
@@ -73,10 +78,31 @@ class MultiSineExcitation:
             a = np.asarray(self.amplitudes[j], float)
             arg = w * t + self._phases(len(w))
             y, dy, ddy = np.sum(a * np.sin(arg)), np.sum(a * w * np.cos(arg)), -np.sum(a * w * w * np.sin(arg))
+            for amplitude, period in self.sweeps[j]:
+                ty, tdy, tddy = smooth_triangle(t, period)
+                y, dy, ddy = y + amplitude * ty, dy + amplitude * tdy, ddy + amplitude * tddy
             pos[j] += s * y
             vel[j] = ds * y + s * dy
             acc[j] = dds * y + 2 * ds * dy + s * ddy
         return Reference(pos, vel, acc)
+
+
+#: How close a sweep comes to a sharp triangle (1 would be sharp): its speed stays within 10 % of the
+#: plateau's over 55 % of each half period and its reversal takes about a tenth of the period.
+TRIANGLE_SHARPNESS = 0.98
+
+
+def smooth_triangle(t: float, period: float, sharpness: float = TRIANGLE_SHARPNESS) -> tuple[float, float, float]:
+    """A smooth triangle wave of unit amplitude, asin(k sin wt) / asin(k), and its two time derivatives.
+
+    Between its reversals the speed is nearly constant (a dwell at constant velocity, where friction is
+    all the load the inertia does not take); it starts at 0 rising, like sin.
+    """
+    k, w = sharpness, 2 * math.pi / period
+    norm = 1.0 / math.asin(k)
+    g, dg, ddg = k * math.sin(w * t), k * w * math.cos(w * t), -k * w * w * math.sin(w * t)
+    root = math.sqrt(1.0 - g * g)
+    return norm * math.asin(g), norm * dg / root, norm * (ddg / root + dg * dg * g / root**3)
 
 
 #: Frequencies (Hz) per joint: interleaved, none shared, 0.1-2 Hz.
@@ -85,10 +111,33 @@ _FREQUENCIES = ((0.1, 0.37, 0.83, 1.31, 1.9), (0.13, 0.43, 0.71, 1.19, 1.67), (0
 _AMPLITUDES_DEG = ((10.0, 6.0, 3.0, 2.0, 1.2), (6.0, 4.0, 2.5, 1.5, 1.0), (8.0, 4.0, 2.0, 1.5, 1.0))
 
 
-def excitation_scenario(duration: float = EXCITATION_DURATION, payload: float = 0.0) -> Scenario:
-    """The identification experiment: :class:`MultiSineExcitation` about (0, 20, 50) deg with ``payload`` N."""
+#: The speed sweeps of the friction-weighted experiment, (amplitude rad, period s) per joint: on joints 1
+#: and 2, whose friction shows only as a load pressure of a few kPa (docs/identification.md), two smooth
+#: triangles each, whose plateaus (about 4.5 A / T: 0.59 and 0.35 rad/s on joint 1) add and cancel into
+#: four speed levels, so that speed-proportional (viscous) and constant (Coulomb) friction take different
+#: shares of the load at each; joint 3's friction is already well determined (its cylinder's short
+#: lever makes it a large pressure).
+FRICTION_SWEEPS = (((0.52, 4.0), (0.10, 1.3)), ((0.40, 3.4), (0.08, 1.1)), ())
+#: With the sweeps, joints 1 and 2's multi-sines are scaled by this: the sum stays inside the ranges
+#: and below about 1.3 rad/s.
+SWEPT_MULTISINE_SCALE = 0.5
+
+
+def excitation_scenario(duration: float = EXCITATION_DURATION, payload: float = 0.0,
+                        speed_sweeps: bool = False) -> Scenario:
+    """The identification experiment: :class:`MultiSineExcitation` about (0, 20, 50) deg with ``payload`` N.
+
+    ``speed_sweeps`` adds :data:`FRICTION_SWEEPS` (and halves joints 1-2's multi-sines): the
+    friction-weighted variant, with dwells at several constant speeds.
+    """
+    scale = (SWEPT_MULTISINE_SCALE, SWEPT_MULTISINE_SCALE, 1.0) if speed_sweeps else (1.0, 1.0, 1.0)
     reference = MultiSineExcitation(
         (0.0, 20 * DEG, 50 * DEG), _FREQUENCIES,
-        tuple(tuple(a * DEG for a in row) for row in _AMPLITUDES_DEG))
+        tuple(tuple(a * DEG * k for a in row) for row, k in zip(_AMPLITUDES_DEG, scale)),
+        sweeps=FRICTION_SWEEPS if speed_sweeps else ((), (), ()))
+    if speed_sweeps:
+        return Scenario("excitation-sweeps", "Identification experiment, friction-weighted: multi-sine per joint "
+                        "(0.1-2 Hz) plus constant-speed sweeps on joints 1-2", reference, float(duration),
+                        ((0.0, float(payload)),))
     return Scenario("excitation", "Identification experiment: multi-sine per joint (0.1-2 Hz), interleaved "
                     "frequencies, Schroeder phases", reference, float(duration), ((0.0, float(payload)),))

@@ -9,6 +9,7 @@ plant on held-out data (:mod:`.validation`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -21,7 +22,7 @@ from .parameters import ParameterSet, describe, parse_parameters
 from .segments import Evaluator, FitOptions, SegmentModel
 from .validation import Validation, validate
 
-__all__ = ["identify", "IdentificationResult", "cut_segments", "CORRELATED"]
+__all__ = ["identify", "IdentificationResult", "cut_segments", "check_request", "CORRELATED"]
 
 #: |correlation| above which two estimates are reported as not separable by this data.
 CORRELATED = 0.9
@@ -93,6 +94,47 @@ class IdentificationResult:
         return "\n".join(lines)
 
 
+def check_request(data: IdentificationData, base: PlantConfig, options: FitOptions,
+                  fit_window: tuple[float, float] | None = None,
+                  validation_window: tuple[float, float] | None = None) -> tuple[tuple[float, float], tuple | None]:
+    """The fit's and validation's windows (s) for ``data``; DataError (one line) if the request cannot be fitted.
+
+    The one rule for both doors (:func:`identify` and ``identify.py``, which checks before it fits so that
+    nothing is written): a window inside the data, a sampling period that is a whole number of physics
+    steps (the replay holds each command over whole steps), a segment of at least two sampling periods.
+    By default the fit takes the first two thirds and the validation the last third; a fit window alone
+    is validated on what follows it (nothing, if it reaches the end); a validation window alone is
+    preceded by the fit.
+    """
+    t0, t1 = float(data.time[0]), float(data.time[-1])
+    for name, flag, w in (("fit_window", "--fit", fit_window), ("validation_window", "--validate", validation_window)):
+        if w is None:
+            continue
+        a, b = (float(v) for v in w)
+        if not (math.isfinite(a) and math.isfinite(b) and a < b):
+            raise DataError(f"{name} ({flag}) {a:g}:{b:g} must be START:STOP with START < STOP")
+        if a < t0 - 1e-9 or b > t1 + 1e-9:
+            raise DataError(f"{name} ({flag}) {a:g}:{b:g} lies outside the data's {t0:g}..{t1:g} s")
+    ratio = data.dt / base.sim.physics_dt
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        raise DataError(f"{data.source}: the sampling period {data.dt:g} s is not a whole number of physics "
+                        f"steps ({base.sim.physics_dt:g} s)")
+    if options.segment < 2 * data.dt * (1 - 1e-9):
+        raise DataError(f"segment (--segment) {options.segment:g} s is shorter than two sampling periods "
+                        f"({data.dt:g} s each)")
+    if fit_window is None and validation_window is None:
+        split = t0 + (t1 - t0) * 2.0 / 3.0
+        return (t0, split), (split, t1)
+    if fit_window is None:  # fit what comes before the held-out part
+        if validation_window[0] <= t0 + 2 * data.dt:
+            raise DataError(f"{data.source}: nothing left to fit before the validation window "
+                            f"(validation_window (--validate) starts at {validation_window[0]:g} s)")
+        return (t0, float(validation_window[0])), tuple(validation_window)
+    if validation_window is None and fit_window[1] < t1 - data.dt:  # hold out what follows the fit
+        return tuple(fit_window), (float(fit_window[1]), t1)
+    return tuple(fit_window), (tuple(validation_window) if validation_window is not None else None)
+
+
 def _assemble(r: dict, order: list[int]) -> np.ndarray:
     return np.concatenate([r[s] for s in order])
 
@@ -114,22 +156,15 @@ def identify(data: IdentificationData, params: str | list[str] | ParameterSet, b
     options:
         :class:`FitOptions`: segment length, which initial states are free, noise weights, workers.
     fit_window, validation_window:
-        (start, stop) seconds of the data to fit and to validate on; by default the fit takes all but
-        the last third and the validation the last third.
+        (start, stop) seconds of the data to fit and to validate on (:func:`check_request`: by default the
+        first two thirds and the last third; a fit window alone is validated on what follows it).
     progress:
         Called as ``progress(evaluations, max_evaluations)`` after each evaluation of the fit.
     """
     base = base or PlantConfig()
     options = options or FitOptions()
     pset = params if isinstance(params, ParameterSet) else parse_parameters(params, base)
-    t0, t1 = float(data.time[0]), float(data.time[-1])
-    if fit_window is None and validation_window is None:
-        split = t0 + (t1 - t0) * 2.0 / 3.0
-        fit_window, validation_window = (t0, split), (split, t1)
-    elif fit_window is None:  # fit what comes before the held-out part
-        if validation_window[0] <= t0 + 2 * data.dt:
-            raise DataError(f"{data.source}: nothing left to fit before the validation window")
-        fit_window = (t0, validation_window[0])
+    fit_window, validation_window = check_request(data, base, options, fit_window, validation_window)
     fit_data = data.window(*fit_window) if fit_window else data
     per = int(round(options.segment / data.dt))
     segments = cut_segments(len(fit_data), per)

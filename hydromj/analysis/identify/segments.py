@@ -27,7 +27,8 @@ from ...physics.plant import Plant
 from .data import IdentificationData
 from .parameters import ParameterSet
 
-__all__ = ["FitOptions", "SegmentModel", "Evaluator", "initial_velocity_guess"]
+__all__ = ["FitOptions", "check_options", "OPTION_FLAGS", "SegmentModel", "Evaluator", "initial_velocity_guess",
+           "encoder_reading"]
 
 #: Residual given to every output of a segment whose simulation failed (non-finite or unstable plant):
 #: large, so the trust region steps back, but finite.
@@ -45,7 +46,10 @@ class FitOptions:
     free_pressures: with free initial states, the initial chamber pressures are unknowns too (else they
     come from a local fit of the log); burn_in: instants left out of each segment's residual at its
     start, where an error in its initial pressures rings out (default: 5 with free initial states,
-    where the pressures are noisy, else 0).
+    where the pressures are noisy, else 0); encoder_resolution: the angle sensor's count (rad; 0: the
+    angles are not quantised), compared through :func:`encoder_reading` with its steps rounded over
+    encoder_blur counts; workers: processes; max_iterations: evaluations of the fit. Checked at
+    construction (:func:`check_options`: one line, naming the option and its command-line flag).
     """
 
     segment: float = 1.0
@@ -57,6 +61,54 @@ class FitOptions:
     free_pressures: bool = False
     burn_in: int | None = None
     max_iterations: int = 20
+    encoder_resolution: float = 0.0
+    encoder_blur: float = 0.3
+
+    def __post_init__(self):
+        check_options(self)
+
+
+#: The command line's flag for each option (the one message names both, so both doors say the same).
+OPTION_FLAGS = {"segment": "--segment", "position_noise": "--position-noise", "pressure_noise": "--pressure-noise",
+                "workers": "--workers", "max_iterations": "--max-iterations", "burn_in": "--burn-in",
+                "encoder_resolution": "--encoder-resolution", "encoder_blur": "--encoder-blur",
+                "free_initial": "--free-initial", "use_pressures": "--no-pressures",
+                "free_pressures": "--free-pressures"}
+
+
+def check_options(o: "FitOptions") -> None:
+    """ValueError (one line, naming the option and its flag) unless every option of ``o`` is usable.
+
+    The one rule for both doors: :class:`FitOptions` checks itself with it, and ``identify.py`` builds
+    its options through it, so the API refuses what the command line refuses, in the same words.
+    """
+    def bad(name, rule, value):
+        raise ValueError(f"{name} ({OPTION_FLAGS[name]}) must be {rule}, got {value!r}")
+
+    def number(v):
+        return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_)) \
+            and math.isfinite(v)
+
+    def integer(v):
+        return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+    for name in ("segment", "position_noise", "pressure_noise", "encoder_blur"):
+        v = getattr(o, name)
+        if not (number(v) and v > 0):
+            bad(name, "a positive number" + (" of seconds" if name == "segment" else ""), v)
+    if not (number(o.encoder_resolution) and o.encoder_resolution >= 0):
+        bad("encoder_resolution", "a number >= 0 rad per count (0: angles not quantised)", o.encoder_resolution)
+    for name in ("workers", "max_iterations"):
+        v = getattr(o, name)
+        if not (integer(v) and v >= 1):
+            bad(name, "a whole number >= 1", v)
+    if o.burn_in is not None and not (integer(o.burn_in) and o.burn_in >= 0):
+        bad("burn_in", "a whole number of instants >= 0 (or None: the default)", o.burn_in)
+    if o.free_initial is not None and not isinstance(o.free_initial, (bool, np.bool_)):
+        bad("free_initial", "True, False or None (auto)", o.free_initial)
+    for name in ("use_pressures", "free_pressures"):
+        if not isinstance(getattr(o, name), (bool, np.bool_)):
+            bad(name, "True or False", getattr(o, name))
 
 
 def initial_velocity_guess(data: IdentificationData) -> np.ndarray:
@@ -67,6 +119,25 @@ def initial_velocity_guess(data: IdentificationData) -> np.ndarray:
 
     window = min(9, len(data) - (1 - len(data) % 2))
     return savgol_filter(data.position, window, 2, deriv=1, delta=data.dt, axis=0)
+
+
+def encoder_reading(angle: np.ndarray, resolution: float, blur: float) -> np.ndarray:
+    """What an encoder of ``resolution`` (rad/count) is expected to read at ``angle``: its counts, smoothed.
+
+    E[round(angle / r + e)] r for e ~ N(0, blur^2) counts: the staircase of a quantiser with its steps
+    rounded over ``blur`` counts, so that the fit compares the simulated angle as the encoder would
+    have read it with the logged counts (the rounding error is no noise: it is a function of the
+    angle, and at a slow joint it stays put for many samples). Differentiable; exact as blur -> 0.
+    """
+    from scipy.special import ndtr
+
+    u = np.asarray(angle, float) / resolution
+    m = np.round(u)
+    f = u - m
+    count = m - 2.0
+    for edge in (-1.5, -0.5, 0.5, 1.5):
+        count = count + ndtr((f - edge) / blur)
+    return count * resolution
 
 
 def _smoothed(values: np.ndarray) -> np.ndarray:
@@ -194,6 +265,8 @@ class SegmentModel:
         b = min(self.burn_in, len(meas) - 1)  # the first instants of a segment left out
         if sim is None:
             return np.full(meas[b:].size, FAILED_RESIDUAL)
+        if self.options.encoder_resolution > 0:
+            sim[:, :3] = encoder_reading(sim[:, :3], self.options.encoder_resolution, self.options.encoder_blur)
         return ((sim[b:] - meas[b:]) * self.weights).ravel()
 
     def block(self, x: np.ndarray, segs: list[int], local: np.ndarray, want_jacobian: bool):
