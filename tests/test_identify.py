@@ -305,3 +305,24 @@ def test_the_encoder_aware_residual_matches_encoder_counts_at_the_truth(run4):
     # what is left (0.41 here against 1.01): whole counts where the replay's micro-radian error puts a
     # sample on the other side of a step, and the blur's own rounding of the steps
     assert rms["aware"] < 0.5 * rms["plain"]
+
+
+# ------------------------------------------------------------------ null offsets
+
+
+def test_valve_null_offsets_are_signed_unknowns_fitted_from_zero_within_the_config_s_range():
+    ps = parse_parameters("hydraulics.valve_null_offset")
+    np.testing.assert_array_equal(ps.start(), 0.0)  # a perfect valve's, not a scale's worth
+    assert ps.config(ps.lower).hydraulics.valve_null_offset == (-1.0, -1.0, -1.0)
+    assert ps.config(ps.upper).hydraulics.valve_null_offset == (1.0, 1.0, 1.0)
+
+
+def test_drawn_null_offsets_are_recovered_through_the_plant():
+    # the plant that logs has offsets the fit does not know (drawn, of either sign); the PID rejects them,
+    # so they show only as the flow the valves pass at zero command
+    offset = tuple(np.random.default_rng(22).uniform(-0.05, 0.05, 3))
+    run = simulate("pid", excitation_scenario(3.0), PlantConfig().replace(**{"hydraulics.valve_null_offset": offset}))
+    result = identify(from_run(run), "hydraulics.valve_null_offset", PlantConfig(), FitOptions(max_iterations=6),
+                      fit_window=(0.0, 2.5))
+    np.testing.assert_allclose(result.value, offset, rtol=0, atol=5e-4)  # V; they are 13-41 mV
+    assert np.all(result.validation.fit_of("position") > 99.0)

@@ -23,6 +23,20 @@ def log_csv(tmp_path_factory):
     return path
 
 
+#: Null offsets (V) drawn for the plant that logs offsets_csv: unknown to the fit.
+OFFSETS = (0.021, -0.034, 0.012)
+
+
+@pytest.fixture(scope="module")
+def offsets_run(tmp_path_factory):
+    # a run folder: its meta says how the preset ramped joints 1-2's commands over each period, which a
+    # CSV does not carry (held instead, the replay's error on joints 1-2 would be taken up by their offsets)
+    path = tmp_path_factory.mktemp("offsets") / "run"
+    true = PlantConfig().replace(**{"hydraulics.valve_null_offset": OFFSETS, "friction.coulomb": (4.0, 4.0, 4.8)})
+    simulate("pid", excitation_scenario(2.0), true).save(path)
+    return path
+
+
 def _err(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
@@ -134,3 +148,13 @@ def test_a_sampling_period_of_no_whole_number_of_physics_steps_is_refused_at_bot
     line = _err(capsys)
     assert "is not a whole number of physics steps" in line and not (tmp_path / "c.toml").exists()
     assert line == f"identify.py: error: {_api_error(path, {})}"
+
+
+def test_the_command_line_estimates_null_offsets_with_other_parameters(offsets_run, tmp_path, capsys):
+    out = tmp_path / "valves.toml"
+    assert main([str(offsets_run), "--params", "hydraulics.valve_null_offset,friction.coulomb[2]", "--fit", "0:1.5",
+                 "--max-iterations", "6", "--workers", "1", "--out", str(out), "--quiet"]) == 0
+    assert "hydraulics.valve_null_offset[1] (joint 2)" in capsys.readouterr().out
+    cfg = load_config(out)
+    assert cfg.hydraulics.valve_null_offset == pytest.approx(OFFSETS, abs=1e-3)
+    assert cfg.friction.coulomb[2] == pytest.approx(4.8, rel=0.03)

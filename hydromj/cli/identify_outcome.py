@@ -26,6 +26,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--burn-in", type=nonneg_int, default=None,
                    help="instants left out at each segment's start (default: 5 with free initial states)")
     p.add_argument("--free-pressures", action="store_true", help="each segment's initial pressures are unknowns")
+    p.add_argument("--speed-sweeps", action="store_true", help="the friction-weighted experiment: constant-speed "
+                   "sweeps on joints 1-2 (hydromj.scenarios.excitation.FRICTION_SWEEPS)")
+    p.add_argument("--encoder-aware", action="store_true", help="README sensors: compare the simulated angles as "
+                   "the encoder reads them")
+    p.add_argument("--segment", type=float, default=1.0, help="seconds per segment (default 1)")
     p.add_argument("--quiet", action="store_true")
     try:
         args = p.parse_args(argv)
@@ -38,9 +43,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         label = "README sensors" if sensors else "ideal sensors"
         update, close = progress_bar(f"fit, {label}", args.quiet, unit="evaluation")
         out = outcome(args.seed, sensors, workers=args.workers, max_iterations=args.max_iterations, progress=update,
-                      burn_in=args.burn_in, free_pressures=args.free_pressures)
+                      burn_in=args.burn_in, free_pressures=args.free_pressures, speed_sweeps=args.speed_sweeps,
+                      encoder_aware=args.encoder_aware, segment=args.segment)
         close()
-        print(f"\n## seed {args.seed}, {label}: experiment {out['experiment_s']:.0f} s, fit {out['fit_s']:.0f} s "
+        print(f"\n## seed {args.seed}, {label}{', speed sweeps' if args.speed_sweeps else ''}: experiment {out['experiment_s']:.0f} s, fit {out['fit_s']:.0f} s "
               f"({out['result'].evaluations} evaluations)")
         print(f"{'parameter':30s} {'truth':>11s} {'estimate':>11s} {'error %':>8s} {'95% CI +-%':>10s}")
         for n, t, e, err, (lo, hi) in zip(out["names"], out["truth"], out["estimate"], out["error_percent"], out["ci95"]):

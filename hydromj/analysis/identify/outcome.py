@@ -44,18 +44,26 @@ def draw_truth(seed: int, keys: str = OUTCOME_KEYS, spread: float = 0.3) -> Plan
 
 def outcome(seed: int = 0, sensors: bool = False, fit_seconds: float = 20.0, hold_seconds: float = 10.0,
             keys: str = OUTCOME_KEYS, workers: int = 2, max_iterations: int = 25,
-            progress: Callable[[int, int], None] | None = None, **fit_options) -> dict:
-    """Run the check; returns truth, estimates, relative errors (%), intervals, validation fits and timings."""
+            progress: Callable[[int, int], None] | None = None, speed_sweeps: bool = False,
+            encoder_aware: bool = False, **fit_options) -> dict:
+    """Run the check; returns truth, estimates, relative errors (%), intervals, validation fits and timings.
+
+    ``speed_sweeps`` runs the friction-weighted experiment (constant-speed sweeps on joints 1-2);
+    ``encoder_aware`` (with sensors) compares the simulated angles as the README's encoder reads them.
+    """
     truth = draw_truth(seed, keys)
     cfg = truth.replace(sensors=README_SENSORS) if sensors else truth
     controller = make_controller("pid", NominalModel.from_config(PlantConfig()), cfg.sim.ctrl_dt)
     t0 = time.perf_counter()
-    run = simulate(controller, excitation_scenario(fit_seconds + hold_seconds), cfg, seed=seed)
+    run = simulate(controller, excitation_scenario(fit_seconds + hold_seconds, speed_sweeps=speed_sweeps), cfg,
+                   seed=seed)
     if run.status != "ok":
         raise RuntimeError(f"the excitation experiment failed on the drawn plant: {run.message or run.status}")
     data = from_run(run, "excitation")
     if sensors:
         data = with_sensors(data, README_SENSORS, seed=seed + 1000)
+    if encoder_aware and sensors:
+        fit_options["encoder_resolution"] = README_SENSORS.encoder_resolution
     t1 = time.perf_counter()
     result = identify(data, keys, PlantConfig(), FitOptions(workers=workers, max_iterations=max_iterations, **fit_options),
                       fit_window=(0.0, fit_seconds), validation_window=(fit_seconds, fit_seconds + hold_seconds),

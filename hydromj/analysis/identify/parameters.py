@@ -3,7 +3,8 @@
 ``--params hydraulics.bulk_modulus,friction.coulomb`` names keys of :class:`~hydromj.params.PlantConfig`;
 a per-joint key (three values) stands for all three joints, ``friction.coulomb[2]`` for one (index 0,
 1, 2 = joint 1, 2, 3, as in the TOML list). The fit works on each scalar divided by its scale (its
-starting value, or Table 1's where that is zero), so every unknown is of order one.
+starting value, or Table 1's where that is zero; a null offset in units of 0.1 V), so every unknown is
+of order one.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 
 from ...params import MAX_PAYLOAD_N, MAX_SUPPLY_PRESSURE, ConfigError, PlantConfig, apply_overrides
 
-__all__ = ["IDENTIFIABLE", "Parameter", "ParameterSet", "parse_parameters"]
+__all__ = ["IDENTIFIABLE", "SIGNED", "Parameter", "ParameterSet", "parse_parameters"]
 
 #: Keys a fit may estimate, with (lower, upper) bounds as multiples of the parameter's scale.
 IDENTIFIABLE: dict[str, tuple[float, float]] = {
@@ -28,7 +29,13 @@ IDENTIFIABLE: dict[str, tuple[float, float]] = {
     "friction.coulomb": (0.0, 20.0),
     "arm.link_masses": (0.05, 20.0),
     "payload.newtons": (0.0, 20.0),
+    "hydraulics.valve_null_offset": (-10.0, 10.0),
 }
+
+#: Keys of either sign, fitted in a fixed unit (their scale) rather than as a multiple of their start:
+#: a null offset is zero on a perfect valve, and its bounds (multiples of this unit) are absolute: +-1 V,
+#: the config's own range.
+SIGNED: dict[str, float] = {"hydraulics.valve_null_offset": 0.1}
 
 #: The scale of a parameter whose starting value is zero (payload: 10 N).
 _ZERO_SCALE = {"payload.newtons": 10.0}
@@ -89,7 +96,8 @@ class ParameterSet:
         would creep.
         """
         x = self.to_values_of(self.base) / self.scale
-        return np.clip(np.where(x == 0.0, 1.0, x), self.lower, self.upper)
+        signed = np.array([p.key in SIGNED for p in self.parameters], dtype=bool)
+        return np.clip(np.where((x == 0.0) & ~signed, 1.0, x), self.lower, self.upper)
 
     def to_values_of(self, cfg: PlantConfig) -> np.ndarray:
         """The parameters' values (SI) in ``cfg``."""
@@ -148,6 +156,8 @@ def parse_parameters(spec: str | list[str], base: PlantConfig | None = None) -> 
             v = float(value if i is None else value[i])
             d = _value(default, key)
             scale = abs(v) or abs(float(d if i is None else d[i])) or _ZERO_SCALE.get(key, 1.0)
+            if key in SIGNED:  # a fixed unit; the fit starts at the base's value, zero included
+                scale = SIGNED[key]
             upper = hi * scale
             # the fit never tries a plant the config refuses: the payload's and supply's own limits
             if key == "payload.newtons":
