@@ -12,7 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..analysis.identify.outcome import outcome
+from ..analysis.identify.outcome import information_limit, outcome
 from .common import OneLineParser, UsageError, nonneg_int, positive_int, progress_bar
 
 
@@ -31,12 +31,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--encoder-aware", action="store_true", help="README sensors: compare the simulated angles as "
                    "the encoder reads them")
     p.add_argument("--segment", type=float, default=1.0, help="seconds per segment (default 1)")
+    p.add_argument("--limit", action="store_true", help="print the Cramer-Rao bound of each parameter at the truth "
+                   "(README sensors; one Jacobian, no fit) and exit")
     p.add_argument("--quiet", action="store_true")
     try:
         args = p.parse_args(argv)
     except UsageError as exc:
         print(f"identify_outcome.py: error: {exc}", file=sys.stderr)
         return 2
+    if args.limit:
+        lim = information_limit(args.seed, workers=args.workers, speed_sweeps=args.speed_sweeps, segment=args.segment,
+                                burn_in=args.burn_in)
+        print(f"## seed {args.seed}, README sensors{', speed sweeps' if args.speed_sweeps else ''}: Cramer-Rao "
+              "1-sigma at the truth, % (20 s fitted)")
+        for n, v in zip(lim["names"], lim["sigma_percent"]):
+            print(f"{n:30s} {v:8.2f}")
+        return 0
     cases = {"ideal": [False], "readme": [True], "both": [False, True]}[args.sensors]
     worst = {}
     for sensors in cases:

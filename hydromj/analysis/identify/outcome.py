@@ -26,7 +26,7 @@ from .fit import identify
 from .parameters import parse_parameters
 from .segments import FitOptions
 
-__all__ = ["OUTCOME_KEYS", "README_SENSORS", "draw_truth", "outcome"]
+__all__ = ["OUTCOME_KEYS", "README_SENSORS", "draw_truth", "outcome", "information_limit"]
 
 #: The parameters the outcome is judged on.
 OUTCOME_KEYS = ("hydraulics.bulk_modulus,hydraulics.leakage_coeff,friction.viscous,friction.coulomb,"
@@ -74,3 +74,44 @@ def outcome(seed: int = 0, sensors: bool = False, fit_seconds: float = 20.0, hol
             "error_percent": 100.0 * (result.value / true_values - 1.0), "ci95": result.ci95,
             "validation_fit": dict(zip(result.validation.signals, result.validation.fit.tolist())),
             "experiment_s": t1 - t0, "fit_s": t2 - t1, "result": result}
+
+
+def information_limit(seed: int = 0, fit_seconds: float = 20.0, keys: str = OUTCOME_KEYS, workers: int = 2,
+                      speed_sweeps: bool = False, **fit_options) -> dict:
+    """The best 1-sigma a fit of this data can give each parameter: the Cramer-Rao bound at the truth.
+
+    The README-sensor log of the drawn plant, its Jacobian evaluated at the true parameters and the true
+    initial angles and velocities of each segment (everything else as the fit has it), with the
+    residuals weighted by the sensors' standard deviations: the covariance (J^T J)^-1 of an unbiased
+    estimate from white sensor noise, the initial states' share included. Returns the relative
+    1-sigma (%) per parameter; the precision grows as the square root of the data's length.
+    """
+    from .fit import cut_segments
+    from .segments import Evaluator, SegmentModel
+
+    truth = draw_truth(seed, keys)
+    cfg = truth.replace(sensors=README_SENSORS)
+    controller = make_controller("pid", NominalModel.from_config(PlantConfig()), cfg.sim.ctrl_dt)
+    run = simulate(controller, excitation_scenario(fit_seconds, speed_sweeps=speed_sweeps), cfg, seed=seed)
+    clean = from_run(run, "excitation")
+    data = with_sensors(clean, README_SENSORS, seed=seed + 1000)
+    options = FitOptions(workers=workers, **fit_options)
+    pset = parse_parameters(keys)  # scaled by Table 1, as the fit is
+    model = SegmentModel(data, pset, options, cut_segments(len(data), int(round(options.segment / data.dt))))
+    k0 = np.array([k for k, _ in model.segments])
+    local = np.hstack([clean.position[k0], clean.velocity[k0]])
+    x = pset.to_values_of(truth) / pset.scale
+    with Evaluator(model, workers) as ev:
+        _, jg, jl = ev.evaluate(x, local, True)
+    ns, p, m = len(model.segments), len(pset), model.n_local
+    rows = sum(jg[s].shape[0] for s in range(ns))
+    J = np.zeros((rows, p + ns * m))
+    row = 0
+    for s in range(ns):
+        h = jg[s].shape[0]
+        J[row:row + h, :p], J[row:row + h, p + s * m:p + (s + 1) * m] = jg[s], jl[s]
+        row += h
+    cov = np.linalg.pinv(J.T @ J)[:p, :p]
+    sigma = np.sqrt(np.diag(cov)) / x  # relative to the true value (x is in units of the scale)
+    return {"seed": seed, "names": pset.names, "sigma_percent": 100.0 * sigma,
+            "correlation": cov / np.outer(np.sqrt(np.diag(cov)), np.sqrt(np.diag(cov)))}
