@@ -155,6 +155,17 @@ def test_small_fit_recovers_unknown_parameters_from_a_wrong_start(run4):
     assert np.all(result.validation.fit_of("position") > 99.0)
 
 
+def test_a_warm_started_fit_reaches_the_same_estimates(run4):
+    # a first pass over 0.25 s segments (half the evaluations) hands its estimates to the 1 s pass
+    calls = []
+    result = identify(from_run(run4), "hydraulics.bulk_modulus,friction.coulomb[1]", PlantConfig(),
+                      FitOptions(segment=1.0, warm_start=0.25, max_iterations=8), fit_window=(0.0, 3.0),
+                      validation_window=(3.0, 4.0), progress=lambda k, n: calls.append((k, n)))
+    np.testing.assert_allclose(result.value, [1.5e9, 5.2], rtol=0.02)
+    assert result.n_segments == 3 and calls[-1][1] == 8 and max(k for k, _ in calls) <= 8
+    np.testing.assert_allclose(result.start, [1.25e9, 4.0])  # the start reported is the fit's, not the pass's
+
+
 # ------------------------------------------------------------------ the config file
 
 
@@ -230,7 +241,8 @@ BAD_OPTIONS = [({"segment": -1.0}, "segment (--segment) must be a positive numbe
                ({"max_iterations": 2.5}, "max_iterations (--max-iterations) must be a whole number"),
                ({"burn_in": -1}, "burn_in (--burn-in) must be a whole number of instants >= 0"),
                ({"position_noise": 0.0}, "position_noise (--position-noise) must be a positive number"),
-               ({"encoder_resolution": -0.0015}, "encoder_resolution (--encoder-resolution) must be a number >= 0")]
+               ({"encoder_resolution": -0.0015}, "encoder_resolution (--encoder-resolution) must be a number >= 0"),
+               ({"warm_start": -0.5}, "warm_start (--warm-start) must be a number >= 0 of seconds")]
 
 
 @pytest.mark.parametrize("kwargs, needle", BAD_OPTIONS)
@@ -245,6 +257,7 @@ def test_bad_fit_options_are_refused_at_construction_in_one_line(kwargs, needle)
     ({"validation_window": (3.0, 4.5)}, "validation_window (--validate) 3:4.5 lies outside the data's 0..4 s"),
     ({"fit_window": (2.0, 1.0)}, "fit_window (--fit) 2:1 must be START:STOP with START < STOP"),
     ({"options": FitOptions(segment=0.015)}, "segment (--segment) 0.015 s is shorter than two sampling periods"),
+    ({"options": FitOptions(warm_start=0.01)}, "warm_start (--warm-start) 0.01 s is shorter than two sampling periods"),
 ])
 def test_a_request_the_data_cannot_serve_is_refused_before_any_fit(run4, call, needle):
     with pytest.raises(DataError) as info:
@@ -326,3 +339,15 @@ def test_drawn_null_offsets_are_recovered_through_the_plant():
                       fit_window=(0.0, 2.5))
     np.testing.assert_allclose(result.value, offset, rtol=0, atol=5e-4)  # V; they are 13-41 mV
     assert np.all(result.validation.fit_of("position") > 99.0)
+
+
+def test_the_information_limit_says_which_parameters_the_readme_sensors_leave_open():
+    # the Cramer-Rao bound at the truth, on 2 s of README-sensor data: the flow gains and the bulk modulus
+    # are pinned by the encoder and the pressures, joint 1's friction (a load pressure of a few kPa under
+    # 10 kPa of noise) is not; the bound is what no fit of this data can beat
+    from hydromj.analysis.identify.outcome import information_limit
+
+    lim = dict(zip(*(information_limit(0, fit_seconds=2.0, workers=1)[k] for k in ("names", "sigma_percent"))))
+    assert lim["hydraulics.bulk_modulus"] < 1.0 and lim["hydraulics.flow_gain_head[0]"] < 1.0
+    assert lim["friction.coulomb[0]"] > 20.0 * lim["friction.coulomb[2]"]
+    assert lim["friction.coulomb[0]"] > 15.0  # out of issue 22's 15 % at one sigma, from this much data

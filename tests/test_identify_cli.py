@@ -110,6 +110,8 @@ SAME_RULE = [
     (["--pressure-noise", "nan"], {"options": {"pressure_noise": float("nan")}}),
     (["--encoder-resolution=-1e-3"], {"options": {"encoder_resolution": -1e-3}}),
     (["--encoder-blur", "0"], {"options": {"encoder_blur": 0.0}}),
+    (["--warm-start=-1"], {"options": {"warm_start": -1.0}}),
+    (["--warm-start", "0.01"], {"options": {"warm_start": 0.01}}),
     (["--fit", "0:50"], {"fit_window": (0.0, 50.0)}),
     (["--fit=-1:1"], {"fit_window": (-1.0, 1.0)}),
     (["--validate", "1:3"], {"validation_window": (1.0, 3.0)}),

@@ -65,6 +65,9 @@ def build_parser() -> OneLineParser:
                         "(default 0: not quantised)")
     p.add_argument("--encoder-blur", type=float, default=FitOptions.encoder_blur,
                    help="counts over which the compared encoder's steps are rounded (default 0.3)")
+    p.add_argument("--warm-start", type=float, default=0.0, metavar="SECONDS",
+                   help="a first pass over segments this long (half the evaluations), from which the "
+                        "--segment pass starts (default 0: none); helps from a start far from the truth")
     p.add_argument("--no-pressures", action="store_true", help="fit the angles only, even where pressures are logged")
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                    help="processes over the segments (default: 2 or the cores there are)")
@@ -81,7 +84,7 @@ def options_from(args) -> FitOptions:
                       use_pressures=not args.no_pressures, workers=args.workers,
                       max_iterations=args.max_iterations, free_pressures=args.free_pressures,
                       burn_in=args.burn_in, encoder_resolution=args.encoder_resolution,
-                      encoder_blur=args.encoder_blur)
+                      encoder_blur=args.encoder_blur, warm_start=args.warm_start)
 
 
 def _check_out(path: Path | None, what: str, written_here) -> None:

@@ -119,9 +119,10 @@ def check_request(data: IdentificationData, base: PlantConfig, options: FitOptio
     if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
         raise DataError(f"{data.source}: the sampling period {data.dt:g} s is not a whole number of physics "
                         f"steps ({base.sim.physics_dt:g} s)")
-    if options.segment < 2 * data.dt * (1 - 1e-9):
-        raise DataError(f"segment (--segment) {options.segment:g} s is shorter than two sampling periods "
-                        f"({data.dt:g} s each)")
+    for name, flag, seconds in (("segment", "--segment", options.segment),
+                                ("warm_start", "--warm-start", options.warm_start)):
+        if seconds and seconds < 2 * data.dt * (1 - 1e-9):
+            raise DataError(f"{name} ({flag}) {seconds:g} s is shorter than two sampling periods ({data.dt:g} s each)")
     if fit_window is None and validation_window is None:
         split = t0 + (t1 - t0) * 2.0 / 3.0
         return (t0, split), (split, t1)
@@ -137,6 +138,51 @@ def check_request(data: IdentificationData, base: PlantConfig, options: FitOptio
 
 def _assemble(r: dict, order: list[int]) -> np.ndarray:
     return np.concatenate([r[s] for s in order])
+
+
+def _solve(fit_data: IdentificationData, pset: ParameterSet, options: FitOptions, segment: float, max_nfev: int,
+           x_start: np.ndarray, progress):
+    """One least-squares pass over segments of ``segment`` seconds from ``x_start``: (solution, Jacobian, model)."""
+    segments = cut_segments(len(fit_data), int(round(segment / fit_data.dt)))
+    model = SegmentModel(fit_data, pset, options, segments)
+    p, m, ns = len(pset), model.n_local, len(segments)
+    local0 = model.local_start()
+    order = list(range(ns))
+    calls = [0]
+
+    def split_z(z):
+        return z[:p], z[p:].reshape(ns, m)
+
+    with Evaluator(model, options.workers) as ev:
+        def fun(z):
+            x, loc = split_z(z)
+            r, _, _ = ev.evaluate(x, loc, False)
+            calls[0] += 1
+            if progress is not None:
+                progress(min(calls[0], max_nfev), max_nfev)
+            return _assemble(r, order)
+
+        def jac(z):
+            x, loc = split_z(z)
+            _, jg, jl = ev.evaluate(x, loc, True)
+            rows = sum(jg[s].shape[0] for s in order)
+            J = np.zeros((rows, p + ns * m))
+            row = 0
+            for s in order:
+                h = jg[s].shape[0]
+                J[row:row + h, :p] = jg[s]
+                if m:
+                    J[row:row + h, p + s * m:p + (s + 1) * m] = jl[s]
+                row += h
+            return J
+
+        z0 = np.concatenate([x_start, local0.ravel()])
+        lo = np.concatenate([pset.lower, np.full(ns * m, -np.inf)])
+        hi = np.concatenate([pset.upper, np.full(ns * m, np.inf)])
+        sol = least_squares(fun, z0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
+                            max_nfev=max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-10)
+        J = jac(sol.x) if sol.jac is None else sol.jac
+    return sol, J, model
 
 
 def identify(data: IdentificationData, params: str | list[str] | ParameterSet, base: PlantConfig | None = None,
@@ -166,47 +212,17 @@ def identify(data: IdentificationData, params: str | list[str] | ParameterSet, b
     pset = params if isinstance(params, ParameterSet) else parse_parameters(params, base)
     fit_window, validation_window = check_request(data, base, options, fit_window, validation_window)
     fit_data = data.window(*fit_window) if fit_window else data
-    per = int(round(options.segment / data.dt))
-    segments = cut_segments(len(fit_data), per)
-    model = SegmentModel(fit_data, pset, options, segments)
-    p, m, ns = len(pset), model.n_local, len(segments)
-    local0 = model.local_start()
-    order = list(range(ns))
-    max_nfev = options.max_iterations
-    calls = [0]
-
-    def split_z(z):
-        return z[:p], z[p:].reshape(ns, m)
-
-    with Evaluator(model, options.workers) as ev:
-        def fun(z):
-            x, loc = split_z(z)
-            r, _, _ = ev.evaluate(x, loc, False)
-            calls[0] += 1
-            if progress is not None:
-                progress(min(calls[0], max_nfev), max_nfev)
-            return _assemble(r, order)
-
-        def jac(z):
-            x, loc = split_z(z)
-            _, jg, jl = ev.evaluate(x, loc, True)
-            rows = sum(jg[s].shape[0] for s in order)
-            J = np.zeros((rows, p + ns * m))
-            row = 0
-            for s in order:
-                h = jg[s].shape[0]
-                J[row:row + h, :p] = jg[s]
-                if m:
-                    J[row:row + h, p + s * m:p + (s + 1) * m] = jl[s]
-                row += h
-            return J
-
-        z0 = np.concatenate([pset.start(), local0.ravel()])
-        lo = np.concatenate([pset.lower, np.full(ns * m, -np.inf)])
-        hi = np.concatenate([pset.upper, np.full(ns * m, np.inf)])
-        sol = least_squares(fun, z0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
-                            max_nfev=max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-10)
-        J = jac(sol.x) if sol.jac is None else sol.jac
+    x_start = pset.start()
+    passes = [(options.segment, options.max_iterations)]
+    if options.warm_start > 0:  # short segments first: nearly linear in the parameters far from the truth
+        first = max(1, options.max_iterations // 2)
+        passes = [(options.warm_start, first), (options.segment, max(1, options.max_iterations - first))]
+    total, done = sum(n for _, n in passes), 0
+    for segment, max_nfev in passes:
+        sol, J, model = _solve(fit_data, pset, options, segment, max_nfev, x_start,
+                               (lambda k, _n, d=done: progress(d + k, total)) if progress is not None else None)
+        x_start, done = sol.x[:len(pset)], done + max_nfev
+    p, ns = len(pset), len(model.segments)
     x = sol.x[:p]
     n_res = sol.fun.size
     dof = max(n_res - sol.x.size, 1)
@@ -226,6 +242,7 @@ def identify(data: IdentificationData, params: str | list[str] | ParameterSet, b
         value=values, std=std, correlation=corr, config=cfg, overrides=pset.overrides(values), cost=float(sol.cost),
         rms_residual=float(np.sqrt(np.mean(sol.fun ** 2))), n_residuals=n_res, n_segments=ns,
         iterations=int(sol.njev or 0), evaluations=int(sol.nfev), status=str(sol.message), at_bound=at_bound)
+    result.start = pset.start() * pset.scale
     if validation_window is not None:
         result.validation = validate(data.window(*validation_window), cfg, options)
     return result

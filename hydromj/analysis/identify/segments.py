@@ -48,7 +48,9 @@ class FitOptions:
     start, where an error in its initial pressures rings out (default: 5 with free initial states,
     where the pressures are noisy, else 0); encoder_resolution: the angle sensor's count (rad; 0: the
     angles are not quantised), compared through :func:`encoder_reading` with its steps rounded over
-    encoder_blur counts; workers: processes; max_iterations: evaluations of the fit. Checked at
+    encoder_blur counts; workers: processes; max_iterations: evaluations of the fit; warm_start: seconds
+    per segment of a first pass (0: none), which takes half the evaluations and hands its estimates to
+    the pass over ``segment``-long segments. Checked at
     construction (:func:`check_options`: one line, naming the option and its command-line flag).
     """
 
@@ -63,6 +65,7 @@ class FitOptions:
     max_iterations: int = 20
     encoder_resolution: float = 0.0
     encoder_blur: float = 0.3
+    warm_start: float = 0.0
 
     def __post_init__(self):
         check_options(self)
@@ -73,7 +76,7 @@ OPTION_FLAGS = {"segment": "--segment", "position_noise": "--position-noise", "p
                 "workers": "--workers", "max_iterations": "--max-iterations", "burn_in": "--burn-in",
                 "encoder_resolution": "--encoder-resolution", "encoder_blur": "--encoder-blur",
                 "free_initial": "--free-initial", "use_pressures": "--no-pressures",
-                "free_pressures": "--free-pressures"}
+                "free_pressures": "--free-pressures", "warm_start": "--warm-start"}
 
 
 def check_options(o: "FitOptions") -> None:
@@ -96,6 +99,8 @@ def check_options(o: "FitOptions") -> None:
         v = getattr(o, name)
         if not (number(v) and v > 0):
             bad(name, "a positive number" + (" of seconds" if name == "segment" else ""), v)
+    if not (number(o.warm_start) and o.warm_start >= 0):
+        bad("warm_start", "a number >= 0 of seconds per segment (0: no first pass)", o.warm_start)
     if not (number(o.encoder_resolution) and o.encoder_resolution >= 0):
         bad("encoder_resolution", "a number >= 0 rad per count (0: angles not quantised)", o.encoder_resolution)
     for name in ("workers", "max_iterations"):
