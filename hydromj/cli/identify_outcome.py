@@ -32,6 +32,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    "the encoder reads them")
     p.add_argument("--segment", type=float, default=1.0, help="seconds per segment (default 1)")
     p.add_argument("--warm-start", type=float, default=0.0, help="seconds per segment of a first pass (default 0)")
+    p.add_argument("--position-noise", type=float, default=None, help="the angles' weight, rad (default: the fit's)")
     p.add_argument("--limit", action="store_true", help="print the Cramer-Rao bound of each parameter at the truth "
                    "(README sensors; one Jacobian, no fit) and exit")
     p.add_argument("--quiet", action="store_true")
@@ -55,7 +56,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         update, close = progress_bar(f"fit, {label}", args.quiet, unit="evaluation")
         out = outcome(args.seed, sensors, workers=args.workers, max_iterations=args.max_iterations, progress=update,
                       burn_in=args.burn_in, free_pressures=args.free_pressures, speed_sweeps=args.speed_sweeps,
-                      encoder_aware=args.encoder_aware, segment=args.segment, warm_start=args.warm_start)
+                      encoder_aware=args.encoder_aware, segment=args.segment, warm_start=args.warm_start,
+                      **({} if args.position_noise is None else {"position_noise": args.position_noise}))
         close()
         print(f"\n## seed {args.seed}, {label}{', speed sweeps' if args.speed_sweeps else ''}: experiment {out['experiment_s']:.0f} s, fit {out['fit_s']:.0f} s "
               f"({out['result'].evaluations} evaluations)")
