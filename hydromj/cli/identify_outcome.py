@@ -12,7 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..analysis.identify.outcome import outcome
+from ..analysis.identify.outcome import information_limit, outcome
 from .common import OneLineParser, UsageError, nonneg_int, positive_int, progress_bar
 
 
@@ -26,21 +26,40 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--burn-in", type=nonneg_int, default=None,
                    help="instants left out at each segment's start (default: 5 with free initial states)")
     p.add_argument("--free-pressures", action="store_true", help="each segment's initial pressures are unknowns")
+    p.add_argument("--speed-sweeps", action="store_true", help="the friction-weighted experiment: constant-speed "
+                   "sweeps on joints 1-2 (hydromj.scenarios.excitation.FRICTION_SWEEPS)")
+    p.add_argument("--encoder-aware", action="store_true", help="README sensors: compare the simulated angles as "
+                   "the encoder reads them")
+    p.add_argument("--segment", type=float, default=1.0, help="seconds per segment (default 1)")
+    p.add_argument("--warm-start", type=float, default=0.0, help="seconds per segment of a first pass (default 0)")
+    p.add_argument("--position-noise", type=float, default=None, help="the angles' weight, rad (default: the fit's)")
+    p.add_argument("--limit", action="store_true", help="print the Cramer-Rao bound of each parameter at the truth "
+                   "(README sensors; one Jacobian, no fit) and exit")
     p.add_argument("--quiet", action="store_true")
     try:
         args = p.parse_args(argv)
     except UsageError as exc:
         print(f"identify_outcome.py: error: {exc}", file=sys.stderr)
         return 2
+    if args.limit:
+        lim = information_limit(args.seed, workers=args.workers, speed_sweeps=args.speed_sweeps, segment=args.segment,
+                                burn_in=args.burn_in)
+        print(f"## seed {args.seed}, README sensors{', speed sweeps' if args.speed_sweeps else ''}: Cramer-Rao "
+              "1-sigma at the truth, % (20 s fitted)")
+        for n, v in zip(lim["names"], lim["sigma_percent"]):
+            print(f"{n:30s} {v:8.2f}")
+        return 0
     cases = {"ideal": [False], "readme": [True], "both": [False, True]}[args.sensors]
     worst = {}
     for sensors in cases:
         label = "README sensors" if sensors else "ideal sensors"
         update, close = progress_bar(f"fit, {label}", args.quiet, unit="evaluation")
         out = outcome(args.seed, sensors, workers=args.workers, max_iterations=args.max_iterations, progress=update,
-                      burn_in=args.burn_in, free_pressures=args.free_pressures)
+                      burn_in=args.burn_in, free_pressures=args.free_pressures, speed_sweeps=args.speed_sweeps,
+                      encoder_aware=args.encoder_aware, segment=args.segment, warm_start=args.warm_start,
+                      **({} if args.position_noise is None else {"position_noise": args.position_noise}))
         close()
-        print(f"\n## seed {args.seed}, {label}: experiment {out['experiment_s']:.0f} s, fit {out['fit_s']:.0f} s "
+        print(f"\n## seed {args.seed}, {label}{', speed sweeps' if args.speed_sweeps else ''}: experiment {out['experiment_s']:.0f} s, fit {out['fit_s']:.0f} s "
               f"({out['result'].evaluations} evaluations)")
         print(f"{'parameter':30s} {'truth':>11s} {'estimate':>11s} {'error %':>8s} {'95% CI +-%':>10s}")
         for n, t, e, err, (lo, hi) in zip(out["names"], out["truth"], out["estimate"], out["error_percent"], out["ci95"]):
