@@ -130,6 +130,22 @@ def position_errors(g, s, w, x, sig):
 
 
 @kernel
+def actuator_force(c, x, j):
+    """The measured actuator force of joint ``j`` (N, or N m for the rotary actuators): A1 P1 - A2 P2."""
+    return c[C_A1 + j] * x[X.p_head + j] - c[C_A2 + j] * x[X.p_rod + j]
+
+
+@kernel
+def nominal_force(w, x, j, velocity):
+    """The actuator force the nominal model needs on joint ``j``, (C qd + M qdd_ref + G) / J, at the
+    velocities ``x[velocity:velocity + 3]`` (the measured X.qd or the reference's X.qd_ref)."""
+    r = 3 * j
+    return (w[T_C + r] * x[velocity] + w[T_C + r + 1] * x[velocity + 1] + w[T_C + r + 2] * x[velocity + 2]
+            + w[T_M + r] * x[X.qdd_ref] + w[T_M + r + 1] * x[X.qdd_ref + 1]
+            + w[T_M + r + 2] * x[X.qdd_ref + 2] + w[T_G + j]) / w[T_J + j]
+
+
+@kernel
 def desired_force(g, s, w, x, sig, comp1, eta1):
     """tau_d = J x3d of (14)/(33) with D1hat = ``comp1``; x3d (filtered or not), dx3d, e3 and s2 (15, 19).
 
@@ -165,7 +181,7 @@ def desired_force(g, s, w, x, sig, comp1, eta1):
         sig[Y.torque_desired + j] = sig[Y.force_desired + j] * w[T_J + j]
     c = g[G.nominal:G.nominal + N_CONSTANTS]
     for j in range(3):
-        x3 = c[C_A1 + j] * x[X.p_head + j] - c[C_A2 + j] * x[X.p_rod + j]
+        x3 = actuator_force(c, x, j)
         e3 = x3 - sig[Y.force_desired + j]
         sig[Y.force_error + j] = e3
         sig[Y.s2 + j] = e3 + g[G.lam2 + j] * s[S.z3 + j]
@@ -218,10 +234,7 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
         if g[G.leak_ff + j] != 0.0:
             # the leak flow of the force the reference needs (nominal model, reference velocity and
             # acceleration): a feed-forward with no feedback path (docs/paper-notes.md)
-            r = 3 * j
-            force = (w[T_C + r] * x[X.qd_ref] + w[T_C + r + 1] * x[X.qd_ref + 1] + w[T_C + r + 2] * x[X.qd_ref + 2]
-                     + w[T_M + r] * x[X.qdd_ref] + w[T_M + r + 1] * x[X.qdd_ref + 1]
-                     + w[T_M + r + 2] * x[X.qdd_ref + 2] + w[T_G + j]) / w[T_J + j]
+            force = nominal_force(w, x, j, X.qd_ref)
             if g[G.load_tau + j] > 0.0:
                 force += load_force(g, s, w, x, j, c)
             cmd += g[G.leak_ff + j] * leak_command(w[T_K1 + j], w[T_K2 + j], c[C_KQ1 + j], c[C_KQ2 + j], c[C_A1 + j],
@@ -236,7 +249,7 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
             s[S.saturated + j] = 1.0
         u[j] = cmd
         s[S.command_prev + j] = cmd
-        s[S.force_prev + j] = c[C_A1 + j] * x[X.p_head + j] - c[C_A2 + j] * x[X.p_rod + j]
+        s[S.force_prev + j] = actuator_force(c, x, j)
 
 
 @kernel
@@ -255,7 +268,7 @@ def leak_scale(g, s, w, x, j, c):
     p1, p2 = x[X.p_head + j], x[X.p_rod + j]
     u_prev = s[S.command_prev + j]
     f2 = valve_gain(w[T_K1 + j], w[T_K2 + j], c[C_KQ1 + j], c[C_KQ2 + j], p1, p2, c[C_PS], c[C_PR], u_prev >= 0.0)
-    force = c[C_A1 + j] * p1 - c[C_A2 + j] * p2
+    force = actuator_force(c, x, j)
     balance = f2 * u_prev + w[T_F1 + j] * x[X.qd + j] - (force - s[S.force_prev + j]) / g[G.dt]
     drain = (w[T_K1 + j] + w[T_K2 + j]) * c[C_LEAK + j]
     rate = g[G.dt] / g[G.leak_scale_tau + j]
@@ -273,14 +286,11 @@ def load_force(g, s, w, x, j, c):
     mass and Coulomb torque on the measured force's residual at the measured state, then return the
     force they add at the reference (pose and velocity): the share of the load the nominal model lacks."""
     band = g[G.load_band]
-    r = 3 * j
-    nominal_force = (w[T_C + r] * x[X.qd] + w[T_C + r + 1] * x[X.qd + 1] + w[T_C + r + 2] * x[X.qd + 2]
-                     + w[T_M + r] * x[X.qdd_ref] + w[T_M + r + 1] * x[X.qdd_ref + 1]
-                     + w[T_M + r + 2] * x[X.qdd_ref + 2] + w[T_G + j]) / w[T_J + j]
-    measured = c[C_A1 + j] * x[X.p_head + j] - c[C_A2 + j] * x[X.p_rod + j]
+    nominal = nominal_force(w, x, j, X.qd)
+    measured = actuator_force(c, x, j)
     phi_m, phi_c = load_regressors(j, x[X.q + 1], x[X.q + 2], x[X.qd + j], c, band)
     mass, coulomb = s[S.load_mass + j], s[S.load_coulomb + j]
-    residual = measured - nominal_force - mass * phi_m - coulomb * phi_c
+    residual = measured - nominal - mass * phi_m - coulomb * phi_c
     rate = g[G.dt] / g[G.load_tau + j]
     if abs(w[W.e + j]) > g[G.load_error_max + j] or s[S.saturated + j] != 0.0:
         rate = 0.0  # learn from tracking, not from transients far off the reference nor against the limit
