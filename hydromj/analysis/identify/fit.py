@@ -22,7 +22,7 @@ from .parameters import ParameterSet, describe, parse_parameters
 from .segments import Evaluator, FitOptions, SegmentModel
 from .validation import Validation, validate
 
-__all__ = ["identify", "IdentificationResult", "cut_segments", "check_request", "CORRELATED"]
+__all__ = ["identify", "IdentificationResult", "cut_segments", "check_request", "stack_jacobian", "CORRELATED"]
 
 #: |correlation| above which two estimates are reported as not separable by this data.
 CORRELATED = 0.9
@@ -140,6 +140,21 @@ def _assemble(r: dict, order: list[int]) -> np.ndarray:
     return np.concatenate([r[s] for s in order])
 
 
+def stack_jacobian(jg: dict, jl: dict, order: list[int], p: int, m: int) -> np.ndarray:
+    """The whole problem's Jacobian from each segment's blocks: the ``p`` shared parameters' columns
+    (``jg[s]``) beside each segment's own ``m`` initial-state columns (``jl[s]``), segments in ``order``."""
+    ns = len(order)
+    J = np.zeros((sum(jg[s].shape[0] for s in order), p + ns * m))
+    row = 0
+    for s in order:
+        h = jg[s].shape[0]
+        J[row:row + h, :p] = jg[s]
+        if m:
+            J[row:row + h, p + s * m:p + (s + 1) * m] = jl[s]
+        row += h
+    return J
+
+
 def _solve(fit_data: IdentificationData, pset: ParameterSet, options: FitOptions, segment: float, max_nfev: int,
            x_start: np.ndarray, progress):
     """One least-squares pass over segments of ``segment`` seconds from ``x_start``: (solution, Jacobian, model)."""
@@ -165,16 +180,7 @@ def _solve(fit_data: IdentificationData, pset: ParameterSet, options: FitOptions
         def jac(z):
             x, loc = split_z(z)
             _, jg, jl = ev.evaluate(x, loc, True)
-            rows = sum(jg[s].shape[0] for s in order)
-            J = np.zeros((rows, p + ns * m))
-            row = 0
-            for s in order:
-                h = jg[s].shape[0]
-                J[row:row + h, :p] = jg[s]
-                if m:
-                    J[row:row + h, p + s * m:p + (s + 1) * m] = jl[s]
-                row += h
-            return J
+            return stack_jacobian(jg, jl, order, p, m)
 
         z0 = np.concatenate([x_start, local0.ravel()])
         lo = np.concatenate([pset.lower, np.full(ns * m, -np.inf)])
@@ -211,7 +217,7 @@ def identify(data: IdentificationData, params: str | list[str] | ParameterSet, b
     options = options or FitOptions()
     pset = params if isinstance(params, ParameterSet) else parse_parameters(params, base)
     fit_window, validation_window = check_request(data, base, options, fit_window, validation_window)
-    fit_data = data.window(*fit_window) if fit_window else data
+    fit_data = data.window(*fit_window)
     x_start = pset.start()
     passes = [(options.segment, options.max_iterations)]
     if options.warm_start > 0:  # short segments first: nearly linear in the parameters far from the truth
@@ -242,7 +248,6 @@ def identify(data: IdentificationData, params: str | list[str] | ParameterSet, b
         value=values, std=std, correlation=corr, config=cfg, overrides=pset.overrides(values), cost=float(sol.cost),
         rms_residual=float(np.sqrt(np.mean(sol.fun ** 2))), n_residuals=n_res, n_segments=ns,
         iterations=int(sol.njev or 0), evaluations=int(sol.nfev), status=str(sol.message), at_bound=at_bound)
-    result.start = pset.start() * pset.scale
     if validation_window is not None:
         result.validation = validate(data.window(*validation_window), cfg, options)
     return result

@@ -86,7 +86,7 @@ def information_limit(seed: int = 0, fit_seconds: float = 20.0, keys: str = OUTC
     estimate from white sensor noise, the initial states' share included. Returns the relative
     1-sigma (%) per parameter; the precision grows as the square root of the data's length.
     """
-    from .fit import cut_segments
+    from .fit import cut_segments, stack_jacobian
     from .segments import Evaluator, SegmentModel
 
     truth = draw_truth(seed, keys)
@@ -103,14 +103,8 @@ def information_limit(seed: int = 0, fit_seconds: float = 20.0, keys: str = OUTC
     x = pset.to_values_of(truth) / pset.scale
     with Evaluator(model, workers) as ev:
         _, jg, jl = ev.evaluate(x, local, True)
-    ns, p, m = len(model.segments), len(pset), model.n_local
-    rows = sum(jg[s].shape[0] for s in range(ns))
-    J = np.zeros((rows, p + ns * m))
-    row = 0
-    for s in range(ns):
-        h = jg[s].shape[0]
-        J[row:row + h, :p], J[row:row + h, p + s * m:p + (s + 1) * m] = jg[s], jl[s]
-        row += h
+    p = len(pset)
+    J = stack_jacobian(jg, jl, list(range(len(model.segments))), p, model.n_local)
     cov = np.linalg.pinv(J.T @ J)[:p, :p]
     sigma = np.sqrt(np.diag(cov)) / x  # relative to the true value (x is in units of the scale)
     return {"seed": seed, "names": pset.names, "sigma_percent": 100.0 * sigma,
