@@ -160,3 +160,18 @@ def test_the_command_line_estimates_null_offsets_with_other_parameters(offsets_r
     cfg = load_config(out)
     assert cfg.hydraulics.valve_null_offset == pytest.approx(OFFSETS, abs=1e-3)
     assert cfg.friction.coulomb[2] == pytest.approx(4.8, rel=0.03)
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--segment", "-1"], "segment (--segment) must be a positive number of seconds"),
+    (["--warm-start", "nan", "--limit"], "warm_start (--warm-start) must be a number >= 0"),
+    (["--position-noise", "0"], "position_noise (--position-noise) must be a positive number"),
+])
+def test_identify_outcome_checks_the_fit_options_by_the_fits_own_rule(args, needle, capsys):
+    """identify_outcome.py refuses what identify.py and FitOptions refuse, before any run (it ran the
+    30 s experiment and then failed with a traceback)."""
+    from hydromj.cli import identify_outcome
+
+    assert identify_outcome.main(args) == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and needle in err[0], err

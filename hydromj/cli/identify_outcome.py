@@ -13,6 +13,7 @@ from typing import Sequence
 import numpy as np
 
 from ..analysis.identify.outcome import information_limit, outcome
+from ..analysis.identify.segments import FitOptions
 from .common import OneLineParser, UsageError, nonneg_int, positive_int, progress_bar
 
 
@@ -38,12 +39,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--quiet", action="store_true")
     try:
         args = p.parse_args(argv)
-    except UsageError as exc:
+        noise = {} if args.position_noise is None else {"position_noise": args.position_noise}
+        # the fit's options checked here, by FitOptions' own rule (identify.py's and the API's), before any run
+        FitOptions(workers=args.workers, max_iterations=args.max_iterations, burn_in=args.burn_in,
+                   free_pressures=args.free_pressures, segment=args.segment, warm_start=args.warm_start, **noise)
+    except (UsageError, ValueError) as exc:
         print(f"identify_outcome.py: error: {exc}", file=sys.stderr)
         return 2
     if args.limit:
         lim = information_limit(args.seed, workers=args.workers, speed_sweeps=args.speed_sweeps, segment=args.segment,
-                                burn_in=args.burn_in)
+                                burn_in=args.burn_in, **noise)
         print(f"## seed {args.seed}, README sensors{', speed sweeps' if args.speed_sweeps else ''}: Cramer-Rao "
               "1-sigma at the truth, % (20 s fitted)")
         for n, v in zip(lim["names"], lim["sigma_percent"]):
@@ -56,8 +61,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         update, close = progress_bar(f"fit, {label}", args.quiet, unit="evaluation")
         out = outcome(args.seed, sensors, workers=args.workers, max_iterations=args.max_iterations, progress=update,
                       burn_in=args.burn_in, free_pressures=args.free_pressures, speed_sweeps=args.speed_sweeps,
-                      encoder_aware=args.encoder_aware, segment=args.segment, warm_start=args.warm_start,
-                      **({} if args.position_noise is None else {"position_noise": args.position_noise}))
+                      encoder_aware=args.encoder_aware, segment=args.segment, warm_start=args.warm_start, **noise)
         close()
         print(f"\n## seed {args.seed}, {label}{', speed sweeps' if args.speed_sweeps else ''}: experiment {out['experiment_s']:.0f} s, fit {out['fit_s']:.0f} s "
               f"({out['result'].evaluations} evaluations)")
