@@ -65,7 +65,7 @@ def build_parser() -> OneLineParser:
                         "(default 0: not quantised)")
     p.add_argument("--encoder-blur", type=float, default=FitOptions.encoder_blur,
                    help="counts over which the compared encoder's steps are rounded (default 0.3)")
-    p.add_argument("--warm-start", type=float, default=0.0, metavar="SECONDS",
+    p.add_argument("--warm-start", type=float, default=FitOptions.warm_start, metavar="SECONDS",
                    help="a first pass over segments this long (half the evaluations), from which the "
                         "--segment pass starts (default 0: none); helps from a start far from the truth")
     p.add_argument("--no-pressures", action="store_true", help="fit the angles only, even where pressures are logged")

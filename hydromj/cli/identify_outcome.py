@@ -31,8 +31,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                    "sweeps on joints 1-2 (hydromj.scenarios.excitation.FRICTION_SWEEPS)")
     p.add_argument("--encoder-aware", action="store_true", help="README sensors: compare the simulated angles as "
                    "the encoder reads them")
-    p.add_argument("--segment", type=float, default=1.0, help="seconds per segment (default 1)")
-    p.add_argument("--warm-start", type=float, default=0.0, help="seconds per segment of a first pass (default 0)")
+    p.add_argument("--segment", type=float, default=FitOptions.segment, help="seconds per segment (default 1)")
+    p.add_argument("--warm-start", type=float, default=FitOptions.warm_start, help="seconds per segment of a first pass (default 0)")
     p.add_argument("--position-noise", type=float, default=None, help="the angles' weight, rad (default: the fit's)")
     p.add_argument("--limit", action="store_true", help="print the Cramer-Rao bound of each parameter at the truth "
                    "(README sensors; one Jacobian, no fit) and exit")
