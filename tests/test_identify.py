@@ -242,7 +242,8 @@ BAD_OPTIONS = [({"segment": -1.0}, "segment (--segment) must be a positive numbe
                ({"burn_in": -1}, "burn_in (--burn-in) must be a whole number of instants >= 0"),
                ({"position_noise": 0.0}, "position_noise (--position-noise) must be a positive number"),
                ({"encoder_resolution": -0.0015}, "encoder_resolution (--encoder-resolution) must be a number >= 0"),
-               ({"warm_start": -0.5}, "warm_start (--warm-start) must be a number >= 0 of seconds")]
+               ({"warm_start": -0.5}, "warm_start (--warm-start) must be a number >= 0 of seconds"),
+               ({"encoder_blur": 2.0}, "encoder_blur (--encoder-blur) must be a number of counts in (0, 0.5]")]
 
 
 @pytest.mark.parametrize("kwargs, needle", BAD_OPTIONS)

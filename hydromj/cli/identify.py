@@ -64,7 +64,7 @@ def build_parser() -> OneLineParser:
                    help="the angle encoder's count, rad: the simulated angles are compared as it reads them "
                         "(default 0: not quantised)")
     p.add_argument("--encoder-blur", type=float, default=FitOptions.encoder_blur,
-                   help="counts over which the compared encoder's steps are rounded (default 0.3)")
+                   help="counts over which the compared encoder's steps are rounded (default 0.3, at most 0.5)")
     p.add_argument("--warm-start", type=float, default=FitOptions.warm_start, metavar="SECONDS",
                    help="a first pass over segments this long (half the evaluations), from which the "
                         "--segment pass starts (default 0: none); helps from a start far from the truth")

@@ -79,6 +79,10 @@ OPTION_FLAGS = {"segment": "--segment", "position_noise": "--position-noise", "p
                 "free_pressures": "--free-pressures", "warm_start": "--warm-start"}
 
 
+#: The most blur (counts) :func:`encoder_reading` models exactly enough (it sums the steps within 1.5 counts).
+MAX_ENCODER_BLUR = 0.5
+
+
 def check_options(o: "FitOptions") -> None:
     """ValueError (one line, naming the option and its flag) unless every option of ``o`` is usable.
 
@@ -95,7 +99,11 @@ def check_options(o: "FitOptions") -> None:
     def integer(v):
         return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
 
-    for name in ("segment", "position_noise", "pressure_noise", "encoder_blur"):
+    # encoder_reading sums the rounded steps within 1.5 counts of the angle: beyond half a count of blur
+    # the steps further out would count (1e-4 of a count left out at 0.5, 2 % at 1)
+    if not (number(o.encoder_blur) and 0 < o.encoder_blur <= MAX_ENCODER_BLUR):
+        bad("encoder_blur", f"a number of counts in (0, {MAX_ENCODER_BLUR:g}]", o.encoder_blur)
+    for name in ("segment", "position_noise", "pressure_noise"):
         v = getattr(o, name)
         if not (number(v) and v > 0):
             bad(name, "a positive number" + (" of seconds" if name == "segment" else ""), v)
