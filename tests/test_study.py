@@ -52,8 +52,8 @@ def test_plan_is_stable_and_keys_resolve(tmp_path):
     again = S.plan(S.load_study(_study(tmp_path, SMALL, "copy.toml")))
     assert [(c.case_id, c.seed) for c in cases] == [(c.case_id, c.seed) for c in again]
     assert len({c.case_id for c in cases}) == 4 and len({c.seed for c in cases}) == 4
-    for c in cases:  # the seed comes from the study seed and the case id, nothing else
-        assert c.seed == S.case_seed(7, c.case_id)
+    for c in cases:  # the seed comes from the study seed and the case's plant side, nothing else
+        assert c.seed == S.case_seed(7, S.plant_key(c.inputs()))
     base = PlantConfig().hydraulics.leakage_coeff
     by_point = {(c.point["payload.newtons"], c.point["leakage_scale"]): c for c in cases}
     assert by_point[(0, 5)].config["hydraulics"]["leakage_coeff"] == [5 * v for v in base]
@@ -62,6 +62,18 @@ def test_plan_is_stable_and_keys_resolve(tmp_path):
     # a different study seed changes every case id and seed
     other = S.plan(S.load_study(_study(tmp_path, SMALL.replace("seed = 7", "seed = 8"), "s8.toml")))
     assert not {c.case_id for c in other} & {c.case_id for c in cases}
+
+
+def test_controllers_of_one_point_share_its_seed_common_random_numbers(tmp_path):
+    # two controllers at each of two points: the seed is the point's, whichever controller runs it
+    text = SMALL.replace('controllers = ["pid"]', 'controllers = ["pid", "bsmc"]').replace(
+        'leakage_scale = [1, 5]', 'leakage_scale = [1]')
+    cases = S.plan(S.load_study(_study(tmp_path, text)))
+    assert len(cases) == 4 and len({c.case_id for c in cases}) == 4
+    seeds = {}
+    for c in cases:
+        seeds.setdefault(c.point["payload.newtons"], set()).add(c.seed)
+    assert all(len(v) == 1 for v in seeds.values()) and len(set.union(*seeds.values())) == 2
 
 
 def test_montecarlo_samples_are_seeded_and_prefix_stable(tmp_path):

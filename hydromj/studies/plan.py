@@ -3,8 +3,11 @@
 Each case has a ``case_id``, a hash of everything it is run from (controller,
 preset, gains, the full resolved plant configuration, payload schedule, scenario,
 duration, Monte Carlo sample index and study seed), and its own ``seed``, derived
-from the study seed and the case id alone: never from the order in which
-workers pick cases up. :func:`run_case` rebuilds everything from the case, so a
+from the study seed and the case's plant-side inputs alone (the case id without the
+controller, its preset and gains): never from the order in which workers pick cases
+up. So the controllers of one grid point or draw meet the same sensor noise and
+disturbances, common random numbers: their difference is the controllers', not the
+noise's. :func:`run_case` rebuilds everything from the case, so a
 case gives bit-identical results alone, in a serial sweep or on any worker.
 
 A Monte Carlo draw outside a parameter's range is recorded as a failed case
@@ -24,10 +27,14 @@ import numpy as np
 from ..params import ConfigError, to_dict
 from .spec import Study, _preset_for, controller_error, grid_points, resolve_point, sample_montecarlo
 
-__all__ = ["Case", "plan", "make_case", "case_seed", "CASE_FORMAT"]
+__all__ = ["Case", "plan", "make_case", "case_seed", "plant_key", "CASE_FORMAT", "CONTROLLER_INPUTS"]
 
-#: Bump when the meaning of a case's inputs changes (it is part of every case id).
-CASE_FORMAT = 1
+#: Bump when the meaning of a case's inputs changes (it is part of every case id). 2: seeds shared by the
+#: controllers of a point (common random numbers).
+CASE_FORMAT = 2
+
+#: A case's inputs that belong to its controller: left out of the key its seed comes from.
+CONTROLLER_INPUTS = ("controller", "preset", "gains")
 
 
 # --------------------------------------------------------------------------- cases
@@ -70,9 +77,15 @@ def _jsonable(obj: Any) -> Any:
     raise TypeError(f"not JSON-able: {obj!r}")
 
 
-def case_seed(study_seed: int, case_id: str) -> int:
-    """A case's own seed: from the study seed and the case id only (never from worker order)."""
-    return int(hashlib.sha256(f"{study_seed}:{case_id}".encode()).hexdigest()[:8], 16) & 0x7FFFFFFF
+def case_seed(study_seed: int, plant_key: str) -> int:
+    """A case's seed: from the study seed and its plant-side key only (never from worker order)."""
+    return int(hashlib.sha256(f"{study_seed}:{plant_key}".encode()).hexdigest()[:8], 16) & 0x7FFFFFFF
+
+
+def plant_key(inputs: dict[str, Any]) -> str:
+    """The hash of a case's inputs without its controller's (:data:`CONTROLLER_INPUTS`): what its seed keys on."""
+    plant_side = {k: v for k, v in inputs.items() if k not in CONTROLLER_INPUTS}
+    return hashlib.sha256(_canonical(plant_side).encode()).hexdigest()[:16]
 
 
 def make_case(study: Study, controller: str, point: dict[str, Any], sample: int | None) -> Case:
@@ -93,7 +106,6 @@ def make_case(study: Study, controller: str, point: dict[str, Any], sample: int 
             if sample is None:
                 raise ConfigError(f"{controller}: {msg}")
             error = f"invalid sample: {msg}"
-            error = f"invalid sample: {msg}"
     point_json = json.loads(_canonical(relevant))
     base = {"controller": controller, "scenario": study.scenario, "duration": study.duration, "preset": preset,
             "gains": json.loads(_canonical(gains)), "config": json.loads(_canonical(to_dict(config))),
@@ -112,7 +124,7 @@ def make_case(study: Study, controller: str, point: dict[str, Any], sample: int 
         except OSError:
             pass
     case_id = hashlib.sha256(_canonical(base).encode()).hexdigest()[:16]
-    return Case(case_id, case_seed(study.seed, case_id), controller, study.scenario, study.duration, preset,
+    return Case(case_id, case_seed(study.seed, plant_key(base)), controller, study.scenario, study.duration, preset,
                 base["gains"], base["config"], schedule, point_json, sample, study.seed, error)
 
 
