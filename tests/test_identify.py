@@ -348,7 +348,22 @@ def test_the_information_limit_says_which_parameters_the_readme_sensors_leave_op
     # 10 kPa of noise) is not; the bound is what no fit of this data can beat
     from hydromj.analysis.identify.outcome import information_limit
 
-    lim = dict(zip(*(information_limit(0, fit_seconds=2.0, workers=1)[k] for k in ("names", "sigma_percent"))))
+    def limit(period):
+        out = information_limit(0, fit_seconds=2.0, workers=1, period=period)
+        return dict(zip(out["names"], out["sigma_percent"]))
+
+    lim = limit(0.01)  # logged at the control rig's 10 ms
     assert lim["hydraulics.bulk_modulus"] < 1.0 and lim["hydraulics.flow_gain_head[0]"] < 1.0
     assert lim["friction.coulomb[0]"] > 20.0 * lim["friction.coulomb[2]"]
     assert lim["friction.coulomb[0]"] > 15.0  # out of issue 22's 15 % at one sigma, from this much data
+    # the same sensors logged at 1 kHz (the experiment's default): ten times the samples, each with the
+    # sensors' full noise; the pressure-borne values' bound shrinks by at least sqrt(10)
+    fast = limit(1e-3)
+    for name in ("friction.coulomb[0]", "friction.coulomb[1]", "friction.viscous[1]", "hydraulics.leakage_coeff[0]"):
+        assert fast[name] < lim[name] / np.sqrt(10.0), (name, fast[name], lim[name])
+
+
+def test_the_default_burn_in_is_a_duration_whatever_the_sampling_period():
+    from hydromj.analysis.identify.segments import burn_in_default
+
+    assert burn_in_default(0.01) == 5 and burn_in_default(1e-3) == 50 and burn_in_default(0.5) == 1

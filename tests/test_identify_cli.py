@@ -166,6 +166,7 @@ def test_the_command_line_estimates_null_offsets_with_other_parameters(offsets_r
     (["--segment", "-1"], "segment (--segment) must be a positive number of seconds"),
     (["--warm-start", "nan", "--limit"], "warm_start (--warm-start) must be a number >= 0"),
     (["--position-noise", "0"], "position_noise (--position-noise) must be a positive number"),
+    (["--period", "0.00015", "--limit"], "sim.ctrl_dt must be a whole multiple of sim.physics_dt"),
 ])
 def test_identify_outcome_checks_the_fit_options_by_the_fits_own_rule(args, needle, capsys):
     """identify_outcome.py refuses what identify.py and FitOptions refuse, before any run (it ran the

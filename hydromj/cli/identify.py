@@ -54,8 +54,8 @@ def build_parser() -> OneLineParser:
     p.add_argument("--free-pressures", action="store_true",
                    help="with free initial states, each segment's initial chamber pressures are unknowns too")
     p.add_argument("--burn-in", type=int, default=None,
-                   help="instants left out of each segment's residual at its start (default: 5 with free "
-                        "initial states, else 0)")
+                   help="instants left out of each segment's residual at its start (default: 50 ms' worth "
+                        "with free initial states, 5 at 10 ms; else 0)")
     p.add_argument("--position-noise", type=float, default=FitOptions.position_noise,
                    help="angle sensor's standard deviation, rad (the residuals' weight)")
     p.add_argument("--pressure-noise", type=float, default=FitOptions.pressure_noise,

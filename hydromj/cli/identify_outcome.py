@@ -12,8 +12,9 @@ from typing import Sequence
 
 import numpy as np
 
-from ..analysis.identify.outcome import information_limit, outcome
+from ..analysis.identify.outcome import EXPERIMENT_PERIOD, experiment_config, information_limit, outcome
 from ..analysis.identify.segments import FitOptions
+from ..params import ConfigError, PlantConfig
 from .common import OneLineParser, UsageError, nonneg_int, positive_int, progress_bar
 
 
@@ -25,10 +26,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--workers", type=positive_int, default=2)
     p.add_argument("--max-iterations", type=positive_int, default=25)
     p.add_argument("--burn-in", type=nonneg_int, default=None,
-                   help="instants left out at each segment's start (default: 5 with free initial states)")
+                   help="instants left out at each segment's start (default: 50 ms' worth with free initial states)")
     p.add_argument("--free-pressures", action="store_true", help="each segment's initial pressures are unknowns")
     p.add_argument("--speed-sweeps", action="store_true", help="the friction-weighted experiment: constant-speed "
                    "sweeps on joints 1-2 (hydromj.scenarios.excitation.FRICTION_SWEEPS)")
+    p.add_argument("--period", type=float, default=EXPERIMENT_PERIOD,
+                   help="the experiment's control and log period, s (default 0.001: a 1 kHz logger; the rig's "
+                        "control loop runs at 0.01)")
     p.add_argument("--encoder-aware", action="store_true", help="README sensors: compare the simulated angles as "
                    "the encoder reads them")
     p.add_argument("--segment", type=float, default=FitOptions.segment, help="seconds per segment (default 1)")
@@ -43,14 +47,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the fit's options checked here, by FitOptions' own rule (identify.py's and the API's), before any run
         FitOptions(workers=args.workers, max_iterations=args.max_iterations, burn_in=args.burn_in,
                    free_pressures=args.free_pressures, segment=args.segment, warm_start=args.warm_start, **noise)
-    except (UsageError, ValueError) as exc:
+        experiment_config(PlantConfig(), True, args.period)  # the period by the config's rule (sim.ctrl_dt)
+    except (UsageError, ValueError, ConfigError) as exc:
         print(f"identify_outcome.py: error: {exc}", file=sys.stderr)
         return 2
     if args.limit:
         lim = information_limit(args.seed, workers=args.workers, speed_sweeps=args.speed_sweeps, segment=args.segment,
-                                burn_in=args.burn_in, **noise)
-        print(f"## seed {args.seed}, README sensors{', speed sweeps' if args.speed_sweeps else ''}: Cramer-Rao "
-              "1-sigma at the truth, % (20 s fitted)")
+                                period=args.period, burn_in=args.burn_in, **noise)
+        print(f"## seed {args.seed}, README sensors{', speed sweeps' if args.speed_sweeps else ''}, sampled every "
+              f"{args.period:g} s: Cramer-Rao 1-sigma at the truth, % (20 s fitted)")
         for n, v in zip(lim["names"], lim["sigma_percent"]):
             print(f"{n:30s} {v:8.2f}")
         return 0
@@ -61,9 +66,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         update, close = progress_bar(f"fit, {label}", args.quiet, unit="evaluation")
         out = outcome(args.seed, sensors, workers=args.workers, max_iterations=args.max_iterations, progress=update,
                       burn_in=args.burn_in, free_pressures=args.free_pressures, speed_sweeps=args.speed_sweeps,
-                      encoder_aware=args.encoder_aware, segment=args.segment, warm_start=args.warm_start, **noise)
+                      encoder_aware=args.encoder_aware, period=args.period, segment=args.segment, warm_start=args.warm_start, **noise)
         close()
-        print(f"\n## seed {args.seed}, {label}{', speed sweeps' if args.speed_sweeps else ''}: experiment {out['experiment_s']:.0f} s, fit {out['fit_s']:.0f} s "
+        print(f"\n## seed {args.seed}, {label}{', speed sweeps' if args.speed_sweeps else ''}, sampled every "
+              f"{args.period:g} s: experiment {out['experiment_s']:.0f} s, fit {out['fit_s']:.0f} s "
               f"({out['result'].evaluations} evaluations)")
         print(f"{'parameter':30s} {'truth':>11s} {'estimate':>11s} {'error %':>8s} {'95% CI +-%':>10s}")
         for n, t, e, err, (lo, hi) in zip(out["names"], out["truth"], out["estimate"], out["error_percent"], out["ci95"]):

@@ -2,7 +2,7 @@
 
 :func:`outcome` draws the true plant at random within +-30 % of Table 1 (bulk modulus, leakage,
 viscous and Coulomb friction, head and rod flow gains: 16 scalars), runs the excitation experiment
-(:mod:`hydromj.scenarios.excitation`) under the tuned PID built on Table 1's nominal model (a rig's
+(:mod:`hydromj.scenarios.excitation`, sampled at 1 kHz: :data:`EXPERIMENT_PERIOD`) under the tuned PID built on Table 1's nominal model (a rig's
 controller does not know the truth either), fits the first ``fit_seconds`` from Table 1 as the
 start, and validates on the ``hold_seconds`` after them. With ``sensors`` the controller runs on the
 README's sensor set and the fit sees the log as those sensors give it (encoder counts, pressure
@@ -26,13 +26,24 @@ from .fit import identify
 from .parameters import parse_parameters
 from .segments import FitOptions
 
-__all__ = ["OUTCOME_KEYS", "README_SENSORS", "draw_truth", "outcome", "information_limit"]
+__all__ = ["OUTCOME_KEYS", "README_SENSORS", "EXPERIMENT_PERIOD", "experiment_config", "draw_truth", "outcome", "information_limit"]
 
 #: The parameters the outcome is judged on.
 OUTCOME_KEYS = ("hydraulics.bulk_modulus,hydraulics.leakage_coeff,friction.viscous,friction.coulomb,"
                 "hydraulics.flow_gain_head,hydraulics.flow_gain_rod")
 #: The README's sensor set (hydromj.physics.sensors): encoder counts of 0.0015 rad, 1e4 Pa pressure noise.
 README_SENSORS = SensorParams(encoder_resolution=0.0015, pressure_noise=1e4)
+#: The excitation experiment's sample period (s): its controller runs and its log is taken at 1 kHz, as a
+#: rig's data logger samples an identification run. Each sample carries the sensors' full noise, so the
+#: information in 20 s grows with the rate: at the control rig's 10 ms the Cramer-Rao bound of joints
+#: 1-2's friction and leakage is 16-51 % (15 % out of reach), at 1 ms 0.6-7.5 % (docs/identification.md).
+EXPERIMENT_PERIOD = 1e-3
+
+
+def experiment_config(truth: PlantConfig, sensors: bool, period: float) -> PlantConfig:
+    """The drawn plant as the experiment runs it: at ``period`` (s), on the README's sensors if ``sensors``."""
+    cfg = truth.replace(**{"sim.ctrl_dt": period})
+    return cfg.replace(sensors=README_SENSORS) if sensors else cfg
 
 
 def draw_truth(seed: int, keys: str = OUTCOME_KEYS, spread: float = 0.3) -> PlantConfig:
@@ -45,14 +56,15 @@ def draw_truth(seed: int, keys: str = OUTCOME_KEYS, spread: float = 0.3) -> Plan
 def outcome(seed: int = 0, sensors: bool = False, fit_seconds: float = 20.0, hold_seconds: float = 10.0,
             keys: str = OUTCOME_KEYS, workers: int = 2, max_iterations: int = 25,
             progress: Callable[[int, int], None] | None = None, speed_sweeps: bool = False,
-            encoder_aware: bool = False, **fit_options) -> dict:
+            encoder_aware: bool = False, period: float = EXPERIMENT_PERIOD, **fit_options) -> dict:
     """Run the check; returns truth, estimates, relative errors (%), intervals, validation fits and timings.
 
     ``speed_sweeps`` runs the friction-weighted experiment (constant-speed sweeps on joints 1-2);
-    ``encoder_aware`` (with sensors) compares the simulated angles as the README's encoder reads them.
+    ``encoder_aware`` (with sensors) compares the simulated angles as the README's encoder reads them;
+    ``period`` is the experiment's control and log period (s; :data:`EXPERIMENT_PERIOD`).
     """
     truth = draw_truth(seed, keys)
-    cfg = truth.replace(sensors=README_SENSORS) if sensors else truth
+    cfg = experiment_config(truth, sensors, period)
     controller = make_controller("pid", NominalModel.from_config(PlantConfig()), cfg.sim.ctrl_dt)
     t0 = time.perf_counter()
     run = simulate(controller, excitation_scenario(fit_seconds + hold_seconds, speed_sweeps=speed_sweeps), cfg,
@@ -77,7 +89,7 @@ def outcome(seed: int = 0, sensors: bool = False, fit_seconds: float = 20.0, hol
 
 
 def information_limit(seed: int = 0, fit_seconds: float = 20.0, keys: str = OUTCOME_KEYS, workers: int = 2,
-                      speed_sweeps: bool = False, **fit_options) -> dict:
+                      speed_sweeps: bool = False, period: float = EXPERIMENT_PERIOD, **fit_options) -> dict:
     """The best 1-sigma a fit of this data can give each parameter: the Cramer-Rao bound at the truth.
 
     The README-sensor log of the drawn plant, its Jacobian evaluated at the true parameters and the true
@@ -90,7 +102,7 @@ def information_limit(seed: int = 0, fit_seconds: float = 20.0, keys: str = OUTC
     from .segments import Evaluator, SegmentModel
 
     truth = draw_truth(seed, keys)
-    cfg = truth.replace(sensors=README_SENSORS)
+    cfg = experiment_config(truth, True, period)
     controller = make_controller("pid", NominalModel.from_config(PlantConfig()), cfg.sim.ctrl_dt)
     run = simulate(controller, excitation_scenario(fit_seconds, speed_sweeps=speed_sweeps), cfg, seed=seed)
     clean = from_run(run, "excitation")

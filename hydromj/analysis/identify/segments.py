@@ -45,8 +45,8 @@ class FitOptions:
     deviations (rad, Pa), the residuals' weights; use_pressures: fit the logged pressures too;
     free_pressures: with free initial states, the initial chamber pressures are unknowns too (else they
     come from a local fit of the log); burn_in: instants left out of each segment's residual at its
-    start, where an error in its initial pressures rings out (default: 5 with free initial states,
-    where the pressures are noisy, else 0); encoder_resolution: the angle sensor's count (rad; 0: the
+    start, where an error in its initial pressures rings out (default: 50 ms with free initial states,
+    where the pressures are noisy, i.e. 5 instants at 10 ms; else 0); encoder_resolution: the angle sensor's count (rad; 0: the
     angles are not quantised), compared through :func:`encoder_reading` with its steps rounded over
     encoder_blur counts; workers: processes; max_iterations: evaluations of the fit; warm_start: seconds
     per segment of a first pass (0: none), which takes half the evaluations and hands its estimates to
@@ -124,6 +124,16 @@ def check_options(o: "FitOptions") -> None:
             bad(name, "True or False", getattr(o, name))
 
 
+#: Seconds left out at a segment's start by default (free initial states): an error of 7e3 Pa in a
+#: smoothed initial pressure rings out to 50 Pa of load pressure in 30 ms (docs/identification.md).
+BURN_IN_SECONDS = 0.05
+
+
+def burn_in_default(dt: float) -> int:
+    """The default burn-in in instants for data sampled every ``dt`` s: :data:`BURN_IN_SECONDS`, 5 at 10 ms."""
+    return max(1, int(round(BURN_IN_SECONDS / dt)))
+
+
 def initial_velocity_guess(data: IdentificationData) -> np.ndarray:
     """Joint velocities at every instant: the logged ones, else a smoothed derivative of the angles."""
     if data.velocity is not None:
@@ -167,7 +177,8 @@ class SegmentModel:
         self.data, self.params, self.options, self.segments = data, params, options, segments
         self.free_initial = data.velocity is None if options.free_initial is None else options.free_initial
         self.free_pressures = self.free_initial and options.free_pressures and data.has_pressures
-        self.burn_in = (5 if self.free_initial else 0) if options.burn_in is None else int(options.burn_in)
+        self.burn_in = ((burn_in_default(data.dt) if self.free_initial else 0) if options.burn_in is None
+                        else int(options.burn_in))
         self.use_pressures = options.use_pressures and data.has_pressures
         self.n_channels = 9 if self.use_pressures else 3
         w = [1.0 / options.position_noise] * 3 + ([1.0 / options.pressure_noise] * 6 if self.use_pressures else [])
