@@ -166,6 +166,20 @@ def test_a_warm_started_fit_reaches_the_same_estimates(run4):
     np.testing.assert_allclose(result.start, [1.25e9, 4.0])  # the start reported is the fit's, not the pass's
 
 
+def test_a_first_pass_on_a_subset_hands_its_estimates_to_the_full_fit(run4):
+    # the bulk modulus alone first (the others held at the start), over 0.25 s segments; then both
+    calls = []
+    result = identify(from_run(run4), "hydraulics.bulk_modulus,friction.coulomb[1]", PlantConfig(),
+                      FitOptions(segment=1.0, warm_start=0.25, first_pass="hydraulics.bulk_modulus", max_iterations=8),
+                      fit_window=(0.0, 3.0), validation_window=(3.0, 4.0), progress=lambda k, n: calls.append((k, n)))
+    np.testing.assert_allclose(result.value, [1.5e9, 5.2], rtol=0.02)
+    assert calls[-1][1] == 8 and max(k for k, _ in calls) <= 8
+    np.testing.assert_allclose(result.start, [1.25e9, 4.0])
+    with pytest.raises(ValueError, match=r"names friction.coulomb\[0\], which is not among the fitted"):
+        identify(from_run(run4), "hydraulics.bulk_modulus,friction.coulomb[1]", PlantConfig(),
+                 FitOptions(first_pass="friction.coulomb[0]"))
+
+
 # ------------------------------------------------------------------ the config file
 
 
@@ -243,7 +257,8 @@ BAD_OPTIONS = [({"segment": -1.0}, "segment (--segment) must be a positive numbe
                ({"position_noise": 0.0}, "position_noise (--position-noise) must be a positive number"),
                ({"encoder_resolution": -0.0015}, "encoder_resolution (--encoder-resolution) must be a number >= 0"),
                ({"warm_start": -0.5}, "warm_start (--warm-start) must be a number >= 0 of seconds"),
-               ({"encoder_blur": 2.0}, "encoder_blur (--encoder-blur) must be a number of counts in (0, 0.5]")]
+               ({"encoder_blur": 2.0}, "encoder_blur (--encoder-blur) must be a number of counts in (0, 0.5]"),
+               ({"first_pass": ["friction.coulomb"]}, "first_pass (--first-pass) must be config keys separated by")]
 
 
 @pytest.mark.parametrize("kwargs, needle", BAD_OPTIONS)
@@ -367,3 +382,29 @@ def test_the_default_burn_in_is_a_duration_whatever_the_sampling_period():
     from hydromj.analysis.identify.segments import burn_in_default
 
     assert burn_in_default(0.01) == 5 and burn_in_default(1e-3) == 50 and burn_in_default(0.5) == 1
+
+
+def test_the_initial_pressures_come_from_a_local_fit_over_50_ms_whatever_the_rate():
+    # a segment's initial pressures are a local quadratic fit of the noisy log: over a duration, so that a
+    # 1 kHz log starts its segments from a value 0.2 sigma off, where 5 samples left 0.7 sigma (a bias on
+    # joint 1's leakage of +39 % from the truth, against +10 % with the 50 ms fit, docs/identification.md)
+    from hydromj.analysis.identify.segments import _smoothed
+
+    rng = np.random.default_rng(0)
+
+    def error(dt):
+        t = np.arange(0.0, 20.0, dt)
+        clean = 5e6 + 1e5 * np.sin(2 * np.pi * 2.0 * t)
+        noisy = clean + rng.normal(0.0, 1e4, t.size)
+        return np.sqrt(np.mean((_smoothed(noisy[:, None], dt)[:, 0] - clean) ** 2)) / 1e4
+
+    assert 0.6 < error(0.01) < 0.8  # 5 samples at 10 ms, as before
+    assert error(1e-3) < 0.3
+
+
+def test_the_encoder_angles_are_weighted_as_one_independent_rounding_per_10_ms():
+    from hydromj.analysis.identify.outcome import angle_weight
+
+    assert angle_weight(0.01) == pytest.approx(FitOptions().position_noise, rel=1e-12)  # the fit's own default
+    assert angle_weight(1e-3) == pytest.approx(0.0015 / np.sqrt(12) * np.sqrt(10), rel=1e-12)
+    assert angle_weight(0.02) == angle_weight(0.01)  # slower logs are not weighted up

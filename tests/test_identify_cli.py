@@ -112,6 +112,8 @@ SAME_RULE = [
     (["--encoder-blur", "0"], {"options": {"encoder_blur": 0.0}}),
     (["--warm-start=-1"], {"options": {"warm_start": -1.0}}),
     (["--warm-start", "0.01"], {"options": {"warm_start": 0.01}}),
+    (["--first-pass", "hydraulics.bulk_modulus"], {"options": {"first_pass": "hydraulics.bulk_modulus"}}),
+    (["--first-pass", "friction.sticky"], {"options": {"first_pass": "friction.sticky"}}),
     (["--fit", "0:50"], {"fit_window": (0.0, 50.0)}),
     (["--fit=-1:1"], {"fit_window": (-1.0, 1.0)}),
     (["--validate", "1:3"], {"validation_window": (1.0, 3.0)}),

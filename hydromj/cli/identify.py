@@ -17,7 +17,7 @@ from typing import Sequence
 from ..analysis.identify import (DataError, FitOptions, identify, load_data, parse_parameters, plot_validation,
                                  write_config)
 from ..analysis.identify.config_file import config_text, config_written_here
-from ..analysis.identify.fit import check_request
+from ..analysis.identify.fit import check_request, first_pass_set
 from ..analysis.identify.validation import figure_written_here
 from ..params import ConfigError, load_config
 from .common import EXIT_INTERRUPTED, OneLineParser, UsageError, progress_bar
@@ -68,6 +68,10 @@ def build_parser() -> OneLineParser:
     p.add_argument("--warm-start", type=float, default=FitOptions.warm_start, metavar="SECONDS",
                    help="a first pass over segments this long (half the evaluations), from which the "
                         "--segment pass starts (default 0: none); helps from a start far from the truth")
+    p.add_argument("--first-pass", default=FitOptions.first_pass, metavar="KEYS",
+                   help="config keys among --params fitted alone first (half the evaluations, over --warm-start "
+                        "segments if given), the others held at the start: e.g. hydraulics.bulk_modulus,"
+                        "hydraulics.flow_gain_head,hydraulics.flow_gain_rod, which set the motion (default: none)")
     p.add_argument("--no-pressures", action="store_true", help="fit the angles only, even where pressures are logged")
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                    help="processes over the segments (default: 2 or the cores there are)")
@@ -84,7 +88,8 @@ def options_from(args) -> FitOptions:
                       use_pressures=not args.no_pressures, workers=args.workers,
                       max_iterations=args.max_iterations, free_pressures=args.free_pressures,
                       burn_in=args.burn_in, encoder_resolution=args.encoder_resolution,
-                      encoder_blur=args.encoder_blur, warm_start=args.warm_start)
+                      encoder_blur=args.encoder_blur, warm_start=args.warm_start,
+                      first_pass=args.first_pass)
 
 
 def _check_out(path: Path | None, what: str, written_here) -> None:
@@ -111,6 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _check_out(out, "--out", config_written_here)
         _check_out(figure, "--figure", figure_written_here)
         options = options_from(args)
+        first_pass_set(pset, options)
         fit_w, val_w = check_request(data, base, options, args.fit, args.validate)
         if figure is not None and val_w is None:
             raise UsageError("--figure plots the held-out validation: give --validate (or a --fit that leaves "

@@ -12,7 +12,10 @@ from typing import Sequence
 
 import numpy as np
 
-from ..analysis.identify.outcome import EXPERIMENT_PERIOD, experiment_config, information_limit, outcome
+from ..analysis.identify.fit import first_pass_set
+from ..analysis.identify.outcome import (EXPERIMENT_PERIOD, OUTCOME_FIT, OUTCOME_KEYS, experiment_config,
+                                         information_limit, outcome)
+from ..analysis.identify.parameters import parse_parameters
 from ..analysis.identify.segments import FitOptions
 from ..params import ConfigError, PlantConfig
 from .common import OneLineParser, UsageError, nonneg_int, positive_int, progress_bar
@@ -36,8 +39,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--encoder-aware", action="store_true", help="README sensors: compare the simulated angles as "
                    "the encoder reads them")
     p.add_argument("--segment", type=float, default=FitOptions.segment, help="seconds per segment (default 1)")
-    p.add_argument("--warm-start", type=float, default=FitOptions.warm_start, help="seconds per segment of a first pass (default 0)")
-    p.add_argument("--position-noise", type=float, default=None, help="the angles' weight, rad (default: the fit's)")
+    p.add_argument("--warm-start", type=float, default=OUTCOME_FIT["warm_start"],
+                   help="seconds per segment of a first pass (default 0.25; 0: none)")
+    p.add_argument("--first-pass", default=OUTCOME_FIT["first_pass"], metavar="KEYS",
+                   help="the keys the first pass fits alone (default: bulk modulus and flow gains; '': all)")
+    p.add_argument("--position-noise", type=float, default=None, help="the angles' weight, rad (default with the README sensors: "
+                   "a count's rounding error once per 10 ms, 0.00137 at 1 kHz; ideal sensors: the fit's)")
     p.add_argument("--limit", action="store_true", help="print the Cramer-Rao bound of each parameter at the truth "
                    "(README sensors; one Jacobian, no fit) and exit")
     p.add_argument("--quiet", action="store_true")
@@ -47,6 +54,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the fit's options checked here, by FitOptions' own rule (identify.py's and the API's), before any run
         FitOptions(workers=args.workers, max_iterations=args.max_iterations, burn_in=args.burn_in,
                    free_pressures=args.free_pressures, segment=args.segment, warm_start=args.warm_start, **noise)
+        first_pass_set(parse_parameters(OUTCOME_KEYS), FitOptions(first_pass=args.first_pass))
         experiment_config(PlantConfig(), True, args.period)  # the period by the config's rule (sim.ctrl_dt)
     except (UsageError, ValueError, ConfigError) as exc:
         print(f"identify_outcome.py: error: {exc}", file=sys.stderr)
@@ -66,7 +74,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         update, close = progress_bar(f"fit, {label}", args.quiet, unit="evaluation")
         out = outcome(args.seed, sensors, workers=args.workers, max_iterations=args.max_iterations, progress=update,
                       burn_in=args.burn_in, free_pressures=args.free_pressures, speed_sweeps=args.speed_sweeps,
-                      encoder_aware=args.encoder_aware, period=args.period, segment=args.segment, warm_start=args.warm_start, **noise)
+                      encoder_aware=args.encoder_aware, period=args.period, segment=args.segment, warm_start=args.warm_start,
+                      first_pass=args.first_pass, **noise)
         close()
         print(f"\n## seed {args.seed}, {label}{', speed sweeps' if args.speed_sweeps else ''}, sampled every "
               f"{args.period:g} s: experiment {out['experiment_s']:.0f} s, fit {out['fit_s']:.0f} s "

@@ -22,7 +22,8 @@ from .parameters import ParameterSet, describe, parse_parameters
 from .segments import Evaluator, FitOptions, SegmentModel
 from .validation import Validation, validate
 
-__all__ = ["identify", "IdentificationResult", "cut_segments", "check_request", "stack_jacobian", "CORRELATED"]
+__all__ = ["identify", "IdentificationResult", "cut_segments", "check_request", "first_pass_set", "stack_jacobian",
+           "CORRELATED"]
 
 #: |correlation| above which two estimates are reported as not separable by this data.
 CORRELATED = 0.9
@@ -191,6 +192,22 @@ def _solve(fit_data: IdentificationData, pset: ParameterSet, options: FitOptions
     return sol, J, model
 
 
+def first_pass_set(pset: ParameterSet, options: FitOptions) -> ParameterSet | None:
+    """The parameters of :attr:`FitOptions.first_pass` (None if none); ValueError (one line) unless they
+    are among ``pset``'s. The one rule for both doors (``identify.py`` calls it before it fits)."""
+    if not options.first_pass.strip():
+        return None
+    try:
+        sub = parse_parameters(options.first_pass, pset.base)
+    except ValueError as exc:
+        raise ValueError(f"first_pass (--first-pass): {exc}") from None
+    missing = [n for n in sub.names if n not in pset.names]
+    if missing:
+        raise ValueError(f"first_pass (--first-pass) names {missing[0]}, which is not among the fitted parameters "
+                         f"({', '.join(pset.keys)})")
+    return sub
+
+
 def identify(data: IdentificationData, params: str | list[str] | ParameterSet, base: PlantConfig | None = None,
              options: FitOptions | None = None, fit_window: tuple[float, float] | None = None,
              validation_window: tuple[float, float] | None = None,
@@ -219,15 +236,24 @@ def identify(data: IdentificationData, params: str | list[str] | ParameterSet, b
     fit_window, validation_window = check_request(data, base, options, fit_window, validation_window)
     fit_data = data.window(*fit_window)
     x_start = pset.start()
-    passes = [(options.segment, options.max_iterations)]
-    if options.warm_start > 0:  # short segments first: nearly linear in the parameters far from the truth
+    first_set = first_pass_set(pset, options)
+    passes = [(pset, options.segment, options.max_iterations)]
+    if options.warm_start > 0 or first_set is not None:
+        # short segments first: nearly linear in the parameters far from the truth; and/or the parameters
+        # that dominate the motion (flow gains) alone first, so that the others do not bend to make up for them
         first = max(1, options.max_iterations // 2)
-        passes = [(options.warm_start, first), (options.segment, max(1, options.max_iterations - first))]
-    total, done = sum(n for _, n in passes), 0
-    for segment, max_nfev in passes:
-        sol, J, model = _solve(fit_data, pset, options, segment, max_nfev, x_start,
+        passes = [(first_set or pset, options.warm_start or options.segment, first),
+                  (pset, options.segment, max(1, options.max_iterations - first))]
+    total, done = sum(n for _, _, n in passes), 0
+    for subset, segment, max_nfev in passes:
+        start = x_start if subset is pset else subset.start()
+        sol, J, model = _solve(fit_data, subset, options, segment, max_nfev, start,
                                (lambda k, _n, d=done: progress(d + k, total)) if progress is not None else None)
-        x_start, done = sol.x[:len(pset)], done + max_nfev
+        done += max_nfev
+        if subset is pset:
+            x_start = sol.x[:len(pset)]
+        else:  # the full set starts from the base with the first pass's estimates in it
+            x_start = ParameterSet(pset.parameters, subset.config(sol.x[:len(subset)])).start()
     p, ns = len(pset), len(model.segments)
     x = sol.x[:p]
     n_res = sol.fun.size

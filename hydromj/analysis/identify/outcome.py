@@ -11,6 +11,7 @@ noise, no velocities). ``scripts/identify_outcome.py`` prints it; docs/identific
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable
 
@@ -26,7 +27,7 @@ from .fit import identify
 from .parameters import parse_parameters
 from .segments import FitOptions
 
-__all__ = ["OUTCOME_KEYS", "README_SENSORS", "EXPERIMENT_PERIOD", "experiment_config", "draw_truth", "outcome", "information_limit"]
+__all__ = ["OUTCOME_KEYS", "README_SENSORS", "EXPERIMENT_PERIOD", "OUTCOME_FIT", "experiment_config", "angle_weight", "draw_truth", "outcome", "information_limit"]
 
 #: The parameters the outcome is judged on.
 OUTCOME_KEYS = ("hydraulics.bulk_modulus,hydraulics.leakage_coeff,friction.viscous,friction.coulomb,"
@@ -38,6 +39,22 @@ README_SENSORS = SensorParams(encoder_resolution=0.0015, pressure_noise=1e4)
 #: information in 20 s grows with the rate: at the control rig's 10 ms the Cramer-Rao bound of joints
 #: 1-2's friction and leakage is 16-51 % (15 % out of reach), at 1 ms 0.6-7.5 % (docs/identification.md).
 EXPERIMENT_PERIOD = 1e-3
+#: The outcome's fit: the flow gains and bulk modulus alone first, over 0.25 s segments (they set the
+#: motion; fitted with the rest from Table 1, friction and leakage bend by 10-15 times to make up for
+#: 30 % errors in them), then all 16 over 1 s segments (docs/identification.md).
+OUTCOME_FIT = {"first_pass": "hydraulics.bulk_modulus,hydraulics.flow_gain_head,hydraulics.flow_gain_rod",
+               "warm_start": 0.25}
+
+
+def angle_weight(period: float, resolution: float = README_SENSORS.encoder_resolution) -> float:
+    """The encoder angles' standard deviation for the fit's weights (rad) on a log sampled every ``period`` s.
+
+    The rounding error of a count, resolution / sqrt(12), taken as independent once per 10 ms: sampled
+    faster it is not (a joint stays on one count for many samples), and weighted as white noise at
+    1 kHz the angles' staircase pulls the friction and leakage of joints 1-2 off by 10-40 % from the
+    truth (docs/identification.md). At 10 ms it is the fit's own default.
+    """
+    return resolution / math.sqrt(12.0) * math.sqrt(max(0.01 / period, 1.0))
 
 
 def experiment_config(truth: PlantConfig, sensors: bool, period: float) -> PlantConfig:
@@ -76,6 +93,10 @@ def outcome(seed: int = 0, sensors: bool = False, fit_seconds: float = 20.0, hol
         data = with_sensors(data, README_SENSORS, seed=seed + 1000)
     if encoder_aware and sensors:
         fit_options["encoder_resolution"] = README_SENSORS.encoder_resolution
+    if sensors:
+        fit_options.setdefault("position_noise", angle_weight(period))
+    for key, value in OUTCOME_FIT.items():
+        fit_options.setdefault(key, value)
     t1 = time.perf_counter()
     result = identify(data, keys, PlantConfig(), FitOptions(workers=workers, max_iterations=max_iterations, **fit_options),
                       fit_window=(0.0, fit_seconds), validation_window=(fit_seconds, fit_seconds + hold_seconds),
@@ -107,6 +128,7 @@ def information_limit(seed: int = 0, fit_seconds: float = 20.0, keys: str = OUTC
     run = simulate(controller, excitation_scenario(fit_seconds, speed_sweeps=speed_sweeps), cfg, seed=seed)
     clean = from_run(run, "excitation")
     data = with_sensors(clean, README_SENSORS, seed=seed + 1000)
+    fit_options.setdefault("position_noise", angle_weight(period))
     options = FitOptions(workers=workers, **fit_options)
     pset = parse_parameters(keys)  # scaled by Table 1, as the fit is
     model = SegmentModel(data, pset, options, cut_segments(len(data), int(round(options.segment / data.dt))))

@@ -50,7 +50,10 @@ class FitOptions:
     angles are not quantised), compared through :func:`encoder_reading` with its steps rounded over
     encoder_blur counts; workers: processes; max_iterations: evaluations of the fit; warm_start: seconds
     per segment of a first pass (0: none), which takes half the evaluations and hands its estimates to
-    the pass over ``segment``-long segments. Checked at
+    the pass over ``segment``-long segments; first_pass: config keys (a subset of the fitted ones, e.g.
+    the flow gains and bulk modulus) that the first pass fits alone, the others held at the start, over
+    ``warm_start``-long segments if given (else ``segment``); "" (default): the first pass, if any,
+    fits them all. Checked at
     construction (:func:`check_options`: one line, naming the option and its command-line flag).
     """
 
@@ -66,6 +69,7 @@ class FitOptions:
     encoder_resolution: float = 0.0
     encoder_blur: float = 0.3
     warm_start: float = 0.0
+    first_pass: str = ""
 
     def __post_init__(self):
         check_options(self)
@@ -76,7 +80,8 @@ OPTION_FLAGS = {"segment": "--segment", "position_noise": "--position-noise", "p
                 "workers": "--workers", "max_iterations": "--max-iterations", "burn_in": "--burn-in",
                 "encoder_resolution": "--encoder-resolution", "encoder_blur": "--encoder-blur",
                 "free_initial": "--free-initial", "use_pressures": "--no-pressures",
-                "free_pressures": "--free-pressures", "warm_start": "--warm-start"}
+                "free_pressures": "--free-pressures", "warm_start": "--warm-start",
+                "first_pass": "--first-pass"}
 
 
 #: The most blur (counts) :func:`encoder_reading` models exactly enough (it sums the steps within 1.5 counts).
@@ -119,6 +124,8 @@ def check_options(o: "FitOptions") -> None:
         bad("burn_in", "a whole number of instants >= 0 (or None: the default)", o.burn_in)
     if o.free_initial is not None and not isinstance(o.free_initial, (bool, np.bool_)):
         bad("free_initial", "True, False or None (auto)", o.free_initial)
+    if not isinstance(o.first_pass, str):
+        bad("first_pass", "config keys separated by commas (a string; '': none)", o.first_pass)
     for name in ("use_pressures", "free_pressures"):
         if not isinstance(getattr(o, name), (bool, np.bool_)):
             bad(name, "True or False", getattr(o, name))
@@ -163,10 +170,16 @@ def encoder_reading(angle: np.ndarray, resolution: float, blur: float) -> np.nda
     return count * resolution
 
 
-def _smoothed(values: np.ndarray) -> np.ndarray:
+#: Seconds of log the local quadratic fit of the initial pressures spans (5 samples at 10 ms): a duration,
+#: so that a faster log gives a less noisy start rather than a shorter window with the same noise per sample.
+PRESSURE_SMOOTHING_SECONDS = 0.05
+
+
+def _smoothed(values: np.ndarray, dt: float) -> np.ndarray:
     from scipy.signal import savgol_filter
 
-    return savgol_filter(values, min(5, len(values) - (1 - len(values) % 2)), 2, axis=0)
+    window = max(3, int(round(PRESSURE_SMOOTHING_SECONDS / dt)) // 2 * 2 + 1)  # odd, 5 at 10 ms, 51 at 1 ms
+    return savgol_filter(values, min(window, len(values) - (1 - len(values) % 2)), 2, axis=0)
 
 
 class SegmentModel:
@@ -186,8 +199,8 @@ class SegmentModel:
         self.velocity0 = initial_velocity_guess(data)
         if data.has_pressures:
             smooth = self.free_initial  # noisy rig pressures: start each segment from a local fit
-            self.head0 = _smoothed(data.head_pressure) if smooth else data.head_pressure
-            self.rod0 = _smoothed(data.rod_pressure) if smooth else data.rod_pressure
+            self.head0 = _smoothed(data.head_pressure, data.dt) if smooth else data.head_pressure
+            self.rod0 = _smoothed(data.rod_pressure, data.dt) if smooth else data.rod_pressure
         self.estimates_payload = "payload.newtons" in params.keys
         self._plant: Plant | None = None
         self._plant_key: tuple | None = None
