@@ -27,7 +27,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seed", type=nonneg_int, default=0, help="draws the true plant (default 0)")
     p.add_argument("--sensors", choices=("ideal", "readme", "both"), default="both")
     p.add_argument("--workers", type=positive_int, default=2)
-    p.add_argument("--max-iterations", type=positive_int, default=25)
+    p.add_argument("--max-iterations", type=positive_int, default=40, help="evaluations of the fit, both passes "
+                   "(default 40)")
     p.add_argument("--burn-in", type=nonneg_int, default=None,
                    help="instants left out at each segment's start (default: 50 ms' worth with free initial states)")
     p.add_argument("--free-pressures", action="store_true", help="each segment's initial pressures are unknowns")

@@ -41,7 +41,8 @@ README_SENSORS = SensorParams(encoder_resolution=0.0015, pressure_noise=1e4)
 EXPERIMENT_PERIOD = 1e-3
 #: The outcome's fit: the flow gains and bulk modulus alone first, over 0.25 s segments (they set the
 #: motion; fitted with the rest from Table 1, friction and leakage bend by 10-15 times to make up for
-#: 30 % errors in them), then all 16 over 1 s segments (docs/identification.md).
+#: 30 % errors in them), then all 16 over 1 s segments; 40 evaluations, 20 in each pass (with 25, seed
+#: 0 left joint 1's leakage at +243 %; docs/identification.md).
 OUTCOME_FIT = {"first_pass": "hydraulics.bulk_modulus,hydraulics.flow_gain_head,hydraulics.flow_gain_rod",
                "warm_start": 0.25}
 
@@ -71,7 +72,7 @@ def draw_truth(seed: int, keys: str = OUTCOME_KEYS, spread: float = 0.3) -> Plan
 
 
 def outcome(seed: int = 0, sensors: bool = False, fit_seconds: float = 20.0, hold_seconds: float = 10.0,
-            keys: str = OUTCOME_KEYS, workers: int = 2, max_iterations: int = 25,
+            keys: str = OUTCOME_KEYS, workers: int = 2, max_iterations: int = 40,
             progress: Callable[[int, int], None] | None = None, speed_sweeps: bool = False,
             encoder_aware: bool = False, period: float = EXPERIMENT_PERIOD, **fit_options) -> dict:
     """Run the check; returns truth, estimates, relative errors (%), intervals, validation fits and timings.
