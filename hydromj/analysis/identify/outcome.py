@@ -2,11 +2,11 @@
 
 :func:`outcome` draws the true plant at random within +-30 % of Table 1 (bulk modulus, leakage,
 viscous and Coulomb friction, head and rod flow gains: 16 scalars), runs the excitation experiment
-(:mod:`hydromj.scenarios.excitation`, sampled at 1 kHz: :data:`EXPERIMENT_PERIOD`) under the tuned PID built on Table 1's nominal model (a rig's
-controller does not know the truth either), fits the first ``fit_seconds`` from Table 1 as the
-start, and validates on the ``hold_seconds`` after them. With ``sensors`` the controller runs on the
-README's sensor set and the fit sees the log as those sensors give it (encoder counts, pressure
-noise, no velocities). ``scripts/identify_outcome.py`` prints it; docs/identification.md has the numbers.
+(:mod:`hydromj.scenarios.excitation`, sampled at 1 kHz: :data:`EXPERIMENT_PERIOD`) under the tuned PID
+built on Table 1's nominal model (a rig's controller does not know the truth either), fits the first
+``fit_seconds`` from Table 1 as the start, and validates on the ``hold_seconds`` after them. With
+``sensors`` the controller runs on the README's sensor set and the fit sees the log as those sensors
+give it (encoder counts, pressure noise, no velocities). ``scripts/identify_outcome.py`` prints it; docs/identification.md has the numbers.
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ from .fit import identify
 from .parameters import parse_parameters
 from .segments import FitOptions
 
-__all__ = ["OUTCOME_KEYS", "README_SENSORS", "EXPERIMENT_PERIOD", "OUTCOME_FIT", "experiment_config", "angle_weight", "draw_truth", "outcome", "information_limit"]
+__all__ = ["OUTCOME_KEYS", "README_SENSORS", "EXPERIMENT_PERIOD", "OUTCOME_FIT", "experiment_config", "angle_weight",
+           "draw_truth", "outcome", "information_limit"]
 
 #: The parameters the outcome is judged on.
 OUTCOME_KEYS = ("hydraulics.bulk_modulus,hydraulics.leakage_coeff,friction.viscous,friction.coulomb,"
@@ -37,7 +38,7 @@ README_SENSORS = SensorParams(encoder_resolution=0.0015, pressure_noise=1e4)
 #: The excitation experiment's sample period (s): its controller runs and its log is taken at 1 kHz, as a
 #: rig's data logger samples an identification run. Each sample carries the sensors' full noise, so the
 #: information in 20 s grows with the rate: at the control rig's 10 ms the Cramer-Rao bound of joints
-#: 1-2's friction and leakage is 16-51 % (15 % out of reach), at 1 ms 0.6-7.5 % (docs/identification.md).
+#: 1-2's friction and leakage is 16-51 % (15 % out of reach), at 1 ms 0.8-8.2 % (docs/identification.md).
 EXPERIMENT_PERIOD = 1e-3
 #: The outcome's fit: the flow gains and bulk modulus alone first, over 0.25 s segments (they set the
 #: motion; fitted with the rest from Table 1, friction and leakage bend by 10-15 times to make up for

@@ -46,9 +46,9 @@ class FitOptions:
     free_pressures: with free initial states, the initial chamber pressures are unknowns too (else they
     come from a local fit of the log); burn_in: instants left out of each segment's residual at its
     start, where an error in its initial pressures rings out (default: 50 ms with free initial states,
-    where the pressures are noisy, i.e. 5 instants at 10 ms; else 0); encoder_resolution: the angle sensor's count (rad; 0: the
-    angles are not quantised), compared through :func:`encoder_reading` with its steps rounded over
-    encoder_blur counts; workers: processes; max_iterations: evaluations of the fit; warm_start: seconds
+    where the pressures are noisy, i.e. 5 instants at 10 ms; else 0); encoder_resolution: the angle
+    sensor's count (rad; 0: the angles are not quantised), compared through :func:`encoder_reading`
+    with its steps rounded over encoder_blur counts; workers: processes; max_iterations: evaluations of the fit; warm_start: seconds
     per segment of a first pass (0: none), which takes half the evaluations and hands its estimates to
     the pass over ``segment``-long segments; first_pass: config keys (a subset of the fitted ones, e.g.
     the flow gains and bulk modulus) that the first pass fits alone, the others held at the start, over
