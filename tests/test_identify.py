@@ -402,9 +402,20 @@ def test_the_initial_pressures_come_from_a_local_fit_over_50_ms_whatever_the_rat
     assert error(1e-3) < 0.3
 
 
-def test_the_encoder_angles_are_weighted_as_one_independent_rounding_per_10_ms():
-    from hydromj.analysis.identify.outcome import angle_weight
+def test_the_encoder_angles_are_weighted_as_one_independent_rounding_per_10_ms(run4):
+    from hydromj.analysis.identify.segments import quantised_angle_noise
 
-    assert angle_weight(0.01) == pytest.approx(FitOptions().position_noise, rel=1e-12)  # the fit's own default
-    assert angle_weight(1e-3) == pytest.approx(0.0015 / np.sqrt(12) * np.sqrt(10), rel=1e-12)
-    assert angle_weight(0.02) == angle_weight(0.01)  # slower logs are not weighted up
+    count = 0.0015 / np.sqrt(12)
+    assert quantised_angle_noise(0.01) == pytest.approx(count, rel=1e-12)
+    assert quantised_angle_noise(1e-3) == pytest.approx(count * np.sqrt(10), rel=1e-12)
+    assert quantised_angle_noise(0.02) == quantised_angle_noise(0.01)  # slower logs are not weighted up
+    # the fit's default weights follow the log's rate; a value given is taken as it is
+    data = from_run(run4)
+    ps = parse_parameters("hydraulics.bulk_modulus")
+    weights = SegmentModel(data, ps, FitOptions(), cut_segments(len(data), 100)).weights
+    assert weights[0] == pytest.approx(1.0 / count, rel=1e-9)  # 10 ms
+    fast = dataclasses.replace(data, time=data.time / 10.0)  # the same samples read as a 1 kHz log
+    weights = SegmentModel(fast, ps, FitOptions(), cut_segments(len(fast), 100)).weights
+    assert weights[0] == pytest.approx(1.0 / (count * np.sqrt(10)), rel=1e-9)
+    given = SegmentModel(data, ps, FitOptions(position_noise=1e-3), cut_segments(len(data), 100)).weights
+    assert given[0] == pytest.approx(1e3, rel=1e-12)

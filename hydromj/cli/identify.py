@@ -57,7 +57,8 @@ def build_parser() -> OneLineParser:
                    help="instants left out of each segment's residual at its start (default: 50 ms' worth "
                         "with free initial states, 5 at 10 ms; else 0)")
     p.add_argument("--position-noise", type=float, default=FitOptions.position_noise,
-                   help="angle sensor's standard deviation, rad (the residuals' weight)")
+                   help="angle sensor's standard deviation, rad (the residuals' weight; default: an encoder "
+                        "count's rounding, 0.0015/sqrt(12), counted once per 10 ms of the log: 0.00137 at 1 kHz)")
     p.add_argument("--pressure-noise", type=float, default=FitOptions.pressure_noise,
                    help="pressure sensors' standard deviation, Pa (the residuals' weight)")
     p.add_argument("--encoder-resolution", type=float, default=FitOptions.encoder_resolution,

@@ -44,8 +44,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="seconds per segment of a first pass (default 0.25; 0: none)")
     p.add_argument("--first-pass", default=OUTCOME_FIT["first_pass"], metavar="KEYS",
                    help="the keys the first pass fits alone (default: bulk modulus and flow gains; '': all)")
-    p.add_argument("--position-noise", type=float, default=None, help="the angles' weight, rad (default with the README sensors: "
-                   "a count's rounding error once per 10 ms, 0.00137 at 1 kHz; ideal sensors: the fit's)")
+    p.add_argument("--position-noise", type=float, default=None, help="the angles' weight, rad (default: the fit's, a count's "
+                   "rounding error once per 10 ms of the log, 0.00137 at 1 kHz)")
     p.add_argument("--limit", action="store_true", help="print the Cramer-Rao bound of each parameter at the truth "
                    "(README sensors; one Jacobian, no fit) and exit")
     p.add_argument("--quiet", action="store_true")

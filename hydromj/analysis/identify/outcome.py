@@ -6,12 +6,12 @@ viscous and Coulomb friction, head and rod flow gains: 16 scalars), runs the exc
 built on Table 1's nominal model (a rig's controller does not know the truth either), fits the first
 ``fit_seconds`` from Table 1 as the start, and validates on the ``hold_seconds`` after them. With
 ``sensors`` the controller runs on the README's sensor set and the fit sees the log as those sensors
-give it (encoder counts, pressure noise, no velocities). ``scripts/identify_outcome.py`` prints it; docs/identification.md has the numbers.
+give it (encoder counts, pressure noise, no velocities). ``scripts/identify_outcome.py`` prints it;
+docs/identification.md has the numbers.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Callable
 
@@ -27,7 +27,7 @@ from .fit import identify
 from .parameters import parse_parameters
 from .segments import FitOptions
 
-__all__ = ["OUTCOME_KEYS", "README_SENSORS", "EXPERIMENT_PERIOD", "OUTCOME_FIT", "experiment_config", "angle_weight",
+__all__ = ["OUTCOME_KEYS", "README_SENSORS", "EXPERIMENT_PERIOD", "OUTCOME_FIT", "experiment_config", "run_experiment",
            "draw_truth", "outcome", "information_limit"]
 
 #: The parameters the outcome is judged on.
@@ -48,21 +48,22 @@ OUTCOME_FIT = {"first_pass": "hydraulics.bulk_modulus,hydraulics.flow_gain_head,
                "warm_start": 0.25}
 
 
-def angle_weight(period: float, resolution: float = README_SENSORS.encoder_resolution) -> float:
-    """The encoder angles' standard deviation for the fit's weights (rad) on a log sampled every ``period`` s.
-
-    The rounding error of a count, resolution / sqrt(12), taken as independent once per 10 ms: sampled
-    faster it is not (a joint stays on one count for many samples), and weighted as white noise at
-    1 kHz the angles' staircase pulls the friction and leakage of joints 1-2 off by 10-40 % from the
-    truth (docs/identification.md). At 10 ms it is the fit's own default.
-    """
-    return resolution / math.sqrt(12.0) * math.sqrt(max(0.01 / period, 1.0))
-
-
 def experiment_config(truth: PlantConfig, sensors: bool, period: float) -> PlantConfig:
     """The drawn plant as the experiment runs it: at ``period`` (s), on the README's sensors if ``sensors``."""
     cfg = truth.replace(**{"sim.ctrl_dt": period})
     return cfg.replace(sensors=README_SENSORS) if sensors else cfg
+
+
+def run_experiment(truth: PlantConfig, sensors: bool, period: float, seconds: float, speed_sweeps: bool,
+                   seed: int):
+    """The excitation experiment on the drawn plant under the tuned PID on Table 1's nominal model: its log's
+    true states (:func:`~.data.from_run`; the fit's view of them is :func:`~.data.with_sensors`')."""
+    cfg = experiment_config(truth, sensors, period)
+    controller = make_controller("pid", NominalModel.from_config(PlantConfig()), cfg.sim.ctrl_dt)
+    run = simulate(controller, excitation_scenario(seconds, speed_sweeps=speed_sweeps), cfg, seed=seed)
+    if run.status != "ok":
+        raise RuntimeError(f"the excitation experiment failed on the drawn plant: {run.message or run.status}")
+    return from_run(run, "excitation")
 
 
 def draw_truth(seed: int, keys: str = OUTCOME_KEYS, spread: float = 0.3) -> PlantConfig:
@@ -83,20 +84,11 @@ def outcome(seed: int = 0, sensors: bool = False, fit_seconds: float = 20.0, hol
     ``period`` is the experiment's control and log period (s; :data:`EXPERIMENT_PERIOD`).
     """
     truth = draw_truth(seed, keys)
-    cfg = experiment_config(truth, sensors, period)
-    controller = make_controller("pid", NominalModel.from_config(PlantConfig()), cfg.sim.ctrl_dt)
     t0 = time.perf_counter()
-    run = simulate(controller, excitation_scenario(fit_seconds + hold_seconds, speed_sweeps=speed_sweeps), cfg,
-                   seed=seed)
-    if run.status != "ok":
-        raise RuntimeError(f"the excitation experiment failed on the drawn plant: {run.message or run.status}")
-    data = from_run(run, "excitation")
-    if sensors:
-        data = with_sensors(data, README_SENSORS, seed=seed + 1000)
+    clean = run_experiment(truth, sensors, period, fit_seconds + hold_seconds, speed_sweeps, seed)
+    data = with_sensors(clean, README_SENSORS, seed=seed + 1000) if sensors else clean
     if encoder_aware and sensors:
         fit_options["encoder_resolution"] = README_SENSORS.encoder_resolution
-    if sensors:
-        fit_options.setdefault("position_noise", angle_weight(period))
     for key, value in OUTCOME_FIT.items():
         fit_options.setdefault(key, value)
     t1 = time.perf_counter()
@@ -117,7 +109,8 @@ def information_limit(seed: int = 0, fit_seconds: float = 20.0, keys: str = OUTC
 
     The README-sensor log of the drawn plant, its Jacobian evaluated at the true parameters and the true
     initial angles and velocities of each segment (everything else as the fit has it), with the
-    residuals weighted by the sensors' standard deviations: the covariance (J^T J)^-1 of an unbiased
+    residuals weighted as the fit weighs them (the pressures by their noise, the angles by
+    :func:`~.segments.quantised_angle_noise`): the covariance (J^T J)^-1 of an unbiased
     estimate from white sensor noise, the initial states' share included. Returns the relative
     1-sigma (%) per parameter; the precision grows as the square root of the data's length.
     """
@@ -125,12 +118,8 @@ def information_limit(seed: int = 0, fit_seconds: float = 20.0, keys: str = OUTC
     from .segments import Evaluator, SegmentModel
 
     truth = draw_truth(seed, keys)
-    cfg = experiment_config(truth, True, period)
-    controller = make_controller("pid", NominalModel.from_config(PlantConfig()), cfg.sim.ctrl_dt)
-    run = simulate(controller, excitation_scenario(fit_seconds, speed_sweeps=speed_sweeps), cfg, seed=seed)
-    clean = from_run(run, "excitation")
+    clean = run_experiment(truth, True, period, fit_seconds, speed_sweeps, seed)
     data = with_sensors(clean, README_SENSORS, seed=seed + 1000)
-    fit_options.setdefault("position_noise", angle_weight(period))
     options = FitOptions(workers=workers, **fit_options)
     pset = parse_parameters(keys)  # scaled by Table 1, as the fit is
     model = SegmentModel(data, pset, options, cut_segments(len(data), int(round(options.segment / data.dt))))

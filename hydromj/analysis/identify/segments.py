@@ -28,7 +28,7 @@ from .data import IdentificationData
 from .parameters import ParameterSet
 
 __all__ = ["FitOptions", "check_options", "OPTION_FLAGS", "SegmentModel", "Evaluator", "initial_velocity_guess",
-           "encoder_reading"]
+           "encoder_reading", "quantised_angle_noise"]
 
 #: Residual given to every output of a segment whose simulation failed (non-finite or unstable plant):
 #: large, so the trust region steps back, but finite.
@@ -42,14 +42,15 @@ class FitOptions:
     segment: seconds per segment; free_initial: estimate each segment's initial joint angles,
     velocities (True for rig data: the encoder rounds the angles and no velocity is logged; default:
     when the data has no velocities); position_noise, pressure_noise: the sensors' standard
-    deviations (rad, Pa), the residuals' weights; use_pressures: fit the logged pressures too;
+    deviations (rad, Pa), the residuals' weights (position_noise None, the default: an encoder count's
+    rounding, :func:`quantised_angle_noise` at the data's sampling period); use_pressures: fit the logged pressures too;
     free_pressures: with free initial states, the initial chamber pressures are unknowns too (else they
     come from a local fit of the log); burn_in: instants left out of each segment's residual at its
     start, where an error in its initial pressures rings out (default: 50 ms with free initial states,
     where the pressures are noisy, i.e. 5 instants at 10 ms; else 0); encoder_resolution: the angle
     sensor's count (rad; 0: the angles are not quantised), compared through :func:`encoder_reading`
-    with its steps rounded over encoder_blur counts; workers: processes; max_iterations: evaluations of the fit; warm_start: seconds
-    per segment of a first pass (0: none), which takes half the evaluations and hands its estimates to
+    with its steps rounded over encoder_blur counts; workers: processes; max_iterations: evaluations of
+    the fit; warm_start: seconds per segment of a first pass (0: none), which takes half the evaluations and hands its estimates to
     the pass over ``segment``-long segments; first_pass: config keys (a subset of the fitted ones, e.g.
     the flow gains and bulk modulus) that the first pass fits alone, the others held at the start, over
     ``warm_start``-long segments if given (else ``segment``); "" (default): the first pass, if any,
@@ -59,7 +60,7 @@ class FitOptions:
 
     segment: float = 1.0
     free_initial: bool | None = None
-    position_noise: float = 0.0015 / math.sqrt(12.0)
+    position_noise: float | None = None
     pressure_noise: float = 1e4
     use_pressures: bool = True
     workers: int = 1
@@ -110,6 +111,8 @@ def check_options(o: "FitOptions") -> None:
         bad("encoder_blur", f"a number of counts in (0, {MAX_ENCODER_BLUR:g}]", o.encoder_blur)
     for name in ("segment", "position_noise", "pressure_noise"):
         v = getattr(o, name)
+        if v is None and name == "position_noise":
+            continue
         if not (number(v) and v > 0):
             bad(name, "a positive number" + (" of seconds" if name == "segment" else ""), v)
     if not (number(o.warm_start) and o.warm_start >= 0):
@@ -129,6 +132,21 @@ def check_options(o: "FitOptions") -> None:
     for name in ("use_pressures", "free_pressures"):
         if not isinstance(getattr(o, name), (bool, np.bool_)):
             bad(name, "True or False", getattr(o, name))
+
+
+#: The angle sensor's count the default weights assume (rad): the README's encoder.
+ENCODER_COUNT = 0.0015
+
+
+def quantised_angle_noise(dt: float, resolution: float = ENCODER_COUNT) -> float:
+    """The angles' standard deviation (rad) the fit weighs an encoder's log sampled every ``dt`` s by.
+
+    A count's rounding error, resolution / sqrt(12), counted as independent once per 10 ms: sampled
+    faster it is not (a joint stays on one count for many samples), and weighted as white noise at 1 kHz
+    the angles' staircase pulled joint 1's leakage 10-16 % off the truth against a +-3 % interval
+    (docs/identification.md). 10 ms and slower: resolution / sqrt(12) itself.
+    """
+    return resolution / math.sqrt(12.0) * math.sqrt(max(0.01 / dt, 1.0))
 
 
 #: Seconds left out at a segment's start by default (free initial states): an error of 7e3 Pa in a
@@ -194,7 +212,8 @@ class SegmentModel:
                         else int(options.burn_in))
         self.use_pressures = options.use_pressures and data.has_pressures
         self.n_channels = 9 if self.use_pressures else 3
-        w = [1.0 / options.position_noise] * 3 + ([1.0 / options.pressure_noise] * 6 if self.use_pressures else [])
+        angle_noise = quantised_angle_noise(data.dt) if options.position_noise is None else options.position_noise
+        w = [1.0 / angle_noise] * 3 + ([1.0 / options.pressure_noise] * 6 if self.use_pressures else [])
         self.weights = np.array(w)
         self.velocity0 = initial_velocity_guess(data)
         if data.has_pressures:
