@@ -13,6 +13,7 @@ import pytest
 from hydromj import PlantConfig, load_config, simulate
 from hydromj.analysis.identify import (DataError, FitOptions, cut_segments, from_run, identify, load_data,
                                        nrmse_fit, parse_parameters, with_sensors, write_config)
+from hydromj.analysis.identify.fit import stack_jacobian
 from hydromj.analysis.identify.segments import SegmentModel
 from hydromj.params import SensorParams
 from hydromj.scenarios.excitation import excitation_scenario
@@ -132,6 +133,25 @@ def test_replay_at_the_true_parameters_reproduces_the_log(run4):
     late = dataclasses.replace(data, command=np.vstack([data.command[:1], data.command[:-1]]))
     off = SegmentModel(late, ps, FitOptions(), cut_segments(len(data), 100))
     assert np.abs(off.simulate(ps.start(), 2, np.zeros(0))[:, :3] - off.measured(2)[:, :3]).max() > 1e-5
+
+
+def test_the_jacobian_from_known_residuals_and_its_sparse_form_are_the_full_one(run4):
+    # the fit hands the Jacobian the residuals it has just evaluated (a replay less) and stacks it sparse for lsmr
+    data = with_sensors(from_run(run4).window(0.0, 1.0), SensorParams(encoder_resolution=0.0015, pressure_noise=1e4),
+                        seed=3)
+    ps = parse_parameters("hydraulics.bulk_modulus,friction.coulomb[1]")
+    model = SegmentModel(data, ps, FitOptions(), cut_segments(len(data), 50))
+    x, local = ps.start(), model.local_start()
+    segs = list(range(len(model.segments)))
+    r, jg, jl = model.block(x, segs, local, True)
+    r2, jg2, jl2 = model.block(x, segs, local, True, known=r)
+    for s in segs:
+        np.testing.assert_array_equal(jg2[s], jg[s])
+        np.testing.assert_array_equal(jl2[s], jl[s])
+    dense = stack_jacobian(jg, jl, segs, len(ps), model.n_local)
+    assert model.n_local == 6 and dense.shape == (sum(v.size for v in r.values()), 2 + 6 * len(segs))
+    np.testing.assert_array_equal(stack_jacobian(jg, jl, segs, len(ps), model.n_local, sparse=True).toarray(), dense)
+    assert np.count_nonzero(dense[: r[0].size, 2 + 6:]) == 0  # a segment's rows are blind to others' initial states
 
 
 def test_nrmse_fit_is_compare_s_formula():
@@ -419,3 +439,60 @@ def test_the_encoder_angles_are_weighted_as_one_independent_rounding_per_10_ms(r
     assert weights[0] == pytest.approx(1.0 / (count * np.sqrt(10)), rel=1e-9)
     given = SegmentModel(data, ps, FitOptions(position_noise=1e-3), cut_segments(len(data), 100)).weights
     assert given[0] == pytest.approx(1e3, rel=1e-12)
+
+
+def test_the_initial_velocities_come_from_a_derivative_over_50_ms_at_fast_rates():
+    # the angles' derivative spans 50 ms (at least 9 samples): at 1 kHz 9 samples of encoder counts leave
+    # the velocity 4 times as noisy (docs/identification.md)
+    from hydromj.analysis.identify.segments import initial_velocity_guess
+
+    rng = np.random.default_rng(1)
+
+    class Log:  # what initial_velocity_guess reads of a log: encoder counts of a 0.5 Hz swing, no velocities
+        velocity = None
+
+        def __init__(self, dt):
+            self.dt, self.time = dt, np.arange(0.0, 10.0, dt)
+            angle = 0.3 * np.sin(2 * np.pi * 0.5 * self.time)[:, None] + rng.uniform(-1, 1, (1, 3))
+            self.position = np.round(angle / 0.0015) * 0.0015
+
+        def __len__(self):
+            return self.time.size
+
+    def error(dt):
+        log = Log(dt)
+        truth = 0.3 * np.pi * np.cos(2 * np.pi * 0.5 * log.time)
+        return np.sqrt(np.mean((initial_velocity_guess(log)[:, 0] - truth) ** 2))
+
+    assert error(1e-3) < 0.015  # rad/s; 9 samples at 1 kHz: about 0.05
+    assert error(1e-2) < 0.01   # 9 samples at 10 ms, as before
+
+
+def test_the_first_pass_holds_the_initial_states_at_the_log_s_with_the_same_burn_in(run4):
+    from hydromj.analysis.identify.fit import first_pass_options
+
+    rig = with_sensors(from_run(run4), SensorParams(encoder_resolution=0.0015, pressure_noise=1e4), seed=2)
+    held = first_pass_options(rig, FitOptions(free_pressures=True))
+    assert held.free_initial is False and held.free_pressures is False and held.burn_in == 5
+    ps = parse_parameters("hydraulics.bulk_modulus")
+    model = SegmentModel(rig, ps, held, cut_segments(len(rig), 100))
+    assert model.n_local == 0 and model.burn_in == 5
+    # the pressures it starts from are still the local fit of the noisy log, not a noisy sample
+    np.testing.assert_array_equal(model.head0, SegmentModel(rig, ps, FitOptions(), [(0, 10)]).head0)
+    assert first_pass_options(rig, FitOptions(burn_in=2)).burn_in == 2
+    logged = from_run(run4)  # velocities logged: nothing to hold
+    assert first_pass_options(logged, FitOptions()) == FitOptions()
+
+
+def test_a_fit_with_many_unknowns_solves_with_lsmr_on_the_sparse_jacobian(run4, monkeypatch):
+    # above EXACT_SOLVER_MAX_UNKNOWNS the fit hands lsmr the sparse Jacobian; the estimates are the same
+    from hydromj.analysis.identify import fit
+
+    args = (from_run(run4), "hydraulics.bulk_modulus,friction.coulomb[1]", PlantConfig())
+    kw = dict(fit_window=(0.0, 3.0), validation_window=(3.0, 4.0))
+    options = FitOptions(segment=1.0, max_iterations=10, free_initial=True)  # 2 + 3 x 6 unknowns
+    exact = identify(*args, options, **kw)
+    monkeypatch.setattr(fit, "EXACT_SOLVER_MAX_UNKNOWNS", 0)
+    sparse = identify(*args, options, **kw)
+    np.testing.assert_allclose(sparse.value, [1.5e9, 5.2], rtol=0.01)
+    np.testing.assert_allclose(sparse.value, exact.value, rtol=0.01)

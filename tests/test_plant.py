@@ -409,6 +409,37 @@ def test_a_new_command_acts_on_the_next_step(engine):
     np.testing.assert_allclose(plant.rod_pressures, p_rod, rtol=1e-12, atol=0)
 
 
+@pytest.mark.parametrize("engine", ["python", "native"])
+@pytest.mark.parametrize("ramp", [0.0, 0.004])
+def test_replay_is_the_per_call_loop_bit_for_bit(engine, ramp):
+    """Plant.replay (the identification's replay loop) against set_valve_commands, step, update_pressures and
+    the accessors in turn, with and without a command ramp, with and without the pressures."""
+    u = commands(40)
+    a, b = Plant(engine=engine), Plant(engine=engine)
+    for p in (a, b):
+        p.reset()
+        p.set_command_ramp(ramp)
+    expected = []
+    for v in u:
+        a.set_valve_commands(v)
+        a.step(10)
+        a.update_pressures()
+        expected.append(np.r_[a.joint_positions, a.head_pressures, a.rod_pressures])
+    got = b.replay(u, 10)
+    np.testing.assert_array_equal(got, np.array(expected))
+    assert np.abs(got[-1, 3:] - got[0, 3:]).max() > 1e5  # the pressures moved: the test compares something
+    np.testing.assert_array_equal(b.get_state(), a.get_state())  # and leaves the plant where the loop does
+    np.testing.assert_array_equal(b.replay(u[:5], 10, pressures=False), a.replay(u[:5], 10)[:, :3])
+
+
+def test_replay_refuses_bad_commands_before_stepping():
+    plant = Plant()
+    for u, nstep in ((np.array([[0.0, np.nan, 0.0]]), 10), (np.zeros((4, 2)), 10), (np.zeros((4, 3)), 0)):
+        with pytest.raises(ValueError, match="finite voltages|at least 1"):
+            plant.replay(u, nstep)
+    assert plant.time == 0.0
+
+
 # ----------------------------------------------------------------------------- the API refuses nonsense
 
 

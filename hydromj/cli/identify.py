@@ -67,8 +67,9 @@ def build_parser() -> OneLineParser:
     p.add_argument("--encoder-blur", type=float, default=FitOptions.encoder_blur,
                    help="counts over which the compared encoder's steps are rounded (default 0.3, at most 0.5)")
     p.add_argument("--warm-start", type=float, default=FitOptions.warm_start, metavar="SECONDS",
-                   help="a first pass over segments this long (half the evaluations), from which the "
-                        "--segment pass starts (default 0: none); helps from a start far from the truth")
+                   help="a first pass over segments this long (half the evaluations; each segment's initial "
+                        "state held at the log's), from which the --segment pass starts (default 0: none); "
+                        "helps from a start far from the truth")
     p.add_argument("--first-pass", default=FitOptions.first_pass, metavar="KEYS",
                    help="config keys among --params fitted alone first (half the evaluations, over --warm-start "
                         "segments if given), the others held at the start: e.g. hydraulics.bulk_modulus,"

@@ -308,6 +308,46 @@ class Plant:
         self._install()
         mujoco.mj_step(self.model, self.data, nstep)
 
+    def replay(self, commands: np.ndarray, nstep: int, pressures: bool = True) -> np.ndarray:
+        """Hold each row of ``commands`` (n, 3; V) for ``nstep`` physics steps; after each, the joint angles and,
+        if ``pressures``, the head and rod pressures: (n, 3) or (n, 9).
+
+        The same as ``set_valve_commands``, ``step``, ``update_pressures`` and the accessors in turn, bit for
+        bit, without their per-call checks (the commands are checked once), so that a replay of logged
+        commands spends its time in MuJoCo rather than in Python (9 us a command against 29).
+        """
+        commands = np.asarray(commands, dtype=float)
+        if commands.ndim != 2 or commands.shape[1] != 3 or not np.isfinite(commands).all():
+            raise ValueError(f"valve commands must be finite voltages, (n, 3), got shape {commands.shape}")
+        if not (isinstance(nstep, (int, np.integer)) and nstep >= 1):
+            raise ValueError(f"nstep must be a whole number of at least 1, got {nstep!r}")
+        out = np.empty((len(commands), 9 if pressures else 3))
+        m, d = self.model, self.data
+        ud, qpos, jq = d.userdata, d.qpos, self._jq
+        self.update_pressures()
+        self._install()
+        native, step, held = self._native, mujoco.mj_step, hydraulics.held_command
+        last, since, ramp = UD_LAST_TIME, UD_VALVE_SINCE, bool(ud[UD_RAMP].any())
+        start, valve, ramp0 = UD_VALVE_FROM.start, UD_VALVE.start, UD_RAMP.start
+        for k, u in enumerate(commands):
+            if ramp:  # set_valve_commands: the ramp starts from where the last one has got to
+                now = d.time
+                elapsed = now - ud[since]
+                for j in range(3):
+                    ud[start + j] = held(ud[start + j], ud[valve + j], elapsed, ud[ramp0 + j])
+                ud[since] = now
+            ud[UD_VALVE] = u
+            step(m, d, nstep)
+            if d.time > ud[last]:  # update_pressures
+                if native is not None:
+                    native.call(m)
+                else:
+                    self._callback(m, d)
+            out[k, :3] = qpos[jq]
+            if pressures:
+                out[k, 3:6], out[k, 6:9] = ud[UD_HEAD], ud[UD_ROD]
+        return out
+
     # ------------------------------------------------------------------ named accessors
 
     @property

@@ -10,16 +10,17 @@ plant on held-out data (:mod:`.validation`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.sparse import csr_matrix
 
 from ...params import PlantConfig
 from .data import DataError, IdentificationData
 from .parameters import ParameterSet, describe, parse_parameters
-from .segments import Evaluator, FitOptions, SegmentModel
+from .segments import Evaluator, FitOptions, SegmentModel, burn_in_default
 from .validation import Validation, validate
 
 __all__ = ["identify", "IdentificationResult", "cut_segments", "check_request", "first_pass_set", "stack_jacobian",
@@ -27,6 +28,8 @@ __all__ = ["identify", "IdentificationResult", "cut_segments", "check_request", 
 
 #: |correlation| above which two estimates are reported as not separable by this data.
 CORRELATED = 0.9
+#: Unknowns (parameters and initial states) up to which a pass uses least_squares' exact solver (else lsmr).
+EXACT_SOLVER_MAX_UNKNOWNS = 200
 #: z value of a two-sided 95 % interval.
 Z95 = 1.959963984540054
 
@@ -137,14 +140,22 @@ def check_request(data: IdentificationData, base: PlantConfig, options: FitOptio
     return tuple(fit_window), (tuple(validation_window) if validation_window is not None else None)
 
 
-def _assemble(r: dict, order: list[int]) -> np.ndarray:
-    return np.concatenate([r[s] for s in order])
-
-
-def stack_jacobian(jg: dict, jl: dict, order: list[int], p: int, m: int) -> np.ndarray:
+def stack_jacobian(jg: dict, jl: dict, order: list[int], p: int, m: int, sparse: bool = False):
     """The whole problem's Jacobian from each segment's blocks: the ``p`` shared parameters' columns
-    (``jg[s]``) beside each segment's own ``m`` initial-state columns (``jl[s]``), segments in ``order``."""
+    (``jg[s]``) beside each segment's own ``m`` initial-state columns (``jl[s]``), segments in ``order``;
+    a CSR matrix if ``sparse`` (each row has p + m entries: the fit's solver works on it as it is)."""
     ns = len(order)
+    if sparse:
+        data, indices = [], []
+        for s in order:
+            h = jg[s].shape[0]
+            cols = np.concatenate([np.arange(p), p + s * m + np.arange(m)])
+            data.append(np.hstack([jg[s], jl[s]]) if m else jg[s])
+            indices.append(np.broadcast_to(cols, (h, p + m)))
+        data = np.concatenate(data).ravel()
+        rows = data.size // (p + m)
+        return csr_matrix((data, np.concatenate(indices).ravel(), np.arange(rows + 1) * (p + m)),
+                          shape=(rows, p + ns * m))
     J = np.zeros((sum(jg[s].shape[0] for s in order), p + ns * m))
     row = 0
     for s in order:
@@ -170,26 +181,52 @@ def _solve(fit_data: IdentificationData, pset: ParameterSet, options: FitOptions
         return z[:p], z[p:].reshape(ns, m)
 
     with Evaluator(model, options.workers) as ev:
+        last = {}  # the latest residual and where: least_squares asks for the Jacobian where it just evaluated
+
         def fun(z):
             x, loc = split_z(z)
             r, _, _ = ev.evaluate(x, loc, False)
+            last.update(z=z.copy(), r=r)
             calls[0] += 1
             if progress is not None:
                 progress(min(calls[0], max_nfev), max_nfev)
-            return _assemble(r, order)
+            return np.concatenate([r[s] for s in order])
 
-        def jac(z):
+        def jac(z, sparse):
             x, loc = split_z(z)
-            _, jg, jl = ev.evaluate(x, loc, True)
-            return stack_jacobian(jg, jl, order, p, m)
+            known = last["r"] if "z" in last and np.array_equal(last["z"], z) else None
+            _, jg, jl = ev.evaluate(x, loc, True, known)
+            return stack_jacobian(jg, jl, order, p, m, sparse=sparse)
 
         z0 = np.concatenate([x_start, local0.ravel()])
         lo = np.concatenate([pset.lower, np.full(ns * m, -np.inf)])
         hi = np.concatenate([pset.upper, np.full(ns * m, np.inf)])
-        sol = least_squares(fun, z0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
-                            max_nfev=max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-10)
-        J = jac(sol.x) if sol.jac is None else sol.jac
+        # many unknowns (short segments with free initial states): lsmr on the sparse Jacobian, as in scipy's
+        # bundle-adjustment example; the exact solver's SVD of a dense 180 000 x 487 Jacobian took 8 s a step,
+        # as long as the replays that formed it. Few: the exact solver, which needed fewer Jacobians
+        # (12 against 18 in the outcome's second pass, 136 unknowns, where its SVD takes 2-3 s)
+        sparse = p + ns * m > EXACT_SOLVER_MAX_UNKNOWNS
+        sol = least_squares(fun, z0, jac=lambda z: jac(z, sparse), bounds=(lo, hi), method="trf", x_scale="jac",
+                            tr_solver="lsmr" if sparse else "exact", max_nfev=max_nfev, ftol=1e-10, xtol=1e-10,
+                            gtol=1e-10)
+        J = jac(sol.x, sparse) if sol.jac is None else sol.jac
     return sol, J, model
+
+
+def first_pass_options(data: IdentificationData, options: FitOptions) -> FitOptions:
+    """The first pass's options: ``options`` with each segment's initial state held at the log's.
+
+    The first pass only brings the parameters near the truth for the second. Held, a segment starts
+    from the logged angles (half a count off at most), a 50 ms derivative of them and the 50 ms fit of
+    the pressures, with the second pass's burn-in: its Jacobian needs a replay per parameter and none per
+    initial state (7 instead of 13 in the outcome's fit, where the 0.25 s segments' 480 initial states
+    also made each step's linear algebra as long as the replays). The second pass fits them.
+    """
+    free = data.velocity is None if options.free_initial is None else options.free_initial
+    if not free:
+        return options
+    burn_in = burn_in_default(data.dt) if options.burn_in is None else options.burn_in
+    return replace(options, free_initial=False, free_pressures=False, burn_in=burn_in)
 
 
 def first_pass_set(pset: ParameterSet, options: FitOptions) -> ParameterSet | None:
@@ -237,17 +274,18 @@ def identify(data: IdentificationData, params: str | list[str] | ParameterSet, b
     fit_data = data.window(*fit_window)
     x_start = pset.start()
     first_set = first_pass_set(pset, options)
-    passes = [(pset, options.segment, options.max_iterations)]
     if options.warm_start > 0 or first_set is not None:
         # short segments first: nearly linear in the parameters far from the truth; and/or the parameters
         # that dominate the motion (flow gains) alone first, so that the others do not bend to make up for them
         first = max(1, options.max_iterations // 2)
-        passes = [(first_set or pset, options.warm_start or options.segment, first),
-                  (pset, options.segment, max(1, options.max_iterations - first))]
-    total, done = sum(n for _, _, n in passes), 0
-    for subset, segment, max_nfev in passes:
+        passes = [(first_set or pset, options.warm_start or options.segment, first, first_pass_options(fit_data, options)),
+                  (pset, options.segment, max(1, options.max_iterations - first), options)]
+    else:
+        passes = [(pset, options.segment, options.max_iterations, options)]
+    total, done = sum(n for _, _, n, _ in passes), 0
+    for subset, segment, max_nfev, pass_options in passes:
         start = x_start if subset is pset else subset.start()
-        sol, J, model = _solve(fit_data, subset, options, segment, max_nfev, start,
+        sol, J, model = _solve(fit_data, subset, pass_options, segment, max_nfev, start,
                                (lambda k, _n, d=done: progress(d + k, total)) if progress is not None else None)
         done += max_nfev
         if subset is pset:
@@ -259,7 +297,7 @@ def identify(data: IdentificationData, params: str | list[str] | ParameterSet, b
     n_res = sol.fun.size
     dof = max(n_res - sol.x.size, 1)
     s2 = 2.0 * sol.cost / dof
-    cov_full = s2 * np.linalg.pinv(J.T @ J)
+    cov_full = s2 * np.linalg.pinv((J.T @ J).toarray() if hasattr(J, "toarray") else J.T @ J)
     cov = cov_full[:p, :p] * np.outer(pset.scale, pset.scale)
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):

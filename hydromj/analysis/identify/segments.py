@@ -159,13 +159,19 @@ def burn_in_default(dt: float) -> int:
     return max(1, int(round(BURN_IN_SECONDS / dt)))
 
 
+#: Seconds of log the derivative of the angles spans at least (and 9 samples): at 1 kHz, 51 samples of
+#: 0.0015 rad counts give the velocities to 0.011-0.029 rad/s rms, 9 samples to 0.052-0.066.
+VELOCITY_SMOOTHING_SECONDS = 0.05
+
+
 def initial_velocity_guess(data: IdentificationData) -> np.ndarray:
     """Joint velocities at every instant: the logged ones, else a smoothed derivative of the angles."""
     if data.velocity is not None:
         return data.velocity
     from scipy.signal import savgol_filter
 
-    window = min(9, len(data) - (1 - len(data) % 2))
+    window = max(9, int(round(VELOCITY_SMOOTHING_SECONDS / data.dt)) // 2 * 2 + 1)
+    window = min(window, len(data) - (1 - len(data) % 2))
     return savgol_filter(data.position, window, 2, deriv=1, delta=data.dt, axis=0)
 
 
@@ -217,7 +223,8 @@ class SegmentModel:
         self.weights = np.array(w)
         self.velocity0 = initial_velocity_guess(data)
         if data.has_pressures:
-            smooth = self.free_initial  # noisy rig pressures: start each segment from a local fit
+            # noisy rig pressures (a log without velocities, or states to be fitted): start from a local fit
+            smooth = self.free_initial or data.velocity is None
             self.head0 = _smoothed(data.head_pressure, data.dt) if smooth else data.head_pressure
             self.rod0 = _smoothed(data.rod_pressure, data.dt) if smooth else data.rod_pressure
         self.estimates_payload = "payload.newtons" in params.keys
@@ -294,17 +301,18 @@ class SegmentModel:
         if any(d.command_ramp):  # the valve input ramps to each command as it did in the logged run
             ud[UD_VALVE] = before
             plant.set_command_ramp(d.command_ramp)
-        out = np.empty((k1 - k0, self.n_channels))
-        for i, k in enumerate(range(k0, k1)):
-            if d.payload is not None and not self.estimates_payload and d.payload[k] != plant.payload:
-                plant.set_payload(float(d.payload[k]))
-            plant.set_valve_commands(d.command[k])
-            plant.step(substeps)
-            plant.update_pressures()
-            out[i, :3] = plant.joint_positions
-            if self.use_pressures:
-                out[i, 3:6] = plant.head_pressures
-                out[i, 6:9] = plant.rod_pressures
+        commands = d.command[k0:k1]
+        if d.payload is not None and not self.estimates_payload:  # the logged payload, in runs where it holds
+            payload = d.payload[k0:k1]
+            cuts = [0, *(np.flatnonzero(payload[1:] != payload[:-1]) + 1), len(payload)]
+            pieces = []
+            for a, b in zip(cuts[:-1], cuts[1:]):
+                if payload[a] != plant.payload:
+                    plant.set_payload(float(payload[a]))
+                pieces.append(plant.replay(commands[a:b], substeps, self.use_pressures))
+            out = np.vstack(pieces)
+        else:
+            out = plant.replay(commands, substeps, self.use_pressures)
         if not np.all(np.isfinite(out)) or plant.unstable_dof() is not None:
             return None
         return out
@@ -325,13 +333,14 @@ class SegmentModel:
             sim[:, :3] = encoder_reading(sim[:, :3], self.options.encoder_resolution, self.options.encoder_blur)
         return ((sim[b:] - meas[b:]) * self.weights).ravel()
 
-    def block(self, x: np.ndarray, segs: list[int], local: np.ndarray, want_jacobian: bool):
-        """Residuals of segments ``segs`` and, if asked, their Jacobian columns by forward differences.
+    def block(self, x: np.ndarray, segs: list[int], local: np.ndarray, want_jacobian: bool, known: dict | None = None):
+        """Residuals of segments ``segs`` and, if asked, their Jacobian columns by forward differences
+        (from ``known`` residuals at ``x``, ``local`` where given: the fit has just evaluated them).
 
         Returns (r, J_global, J_local): r[s] the residual, J_global[s] (len, n_params) and J_local[s]
         (len, n_local) for each s in ``segs``.
         """
-        r = {s: self.residual(x, s, local[s]) for s in segs}
+        r = {s: (known[s] if known is not None else self.residual(x, s, local[s])) for s in segs}
         if not want_jacobian:
             return r, None, None
         jg = {s: np.empty((r[s].size, len(x))) for s in segs}
@@ -363,8 +372,8 @@ def _init_worker(model: SegmentModel) -> None:
     _WORKER = model
 
 
-def _work(x, segs, local, want_jacobian):
-    return _WORKER.block(x, segs, local, want_jacobian)
+def _work(x, segs, local, want_jacobian, known):
+    return _WORKER.block(x, segs, local, want_jacobian, known)
 
 
 class Evaluator:
@@ -393,11 +402,14 @@ class Evaluator:
     def __exit__(self, *exc):
         self.close()
 
-    def evaluate(self, x: np.ndarray, local: np.ndarray, want_jacobian: bool):
-        """(r, J_global, J_local) merged over the segments (dicts keyed by segment)."""
+    def evaluate(self, x: np.ndarray, local: np.ndarray, want_jacobian: bool, known: dict | None = None):
+        """(r, J_global, J_local) merged over the segments (dicts keyed by segment); ``known``: the residuals at
+        (x, local), if the caller has them (a Jacobian then costs a replay less)."""
         if self.pool is None:
-            return self.model.block(x, list(range(len(self.model.segments))), local, want_jacobian)
-        futures = [self.pool.submit(_work, x, [int(s) for s in g], local, want_jacobian) for g in self.groups]
+            return self.model.block(x, list(range(len(self.model.segments))), local, want_jacobian, known)
+        futures = [self.pool.submit(_work, x, [int(s) for s in g], local, want_jacobian,
+                                    None if known is None else {int(s): known[int(s)] for s in g})
+                   for g in self.groups]
         r, jg, jl = {}, {}, {}
         for f in futures:
             a, b, c = f.result()
