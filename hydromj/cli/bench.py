@@ -6,7 +6,8 @@
 Sections:
 1. the plant alone, each engine (python reference callback, native numba cfunc), stepped in
    ``nstep`` batches like bare stepping, and one ``plant.step(1)`` call per physics step
-   (what a controller at the paper's rate costs the loop);
+   (what a controller at the paper's rate costs the loop), and ``plant.replay`` of a command per
+   10 steps (the identification's replay of a 1 kHz log);
 2. a full run (``simulate``, outputs off, the compiled loop where it applies) of each
    registered paper controller at 10 ms and at the paper's rate (1e-4 s, one control update
    per physics step), as the ratio of its wall time to bare stepping of the same number of
@@ -193,6 +194,10 @@ def main(argv=None) -> int:
         per1 = best_time(single, repeats) / n1
         print(f"   {'plant, ' + engine + ' engine':<34}{per * 1e6:8.2f} us/step {per / bare:6.2f}x"
               f"   (one step(1) a step: {per1 * 1e6:.2f} us, {per1 / bare:.2f}x)")
+        # the identification's replay: a logged command every 10 steps (a 1 kHz log), outputs read after each
+        held = [[0.3, -0.3, 0.0], [-0.3, 0.3, 0.0]] * max(1, n1 // 20)
+        per_replay = best_time(lambda: plant.replay(held, 10), repeats) / (10 * len(held))
+        print(f"   {'  replay, a command per 10 steps':<34}{per_replay * 1e6:8.2f} us/step {per_replay / bare:6.2f}x")
     mujoco.set_mjcb_control(None)
 
     # ---------------------------------------------------------------- full runs

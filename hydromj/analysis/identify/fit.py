@@ -28,6 +28,11 @@ __all__ = ["identify", "IdentificationResult", "cut_segments", "check_request", 
 
 #: |correlation| above which two estimates are reported as not separable by this data.
 CORRELATED = 0.9
+#: A pass ends when a step lowers the cost by less than this fraction of it. At a fit the cost is about half
+#: the number of residuals N, so that is a change of chi-square of about FTOL N: 0.02 for the outcome's
+#: 180 000, a small fraction of one standard deviation of any estimate (the first pass at 1 kHz went on for
+#: 4 Jacobians, 20 s, after its cost had settled to 7 digits).
+FTOL = 1e-7
 #: Unknowns (parameters and initial states) up to which a pass uses least_squares' exact solver (else lsmr).
 EXACT_SOLVER_MAX_UNKNOWNS = 200
 #: z value of a two-sided 95 % interval.
@@ -207,7 +212,7 @@ def _solve(fit_data: IdentificationData, pset: ParameterSet, options: FitOptions
         # (12 against 18 in the outcome's second pass, 136 unknowns, where its SVD takes 2-3 s)
         sparse = p + ns * m > EXACT_SOLVER_MAX_UNKNOWNS
         sol = least_squares(fun, z0, jac=lambda z: jac(z, sparse), bounds=(lo, hi), method="trf", x_scale="jac",
-                            tr_solver="lsmr" if sparse else "exact", max_nfev=max_nfev, ftol=1e-10, xtol=1e-10,
+                            tr_solver="lsmr" if sparse else "exact", max_nfev=max_nfev, ftol=FTOL, xtol=1e-10,
                             gtol=1e-10)
         J = jac(sol.x, sparse) if sol.jac is None else sol.jac
     return sol, J, model
