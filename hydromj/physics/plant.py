@@ -266,8 +266,14 @@ class Plant:
         if u.shape != (3,) or not np.isfinite(u).all():  # NaN would reach MuJoCo as a warning and a log file
             raise ValueError(f"valve commands must be three finite voltages, got {u.tolist()}")
         self.update_pressures()  # what mj_forward would do to the pressures, at a fraction of its cost
-        ud, now = self.data.userdata, self.data.time
-        if ud[UD_RAMP].any():  # the ramp starts from where the last one has got to
+        self._hold(u, bool(self.data.userdata[UD_RAMP].any()))
+
+    def _hold(self, u: np.ndarray, ramp: bool) -> None:
+        """Hold the checked command ``u`` from now (the pressures brought up to now first); ``ramp``: a command
+        ramp is set, and it starts from where the last one has got to."""
+        ud = self.data.userdata
+        if ramp:
+            now = self.data.time
             elapsed = now - ud[UD_VALVE_SINCE]
             for j in range(3):
                 ud[UD_VALVE_FROM.start + j] = hydraulics.held_command(ud[UD_VALVE_FROM.start + j], ud[UD_VALVE.start + j],
@@ -313,8 +319,8 @@ class Plant:
         if ``pressures``, the head and rod pressures: (n, 3) or (n, 9).
 
         The same as ``set_valve_commands``, ``step``, ``update_pressures`` and the accessors in turn, bit for
-        bit, without their per-call checks (the commands are checked once), so that a replay of logged
-        commands spends its time in MuJoCo rather than in Python (9 us a command against 29).
+        bit, without their per-call checks (the commands are checked once, the callback installed once), so
+        that a replay of logged commands spends its time in MuJoCo rather than in Python.
         """
         commands = np.asarray(commands, dtype=float)
         if commands.ndim != 2 or commands.shape[1] != 3 or not np.isfinite(commands).all():
@@ -324,25 +330,13 @@ class Plant:
         out = np.empty((len(commands), 9 if pressures else 3))
         m, d = self.model, self.data
         ud, qpos, jq = d.userdata, d.qpos, self._jq
-        self.update_pressures()
+        ramp = bool(ud[UD_RAMP].any())  # set_command_ramp is not called within the loop
         self._install()
-        native, step, held = self._native, mujoco.mj_step, hydraulics.held_command
-        last, since, ramp = UD_LAST_TIME, UD_VALVE_SINCE, bool(ud[UD_RAMP].any())
-        start, valve, ramp0 = UD_VALVE_FROM.start, UD_VALVE.start, UD_RAMP.start
+        self.update_pressures()  # after that, each step's own update below keeps them up to date
         for k, u in enumerate(commands):
-            if ramp:  # set_valve_commands: the ramp starts from where the last one has got to
-                now = d.time
-                elapsed = now - ud[since]
-                for j in range(3):
-                    ud[start + j] = held(ud[start + j], ud[valve + j], elapsed, ud[ramp0 + j])
-                ud[since] = now
-            ud[UD_VALVE] = u
-            step(m, d, nstep)
-            if d.time > ud[last]:  # update_pressures
-                if native is not None:
-                    native.call(m)
-                else:
-                    self._callback(m, d)
+            self._hold(u, ramp)
+            mujoco.mj_step(m, d, nstep)
+            self.update_pressures()
             out[k, :3] = qpos[jq]
             if pressures:
                 out[k, 3:6], out[k, 6:9] = ud[UD_HEAD], ud[UD_ROD]

@@ -20,7 +20,7 @@ from scipy.sparse import csr_matrix
 from ...params import PlantConfig
 from .data import DataError, IdentificationData
 from .parameters import ParameterSet, describe, parse_parameters
-from .segments import Evaluator, FitOptions, SegmentModel, burn_in_default
+from .segments import Evaluator, FitOptions, SegmentModel, burn_in_for, initial_states_free
 from .validation import Validation, validate
 
 __all__ = ["identify", "IdentificationResult", "cut_segments", "check_request", "first_pass_set", "stack_jacobian",
@@ -227,11 +227,9 @@ def first_pass_options(data: IdentificationData, options: FitOptions) -> FitOpti
     initial state (7 instead of 13 in the outcome's fit, where the 0.25 s segments' 480 initial states
     also made each step's linear algebra as long as the replays). The second pass fits them.
     """
-    free = data.velocity is None if options.free_initial is None else options.free_initial
-    if not free:
+    if not initial_states_free(data, options):
         return options
-    burn_in = burn_in_default(data.dt) if options.burn_in is None else options.burn_in
-    return replace(options, free_initial=False, free_pressures=False, burn_in=burn_in)
+    return replace(options, free_initial=False, free_pressures=False, burn_in=burn_in_for(data, options))
 
 
 def first_pass_set(pset: ParameterSet, options: FitOptions) -> ParameterSet | None:

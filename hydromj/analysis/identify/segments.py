@@ -28,7 +28,7 @@ from .data import IdentificationData
 from .parameters import ParameterSet
 
 __all__ = ["FitOptions", "check_options", "OPTION_FLAGS", "SegmentModel", "Evaluator", "initial_velocity_guess",
-           "encoder_reading", "quantised_angle_noise"]
+           "encoder_reading", "quantised_angle_noise", "initial_states_free", "burn_in_for"]
 
 #: Residual given to every output of a segment whose simulation failed (non-finite or unstable plant):
 #: large, so the trust region steps back, but finite.
@@ -54,7 +54,8 @@ class FitOptions:
     the pass over ``segment``-long segments; first_pass: config keys (a subset of the fitted ones, e.g.
     the flow gains and bulk modulus) that the first pass fits alone, the others held at the start, over
     ``warm_start``-long segments if given (else ``segment``); "" (default): the first pass, if any,
-    fits them all. Checked at
+    fits them all. The first pass holds each segment's initial state at the log's
+    (:func:`~.fit.first_pass_options`). Checked at
     construction (:func:`check_options`: one line, naming the option and its command-line flag).
     """
 
@@ -159,6 +160,20 @@ def burn_in_default(dt: float) -> int:
     return max(1, int(round(BURN_IN_SECONDS / dt)))
 
 
+def initial_states_free(data: IdentificationData, options: FitOptions) -> bool:
+    """Whether each segment's initial angles and velocities are unknowns of the fit: ``options.free_initial``,
+    by default (None) where the log has no velocities."""
+    return data.velocity is None if options.free_initial is None else bool(options.free_initial)
+
+
+def burn_in_for(data: IdentificationData, options: FitOptions) -> int:
+    """Instants left out at each segment's start: ``options.burn_in``, by default (None)
+    :func:`burn_in_default` with free initial states and 0 with logged ones."""
+    if options.burn_in is not None:
+        return int(options.burn_in)
+    return burn_in_default(data.dt) if initial_states_free(data, options) else 0
+
+
 #: Seconds of log the derivative of the angles spans at least (and 9 samples): at 1 kHz, 51 samples of
 #: 0.0015 rad counts give the velocities to 0.011-0.029 rad/s rms, 9 samples to 0.052-0.066.
 VELOCITY_SMOOTHING_SECONDS = 0.05
@@ -212,10 +227,9 @@ class SegmentModel:
     def __init__(self, data: IdentificationData, params: ParameterSet, options: FitOptions,
                  segments: list[tuple[int, int]]):
         self.data, self.params, self.options, self.segments = data, params, options, segments
-        self.free_initial = data.velocity is None if options.free_initial is None else options.free_initial
+        self.free_initial = initial_states_free(data, options)
         self.free_pressures = self.free_initial and options.free_pressures and data.has_pressures
-        self.burn_in = ((burn_in_default(data.dt) if self.free_initial else 0) if options.burn_in is None
-                        else int(options.burn_in))
+        self.burn_in = burn_in_for(data, options)
         self.use_pressures = options.use_pressures and data.has_pressures
         self.n_channels = 9 if self.use_pressures else 3
         angle_noise = quantised_angle_noise(data.dt) if options.position_noise is None else options.position_noise
