@@ -161,6 +161,59 @@ def test_torque_network_learns_the_pose_dependent_valve_offset():
     assert np.ptp(learned) > 0.3 * np.ptp(integral["bsmc"])
 
 
+def test_hexagonal_centres_hold_an_offset_of_the_velocity_alone():
+    """A flow-gain error asks for a valve offset proportional to qd_d. On exp joint 1's path, a circle in the
+    networks' scaled plane, Gaussians of one width centred on the diagonal are symmetric in their two inputs,
+    so the best weights leave the offset's antisymmetric half, (y - x)/2, as error (1/sqrt 2 of its RMS); on the
+    hexagonal grid they fit it to a few %."""
+    from hydromj.controllers.absmc import HEX_GRID
+    angle = np.linspace(0.0, 2.0 * np.pi, 400, endpoint=False)
+    plane = 0.85 * np.column_stack([np.cos(angle), np.sin(angle)])
+    offset = plane[:, 1]                                   # proportional to the scaled qd_d
+    diagonal = np.repeat(np.linspace(-1.0, 1.0, N_NODES)[:, None], 2, axis=1)
+    residual = {}
+    for name, centres in (("diagonal", diagonal), ("hex", HEX_GRID)):
+        mu = np.exp(-np.sum(((plane[:, None, :] - centres[None]) / 0.5) ** 2, axis=2))
+        weights = np.linalg.lstsq(mu, offset, rcond=None)[0]
+        residual[name] = np.sqrt(np.mean((mu @ weights - offset) ** 2)) / np.sqrt(np.mean(offset ** 2))
+    assert residual["diagonal"] > 0.99 / np.sqrt(2.0) and residual["hex"] < 0.05, residual
+    c = make_controller("absmc", NOM, 1e-2)
+    np.testing.assert_array_equal(c.m2, np.broadcast_to(HEX_GRID, (3, N_NODES, 2)))  # the 10 ms preset's
+
+
+def test_the_network_takes_over_a_flow_gain_error_from_the_integral():
+    """Nominal flow gain 0.8x the plant's (issue 18, item 5): the valves give 25 % more flow than BSMC believes,
+    an offset proportional to qd_d that BSMC's integral surface follows with a lag. ABSMC's joints 1-2 learn
+    the integral's share of the command: their error is at most 0.7x BSMC's, and their integral's share of
+    the command in the last 10 s is under half BSMC's, the rest held by the network."""
+    cfg = CFG.replace(**{"mismatch.flow_gain_scale": (0.8, 0.8, 0.8), "sim.ctrl_dt": 1e-2})
+    nom = NominalModel.from_config(cfg)
+    runs = {}
+    for name in ("bsmc", "absmc"):
+        c = make_controller(name, nom, 1e-2)
+        runs[name] = simulate(c, get_scenario("exp"), cfg, duration=20.0, payload_schedule=((0.0, 20.0),))
+        assert runs[name].status == "ok", runs[name].message
+    ratio = (np.array(runs["absmc"].metrics()["rms_error_after_1s_deg"][:2])
+             / np.array(runs["bsmc"].metrics()["rms_error_after_1s_deg"][:2]))
+    assert np.all(ratio <= 0.7), ratio
+    late = runs["bsmc"].time >= 10.0
+    lam_i = np.asarray(BSMC.PRESETS["tuned-10ms"]["lam_i"])[:2]
+    # z1's share reaches the valve as F1 lam_i z1 / F2: compare z1 itself (the same F1/F2 in both runs)
+    z1 = {n: lam_i * np.cumsum(r.error[:, :2], axis=0)[late] * 1e-2 for n, r in runs.items()}
+    assert np.all(np.std(z1["absmc"], axis=0) < 0.5 * np.std(z1["bsmc"], axis=0))
+    assert np.all(np.abs(runs["absmc"].signals["d2_hat"][late, :2]).max(axis=0) > 0.5)   # volts it holds
+
+
+def test_no_learning_on_joints_held_inside_an_encoder_count():
+    """Behind the README encoder (0.0015 rad/count) joints 1-2 are projected onto the count's interval and held
+    far inside it: the estimate's error there is the estimator's choice, so those joints' networks never learn."""
+    cfg = CFG.replace(**{"sensors.encoder_resolution": 0.0015, "sim.ctrl_dt": 1e-2})
+    c = make_controller("absmc", NominalModel.from_config(cfg), 1e-2)
+    r = simulate(c, get_scenario("exp"), cfg, duration=3.0, payload_schedule=((0.0, 20.0),))
+    assert r.status == "ok", r.message
+    assert np.all(c.w2[:2] == 0.0) and np.any(c.w2[2] != 0.0)     # joint 3 (first-order correction) learns
+
+
 def test_signals_and_adaptive_state():
     c = make_controller("absmc", NOM, 1e-3)
     c.step(0.0, REF, M0)
@@ -195,19 +248,32 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
                  lambda_m2=rng.uniform(0, 0.1), gamma_s2=rng.uniform(0.1, 2), lambda_s2=rng.uniform(0, 0.1),
                  kappa1=tuple(rng.uniform(0.1, 1, 3)), kappa2=tuple(rng.uniform(0.1, 1, 3)),
                  eps1=tuple(rng.uniform(1e-3, 1, 3)), eps2=tuple(rng.uniform(1e-3, 1, 3)))
+    if preset != "paper":  # a gate these errors (~0.02 rad) straddle, so some rows learn and some hold
+        gains["learn_error_max"] = 0.03
     dt = 1e-3
-    c = make_controller("absmc", NOM, dt, preset=preset, **gains)
-    c.weights[:] = rng.normal(size=c.weights.shape)
-    c.centres[:3] = rng.uniform(-1, 1, size=(3, N_NODES, 3))
-    c.centres[3:, :, :2] = rng.uniform(-1, 1, size=(3, N_NODES, 2))
-    c.widths[:] = rng.uniform(0.5, 2.0, size=c.widths.shape)
-    c.eta1_hat[:], c.eta2_hat[:] = rng.uniform(0, 5, 3), rng.uniform(0, 5, 3)
+    drawn = dict(W=rng.normal(size=(6, N_NODES)), m1=rng.uniform(-1, 1, size=(3, N_NODES, 3)),
+                 m2=rng.uniform(-1, 1, size=(3, N_NODES, 2)), s=rng.uniform(0.5, 2.0, size=(6, N_NODES, 3)),
+                 eta=rng.uniform(0, 5, 6), z1=rng.normal(scale=1e-6, size=3))
+
+    def built(z1):
+        c = make_controller("absmc", NOM, dt, preset=preset, **gains)
+        c.weights[:] = drawn["W"]
+        c.centres[:3] = drawn["m1"]
+        c.centres[3:, :, :2] = drawn["m2"]
+        c.widths[:] = drawn["s"]
+        c.eta1_hat[:], c.eta2_hat[:] = drawn["eta"][:3], drawn["eta"][3:]
+        STATE.view(c._s, "z1")[:] = z1  # the integral surface's state (its share of the command is learned)
+        return c
+
+    c = built(drawn["z1"])
     before = {k: v.copy() for k, v in dict(W=c.weights, m=c.centres, s=c.widths,
                                            eta=np.concatenate([c.eta1_hat, c.eta2_hat])).items()}
     q = M0.joint_positions + rng.normal(scale=0.02, size=3)
     meas = Measurements(0.0, q, M0.joint_velocities + rng.normal(scale=0.05, size=3), M0.head_pressures,
                         M0.rod_pressures)
-    c.step(0.0, REF, meas)
+    u = c.step(0.0, REF, meas)
+    # the integral action's share of the command, measured as what the command loses with z1 = 0
+    integral_share = u - built(np.zeros(3)).step(0.0, REF, meas)
     sig = c.signals()
     p = c.params
     g = c._g
@@ -226,15 +292,19 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
     np.testing.assert_allclose(out[3:], sig["d2_hat"], rtol=1e-10, atol=1e-12)
     slide = np.concatenate([sig["s1"], sig["s1"] if p["learn_on_s1"] else sig["s2"]])
     signs = GAINS.view(g, "sign")
+    on_integral = np.concatenate([np.zeros(3, bool), np.broadcast_to(np.asarray(p["learn_on_integral"]) != 0, (3,))])
+    signed = np.where(on_integral, -np.concatenate([np.zeros(3), integral_share]), signs * slide)
     law = tuple(GAINS.view(g, k)[:, None] for k in ("gamma_w", "lambda_w", "gamma_m", "lambda_m", "gamma_s",
                                                      "lambda_s"))
-    d_w, d_m, d_s = rbf_rates(mu, r, before["s"], before["W"], before["m"], signs * slide,
+    d_w, d_m, d_s = rbf_rates(mu, r, before["s"], before["W"], before["m"], signed,
                               (law[0], law[1], law[2][..., None], law[3][..., None], law[4][..., None],
                                law[5][..., None]))
     # rows that do not learn on this step: the torque-loop rows of joints whose |e| is above the gate
     frozen = np.zeros(6, dtype=bool)
     frozen[3:] = np.abs(e) > np.asarray(p["learn_error_max"])
     d_w[frozen], d_m[frozen], d_s[frozen] = 0.0, 0.0, 0.0
+    if on_integral.any():  # the integral's share is there to learn on, and some joint learns it on this step
+        assert np.all(np.abs(integral_share[:2]) > 1e-6) and not np.all(frozen[3:5])
     cmax, smin, smax = float(p["centre_max"]), float(p["sigma_min"]), float(p["sigma_max"])
     wmax = GAINS.view(g, "weight_max")[:, None]
     keep = frozen[:, None]

@@ -72,7 +72,9 @@ def test_without_the_leak_size_estimator_the_leak_free_plant_drifts():
 
 def test_learning_does_not_hurt_where_the_estimator_settles():
     """ABSMC's joint-3 network waits while the leak-size estimator moves (on the leak-free plant it falls from
-    1 to 0 within a second): learning that transient left ABSMC at 0.0068 deg against BSMC's 0.0031."""
+    1 to 0 within a second): learning that transient leaves ABSMC's joint 3 at 0.0028 deg against 0.0016 with
+    the wait (BSMC 0.0031; with the network learning on s1 at a fixed dead zone it had been 0.0068)."""
     free = dict(leakage__enabled=False)
-    assert joint3("absmc", **free) <= 1.05 * joint3("bsmc", **free)
-    assert joint3("absmc", (("learn_leak_rate_max", (np.inf, np.inf, np.inf)),), **free) > 1.05 * joint3("bsmc", **free)
+    waits = joint3("absmc", **free)
+    assert waits <= 1.05 * joint3("bsmc", **free)
+    assert joint3("absmc", (("learn_leak_rate_max", (np.inf, np.inf, np.inf)),), **free) > 1.5 * waits

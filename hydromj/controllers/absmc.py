@@ -43,10 +43,12 @@ after the command of the step is formed from the current estimates.
 The tuned presets (``SAMPLED_ADAPT``, docs/paper-notes.md and docs/ablation.md) run these laws on
 BSMC's sampled-data loops, where the force loop is open: the position network and the switching
 gains are off (the ablation found them inert there) and the torque-loop networks become a valve
-offset in volts (``state_inputs = 1``: inputs the reference state q_d - q_home and qd_d), adapted on
-s1 (``learn_on_s1``) only while the joint is within ``learn_error_max`` of the reference, with the
-weights projected to ``|W| <= weight_max2``. No network learns on a step whose command is at the
-valve limit.
+offset in volts (``state_inputs = 1``: inputs the reference state q_d - q_home and qd_d, centres on a
+hexagonal grid of that plane, ``centre_grid2``), adapted on the integral action's share of the command
+(``learn_on_integral``, joints 1-2: learning feed-forward, the network takes over what the integral
+supplies) or on s1 (``learn_on_s1``, joint 3), only while the joint is within ``learn_error_max`` of
+the reference, with the weights projected to ``|W| <= weight_max2``. No network learns on a step
+whose command is at the valve limit, nor on a joint whose estimate is projected onto an encoder count.
 
 The step is the kernel :func:`absmc_step` (BSMC's pieces plus the networks and
 laws above, over flat arrays); :func:`rbf_forward`, :func:`rbf_rates` and
@@ -67,6 +69,12 @@ from .base import FAST_DT, X
 from ..layout import Layout
 
 N_NODES = 10
+#: The torque-loop networks' centres on a hexagonal grid of their scaled input plane (q_d - q0, qd_d): rows
+#: 0.8 apart, nodes 0.8 apart in a row, spanning +-1.2 x +-0.8, so every point of the unit disc is within
+#: 0.47 of a centre (``centre_grid2 = 1``; docs/paper-notes.md).
+HEX_GRID = np.array([(-0.8, -0.8), (0.0, -0.8), (0.8, -0.8),
+                     (-1.2, 0.0), (-0.4, 0.0), (0.4, 0.0), (1.2, 0.0),
+                     (-0.8, 0.8), (0.0, 0.8), (0.8, 0.8)])
 KERNEL_ABSMC = 3
 _R = 6                      # networks: position loop rows 0-2, torque loop rows 3-5
 
@@ -80,6 +88,8 @@ GAINS = Layout("AbsmcGains", [
     ("centre_max", 1), ("sigma_min", 1), ("sigma_max", 1),
     ("state_inputs", 1),     # torque-loop networks: 0 the paper's [e3, s2], 1 the reference state [q_d - q0, qd_d]
     ("learn_on_s1", 1),      # torque-loop networks adapt on s1 (the tracking error) instead of s2
+    ("learn_on_integral", 3),  # ... or, per joint, on the integral action's share of the command (V): the network
+                             # takes over what the integral supplies as a function of the reference state
     ("input_offset", 3),     # q0 per joint (the reference's centre) for state inputs
     ("learn_error_max", 3),  # rad: the torque-loop networks learn only while |e| is below this (a dead zone inverted:
                              # no learning from transients far off the reference); inf: always
@@ -122,10 +132,11 @@ PAPER_ADAPT = {
     "scale1": (0.0175, 0.1, 1.0),          # e (rad), de (rad/s), s1 (rad/s) -> ~1
     "scale2": (20.0, 20.0, 500.0),         # e3 and s2 per joint (N m, N m, N)
     "centre_span": 1.0,                    # initial centres on the diagonal in [-span, span]
+    "centre_grid2": 0,                     # torque-loop networks' initial centres: 0 the diagonal, 1 HEX_GRID
     "width0": 1.0,                         # initial widths (scaled units)
     "sigma_min": 0.1, "sigma_max": 10.0, "centre_max": 5.0,
     "weight_max1": np.inf, "weight_max2": np.inf,   # projection bounds on |W| (none in the paper)
-    "state_inputs": 0, "learn_on_s1": 0, "input_offset": (0.0, 0.0, 0.0), "learn_error_max": np.inf,
+    "state_inputs": 0, "learn_on_s1": 0, "learn_on_integral": 0.0, "input_offset": (0.0, 0.0, 0.0), "learn_error_max": np.inf,
     "learn_error_min": 0.0, "learn_after": 0.0, "learn_leak_rate_max": np.inf,
     # eq 42's case is the loop's (docs/paper-notes.md "Eq 42's regions are the loop's"): s_i is outside eps_i when
     # any joint's |s_ij| > eps_ij, inside [eps_i0, eps_i] when every joint is inside eps_i and one is at or above
@@ -136,8 +147,9 @@ PAPER_ADAPT = {
 #: The sampled-data form (docs/paper-notes.md): on BSMC's sampled-data loops the paper's position
 #: network (output into x3d) and both switching gains act only through the force loop, which is
 #: open at 10 ms (K2 = 0), so the ablation finds them inert and they are off. The torque-loop network
-#: does the work: it learns the valve offset the plant needs (leakage flow, flow-gain error) as a
-#: function of the reference state, adapted on s1, so the integral surface no longer has to carry it.
+#: does the work: it learns the valve offset the plant needs (leakage flow, flow-gain error, friction) as a
+#: function of the reference state, from the integral action's share (joints 1-2) or s1 (joint 3), so the
+#: integral no longer has to carry it.
 SAMPLED_ADAPT = dict(
     PAPER_ADAPT,
     gamma_w1=0.0, gamma_m1=0.0, gamma_s1=0.0, kappa1=0.0, kappa2=0.0, eta2=0.0,
@@ -146,14 +158,28 @@ SAMPLED_ADAPT = dict(
     input_offset=(0.0, 0.3, 0.8),          # the home pose (rad): the networks' input origin
     scale2=(0.6, 0.4, 1.0),                # q_d - q0 (rad), qd_d (rad/s), unused: the grid spans the workspace
     width0=0.5,
-    gamma_w2=(3.0, 3.0, 5.0), lambda_w2=0.05, gamma_m2=0.0, gamma_s2=0.0,
-    weight_max2=1.0,                       # V: a node never asks for more than 1 V of offset
-    learn_error_max=0.0087,                # rad (0.5 deg): learn from tracking, not from transients far off it
+    # the centres on a hexagonal grid of the input plane, not the diagonal: Gaussians of equal width centred on
+    # the diagonal are symmetric in their two inputs, so they cannot hold an offset that depends on qd_d alone
+    # (a flow-gain error: on exp joint 1's path, a circle in the scaled plane, f(x, y) = f(y, x) forced it to 0)
+    centre_grid2=1,
+    # joints 1-2 learn the integral action's share of the command (learning feed-forward): the integral
+    # surface (lam_i) takes the offset first and leaves s1 at ~3e-3 rad/s, whose sigma-modification equilibrium
+    # was ~0.06 V against the ~1.5 V a flow-gain error needs; the integral's share is the offset itself, smooth,
+    # and the network that takes it over (slower than the integral) adds no fast integrator of s1 to the loop;
+    # learning on s1 at the gain that offset needs rang in start-up transients (docs/paper-notes.md). Joint 3, whose
+    # integral is on the valve command and whose flow gain varies tenfold along the stroke, learns on s1.
+    learn_on_integral=(1.0, 1.0, 0.0),
+    gamma_w2=(5.0, 5.0, 5.0), lambda_w2=(0.05, 0.01, 0.05), gamma_m2=0.0, gamma_s2=0.0,
+    weight_max2=5.0,                       # V: a node never asks for more than 5 V of offset
+    # rad: learn from tracking, not from transients far off it: 0.5 deg on joint 3, 0.1 deg on joints 1-2 (which
+    # hold <= 0.03 deg in every study cell; coming off the valve limit their integral's share is the lag, not an
+    # offset: at 10 V on sim it had taught 1.06 V in a few samples)
+    learn_error_max=(0.00175, 0.00175, 0.0087),
     # joint 3: not in the first 0.5 s (the start-up transient), nor while the leak-size estimator is still
     # settling (faster than 0.05/s: its transient, e.g. 1 -> 0 on a leak-free plant, is the estimator's, not
-    # the plant's); no joint from errors below 2e-5 rad (joints 1-2) or 1e-5 rad (joint 3), where the loop
-    # already holds the joint and learning only adds the weights' noise (docs/paper-notes.md)
-    learn_after=(0.0, 0.0, 0.5), learn_leak_rate_max=(np.inf, np.inf, 0.05), learn_error_min=(2e-5, 2e-5, 1e-5),
+    # the plant's), nor from errors below 1e-5 rad, where the loop already holds it and learning on s1 only adds
+    # the weights' noise; joints 1-2, which learn the integral's smooth share, always (docs/paper-notes.md)
+    learn_after=(0.0, 0.0, 0.5), learn_leak_rate_max=(np.inf, np.inf, 0.05), learn_error_min=(0.0, 0.0, 1e-5),
     eps2=np.inf,
     eta1_min=0.0, eta2_min=0.0, eta1_max=np.inf, eta2_max=np.inf,   # as before the paper preset's projection
 )
@@ -280,6 +306,8 @@ def adapt(g, s, w, sig):
             continue
         sv = _slide(g, sig, row)
         ss = g[G.sign + row] * sv
+        if row >= 3 and g[G.learn_on_integral + row - 3] != 0.0:
+            ss = -w[_b.W.integral_command + row - 3]  # D2hat enters the command with -: it grows to -share
         gw, lw, gm, lm = g[G.gamma_w + row], g[G.lambda_w + row], g[G.gamma_m + row], g[G.lambda_m + row]
         if row >= 3:
             # normalised by the leak regime (load_estimator.leak_regime; 0 where the chambers hold their
@@ -406,11 +434,17 @@ class ABSMC(BSMC):
             eta_max=np.concatenate((p["eta1_max"], p["eta2_max"])),
             centre_max=p["centre_max"], sigma_min=p["sigma_min"], sigma_max=p["sigma_max"],
             state_inputs=float(p["state_inputs"]), learn_on_s1=float(p["learn_on_s1"]),
+            learn_on_integral=np.broadcast_to(np.asarray(p["learn_on_integral"], dtype=float), (3,)).copy(),
             input_offset=p["input_offset"], learn_error_max=p["learn_error_max"],
             learn_error_min=p["learn_error_min"], learn_after=p["learn_after"],
             learn_leak_rate_max=p["learn_leak_rate_max"], eps_loop=float(p["eps_loop"]))
         if p["state_inputs"]:  # scale2 is (q_d - q0, qd_d, unused) for every joint's torque-loop network
             values["inv_scale"][9:] = np.tile(1.0 / np.broadcast_to(np.asarray(p["scale2"], float), (3,)), 3)
+        if self.estimator is not None:
+            # no learning on a joint whose estimate is projected onto a count of the encoder: the loop holds
+            # it far inside the count, where the estimate's error is the estimator's choice, not the plant's
+            # (docs/paper-notes.md)
+            values["learn_error_min"] = np.where(self.estimator.half_count > 0.0, np.inf, values["learn_error_min"])
         return values
 
     def reset(self) -> None:
@@ -425,6 +459,8 @@ class ABSMC(BSMC):
         self.d1_hat, self.d2_hat = STATE.view(s, "d1_hat"), STATE.view(s, "d2_hat")
         span = np.linspace(-p["centre_span"], p["centre_span"], N_NODES)
         self.centres[:] = span[None, :, None]
+        if p["centre_grid2"]:
+            self.centres[3:, :, :2] = HEX_GRID[None]
         self.centres[3:, :, 2] = 0.0
         self.widths[:] = float(p["width0"])
         self.eta1_hat[:] = p["eta1"]

@@ -105,7 +105,8 @@ STATE = Layout("BsmcState", [
 WORK = Layout("BsmcWork", [("terms", N_TERMS), ("e", 3), ("de", 3), ("x2s", 3), ("dx2s", 3), ("dx3d", 3),
                            ("zero", 3),
                            ("leak_regime", 3),   # load_estimator.leak_regime of this step (0: the chambers hold)
-                           ("leak_scale_rate", 3)])  # |d theta_L / dt| of this step (1/s)
+                           ("leak_scale_rate", 3),  # |d theta_L / dt| of this step (1/s)
+                           ("integral_command", 3)])  # V: the integral action's share of this step's command
 SIGNALS = (("torque_desired", 3), ("force_desired", 3), ("force_error", 3), ("s1", 3), ("s2", 3),
            ("leak_scale", 3))  # the leak-size estimator's theta_L (1 where it is off)
 SIG = Layout("BsmcSignals", SIGNALS)
@@ -231,6 +232,9 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
         if f2 < floor:
             f2 = floor
         cmd = v / f2 - offset[j] - g[G.ki_valve + j] * s[S.z1 + j]
+        # x2s's -lam_i z1 reaches the bracket as +F1 lam_i z1 (v = dx3d - F1 x2s - ...)
+        w[W.integral_command + j] = (w[T_F1 + j] * g[G.lam_i + j] * s[S.z1 + j] / f2
+                                     - g[G.ki_valve + j] * s[S.z1 + j])
         if g[G.leak_ff + j] != 0.0:
             # the leak flow of the force the reference needs (nominal model, reference velocity and
             # acceleration): a feed-forward with no feedback path (docs/paper-notes.md)
