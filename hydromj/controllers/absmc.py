@@ -156,7 +156,9 @@ SAMPLED_ADAPT = dict(
     state_inputs=1, learn_on_s1=1,
     eps_loop=0,                            # eq 42 per joint, as the ablation (docs/ablation.md) ran it
     input_offset=(0.0, 0.3, 0.8),          # the home pose (rad): the networks' input origin
-    scale2=(0.6, 0.4, 1.0),                # q_d - q0 (rad), qd_d (rad/s), unused: the grid spans the workspace
+    # q_d - q0 (rad), qd_d (rad/s), unused: the grid spans the workspace and both scenarios' speeds (sim's joint 1
+    # reaches 0.66 rad/s: at 0.4 rad/s per unit it ran off the grid, where ABSMC's joint 1 was 1.25x BSMC's)
+    scale2=(0.6, 0.8, 1.0),
     width0=0.5,
     # the centres on a hexagonal grid of the input plane, not the diagonal: Gaussians of equal width centred on
     # the diagonal are symmetric in their two inputs, so they cannot hold an offset that depends on qd_d alone
