@@ -177,8 +177,9 @@ def test_hexagonal_centres_hold_an_offset_of_the_velocity_alone():
         weights = np.linalg.lstsq(mu, offset, rcond=None)[0]
         residual[name] = np.sqrt(np.mean((mu @ weights - offset) ** 2)) / np.sqrt(np.mean(offset ** 2))
     assert residual["diagonal"] > 0.99 / np.sqrt(2.0) and residual["hex"] < 0.05, residual
-    c = make_controller("absmc", NOM, 1e-2)
-    np.testing.assert_array_equal(c.m2, np.broadcast_to(HEX_GRID, (3, N_NODES, 2)))  # the 10 ms preset's
+    c = make_controller("absmc", NOM, 1e-2)   # the 10 ms preset's: joints 1-2 on the grid, joint 3 on the diagonal
+    np.testing.assert_array_equal(c.m2[:2], np.broadcast_to(HEX_GRID, (2, N_NODES, 2)))
+    np.testing.assert_array_equal(c.m2[2], diagonal)
 
 
 def test_the_network_takes_over_a_flow_gain_error_from_the_integral():

@@ -44,7 +44,7 @@ The tuned presets (``SAMPLED_ADAPT``, docs/paper-notes.md and docs/ablation.md) 
 BSMC's sampled-data loops, where the force loop is open: the position network and the switching
 gains are off (the ablation found them inert there) and the torque-loop networks become a valve
 offset in volts (``state_inputs = 1``: inputs the reference state q_d - q_home and qd_d, centres on a
-hexagonal grid of that plane, ``centre_grid2``), adapted on the integral action's share of the command
+hexagonal grid of that plane on joints 1-2, ``centre_grid2``), adapted on the integral action's share of the command
 (``learn_on_integral``, joints 1-2: learning feed-forward, the network takes over what the integral
 supplies) or on s1 (``learn_on_s1``, joint 3), only while the joint is within ``learn_error_max`` of
 the reference, with the weights projected to ``|W| <= weight_max2``. No network learns on a step
@@ -132,7 +132,8 @@ PAPER_ADAPT = {
     "scale1": (0.0175, 0.1, 1.0),          # e (rad), de (rad/s), s1 (rad/s) -> ~1
     "scale2": (20.0, 20.0, 500.0),         # e3 and s2 per joint (N m, N m, N)
     "centre_span": 1.0,                    # initial centres on the diagonal in [-span, span]
-    "centre_grid2": 0,                     # torque-loop networks' initial centres: 0 the diagonal, 1 HEX_GRID
+    "centre_grid2": 0.0,                   # per joint, the torque-loop network's initial centres: 0 the diagonal,
+                                           # 1 HEX_GRID
     "width0": 1.0,                         # initial widths (scaled units)
     "sigma_min": 0.1, "sigma_max": 10.0, "centre_max": 5.0,
     "weight_max1": np.inf, "weight_max2": np.inf,   # projection bounds on |W| (none in the paper)
@@ -160,10 +161,12 @@ SAMPLED_ADAPT = dict(
     # reaches 0.66 rad/s: at 0.4 rad/s per unit it ran off the grid, where ABSMC's joint 1 was 1.25x BSMC's)
     scale2=(0.6, 0.8, 1.0),
     width0=0.5,
-    # the centres on a hexagonal grid of the input plane, not the diagonal: Gaussians of equal width centred on
-    # the diagonal are symmetric in their two inputs, so they cannot hold an offset that depends on qd_d alone
-    # (a flow-gain error: on exp joint 1's path, a circle in the scaled plane, f(x, y) = f(y, x) forced it to 0)
-    centre_grid2=1,
+    # joints 1-2: the centres on a hexagonal grid of the input plane, not the diagonal: Gaussians of equal width
+    # centred on the diagonal are symmetric in their two inputs, so they cannot hold an offset that depends on
+    # qd_d alone (a flow-gain error: on exp joint 1's path, a circle in the scaled plane, f(x, y) = f(y, x)).
+    # Joint 3 keeps the diagonal: on the grid its s1-learning made exp_large's joint 3 2.0x BSMC's (learning a
+    # transient where the cylinder's flow gain is at its extreme; 0.98x on the diagonal)
+    centre_grid2=(1.0, 1.0, 0.0),
     # joints 1-2 learn the integral action's share of the command (learning feed-forward): the integral
     # surface (lam_i) takes the offset first and leaves s1 at ~3e-3 rad/s, whose sigma-modification equilibrium
     # was ~0.06 V against the ~1.5 V a flow-gain error needs; the integral's share is the offset itself, smooth,
@@ -461,8 +464,8 @@ class ABSMC(BSMC):
         self.d1_hat, self.d2_hat = STATE.view(s, "d1_hat"), STATE.view(s, "d2_hat")
         span = np.linspace(-p["centre_span"], p["centre_span"], N_NODES)
         self.centres[:] = span[None, :, None]
-        if p["centre_grid2"]:
-            self.centres[3:, :, :2] = HEX_GRID[None]
+        on_grid = np.broadcast_to(np.asarray(p["centre_grid2"], dtype=float), (3,)) != 0.0
+        self.centres[3:][on_grid, :, :2] = HEX_GRID[None]
         self.centres[3:, :, 2] = 0.0
         self.widths[:] = float(p["width0"])
         self.eta1_hat[:] = p["eta1"]
