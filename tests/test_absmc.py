@@ -205,6 +205,25 @@ def test_the_network_takes_over_a_flow_gain_error_from_the_integral():
     assert np.all(np.abs(runs["absmc"].signals["d2_hat"][late, :2]).max(axis=0) > 0.5)   # volts it holds
 
 
+def test_a_held_reference_is_left_to_the_integral():
+    """A (30, 30, -100) N step at the tool while the reference holds still: the network learning the integral's
+    share there would make a double integrator of the two (recovery 0.58 s with a 27 % overshoot); with the
+    speed gate joints 1-2 recover as BSMC's do and their networks hold no weight."""
+    from hydromj.analysis import response as R
+    scenario = get_scenario("tool_force")
+    t0 = min(w.start for w in scenario.events)
+    recovery = {}
+    for name in ("bsmc", "absmc"):
+        c = make_controller(name, NOM, CFG.sim.controller_dt)
+        r = simulate(c, scenario, CFG, duration=scenario.duration)
+        assert r.status == "ok", r.message
+        e = np.degrees(r.position - r.reference)
+        recovery[name] = np.array([R.disturbance_response(r.time, e[:, j], t0)["recovery_time_s"] for j in (0, 1)])
+    assert np.all(np.abs(r.reference_velocity[:, :2]) < 0.002)      # the case holds joints 1-2 still
+    assert np.all(c.w2[:2] == 0.0)
+    assert np.all(recovery["absmc"] <= 1.1 * recovery["bsmc"]), recovery
+
+
 def test_no_learning_on_joints_held_inside_an_encoder_count():
     """Behind the README encoder (0.0015 rad/count) joints 1-2 are projected onto the count's interval and held
     far inside it: the estimate's error there is the estimator's choice, so those joints' networks never learn."""

@@ -97,6 +97,8 @@ GAINS = Layout("AbsmcGains", [
                              # the slow estimators settle, is not a property of the plant to learn)
     ("learn_leak_rate_max", 3),  # 1/s: ... and only while the leak-size estimator moves slower than this (its
                              # transient is the estimator's, not a property of the plant to learn)
+    ("learn_speed_min", 3),  # rad/s: torque-loop networks learn only while |qd_d| is at least this (a held
+                             # reference's offset is the integral's to hold; the network learns along the path)
     ("learn_error_min", 3),  # rad: ... nor while |e| is below this (a dead zone: no learning from errors the loop
                              # already holds below what learning could improve); 0: none
     ("eps_loop", 1),         # eq 42's regions: 1 per loop (||s_i|| against the box eps_i, the proof's cases), 0 per joint
@@ -107,7 +109,9 @@ STATE = Layout("AbsmcState", [("weights", _R * N_NODES), ("centres", _R * N_NODE
                               ("elapsed", 1)],  # s since the first step
                base=_b.STATE)
 #: Scratch after BSMC's: mu (6, n) and r = (E - m)/sigma (6, n, 3) of this step.
-WORK = Layout("AbsmcWork", [("mu", _R * N_NODES), ("r", _R * N_NODES * 3)], base=_b.WORK)
+WORK = Layout("AbsmcWork", [("mu", _R * N_NODES), ("r", _R * N_NODES * 3),
+                             ("reference_speed", 3)],  # |qd_d| of this step (rad/s)
+              base=_b.WORK)
 SIGNALS = _b.SIGNALS + (("eta1", 3), ("eta2", 3), ("w1_norm", 3), ("w2_norm", 3), ("d1_hat", 3), ("d2_hat", 3))
 SIG = Layout("AbsmcSignals", SIGNALS)
 G, S, W, Y = GAINS.at, STATE.at, WORK.at, SIG.at
@@ -138,7 +142,7 @@ PAPER_ADAPT = {
     "sigma_min": 0.1, "sigma_max": 10.0, "centre_max": 5.0,
     "weight_max1": np.inf, "weight_max2": np.inf,   # projection bounds on |W| (none in the paper)
     "state_inputs": 0, "learn_on_s1": 0, "learn_on_integral": 0.0, "input_offset": (0.0, 0.0, 0.0), "learn_error_max": np.inf,
-    "learn_error_min": 0.0, "learn_after": 0.0, "learn_leak_rate_max": np.inf,
+    "learn_error_min": 0.0, "learn_after": 0.0, "learn_leak_rate_max": np.inf, "learn_speed_min": 0.0,
     # eq 42's case is the loop's (docs/paper-notes.md "Eq 42's regions are the loop's"): s_i is outside eps_i when
     # any joint's |s_ij| > eps_ij, inside [eps_i0, eps_i] when every joint is inside eps_i and one is at or above
     # eps_i0; the proof's cases (44)-(46) ("exists ||s_i|| >= eps_i", "for all ||s_i|| < eps_i") need exactly that.
@@ -185,6 +189,10 @@ SAMPLED_ADAPT = dict(
     # the plant's), nor from errors below 1e-5 rad, where the loop already holds it and learning on s1 only adds
     # the weights' noise; joints 1-2, which learn the integral's smooth share, always (docs/paper-notes.md)
     learn_after=(0.0, 0.0, 0.5), learn_leak_rate_max=(np.inf, np.inf, 0.05), learn_error_min=(0.0, 0.0, 1e-5),
+    # joints 1-2 learn along the path, not on a held reference (|qd_d| < 2 mrad/s): a held pose's disturbance is
+    # the integral's to hold, and the network learning it with the integral made a double integrator (a tool
+    # force's recovery took 0.58 s with a 27 % overshoot, against BSMC's 0.21 s)
+    learn_speed_min=(0.002, 0.002, 0.0),
     eps2=np.inf,
     eta1_min=0.0, eta2_min=0.0, eta1_max=np.inf, eta2_max=np.inf,   # as before the paper preset's projection
 )
@@ -307,7 +315,8 @@ def adapt(g, s, w, sig):
             continue
         if row >= 3 and not (g[G.learn_error_min + row - 3] <= abs(w[_b.W.e + row - 3])
                              <= g[G.learn_error_max + row - 3] and s[S.elapsed] >= g[G.learn_after + row - 3]
-                             and w[_b.W.leak_scale_rate + row - 3] <= g[G.learn_leak_rate_max + row - 3]):
+                             and w[_b.W.leak_scale_rate + row - 3] <= g[G.learn_leak_rate_max + row - 3]
+                             and w[W.reference_speed + row - 3] >= g[G.learn_speed_min + row - 3]):
             continue
         sv = _slide(g, sig, row)
         ss = g[G.sign + row] * sv
@@ -355,6 +364,7 @@ def absmc_step(g, s, w, x, u, sig):
     """One ABSMC step, eqs 33-42: BSMC's loops with D1hat, D2hat and adaptive robust gains."""
     _b.position_errors(g, s, w, x, sig)
     for j in range(3):
+        w[W.reference_speed + j] = abs(x[X.qd_ref + j])
         s[S.d1_hat + j] = rbf_row(g, s, w, j, w[_b.W.e + j], w[_b.W.de + j], sig[Y.s1 + j])
     _b.desired_force(g, s, w, x, sig, s[S.d1_hat:S.d1_hat + 3], s[S.eta:S.eta + 3])
     for j in range(3):
@@ -442,6 +452,7 @@ class ABSMC(BSMC):
             learn_on_integral=np.broadcast_to(np.asarray(p["learn_on_integral"], dtype=float), (3,)).copy(),
             input_offset=p["input_offset"], learn_error_max=p["learn_error_max"],
             learn_error_min=p["learn_error_min"], learn_after=p["learn_after"],
+            learn_speed_min=np.broadcast_to(np.asarray(p["learn_speed_min"], dtype=float), (3,)).copy(),
             learn_leak_rate_max=p["learn_leak_rate_max"], eps_loop=float(p["eps_loop"]))
         if p["state_inputs"]:  # scale2 is (q_d - q0, qd_d, unused) for every joint's torque-loop network
             values["inv_scale"][9:] = np.tile(1.0 / np.broadcast_to(np.asarray(p["scale2"], float), (3,)), 3)
