@@ -161,11 +161,11 @@ def test_torque_network_learns_the_pose_dependent_valve_offset():
     assert np.ptp(learned) > 0.3 * np.ptp(integral["bsmc"])
 
 
-def test_hexagonal_centres_hold_an_offset_of_the_velocity_alone():
+def test_staggered_grid_centres_hold_an_offset_of_the_velocity_alone():
     """A flow-gain error asks for a valve offset proportional to qd_d. On exp joint 1's path, a circle in the
     networks' scaled plane, Gaussians of one width centred on the diagonal are symmetric in their two inputs,
     so the best weights leave the offset's antisymmetric half, (y - x)/2, as error (1/sqrt 2 of its RMS); on the
-    hexagonal grid they fit it to a few %."""
+    staggered grid they fit it to a few %."""
     from hydromj.controllers.absmc import HEX_GRID
     angle = np.linspace(0.0, 2.0 * np.pi, 400, endpoint=False)
     plane = 0.85 * np.column_stack([np.cos(angle), np.sin(angle)])
@@ -186,7 +186,7 @@ def test_the_network_takes_over_a_flow_gain_error_from_the_integral():
     """Nominal flow gain 0.8x the plant's (issue 18, item 5): the valves give 25 % more flow than BSMC believes,
     an offset proportional to qd_d that BSMC's integral surface follows with a lag. ABSMC's joints 1-2 learn
     the integral's share of the command: their error is at most 0.7x BSMC's, and their integral's share of
-    the command in the last 10 s is under half BSMC's, the rest held by the network."""
+    the command in the last 10 s is under half BSMC's (RMS), the rest held by the network."""
     cfg = CFG.replace(**{"mismatch.flow_gain_scale": (0.8, 0.8, 0.8), "sim.ctrl_dt": 1e-2})
     nom = NominalModel.from_config(cfg)
     runs = {}
@@ -201,7 +201,8 @@ def test_the_network_takes_over_a_flow_gain_error_from_the_integral():
     lam_i = np.asarray(BSMC.PRESETS["tuned-10ms"]["lam_i"])[:2]
     # z1's share reaches the valve as F1 lam_i z1 / F2: compare z1 itself (the same F1/F2 in both runs)
     z1 = {n: lam_i * np.cumsum(r.error[:, :2], axis=0)[late] * 1e-2 for n, r in runs.items()}
-    assert np.all(np.std(z1["absmc"], axis=0) < 0.5 * np.std(z1["bsmc"], axis=0))
+    rms = {n: np.sqrt(np.mean(v ** 2, axis=0)) for n, v in z1.items()}
+    assert np.all(rms["absmc"] < 0.5 * rms["bsmc"]), rms
     assert np.all(np.abs(runs["absmc"].signals["d2_hat"][late, :2]).max(axis=0) > 0.5)   # volts it holds
 
 
@@ -258,10 +259,13 @@ def test_paper_preset_diverges_cleanly(dt):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_kernel_updates_equal_the_readable_laws(preset, seed):
     """One kernel step from a random adaptive state, inputs and gains: the weights, centres, widths and
-    robust gains it writes equal rbf_forward / rbf_rates / switching_gain_rate applied by hand."""
+    robust gains it writes equal rbf_forward / rbf_rates / switching_gain_rate applied by hand, on the rows
+    that learn on this step (every gate of the kernel applied by hand too; seed 2 holds joint 2's reference)."""
     from hydromj.controllers.absmc import GAINS, STATE
 
     rng = np.random.default_rng(seed)
+    ref = REF if seed != 2 else Reference(REF.position, np.array([REF.velocity[0], 0.0, REF.velocity[2]]),
+                                          REF.acceleration)
     gains = dict(gamma_w1=rng.uniform(1, 5), lambda_w1=rng.uniform(0, 0.1), gamma_m1=rng.uniform(0.1, 2),
                  lambda_m1=rng.uniform(0, 0.1), gamma_s1=rng.uniform(0.1, 2), lambda_s1=rng.uniform(0, 0.1),
                  gamma_w2=rng.uniform(1, 5), lambda_w2=rng.uniform(0, 0.1), gamma_m2=rng.uniform(0.1, 2),
@@ -291,19 +295,19 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
     q = M0.joint_positions + rng.normal(scale=0.02, size=3)
     meas = Measurements(0.0, q, M0.joint_velocities + rng.normal(scale=0.05, size=3), M0.head_pressures,
                         M0.rod_pressures)
-    u = c.step(0.0, REF, meas)
+    u = c.step(0.0, ref, meas)
     # the integral action's share of the command, measured as what the command loses with z1 = 0
-    integral_share = u - built(np.zeros(3)).step(0.0, REF, meas)
+    integral_share = u - built(np.zeros(3)).step(0.0, ref, meas)
     sig = c.signals()
     p = c.params
     g = c._g
     inv = GAINS.view(g, "inv_scale").reshape(6, 3)
-    e, de = meas.joint_positions - REF.position, meas.joint_velocities - REF.velocity
+    e, de = meas.joint_positions - ref.position, meas.joint_velocities - ref.velocity
     inputs = np.zeros((6, 3))
     inputs[:3] = np.column_stack([e, de, sig["s1"]])
     if p["state_inputs"] == 1:
-        inputs[3:, 0] = REF.position - np.asarray(p["input_offset"])
-        inputs[3:, 1] = REF.velocity
+        inputs[3:, 0] = ref.position - np.asarray(p["input_offset"])
+        inputs[3:, 1] = ref.velocity
     else:
         inputs[3:, 0], inputs[3:, 1] = sig["force_error"], sig["s2"]
     inputs *= inv
@@ -319,9 +323,12 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
     d_w, d_m, d_s = rbf_rates(mu, r, before["s"], before["W"], before["m"], signed,
                               (law[0], law[1], law[2][..., None], law[3][..., None], law[4][..., None],
                                law[5][..., None]))
-    # rows that do not learn on this step: the torque-loop rows of joints whose |e| is above the gate
+    # rows that do not learn on this step (the torque-loop rows' gates; on this first step no command was at
+    # the limit before, the leak estimate has not moved and no time has elapsed)
     frozen = np.zeros(6, dtype=bool)
-    frozen[3:] = np.abs(e) > np.asarray(p["learn_error_max"])
+    gate = lambda key: np.broadcast_to(np.asarray(p[key], dtype=float), (3,))
+    frozen[3:] = ((np.abs(e) > gate("learn_error_max")) | (np.abs(e) < gate("learn_error_min"))
+                  | (gate("learn_after") > 0.0) | (np.abs(ref.velocity) < gate("learn_speed_min")))
     d_w[frozen], d_m[frozen], d_s[frozen] = 0.0, 0.0, 0.0
     if on_integral.any():  # the integral's share is there to learn on, and some joint learns it on this step
         assert np.all(np.abs(integral_share[:2]) > 1e-6) and not np.all(frozen[3:5])

@@ -44,7 +44,7 @@ The tuned presets (``SAMPLED_ADAPT``, docs/paper-notes.md and docs/ablation.md) 
 BSMC's sampled-data loops, where the force loop is open: the position network and the switching
 gains are off (the ablation found them inert there) and the torque-loop networks become a valve
 offset in volts (``state_inputs = 1``: inputs the reference state q_d - q_home and qd_d, centres on a
-hexagonal grid of that plane on joints 1-2, ``centre_grid2``), adapted on the integral action's share of the command
+staggered grid of that plane on joints 1-2, ``centre_grid2``), adapted on the integral action's share of the command
 (``learn_on_integral``, joints 1-2: learning feed-forward, the network takes over what the integral
 supplies) or on s1 (``learn_on_s1``, joint 3), only while the joint is within ``learn_error_max`` of
 the reference, with the weights projected to ``|W| <= weight_max2``. No network learns on a step
@@ -69,9 +69,9 @@ from .base import FAST_DT, X
 from ..layout import Layout
 
 N_NODES = 10
-#: The torque-loop networks' centres on a hexagonal grid of their scaled input plane (q_d - q0, qd_d): rows
+#: The torque-loop networks' centres on a staggered grid of their scaled input plane (q_d - q0, qd_d): rows
 #: 0.8 apart, nodes 0.8 apart in a row, spanning +-1.2 x +-0.8, so every point of the unit disc is within
-#: 0.47 of a centre (``centre_grid2 = 1``; docs/paper-notes.md).
+#: 0.50 of a centre (``centre_grid2 = 1``; docs/paper-notes.md).
 HEX_GRID = np.array([(-0.8, -0.8), (0.0, -0.8), (0.8, -0.8),
                      (-1.2, 0.0), (-0.4, 0.0), (0.4, 0.0), (1.2, 0.0),
                      (-0.8, 0.8), (0.0, 0.8), (0.8, 0.8)])
@@ -141,7 +141,8 @@ PAPER_ADAPT = {
     "width0": 1.0,                         # initial widths (scaled units)
     "sigma_min": 0.1, "sigma_max": 10.0, "centre_max": 5.0,
     "weight_max1": np.inf, "weight_max2": np.inf,   # projection bounds on |W| (none in the paper)
-    "state_inputs": 0, "learn_on_s1": 0, "learn_on_integral": 0.0, "input_offset": (0.0, 0.0, 0.0), "learn_error_max": np.inf,
+    "state_inputs": 0, "learn_on_s1": 0, "learn_on_integral": 0.0, "input_offset": (0.0, 0.0, 0.0),
+    "learn_error_max": np.inf,
     "learn_error_min": 0.0, "learn_after": 0.0, "learn_leak_rate_max": np.inf, "learn_speed_min": 0.0,
     # eq 42's case is the loop's (docs/paper-notes.md "Eq 42's regions are the loop's"): s_i is outside eps_i when
     # any joint's |s_ij| > eps_ij, inside [eps_i0, eps_i] when every joint is inside eps_i and one is at or above
@@ -165,7 +166,7 @@ SAMPLED_ADAPT = dict(
     # reaches 0.66 rad/s: at 0.4 rad/s per unit it ran off the grid, where ABSMC's joint 1 was 1.25x BSMC's)
     scale2=(0.6, 0.8, 1.0),
     width0=0.5,
-    # joints 1-2: the centres on a hexagonal grid of the input plane, not the diagonal: Gaussians of equal width
+    # joints 1-2: the centres on a staggered grid of the input plane, not the diagonal: Gaussians of equal width
     # centred on the diagonal are symmetric in their two inputs, so they cannot hold an offset that depends on
     # qd_d alone (a flow-gain error: on exp joint 1's path, a circle in the scaled plane, f(x, y) = f(y, x)).
     # Joint 3 keeps the diagonal: on the grid its s1-learning made exp_large's joint 3 2.0x BSMC's (learning a

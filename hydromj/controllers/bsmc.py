@@ -232,8 +232,10 @@ def valve_command(g, s, w, x, u, sig, comp2, eta2, offset):
         if f2 < floor:
             f2 = floor
         cmd = v / f2 - offset[j] - g[G.ki_valve + j] * s[S.z1 + j]
-        # x2s's -lam_i z1 reaches the bracket as +F1 lam_i z1 (v = dx3d - F1 x2s - ...)
-        w[W.integral_command + j] = (w[T_F1 + j] * g[G.lam_i + j] * s[S.z1 + j] / f2
+        # the integral's share through the flow feed-forward and the valve integral: x2s + kappa_v s1 holds
+        # -(1 - kappa_v) lam_i z1, which v = dx3d - F1 (x2s + kappa_v s1) - ... turns into +F1 (1 - kappa_v) lam_i z1.
+        # Its path through x3d (K1 s1, and K2 e3 where the force loop is closed) is not counted
+        w[W.integral_command + j] = (w[T_F1 + j] * (1.0 - kappa_v) * g[G.lam_i + j] * s[S.z1 + j] / f2
                                      - g[G.ki_valve + j] * s[S.z1 + j])
         if g[G.leak_ff + j] != 0.0:
             # the leak flow of the force the reference needs (nominal model, reference velocity and
