@@ -166,19 +166,19 @@ def test_staggered_grid_centres_hold_an_offset_of_the_velocity_alone():
     networks' scaled plane, Gaussians of one width centred on the diagonal are symmetric in their two inputs,
     so the best weights leave the offset's antisymmetric half, (y - x)/2, as error (1/sqrt 2 of its RMS); on the
     staggered grid they fit it to a few %."""
-    from hydromj.controllers.absmc import HEX_GRID
+    from hydromj.controllers.absmc import STAGGERED_GRID
     angle = np.linspace(0.0, 2.0 * np.pi, 400, endpoint=False)
     plane = 0.85 * np.column_stack([np.cos(angle), np.sin(angle)])
     offset = plane[:, 1]                                   # proportional to the scaled qd_d
     diagonal = np.repeat(np.linspace(-1.0, 1.0, N_NODES)[:, None], 2, axis=1)
     residual = {}
-    for name, centres in (("diagonal", diagonal), ("hex", HEX_GRID)):
+    for name, centres in (("diagonal", diagonal), ("staggered", STAGGERED_GRID)):
         mu = np.exp(-np.sum(((plane[:, None, :] - centres[None]) / 0.5) ** 2, axis=2))
         weights = np.linalg.lstsq(mu, offset, rcond=None)[0]
         residual[name] = np.sqrt(np.mean((mu @ weights - offset) ** 2)) / np.sqrt(np.mean(offset ** 2))
-    assert residual["diagonal"] > 0.99 / np.sqrt(2.0) and residual["hex"] < 0.05, residual
+    assert residual["diagonal"] > 0.99 / np.sqrt(2.0) and residual["staggered"] < 0.05, residual
     c = make_controller("absmc", NOM, 1e-2)   # the 10 ms preset's: joints 1-2 on the grid, joint 3 on the diagonal
-    np.testing.assert_array_equal(c.m2[:2], np.broadcast_to(HEX_GRID, (2, N_NODES, 2)))
+    np.testing.assert_array_equal(c.m2[:2], np.broadcast_to(STAGGERED_GRID, (2, N_NODES, 2)))
     np.testing.assert_array_equal(c.m2[2], diagonal)
 
 

@@ -72,7 +72,7 @@ N_NODES = 10
 #: The torque-loop networks' centres on a staggered grid of their scaled input plane (q_d - q0, qd_d): rows
 #: 0.8 apart, nodes 0.8 apart in a row, spanning +-1.2 x +-0.8, so every point of the unit disc is within
 #: 0.50 of a centre (``centre_grid2 = 1``; docs/paper-notes.md).
-HEX_GRID = np.array([(-0.8, -0.8), (0.0, -0.8), (0.8, -0.8),
+STAGGERED_GRID = np.array([(-0.8, -0.8), (0.0, -0.8), (0.8, -0.8),
                      (-1.2, 0.0), (-0.4, 0.0), (0.4, 0.0), (1.2, 0.0),
                      (-0.8, 0.8), (0.0, 0.8), (0.8, 0.8)])
 KERNEL_ABSMC = 3
@@ -109,9 +109,7 @@ STATE = Layout("AbsmcState", [("weights", _R * N_NODES), ("centres", _R * N_NODE
                               ("elapsed", 1)],  # s since the first step
                base=_b.STATE)
 #: Scratch after BSMC's: mu (6, n) and r = (E - m)/sigma (6, n, 3) of this step.
-WORK = Layout("AbsmcWork", [("mu", _R * N_NODES), ("r", _R * N_NODES * 3),
-                             ("reference_speed", 3)],  # |qd_d| of this step (rad/s)
-              base=_b.WORK)
+WORK = Layout("AbsmcWork", [("mu", _R * N_NODES), ("r", _R * N_NODES * 3)], base=_b.WORK)
 SIGNALS = _b.SIGNALS + (("eta1", 3), ("eta2", 3), ("w1_norm", 3), ("w2_norm", 3), ("d1_hat", 3), ("d2_hat", 3))
 SIG = Layout("AbsmcSignals", SIGNALS)
 G, S, W, Y = GAINS.at, STATE.at, WORK.at, SIG.at
@@ -137,7 +135,7 @@ PAPER_ADAPT = {
     "scale2": (20.0, 20.0, 500.0),         # e3 and s2 per joint (N m, N m, N)
     "centre_span": 1.0,                    # initial centres on the diagonal in [-span, span]
     "centre_grid2": 0.0,                   # per joint, the torque-loop network's initial centres: 0 the diagonal,
-                                           # 1 HEX_GRID
+                                           # 1 STAGGERED_GRID
     "width0": 1.0,                         # initial widths (scaled units)
     "sigma_min": 0.1, "sigma_max": 10.0, "centre_max": 5.0,
     "weight_max1": np.inf, "weight_max2": np.inf,   # projection bounds on |W| (none in the paper)
@@ -301,7 +299,7 @@ def _loop_regions(g, sig, loop):
 
 
 @kernel
-def adapt(g, s, w, sig):
+def adapt(g, s, w, x, sig):
     """One forward-Euler step of (36)-(38) and (42) for all six networks, from this step's mu, r and s.
 
     A network whose joint's command is at the valve limit does not learn on that step (conditional
@@ -317,7 +315,7 @@ def adapt(g, s, w, sig):
         if row >= 3 and not (g[G.learn_error_min + row - 3] <= abs(w[_b.W.e + row - 3])
                              <= g[G.learn_error_max + row - 3] and s[S.elapsed] >= g[G.learn_after + row - 3]
                              and w[_b.W.leak_scale_rate + row - 3] <= g[G.learn_leak_rate_max + row - 3]
-                             and w[W.reference_speed + row - 3] >= g[G.learn_speed_min + row - 3]):
+                             and abs(x[X.qd_ref + row - 3]) >= g[G.learn_speed_min + row - 3]):
             continue
         sv = _slide(g, sig, row)
         ss = g[G.sign + row] * sv
@@ -365,7 +363,6 @@ def absmc_step(g, s, w, x, u, sig):
     """One ABSMC step, eqs 33-42: BSMC's loops with D1hat, D2hat and adaptive robust gains."""
     _b.position_errors(g, s, w, x, sig)
     for j in range(3):
-        w[W.reference_speed + j] = abs(x[X.qd_ref + j])
         s[S.d1_hat + j] = rbf_row(g, s, w, j, w[_b.W.e + j], w[_b.W.de + j], sig[Y.s1 + j])
     _b.desired_force(g, s, w, x, sig, s[S.d1_hat:S.d1_hat + 3], s[S.eta:S.eta + 3])
     for j in range(3):
@@ -378,7 +375,7 @@ def absmc_step(g, s, w, x, u, sig):
         _b.valve_command(g, s, w, x, u, sig, zero, s[S.eta + 3:S.eta + 6], s[S.d2_hat:S.d2_hat + 3])
     else:
         _b.valve_command(g, s, w, x, u, sig, s[S.d2_hat:S.d2_hat + 3], s[S.eta + 3:S.eta + 6], zero)
-    adapt(g, s, w, sig)
+    adapt(g, s, w, x, sig)
     s[S.elapsed] = s[S.elapsed] + g[G.dt]
     for j in range(3):
         sig[Y.eta1 + j] = s[S.eta + j]
@@ -450,10 +447,9 @@ class ABSMC(BSMC):
             eta_max=np.concatenate((p["eta1_max"], p["eta2_max"])),
             centre_max=p["centre_max"], sigma_min=p["sigma_min"], sigma_max=p["sigma_max"],
             state_inputs=float(p["state_inputs"]), learn_on_s1=float(p["learn_on_s1"]),
-            learn_on_integral=np.broadcast_to(np.asarray(p["learn_on_integral"], dtype=float), (3,)).copy(),
+            learn_on_integral=p["learn_on_integral"], learn_speed_min=p["learn_speed_min"],
             input_offset=p["input_offset"], learn_error_max=p["learn_error_max"],
             learn_error_min=p["learn_error_min"], learn_after=p["learn_after"],
-            learn_speed_min=np.broadcast_to(np.asarray(p["learn_speed_min"], dtype=float), (3,)).copy(),
             learn_leak_rate_max=p["learn_leak_rate_max"], eps_loop=float(p["eps_loop"]))
         if p["state_inputs"]:  # scale2 is (q_d - q0, qd_d, unused) for every joint's torque-loop network
             values["inv_scale"][9:] = np.tile(1.0 / np.broadcast_to(np.asarray(p["scale2"], float), (3,)), 3)
@@ -477,7 +473,7 @@ class ABSMC(BSMC):
         span = np.linspace(-p["centre_span"], p["centre_span"], N_NODES)
         self.centres[:] = span[None, :, None]
         on_grid = np.broadcast_to(np.asarray(p["centre_grid2"], dtype=float), (3,)) != 0.0
-        self.centres[3:][on_grid, :, :2] = HEX_GRID[None]
+        self.centres[3:][on_grid, :, :2] = STAGGERED_GRID[None]
         self.centres[3:, :, 2] = 0.0
         self.widths[:] = float(p["width0"])
         self.eta1_hat[:] = p["eta1"]

@@ -72,6 +72,12 @@ def load_model(path: str | Path = DEFAULT_MODEL) -> mujoco.MjModel:
     return model
 
 
+def _check_nstep(nstep) -> None:
+    """The one rule for a number of physics steps (``step``, ``replay``): a whole number, at least 1."""
+    if not (isinstance(nstep, (int, np.integer)) and nstep >= 1):
+        raise ValueError(f"nstep must be a whole number of at least 1, got {nstep!r}")
+
+
 class Plant:
     """The simulated rig: MuJoCo mechanics plus hydraulic chambers.
 
@@ -309,8 +315,7 @@ class Plant:
 
     def step(self, nstep: int = 1) -> None:
         """Advance the physics by ``nstep`` (a whole number, at least 1) steps of ``physics_dt``."""
-        if not (isinstance(nstep, (int, np.integer)) and nstep >= 1):
-            raise ValueError(f"nstep must be a whole number of at least 1, got {nstep!r}")
+        _check_nstep(nstep)
         self._install()
         mujoco.mj_step(self.model, self.data, nstep)
 
@@ -325,8 +330,7 @@ class Plant:
         commands = np.asarray(commands, dtype=float)
         if commands.ndim != 2 or commands.shape[1] != 3 or not np.isfinite(commands).all():
             raise ValueError(f"valve commands must be finite voltages, (n, 3), got shape {commands.shape}")
-        if not (isinstance(nstep, (int, np.integer)) and nstep >= 1):
-            raise ValueError(f"nstep must be a whole number of at least 1, got {nstep!r}")
+        _check_nstep(nstep)
         out = np.empty((len(commands), 9 if pressures else 3))
         m, d = self.model, self.data
         ud, qpos, jq = d.userdata, d.qpos, self._jq
