@@ -225,6 +225,26 @@ def test_a_held_reference_is_left_to_the_integral():
     assert np.all(recovery["absmc"] <= 1.1 * recovery["bsmc"]), recovery
 
 
+def test_joint_3_does_not_learn_where_the_reference_outruns_the_loop():
+    """The benchmark's 0.2-20 Hz chirp (0.5 deg on joint 3): above ~1.7 Hz joint 3's error is the loop's dynamic
+    lag, which a network of (q_d, qd_d) would hold as an offset. Gated on |qdd_d| <= 1 rad/s^2 its output stays
+    within hundredths of a volt and its command reverses no more often than BSMC's; ungated it learns volts
+    and reverses on far more steps."""
+    cfg = CFG.replace(**{"sim.ctrl_dt": 1e-2})
+    nom, scenario = NominalModel.from_config(cfg), get_scenario("chirp")
+    runs = {}
+    for key, name, gains in (("bsmc", "bsmc", {}), ("absmc", "absmc", {}),
+                             ("ungated", "absmc", {"learn_accel_max": np.inf})):
+        r = simulate(make_controller(name, nom, 1e-2, **gains), scenario, cfg, duration=scenario.duration)
+        assert r.status == "ok", r.message
+        late = r.time >= 1.0
+        runs[key] = (r.metrics()["command_reversal_fraction"][2],
+                     np.abs(r.signals["d2_hat"][late, 2]).max() if name == "absmc" else 0.0)
+    assert np.abs(np.asarray(scenario.reference(15.0).acceleration[2])) > 1.0    # the sweep's fast end is gated
+    assert runs["absmc"][0] <= runs["bsmc"][0] + 0.01 and runs["absmc"][1] < 0.25, runs
+    assert runs["ungated"][0] > runs["bsmc"][0] + 0.05 and runs["ungated"][1] > 1.0, runs
+
+
 def test_no_learning_on_joints_held_inside_an_encoder_count():
     """Behind the README encoder (0.0015 rad/count) joints 1-2 are projected onto the count's interval and held
     far inside it: the estimate's error there is the estimator's choice, so those joints' networks never learn."""
@@ -260,7 +280,8 @@ def test_paper_preset_diverges_cleanly(dt):
 def test_kernel_updates_equal_the_readable_laws(preset, seed):
     """One kernel step from a random adaptive state, inputs and gains: the weights, centres, widths and
     robust gains it writes equal rbf_forward / rbf_rates / switching_gain_rate applied by hand, on the rows
-    that learn on this step (every gate of the kernel applied by hand too; seed 2 holds joint 2's reference)."""
+    that learn on this step (every gate of the kernel applied by hand too; seed 1 gates joints 1 and 3 on the reference's acceleration,
+    seed 2 holds joint 2's reference)."""
     from hydromj.controllers.absmc import GAINS, STATE
 
     rng = np.random.default_rng(seed)
@@ -274,6 +295,9 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
                  eps1=tuple(rng.uniform(1e-3, 1, 3)), eps2=tuple(rng.uniform(1e-3, 1, 3)))
     if preset != "paper":  # a gate these errors (~0.02 rad) straddle, so some rows learn and some hold
         gains["learn_error_max"] = 0.03
+        if seed == 1:  # joints 1 and 3 held by the acceleration gate (joint 3 learning from the first step)
+            gains.update(learn_after=0.0, learn_accel_max=(0.4, np.inf, 1.0))
+            ref = Reference(REF.position, REF.velocity, np.array([REF.acceleration[0], REF.acceleration[1], 2.0]))
     dt = 1e-3
     drawn = dict(W=rng.normal(size=(6, N_NODES)), m1=rng.uniform(-1, 1, size=(3, N_NODES, 3)),
                  m2=rng.uniform(-1, 1, size=(3, N_NODES, 2)), s=rng.uniform(0.5, 2.0, size=(6, N_NODES, 3)),
@@ -328,7 +352,8 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
     frozen = np.zeros(6, dtype=bool)
     gate = lambda key: np.broadcast_to(np.asarray(p[key], dtype=float), (3,))
     frozen[3:] = ((np.abs(e) > gate("learn_error_max")) | (np.abs(e) < gate("learn_error_min"))
-                  | (gate("learn_after") > 0.0) | (np.abs(ref.velocity) < gate("learn_speed_min")))
+                  | (gate("learn_after") > 0.0) | (np.abs(ref.velocity) < gate("learn_speed_min"))
+                  | (np.abs(ref.acceleration) > gate("learn_accel_max")))
     d_w[frozen], d_m[frozen], d_s[frozen] = 0.0, 0.0, 0.0
     if on_integral.any():  # the integral's share is there to learn on, and some joint learns it on this step
         assert np.all(np.abs(integral_share[:2]) > 1e-6) and not np.all(frozen[3:5])

@@ -99,6 +99,8 @@ GAINS = Layout("AbsmcGains", [
                              # transient is the estimator's, not a property of the plant to learn)
     ("learn_speed_min", 3),  # rad/s: torque-loop networks learn only while |qd_d| is at least this (a held
                              # reference's offset is the integral's to hold; the network learns along the path)
+    ("learn_accel_max", 3),  # rad/s^2: ... nor while |qdd_d| is above this (the reference outruns the loop: the error
+                             # is its dynamic lag, a function of qdd_d and above, not an offset of the state)
     ("learn_error_min", 3),  # rad: ... nor while |e| is below this (a dead zone: no learning from errors the loop
                              # already holds below what learning could improve); 0: none
     ("eps_loop", 1),         # eq 42's regions: 1 per loop (||s_i|| against the box eps_i, the proof's cases), 0 per joint
@@ -142,6 +144,7 @@ PAPER_ADAPT = {
     "state_inputs": 0, "learn_on_s1": 0, "learn_on_integral": 0.0, "input_offset": (0.0, 0.0, 0.0),
     "learn_error_max": np.inf,
     "learn_error_min": 0.0, "learn_after": 0.0, "learn_leak_rate_max": np.inf, "learn_speed_min": 0.0,
+    "learn_accel_max": np.inf,
     # eq 42's case is the loop's (docs/paper-notes.md "Eq 42's regions are the loop's"): s_i is outside eps_i when
     # any joint's |s_ij| > eps_ij, inside [eps_i0, eps_i] when every joint is inside eps_i and one is at or above
     # eps_i0; the proof's cases (44)-(46) ("exists ||s_i|| >= eps_i", "for all ||s_i|| < eps_i") need exactly that.
@@ -192,6 +195,13 @@ SAMPLED_ADAPT = dict(
     # the integral's to hold, and the network learning it with the integral made a double integrator (a tool
     # force's recovery took 0.58 s with a 27 % overshoot, against BSMC's 0.21 s)
     learn_speed_min=(0.002, 0.002, 0.0),
+    # joint 3 learns only while |qdd_d| <= 1 rad/s^2: where the reference outruns the loop its error is the loop's
+    # dynamic lag (~|qdd_d| / w_c^2), a function of qdd_d and above that a network of (q_d, qd_d) learns as a
+    # spurious offset (on the benchmark's chirp it learnt 2 V and reversed its command on 29 % of the steps). The
+    # bound is the learning band over the loop's bandwidth squared: 0.0087 rad x (2 pi 1.7 Hz)^2 = 1.0 rad/s^2,
+    # 1.7 Hz being BSMC's joint-3 -3 dB on that chirp. sim, exp and exp_large stay below it (0.83 rad/s^2 at most),
+    # so the study cells do not change; joints 1-2 learn the integral's smooth share and need no such gate
+    learn_accel_max=(np.inf, np.inf, 1.0),
     eps2=np.inf,
     eta1_min=0.0, eta2_min=0.0, eta1_max=np.inf, eta2_max=np.inf,   # as before the paper preset's projection
 )
@@ -315,7 +325,8 @@ def adapt(g, s, w, x, sig):
         if row >= 3 and not (g[G.learn_error_min + row - 3] <= abs(w[_b.W.e + row - 3])
                              <= g[G.learn_error_max + row - 3] and s[S.elapsed] >= g[G.learn_after + row - 3]
                              and w[_b.W.leak_scale_rate + row - 3] <= g[G.learn_leak_rate_max + row - 3]
-                             and abs(x[X.qd_ref + row - 3]) >= g[G.learn_speed_min + row - 3]):
+                             and abs(x[X.qd_ref + row - 3]) >= g[G.learn_speed_min + row - 3]
+                             and abs(x[X.qdd_ref + row - 3]) <= g[G.learn_accel_max + row - 3]):
             continue
         sv = _slide(g, sig, row)
         ss = g[G.sign + row] * sv
@@ -448,6 +459,7 @@ class ABSMC(BSMC):
             centre_max=p["centre_max"], sigma_min=p["sigma_min"], sigma_max=p["sigma_max"],
             state_inputs=float(p["state_inputs"]), learn_on_s1=float(p["learn_on_s1"]),
             learn_on_integral=p["learn_on_integral"], learn_speed_min=p["learn_speed_min"],
+            learn_accel_max=p["learn_accel_max"],
             input_offset=p["input_offset"], learn_error_max=p["learn_error_max"],
             learn_error_min=p["learn_error_min"], learn_after=p["learn_after"],
             learn_leak_rate_max=p["learn_leak_rate_max"], eps_loop=float(p["eps_loop"]))
