@@ -149,6 +149,26 @@ def test_sigterm_mid_run_is_one_line_exit_143_nothing_written(tmp_path):
     assert os.listdir(tmp_path) == []
 
 
+def test_sigterm_while_the_staging_folder_is_made_leaves_nothing(tmp_path, capsys, monkeypatch):
+    """A SIGTERM that lands inside Staging(), after its folder exists (the window a loaded CI machine hit: the
+    folder stayed and the line said only "terminated"), is held until the run can discard the folder."""
+    import signal
+
+    from hydromj.sim import run_folder
+
+    real = run_folder._mark
+
+    def mark_then_terminate(folder):
+        real(folder)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(run_folder, "_mark", mark_then_terminate)
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", "run", "--quiet"]) == 143
+    assert capsys.readouterr().err.strip().splitlines() == ["run.py: terminated; nothing saved"]
+    assert os.listdir(tmp_path) == []
+
+
 def test_a_second_run_py_writing_the_same_out_is_refused(tmp_path):
     """Issue 20 item 6: the last of two runs silently replaced the first."""
     first = _start_long_run(tmp_path)

@@ -33,7 +33,7 @@ from ..outputs.style import ordered_names
 from ..controllers.nominal import NominalModel
 from ..sim import simulator
 from ..sim.run_folder import STAGING_MARKER, FolderBusy, Staging, adopt, out_folder_problem, snapshot  # noqa: F401
-from .common import (stop_on_signals, stop_words)
+from .common import (check_stop, stop_on_signals, stop_words, stops_deferred)
 from .run_table import format_table, write_summary  # noqa: F401 (the table is this command's output)
 from .run_outputs import MAX_FPS, check_output_args, publish
 from .common import (CompileTicker, EXIT_INTERRUPTED, MAX_DURATION_S, MIN_CONTROL_PERIODS, OneLineParser, UsageError,  # noqa: F401
@@ -353,13 +353,15 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
 def _locked(args: argparse.Namespace, plan: RunPlan) -> int:
     replacing = plan.out.is_dir() and any(plan.out.iterdir())
+    # Ctrl-C or SIGTERM is deferred until _staged can discard the staging folder: one arriving while the folder
+    # is made (a loaded machine stretches that) left it behind and said only "terminated"
     try:
-        staging = Staging(plan.out)
-    except FolderBusy as exc:
-        print(f"run.py: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"run.py: error: cannot create the run folder {plan.out}: {exc.strerror}", file=sys.stderr)
+        with stops_deferred():
+            staging = Staging(plan.out)
+            simulator.FATAL_CLEANUPS.append(staging.discard)  # a fatal MuJoCo error in the compiled loop exits at once
+    except (FolderBusy, OSError) as exc:
+        text = str(exc) if isinstance(exc, FolderBusy) else f"cannot create the run folder {plan.out}: {exc.strerror}"
+        print(f"run.py: error: {text}", file=sys.stderr)
         return 2
     try:
         return _staged(args, plan, staging, replacing)
@@ -370,11 +372,11 @@ def _locked(args: argparse.Namespace, plan: RunPlan) -> int:
 def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing: bool) -> int:
     """The runs and their outputs, written into ``staging`` and moved into place (the lock held)."""
     results: dict[str, RunResult] = {}
-    if replacing and not args.quiet:
-        print(f"replacing the earlier run in {plan.out}", file=sys.stderr)
-    simulator.FATAL_CLEANUPS.append(staging.discard)  # a fatal MuJoCo error in the compiled loop exits at once
     try:
         try:
+            check_stop()  # a stop deferred while the staging folder was made is raised here
+            if replacing and not args.quiet:
+                print(f"replacing the earlier run in {plan.out}", file=sys.stderr)
             execute(plan, quiet=args.quiet, folder=staging.path, results=results)
         except KeyboardInterrupt as exc:
             word, code = stop_words(exc)
