@@ -47,7 +47,7 @@ offset in volts (``state_inputs = 1``: inputs the reference state q_d - q_home a
 staggered grid of that plane on joints 1-2, ``centre_grid2``), adapted on the integral action's share of the command
 (``learn_on_integral``, joints 1-2: learning feed-forward, the network takes over what the integral
 supplies) or on s1 (``learn_on_s1``, joint 3), only while the joint is within ``learn_error_max`` of
-the reference, with the weights projected to ``|W| <= weight_max2``. No network learns on a step
+the reference (and joint 3 only while |qdd_d| <= ``learn_accel_max``, within its loop's reach), with the weights projected to ``|W| <= weight_max2``. No network learns on a step
 whose command is at the valve limit, nor on a joint whose estimate is projected onto an encoder count.
 
 The step is the kernel :func:`absmc_step` (BSMC's pieces plus the networks and

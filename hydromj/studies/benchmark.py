@@ -15,7 +15,7 @@ control period (10 ms by default), each case a :class:`~hydromj.scenarios.Scenar
   0.5 deg, is never left by these controllers, so the band is a precision one).
 - ``tool_force``: the arm held at ``exp``'s start pose, a step of (30, 30, -100) N at the tool at 2 s: peak
   deviation (deg) and recovery time (back within 10 % of the peak).
-- ``chirp``: 0.1 deg on every joint about ``exp``'s start, 0.2 -> 20 Hz over 20 s: closed-loop
+- ``chirp``: 0.1/0.1/0.5 deg on joints 1/2/3 about ``exp``'s start, 0.2 -> 20 Hz over 20 s: closed-loop
   bandwidth (-3 dB of ``q/q_d``; NaN: above the 19 Hz the estimate reaches) and phase lag at 1 Hz (deg).
 - every case: chatter (``command_increment_rms_V``, ``command_reversal_fraction``) and the peak command
   after the first second; ``valve_ok`` is whether that stays within the valve rating (the configuration's
