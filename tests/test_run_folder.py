@@ -160,3 +160,47 @@ def test_the_run_folder_follows_the_umask(tmp_path):
     finally:
         os.umask(old)
     assert (out.stat().st_mode & 0o777) == 0o755
+
+
+def test_a_stop_signal_between_the_commits_two_moves_waits_for_both(tmp_path, monkeypatch):
+    """SIGTERM while the earlier run is moved aside, in a process with a second thread (where the kernel may hand
+    the signal to that thread, so the main thread's signal mask does not hold it): the new run still lands whole
+    and the stop comes after the commit."""
+    import signal
+    import threading
+
+    from hydromj.sim import run_folder
+
+    out = _written_run(tmp_path / "run", ("metrics.json",))
+    staging = Staging(out)
+    (staging.path / "metrics.json").write_text("new")
+    real, calls = os.replace, []
+
+    def replace_then_terminate(src, dst):
+        real(src, dst)
+        if os.fspath(src) in (os.fspath(out), os.fspath(staging.path)):  # the commit's two moves
+            calls.append(dst)
+            if len(calls) == 1:  # the earlier run is aside, the new one not yet in place
+                os.kill(os.getpid(), signal.SIGTERM)
+
+    stopped = threading.Event()
+    idle = threading.Thread(target=stopped.wait, daemon=True)   # a thread that does not block the signal
+    idle.start()
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, on_term)
+    monkeypatch.setattr(run_folder.os, "replace", replace_then_terminate)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            staging.commit()
+            for _ in range(100):  # the handler runs at the main thread's next check, after the commit
+                pass
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        stopped.set()
+        staging.release()
+    assert len(calls) == 2
+    assert (out / "metrics.json").read_text() == "new"
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]

@@ -15,6 +15,7 @@ killed with SIGKILL), and only those. A lock file ``.NAME.lock`` next to the tar
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import fnmatch
@@ -24,6 +25,7 @@ import shutil
 import signal
 import socket
 import tempfile
+import threading
 from pathlib import Path
 
 #: The manifest a run or study folder carries: {"writer": ..., "files": {relative path: size}}.
@@ -242,6 +244,27 @@ class FolderLock:
         self.release()
 
 
+@contextlib.contextmanager
+def _stops_held():
+    """Within: SIGINT and SIGTERM are recorded, not acted on; after, the first one received is raised again
+    (its handler runs then). Python handlers, not the thread's signal mask: the kernel may hand a process's
+    signal to any thread that does not block it, and Python then runs the handler in the main thread at once.
+    A no-op outside the main thread, where no handler can be set."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received = []
+    stops = (signal.SIGINT, signal.SIGTERM)
+    earlier = {s: signal.signal(s, lambda signum, frame: received.append(signum)) for s in stops}
+    try:
+        yield
+    finally:
+        for s, handler in earlier.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+        if received:
+            signal.raise_signal(received[0])
+
+
 class Staging:
     """A fresh hidden folder next to ``out``; :meth:`commit` moves it into place, :meth:`discard` removes it.
 
@@ -280,9 +303,9 @@ class Staging:
         """Write the manifest, then replace ``out`` (a run of ours or an empty folder, if any) with the staged folder."""
         (self.path / STAGING_MARKER).unlink(missing_ok=True)
         write_manifest(self.path, self.writer)
-        # Ctrl-C or SIGTERM between the two moves would leave neither run in place: held until both are done
-        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-        try:
+        # Ctrl-C or SIGTERM between the two moves would leave neither run in place, and one before the earlier
+        # run's removal would leave it behind: held until all is done
+        with _stops_held():
             old = None
             if self.out.is_dir() and not self.out.is_symlink():
                 old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.old-", dir=self.path.parent))
@@ -295,10 +318,8 @@ class Staging:
                     os.replace(old / "run", self.out)
                     shutil.rmtree(old, ignore_errors=True)
                 raise
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, held)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
 
     def release(self) -> None:
         """Let other writers at ``out`` (after :meth:`commit` and whatever is written into ``out`` after it)."""
