@@ -240,7 +240,8 @@ def test_joint_3_does_not_learn_where_the_reference_outruns_the_loop():
         late = r.time >= 1.0
         runs[key] = (r.metrics()["command_reversal_fraction"][2],
                      np.abs(r.signals["d2_hat"][late, 2]).max() if name == "absmc" else 0.0)
-    assert np.abs(np.asarray(scenario.reference(15.0).acceleration[2])) > 1.0    # the sweep's fast end is gated
+    fast_end = [abs(scenario.reference(t).acceleration[2]) for t in np.arange(15.0, 16.0, 0.01)]
+    assert max(fast_end) > 1.0    # the sweep's fast end is gated
     assert runs["absmc"][0] <= runs["bsmc"][0] + 0.01 and runs["absmc"][1] < 0.25, runs
     assert runs["ungated"][0] > runs["bsmc"][0] + 0.05 and runs["ungated"][1] > 1.0, runs
 

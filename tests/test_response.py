@@ -9,7 +9,7 @@ import pytest
 from scipy.signal import lsim
 
 from hydromj.analysis.response import (bandwidth, disturbance_response, frequency_response, phase_lag_deg,
-                                       reversal_split, settling_time, step_response)
+                                       settling_time, step_response)
 from hydromj.scenarios import Chirp
 
 
@@ -77,24 +77,3 @@ def test_first_order_bandwidth_and_lag_from_a_chirp():
         math.degrees(math.atan(2 * math.pi * tau)), abs=1.0)
     assert math.isnan(bandwidth(f, np.ones(len(f))))  # flat: above the highest frequency
 
-
-def test_reversal_split_of_a_spike_at_each_reversal():
-    """A sinusoidal reference of period 10 s reverses at 2.5, 7.5, 12.5, 17.5 s; an error of 1 within
-    [t_r - 0.05, t_r + 0.35] (inside the 0.5 s windows) and 0.1 elsewhere leaves 0.1 outside the windows,
-    the windows hold the spikes, and the parts recompose the whole RMS."""
-    t = np.arange(0.0, 20.0, 0.01)
-    velocity = np.cos(2 * np.pi * t / 10.0)
-    reversals = np.array([2.5, 7.5, 12.5, 17.5])
-    near = np.any((t[:, None] >= reversals - 0.05) & (t[:, None] <= reversals + 0.35), axis=1)  # within the windows
-    e = np.where(near, 1.0, 0.1)
-    out = reversal_split(t, np.column_stack([e, 2 * e]), np.column_stack([velocity, velocity]))
-    late = t >= 1.0
-    fraction = near[late].mean()
-    np.testing.assert_allclose(out["inside_fraction"], 4 * 0.51 / 19.0, atol=3e-3)  # 0.5 s windows, both ends
-    np.testing.assert_allclose(out["rms_outside"], [0.1, 0.2], rtol=1e-12)
-    spikes = np.sqrt(fraction + 0.01 * (out["inside_fraction"][0] - fraction))   # 1 on the spikes, 0.1 beside
-    np.testing.assert_allclose(out["rms_inside"], spikes * np.array([1.0, 2.0]), rtol=1e-12)
-    np.testing.assert_allclose(out["rms"] ** 2, (1 - out["inside_fraction"]) * out["rms_outside"] ** 2
-                               + out["rms_inside"] ** 2, rtol=1e-12)
-    held = reversal_split(t, e, np.zeros_like(t))       # a still reference has no reversal
-    assert held["inside_fraction"][0] == 0.0 and held["rms_outside"][0] == pytest.approx(held["rms"][0])

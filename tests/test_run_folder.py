@@ -193,10 +193,8 @@ def test_a_stop_signal_between_the_commits_two_moves_waits_for_both(tmp_path, mo
     old = signal.signal(signal.SIGTERM, on_term)
     monkeypatch.setattr(run_folder.os, "replace", replace_then_terminate)
     try:
-        with pytest.raises(KeyboardInterrupt):
+        with pytest.raises(KeyboardInterrupt):  # raised by the commit itself, once it is done
             staging.commit()
-            for _ in range(100):  # the handler runs at the main thread's next check, after the commit
-                pass
     finally:
         signal.signal(signal.SIGTERM, old)
         stopped.set()

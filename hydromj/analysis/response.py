@@ -12,9 +12,7 @@ response, a sinusoid of known phase):
 - :func:`frequency_response`: the closed-loop frequency response ``Q(f)/Q_d(f)`` from one run (a chirp,
   any broad-band reference), ``H(f) = sum Y R* / sum |R|^2`` over the DFT bins of a band around each
   frequency (the H1 estimate, averaged over bins instead of records);
-- :func:`bandwidth`: the lowest frequency where ``|H|`` falls below -3 dB; :func:`phase_lag_deg`;
-- :func:`reversal_split`: a tracking error's RMS split into the windows around the reference's velocity
-  reversals (where friction's sign step sets it) and the rest of the run.
+- :func:`bandwidth`: the lowest frequency where ``|H|`` falls below -3 dB; :func:`phase_lag_deg`.
 """
 
 from __future__ import annotations
@@ -24,15 +22,12 @@ import math
 import numpy as np
 
 __all__ = ["step_response", "settling_time", "disturbance_response", "frequency_response", "bandwidth",
-           "phase_lag_deg", "reversal_split", "SETTLING_BAND", "RECOVERY_FRACTION", "REVERSAL_WINDOW_S"]
+           "phase_lag_deg", "SETTLING_BAND", "RECOVERY_FRACTION"]
 
 #: The settling band, a fraction of the step.
 SETTLING_BAND = 0.02
 #: Recovered: the deviation stays below this fraction of its peak.
 RECOVERY_FRACTION = 0.1
-#: (before, after) a velocity reversal, s: the window :func:`reversal_split` counts as the reversal's (the
-#: friction step's transient at 10 ms lasts about 0.3 s on every joint at `exp`).
-REVERSAL_WINDOW_S = (0.1, 0.4)
 
 
 def settling_time(t: np.ndarray, e: np.ndarray, band: float, t0: float = 0.0) -> float:
@@ -125,29 +120,3 @@ def bandwidth(frequencies_hz, response, level_db: float = -3.0) -> float:
 def phase_lag_deg(response) -> float:
     """The phase lag (deg, positive when the output lags) of a complex response value."""
     return float(-np.degrees(np.angle(response)))
-
-
-def reversal_split(t: np.ndarray, e: np.ndarray, reference_velocity: np.ndarray, t0: float = 1.0,
-                   window: tuple[float, float] = REVERSAL_WINDOW_S) -> dict[str, np.ndarray]:
-    """Per joint: ``rms`` of ``e`` from ``t0`` on, ``rms_outside`` (the RMS over the samples outside every
-    reversal window) and ``rms_inside`` (the windows' share of ``rms``: sqrt(sum over them of e^2 / n), so that
-    rms^2 = (1 - inside_fraction) rms_outside^2 + rms_inside^2), and ``inside_fraction`` (of the samples).
-    A window spans ``window`` = (before, after) seconds around each sign change of ``reference_velocity``."""
-    t = np.asarray(t, float)
-    e = np.asarray(e, float).reshape(len(t), -1)
-    v = np.asarray(reference_velocity, float).reshape(len(t), -1)
-    late = t >= t0
-    n = max(int(late.sum()), 1)
-    out = {k: np.zeros(e.shape[1]) for k in ("rms", "rms_outside", "rms_inside", "inside_fraction")}
-    for j in range(e.shape[1]):
-        moving = np.flatnonzero(v[:, j] != 0.0)  # a reversal: the sign differs from the last moving sample's
-        flips = t[moving[1:][np.sign(v[moving[1:], j]) != np.sign(v[moving[:-1], j])]]
-        near = np.zeros(len(t), bool)
-        for tr in flips:
-            near |= (t >= tr - window[0]) & (t <= tr + window[1])
-        inside, outside = late & near, late & ~near
-        out["rms"][j] = math.sqrt(np.sum(e[late, j] ** 2) / n)
-        out["rms_outside"][j] = math.sqrt(np.mean(e[outside, j] ** 2)) if outside.any() else math.nan
-        out["rms_inside"][j] = math.sqrt(np.sum(e[inside, j] ** 2) / n)
-        out["inside_fraction"][j] = inside.sum() / n
-    return out

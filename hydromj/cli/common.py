@@ -38,7 +38,7 @@ class Terminated(KeyboardInterrupt):
 
 #: The stop signal received (None until one comes): checked at every progress report, so that a
 #: KeyboardInterrupt swallowed by a C callback (MuJoCo's, numba's) still stops the run at the next one.
-STOP = {"signal": None, "deferred": 0}
+STOP = {"signal": None}
 
 
 def _inside_a_c_callback(frame) -> bool:
@@ -56,8 +56,8 @@ def _inside_a_c_callback(frame) -> bool:
 
 def _on_stop_signal(signum, frame):
     STOP["signal"] = signum
-    if STOP["deferred"] or _inside_a_c_callback(frame):
-        return  # remembered: the next check_stop raises it (outside the callback, after the deferred section)
+    if _inside_a_c_callback(frame):
+        return  # remembered: the next progress report (check_stop) raises it, outside the callback
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
 
@@ -76,18 +76,6 @@ def stop_on_signals():
         for s, handler in old.items():
             signal.signal(s, handler)
         STOP["signal"] = None
-
-
-@contextlib.contextmanager
-def stops_deferred():
-    """Within: a stop signal is remembered, not raised (a section that must finish, such as creating a folder the
-    handler can then remove); the caller's next :func:`check_stop` raises it. Python runs signal handlers in the
-    main thread only, so a flag holds where a thread's signal mask would not (the signal goes to any thread)."""
-    STOP["deferred"] += 1
-    try:
-        yield
-    finally:
-        STOP["deferred"] -= 1
 
 
 def check_stop() -> None:

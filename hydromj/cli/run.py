@@ -32,8 +32,9 @@ from ..sim.simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, si
 from ..outputs.style import ordered_names
 from ..controllers.nominal import NominalModel
 from ..sim import simulator
-from ..sim.run_folder import STAGING_MARKER, FolderBusy, Staging, adopt, out_folder_problem, snapshot  # noqa: F401
-from .common import (check_stop, stop_on_signals, stop_words, stops_deferred)
+from ..sim.run_folder import (STAGING_MARKER, FolderBusy, Staging, adopt, out_folder_problem, snapshot,  # noqa: F401
+                              stops_held)
+from .common import (stop_on_signals, stop_words)
 from .run_table import format_table, write_summary  # noqa: F401 (the table is this command's output)
 from .run_outputs import MAX_FPS, check_output_args, publish
 from .common import (CompileTicker, EXIT_INTERRUPTED, MAX_DURATION_S, MIN_CONTROL_PERIODS, OneLineParser, UsageError,  # noqa: F401
@@ -353,16 +354,24 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
 def _locked(args: argparse.Namespace, plan: RunPlan) -> int:
     replacing = plan.out.is_dir() and any(plan.out.iterdir())
-    # Ctrl-C or SIGTERM is deferred until _staged can discard the staging folder: one arriving while the folder
-    # is made (a loaded machine stretches that) left it behind and said only "terminated"
+    # Ctrl-C or SIGTERM is held while the staging folder is made and raised once it is, here, where the folder
+    # can be removed: one arriving in the middle (a loaded machine stretches that) left it behind
+    staging = None
     try:
-        with stops_deferred():
+        with stops_held():
             staging = Staging(plan.out)
             simulator.FATAL_CLEANUPS.append(staging.discard)  # a fatal MuJoCo error in the compiled loop exits at once
     except (FolderBusy, OSError) as exc:
         text = str(exc) if isinstance(exc, FolderBusy) else f"cannot create the run folder {plan.out}: {exc.strerror}"
         print(f"run.py: error: {text}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as exc:
+        if staging is not None:
+            simulator.FATAL_CLEANUPS.remove(staging.discard)
+            staging.discard()
+        word, code = stop_words(exc)
+        print(f"run.py: {word}; nothing saved", file=sys.stderr)
+        return code
     try:
         return _staged(args, plan, staging, replacing)
     finally:
@@ -374,7 +383,6 @@ def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing
     results: dict[str, RunResult] = {}
     try:
         try:
-            check_stop()  # a stop deferred while the staging folder was made is raised here
             if replacing and not args.quiet:
                 print(f"replacing the earlier run in {plan.out}", file=sys.stderr)
             execute(plan, quiet=args.quiet, folder=staging.path, results=results)

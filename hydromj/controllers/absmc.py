@@ -47,8 +47,9 @@ offset in volts (``state_inputs = 1``: inputs the reference state q_d - q_home a
 staggered grid of that plane on joints 1-2, ``centre_grid2``), adapted on the integral action's share of the command
 (``learn_on_integral``, joints 1-2: learning feed-forward, the network takes over what the integral
 supplies) or on s1 (``learn_on_s1``, joint 3), only while the joint is within ``learn_error_max`` of
-the reference (and joint 3 only while |qdd_d| <= ``learn_accel_max``, within its loop's reach), with the weights projected to ``|W| <= weight_max2``. No network learns on a step
-whose command is at the valve limit, nor on a joint whose estimate is projected onto an encoder count.
+the reference (joint 3 also only while |qdd_d| <= ``learn_accel_max``, within its loop's reach), with
+the weights projected to ``|W| <= weight_max2``. No network learns on a step whose command is at the
+valve limit, nor on a joint whose estimate is projected onto an encoder count.
 
 The step is the kernel :func:`absmc_step` (BSMC's pieces plus the networks and
 laws above, over flat arrays); :func:`rbf_forward`, :func:`rbf_rates` and
@@ -197,8 +198,8 @@ SAMPLED_ADAPT = dict(
     learn_speed_min=(0.002, 0.002, 0.0),
     # joint 3 learns only while |qdd_d| <= 1 rad/s^2: where the reference outruns the loop its error is the loop's
     # dynamic lag (~|qdd_d| / w_c^2), a function of qdd_d and above that a network of (q_d, qd_d) learns as a
-    # spurious offset (on the benchmark's chirp it learnt 2 V and reversed its command on 29 % of the steps). The
-    # bound is the learning band over the loop's bandwidth squared: 0.0087 rad x (2 pi 1.7 Hz)^2 = 1.0 rad/s^2,
+    # spurious offset (on the benchmark's chirp it learnt 2 V and reversed its command on 28.5 % of the steps). The
+    # bound is the learning band times the loop's bandwidth squared: 0.0087 rad x (2 pi 1.7 Hz)^2 = 1.0 rad/s^2,
     # 1.7 Hz being BSMC's joint-3 -3 dB on that chirp. sim, exp and exp_large stay below it (0.83 rad/s^2 at most),
     # so the study cells do not change; joints 1-2 learn the integral's smooth share and need no such gate
     learn_accel_max=(np.inf, np.inf, 1.0),

@@ -50,6 +50,8 @@ METRIC_LABELS = {
     "rms_command_V": "RMS command [V]",
     "peak_command_V": "peak command [V]",
     "peak_command_after_1s_V": "peak command after 1 s [V]",
+    "rms_error_reversals_deg": "RMS error after 1 s, reversals' share [deg]",
+    "rms_error_between_reversals_deg": "RMS error after 1 s between reversals [deg]",
 }
 
 

@@ -17,6 +17,12 @@ the sampled actuator torque, step to step:
   turned into a torque with the RMS of its lever J3 over the logged instants (J3 changes little
   within the run). NaN for a run without the sums (a run saved before they existed).
 
+Where friction's sign step sets the error (the reference's velocity reversals), the RMS after the first
+second is also split (``reversal_split``): ``rms_error_reversals_deg`` is the share of the windows from
+0.1 s before to 0.4 s after each sign change of q̇_d (sqrt of their sum of e^2 over all the samples after
+1 s), ``rms_error_between_reversals_deg`` the RMS over the samples outside them; NaN without the
+reference velocity.
+
 A run whose error after the first second exceeds :data:`TRACKING_LOST_DEG` on
 any joint is ``tracking lost`` (``status_for``): above the worst error of the
 paper's PID on an unlimited valve (about 25 deg), so no controller that still
@@ -29,7 +35,7 @@ import math
 
 import numpy as np
 
-__all__ = ["valve_limit_fraction", "VALVE_LIMIT_NOTICE", "TRANSIENT_S", "TRACKING_LOST_DEG", "JOINT_METRICS", "run_metrics", "status_for", "increments"]
+__all__ = ["valve_limit_fraction", "VALVE_LIMIT_NOTICE", "TRANSIENT_S", "TRACKING_LOST_DEG", "JOINT_METRICS", "run_metrics", "status_for", "increments", "reversal_split", "REVERSAL_WINDOW_S"]
 
 RAD2DEG = 180.0 / math.pi
 #: The start-up transient excluded from the headline figures (s).
@@ -40,7 +46,11 @@ TRACKING_LOST_DEG = 30.0
 JOINT_METRICS = ("rms_error_after_1s_deg", "rms_error_deg", "max_error_after_1s_deg",
                  "command_increment_rms_V", "command_reversal_fraction", "torque_increment_rms_Nm",
                  "torque_increment_physics_rms_Nm",
-                 "rms_command_V", "peak_command_V", "peak_command_after_1s_V")
+                 "rms_command_V", "peak_command_V", "peak_command_after_1s_V",
+                 "rms_error_reversals_deg", "rms_error_between_reversals_deg")
+#: (before, after) a velocity reversal, s: the window counted as the reversal's (friction's sign step at
+#: 10 ms sets the error for about 0.3 s on every joint at `exp`).
+REVERSAL_WINDOW_S = (0.1, 0.4)
 #: Run statuses: ok, numerically or physically diverged, or followed the reference no more.
 STATUSES = ("ok", "tracking lost", "diverged")
 
@@ -64,6 +74,29 @@ def _reversal_fraction(du: np.ndarray) -> list[float]:
     return np.mean(reversed_, axis=0).tolist()
 
 
+def reversal_split(time: np.ndarray, error: np.ndarray, reference_velocity: np.ndarray, late: np.ndarray,
+                   window: tuple[float, float] = REVERSAL_WINDOW_S) -> tuple[list[float], list[float], list[float]]:
+    """Per joint over the samples ``late``: (the reversal windows' share of the RMS, sqrt(sum of e^2 in them / n);
+    the RMS outside them; the windows' fraction of the samples), so that
+    rms^2 = (1 - fraction) outside^2 + share^2. A window spans ``window`` = (before, after) seconds around each
+    sign change of ``reference_velocity`` (a still reference has none)."""
+    t = np.asarray(time, float)
+    e, v = np.asarray(error, float), np.asarray(reference_velocity, float)
+    n = max(int(late.sum()), 1)
+    share, outside_rms, fraction = [], [], []
+    for j in range(e.shape[1]):
+        moving = np.flatnonzero(v[:, j] != 0.0)  # a reversal: the sign differs from the last moving sample's
+        flips = t[moving[1:][np.sign(v[moving[1:], j]) != np.sign(v[moving[:-1], j])]]
+        near = np.zeros(len(t), bool)
+        for tr in flips:
+            near |= (t >= tr - window[0]) & (t <= tr + window[1])
+        inside, outside = late & near, late & ~near
+        share.append(math.sqrt(float(np.sum(e[inside, j] ** 2)) / n))
+        outside_rms.append(math.sqrt(float(np.mean(e[outside, j] ** 2))) if outside.any() else math.nan)
+        fraction.append(float(inside.sum()) / n)
+    return share, outside_rms, fraction
+
+
 def physics_increment_rms(sums, steps, force: np.ndarray, torque: np.ndarray, late: np.ndarray) -> list[float]:
     """RMS actuator-torque increment per physics step from the callback's sums (see the module docstring)."""
     if sums is None or not steps:
@@ -76,7 +109,8 @@ def physics_increment_rms(sums, steps, force: np.ndarray, torque: np.ndarray, la
 
 
 def run_metrics(time: np.ndarray, error: np.ndarray, command: np.ndarray, torque: np.ndarray,
-                force: np.ndarray | None = None, physics_chatter: dict | None = None) -> dict:
+                force: np.ndarray | None = None, physics_chatter: dict | None = None,
+                reference_velocity: np.ndarray | None = None) -> dict:
     """The per-joint metrics of :data:`JOINT_METRICS` plus ``duration_s`` and ``after_1s`` (bool).
 
     ``error`` is q - q_d in rad (n, 3), ``command`` in V, ``torque`` in N m, all at the control
@@ -89,6 +123,8 @@ def run_metrics(time: np.ndarray, error: np.ndarray, command: np.ndarray, torque
     cmd, tq = np.asarray(command), np.asarray(torque)
     nan3 = [math.nan] * 3
     du = increments(cmd[late]) if after else np.zeros((0, 3))
+    reversals = (reversal_split(time, e, reference_velocity, late)[:2] if after and reference_velocity is not None
+                 else (nan3, nan3))
     dtq = increments(tq[late]) if after else np.zeros((0, 3))
     return {
         "rms_error_after_1s_deg": _rms(e[late]) if after else nan3,
@@ -103,6 +139,8 @@ def run_metrics(time: np.ndarray, error: np.ndarray, command: np.ndarray, torque
         "rms_command_V": _rms(cmd),
         "peak_command_V": np.max(np.abs(cmd), axis=0).tolist() if len(cmd) else nan3,
         "peak_command_after_1s_V": np.max(np.abs(cmd[late]), axis=0).tolist() if after else nan3,
+        "rms_error_reversals_deg": reversals[0],
+        "rms_error_between_reversals_deg": reversals[1],
         "duration_s": float(time[-1]) if len(time) else 0.0,
         "after_1s": after,
     }

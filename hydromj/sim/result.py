@@ -70,9 +70,9 @@ class RunResult:
     def metrics(self) -> dict[str, Any]:
         """Per-joint figures of :mod:`hydromj.sim.metrics`: RMS error after the first second (the headline),
         whole-run RMS, max |error| after 1 s (deg), chatter (command and torque increments, sign
-        reversals) and command RMS and peaks (V)."""
+        reversals), command RMS and peaks (V), and the error's split at the reference's reversals."""
         metrics = run_metrics(self.time, self.error, self.command, self.torque, self.actuator_force,
-                              self.meta.get("physics_chatter"))
+                              self.meta.get("physics_chatter"), self.reference_velocity)
         metrics["valve_limit_fraction"] = valve_limit_fraction(self.command, self.valve_limit)
         return metrics
 

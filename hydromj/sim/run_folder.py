@@ -245,7 +245,7 @@ class FolderLock:
 
 
 @contextlib.contextmanager
-def _stops_held():
+def stops_held():
     """Within: SIGINT and SIGTERM are recorded, not acted on; after, the first one received is raised again
     (its handler runs then). Python handlers, not the thread's signal mask: the kernel may hand a process's
     signal to any thread that does not block it, and Python then runs the handler in the main thread at once.
@@ -305,7 +305,7 @@ class Staging:
         write_manifest(self.path, self.writer)
         # Ctrl-C or SIGTERM between the two moves would leave neither run in place, and one before the earlier
         # run's removal would leave it behind: held until all is done
-        with _stops_held():
+        with stops_held():
             old = None
             if self.out.is_dir() and not self.out.is_symlink():
                 old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.old-", dir=self.path.parent))
@@ -339,5 +339,5 @@ class Staging:
                 break
 
 
-__all__ = ["name_problem", "Staging", "FolderLock", "FolderBusy", "out_folder_problem", "path_problem",
+__all__ = ["name_problem", "Staging", "stops_held", "FolderLock", "FolderBusy", "out_folder_problem", "path_problem",
            "foreign_files", "write_manifest", "adopt", "snapshot", "stale_staging", "MANIFEST", "STAGING_MARKER"]
