@@ -87,9 +87,11 @@ def reversal_split(time: np.ndarray, error: np.ndarray, reference_velocity: np.n
     for j in range(e.shape[1]):
         moving = np.flatnonzero(v[:, j] != 0.0)  # a reversal: the sign differs from the last moving sample's
         flips = t[moving[1:][np.sign(v[moving[1:], j]) != np.sign(v[moving[:-1], j])]]
+        # inside: some reversal t_r with t - after <= t_r <= t + before (the first one at or after t - after)
+        k = np.searchsorted(flips, t - window[1], side="left")
         near = np.zeros(len(t), bool)
-        for tr in flips:
-            near |= (t >= tr - window[0]) & (t <= tr + window[1])
+        has = k < len(flips)
+        near[has] = flips[k[has]] <= t[has] + window[0]
         inside, outside = late & near, late & ~near
         share.append(math.sqrt(float(np.sum(e[inside, j] ** 2)) / n))
         outside_rms.append(math.sqrt(float(np.mean(e[outside, j] ** 2))) if outside.any() else math.nan)
