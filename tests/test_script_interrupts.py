@@ -249,3 +249,30 @@ def test_a_real_sigint_mid_run_is_one_line_exit_130_nothing_written(tmp_path):
     lines = [line for line in err.splitlines() if line.strip()]
     assert proc.returncode == 130 and lines == ["run.py: interrupted; nothing saved"], err
     assert os.listdir(tmp_path) == []
+
+
+def test_sigterm_during_the_commit_says_the_run_was_saved(tmp_path, capsys, monkeypatch):
+    """A SIGTERM inside the commit's held section is raised once the run is in place: the line says the run
+    is saved there (it said "terminated" alone), and the folder is the whole run."""
+    import signal
+
+    from hydromj.sim import run_folder
+
+    real = run_folder.os.replace
+    sent = []
+
+    def replace_then_terminate(src, dst):
+        if not sent and os.path.basename(dst) == "run":  # the commit's move, not a file saved into the run
+            sent.append(True)
+            os.kill(os.getpid(), signal.SIGTERM)
+        real(src, dst)
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(run_folder.os, "replace", replace_then_terminate)
+    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", "run", "--quiet"]) == 143
+    monkeypatch.undo()
+    assert sent
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "run.py: terminated; the runs are saved in run, no outputs were made"]
+    assert os.listdir(tmp_path) == ["run"]
+    assert RunResult.load(tmp_path / "run").status == "ok"

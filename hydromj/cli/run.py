@@ -401,7 +401,18 @@ def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing
                 staging.discard()
                 print(f"run.py: {word}; nothing saved", file=sys.stderr)
             return code
-        staging.commit()
+        try:
+            staging.commit()
+        except KeyboardInterrupt as exc:
+            # a stop that came while the commit held it is raised once the run is in place: say so (it was
+            # "terminated" alone, as if nothing had been saved); one before the moves leaves the staging folder
+            word, code = stop_words(exc)
+            if staging.path.exists():
+                staging.discard()
+                print(f"run.py: {word}; nothing saved", file=sys.stderr)
+            else:
+                print(f"run.py: {word}; the runs are saved in {plan.out}, no outputs were made", file=sys.stderr)
+            return code
     except (ModelError, ControllerError, RunTooLarge, OSError) as exc:
         staging.discard()
         text = (f"cannot write the run folder {plan.out}: {exc.strerror or exc}" if isinstance(exc, OSError)
