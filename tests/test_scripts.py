@@ -135,6 +135,26 @@ def test_gain_tables_are_checked_by_kind_naming_the_key(inputs, table, needle, c
     assert_nothing_written(folder, before)
 
 
+def test_inf_is_taken_where_a_preset_uses_it_and_refused_elsewhere(inputs, capsys, monkeypatch):
+    """One rule at every door: a gate or bound the presets switch off with inf (ABSMC's learn_accel_max) may be
+    switched off so from a config file; a gain no preset makes infinite may not, and NaN never."""
+    from hydromj.controllers import ControllerLoadError, check_controller
+    from hydromj.controllers.nominal import NominalModel
+    from hydromj.params import PlantConfig
+
+    folder, _ = inputs
+    monkeypatch.chdir(folder)
+    (folder / "gate_off.toml").write_text("[controller.absmc]\nlearn_accel_max = [inf, inf, inf]\n")
+    assert cli.main(["--ctrl", "absmc", "--config", "gate_off.toml", "--duration", "0.2", "--out", "run",
+                     "--quiet"]) == 0, capsys.readouterr().err
+    nominal = NominalModel.from_config(PlantConfig())
+    check_controller("absmc", nominal, 0.01, gains={"weight_max2": float("inf")})  # the API door: the same rule
+    for gains, needle in (({"learn_accel_max": float("nan")}, "must be finite"),
+                          ({"gamma_w2": float("inf")}, "inf only where a preset uses it")):
+        with pytest.raises(ControllerLoadError, match=needle):
+            check_controller("absmc", nominal, 0.01, gains=gains)
+
+
 def test_compiling_message_on_a_cold_numba_cache(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     proc = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run.py"), "--ctrl", "pid", "--duration", "0.1",
