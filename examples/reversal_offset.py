@@ -1,7 +1,7 @@
 #!/usr/bin/env python
-"""What the error at a velocity reversal is, on joints 1-2 (issue 18, item 5; docs/results.md).
+"""What the error at a velocity reversal is on joints 1-2, and ABSMC's direction offset (issue 18, item 5).
 
-    python examples/reversal_offset.py          # four 20 s runs: seconds
+    python examples/reversal_offset.py          # five 20 s runs: seconds
 
 `exp` at 20 N, 10 ms, ideal sensors, the plant's Coulomb friction at three times Table 1's (12 N m; the
 nominal model has none). Printed per run: the RMS error after 1 s and its share in the reversal windows
@@ -11,11 +11,11 @@ nominal model has none). Printed per run: the RMS error after 1 s and its share 
    flips, so the chambers' pressure difference flips with it, and so does the leak flow it drives
    (eq 48): the valve must step its offset by that flow, and until the integral has moved it the joint
    lags. Without the leak the windows hold almost no error.
-2. ABSMC (``tuned-10ms``), then :class:`ReversalOffset`: ABSMC plus a fixed valve offset of
-   ``OFFSET`` V times tanh(qd_d / 0.01 rad/s) on joints 1-2, a function of the reference's direction of
-   travel alone (an oracle: the value is read off BSMC's integral, not learnt). It shows what a network
-   given the direction as an input could gain, were it to learn that offset; the tuned networks, whose
-   inputs are (q_d - q0, qd_d), do not resolve the step (docs/results.md).
+2. ABSMC without its direction offset (``gamma_direction = 0``: the valve-offset network alone, whose
+   inputs (q_d - q0, qd_d) are smooth across the reversal), then ABSMC as tuned (``tuned-10ms``: the
+   direction offset b tanh(qd_d / 0.01 rad/s) learnt at each reversal, docs/results.md), then the network
+   alone plus a fixed ``OFFSET`` V times tanh(qd_d / 0.01 rad/s) (:class:`FixedReversalOffset`, an oracle read
+   off BSMC's integral, not learnt): what the direction offset could reach had it the right b from the start.
 """
 
 from __future__ import annotations
@@ -35,14 +35,17 @@ from hydromj.sim.simulator import simulate  # noqa: E402
 
 #: V: half the step BSMC's integral makes at each reversal on this plant (about 0.065 V on joint 1)
 OFFSET = 0.035
-#: rad/s: the direction's band, the plant's friction band of Table 1's form (hydromj.params.FrictionParams)
+#: rad/s: the direction's band (ABSMC's direction_band)
 BAND = 0.01
 
 
-class ReversalOffset(ABSMC):
-    """ABSMC plus ``OFFSET`` * tanh(qd_d / ``BAND``) V on joints 1-2 (a fixed oracle, not adapted)."""
+class FixedReversalOffset(ABSMC):
+    """ABSMC's network alone plus ``OFFSET`` * tanh(qd_d / ``BAND``) V on joints 1-2 (fixed, not adapted)."""
 
-    name = "absmc+reversal-offset"
+    name = "absmc+fixed-reversal-offset"
+
+    def __init__(self, nominal, dt, **gains):
+        super().__init__(nominal, dt, gamma_direction=0.0, **gains)
 
     def step(self, t, reference, measurements):
         command = super().step(t, reference, measurements)
@@ -51,14 +54,15 @@ class ReversalOffset(ABSMC):
 
 
 def measure(duration: float = 20.0) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """{run: (RMS after 1 s, its reversal windows' share)} in degrees per joint, for the four runs above."""
+    """{run: (RMS after 1 s, its reversal windows' share)} in degrees per joint, for the five runs above."""
     plant = config_from_dict({"payload": {"newtons": 20.0}, "friction": {"coulomb": [12.0, 12.0, 12.0]}})
     leak_free = plant.replace(**{"leakage.enabled": False})
     nominal = NominalModel.from_config(plant)
     runs = (("BSMC", lambda: make_controller("bsmc", nominal, 0.01), plant),
             ("BSMC, plant leak off", lambda: make_controller("bsmc", nominal, 0.01), leak_free),
+            ("ABSMC, network alone", lambda: make_controller("absmc", nominal, 0.01, gamma_direction=0.0), plant),
             ("ABSMC", lambda: make_controller("absmc", nominal, 0.01), plant),
-            ("ABSMC + reversal offset", lambda: ReversalOffset(nominal, 0.01), plant))
+            ("network + fixed offset", lambda: FixedReversalOffset(nominal, 0.01), plant))
     out = {}
     for label, build, config in runs:
         m = simulate(build(), get_scenario("exp"), config, duration=duration, seed=0).metrics()

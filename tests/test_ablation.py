@@ -39,7 +39,7 @@ def small(tmp_path_factory):
 
 def test_the_shipped_study_loads():
     study = load_ablation(ROOT / "examples" / "ablation.toml")
-    assert len(study.variants) == 8 and study.rates == (0.01, 1e-4)
+    assert len(study.variants) == 9 and study.rates == (0.01, 1e-4)
     assert ("sim", -1.0) in study.cases and ("exp", 40.0) in study.cases
 
 

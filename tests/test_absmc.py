@@ -394,3 +394,68 @@ def test_sigma_modification_keeps_the_weights_bounded():
     assert norms[0.0][-1] > 1.9 * norms[0.0][199]            # grows linearly without the leakage
     assert abs(norms[0.5][-1] - norms[0.5][-50]) < 1e-3 * norms[0.5][-1]   # settles with it
     assert norms[0.5][-1] < 0.3 * norms[0.0][-1]
+
+
+def _ramp_through_zero(c, start, accel, steps, offset=1e-3, dt=1e-2):
+    """Step ``c`` along a reference whose velocity ramps from ``start`` at ``accel``, measured ``offset`` rad
+    off it; returns per step (tanh(qd_d / band), the integral's share, whether b's window sums it)."""
+    from hydromj.controllers import bsmc as B
+    from hydromj.controllers.absmc import STATE
+
+    band, window, swing_min = (np.asarray(c.params[k], float)[0] for k in ("direction_band", "direction_window",
+                                                                            "direction_swing_min"))
+    rows, position = [], 0.0
+    for k in range(steps):
+        velocity = start + accel * k * dt
+        position += velocity * dt
+        ref = Reference(np.array([position, 0.5, 0.9]), np.array([velocity, 0.0, 0.0]), np.array([accel, 0.0, 0.0]))
+        meas = Measurements(k * dt, ref.position + offset, ref.velocity, M0.head_pressures, M0.rod_pressures)
+        c.step(k * dt, ref, meas)
+        swing, before = STATE.view(c._s, "swing")[0], STATE.view(c._s, "swing_before")[0]
+        summed = abs(velocity) < window and (swing >= swing_min or before >= swing_min)
+        rows.append((np.tanh(velocity / band), B.WORK.view(c._w, "integral_command")[0], summed))
+    return np.array(rows)
+
+
+def test_the_direction_offset_takes_the_step_measured_across_a_reversal():
+    """Joint 1's direction offset against direction_offset_update by hand: held through the reversal's window,
+    then moved once by gamma times the mean of tanh(qd_d / band) times the integral's share over the window's
+    steps; a window left without a reversal, or a reversal after a swing shorter than direction_swing_min (a
+    chirp's), moves nothing."""
+    from hydromj.controllers.absmc import direction_offset_update
+
+    c = make_controller("absmc", NOM, 1e-2, gamma_direction=0.8)
+    rows = _ramp_through_zero(c, -0.1, 0.08, 200)  # 1.25 s one way, then the reversal; the window is 1.25 s wide
+    velocity = -0.1 + 0.08 * np.arange(200) * 1e-2
+    assert rows[:, 2].sum() > 100 and velocity[-1] > 0.05     # summed over the window, then left it
+    expected = direction_offset_update(0.0, rows[rows[:, 2] == 1, 0], rows[rows[:, 2] == 1, 1], 0.8)
+    assert abs(expected) > 1e-4                       # a step to take (the integral's share moved)
+    np.testing.assert_allclose(c.direction_offset[0], expected, rtol=1e-12)
+    np.testing.assert_array_equal(c.direction_offset[1:], 0.0)   # joints 2-3 held still / no direction offset
+
+    held = make_controller("absmc", NOM, 1e-2)        # into the window and out again the same way: no reversal
+    _ramp_through_zero(held, -0.2, 0.3, 60)
+    _ramp_through_zero(held, -0.04, -0.3, 40)
+    assert held.direction_offset[0] == 0.0
+    short = make_controller("absmc", NOM, 1e-2)       # a 0.3 s swing into the reversal: not learnt
+    rows = _ramp_through_zero(short, -0.03, 0.1, 100)     # crosses at 0.3 s, leaves the window at 0.8 s
+    assert short.direction_offset[0] == 0.0 and not rows[:, 2].any()
+
+
+def test_the_direction_offset_leaves_a_chirps_reversals_alone():
+    """The benchmark's chirp reverses joints 1-2 up to 40 times a second: there the error is the loop's dynamic
+    lag, not the friction's leak step. With the swing gate (reversals of swings >= 0.5 s only) b stays within
+    hundredths of a volt and the command is BSMC's; without it b learns volts and the command's increments and
+    peaks grow past BSMC's (the valve's 10 V rating)."""
+    cfg = CFG.replace(**{"sim.ctrl_dt": 1e-2})
+    nom, scenario = NominalModel.from_config(cfg), get_scenario("chirp")
+    out = {}
+    for key, name, gains in (("bsmc", "bsmc", {}), ("absmc", "absmc", {}),
+                             ("ungated", "absmc", {"direction_swing_min": 0.0})):
+        r = simulate(make_controller(name, nom, 1e-2, **gains), scenario, cfg, duration=scenario.duration)
+        assert r.status == "ok", r.message
+        m = r.metrics()
+        out[key] = (np.asarray(m["command_increment_rms_V"][:2]), np.asarray(m["peak_command_after_1s_V"][:2]),
+                    np.abs(r.signals["direction_offset"][:, :2]).max() if name == "absmc" else 0.0)
+    assert out["absmc"][2] < 0.05 and np.all(out["absmc"][0] <= 1.01 * out["bsmc"][0]), out
+    assert out["ungated"][2] > 1.0 and np.all(out["ungated"][1] > 10.0), out

@@ -49,7 +49,11 @@ staggered grid of that plane on joints 1-2, ``centre_grid2``), adapted on the in
 supplies) or on s1 (``learn_on_s1``, joint 3), only while the joint is within ``learn_error_max`` of
 the reference (joint 3 also only while |qdd_d| <= ``learn_accel_max``, within its loop's reach), with
 the weights projected to ``|W| <= weight_max2``. No network learns on a step whose command is at the
-valve limit, nor on a joint whose estimate is projected onto an encoder count.
+valve limit, nor on a joint whose estimate is projected onto an encoder count. On joints 1-2 a direction
+offset b tanh(qd_d / ``direction_band``) joins D2hat: the valve offset's step at a velocity reversal, where
+the friction's flip flips the leak flow (docs/results.md), learnt by :func:`learn_direction` from the
+integral's share within ``direction_window`` of a reversal, where the network (whose inputs are smooth
+across it) leaves it.
 
 The step is the kernel :func:`absmc_step` (BSMC's pieces plus the networks and
 laws above, over flat arrays); :func:`rbf_forward`, :func:`rbf_rates` and
@@ -65,6 +69,7 @@ import numpy as np
 
 from .._jit import kernel
 from . import bsmc as _b
+from .absmc_presets import PAPER_ADAPT, PAPER_EXP_ADAPT, SAMPLED_ADAPT
 from .bsmc import BSMC, PAPER_BSMC, PAPER_EXP_BSMC, TUNED_10MS_BSMC, TUNED_1E4_BSMC
 from .base import FAST_DT, X
 from ..layout import Layout
@@ -104,110 +109,30 @@ GAINS = Layout("AbsmcGains", [
                              # is its dynamic lag, a function of qdd_d and above, not an offset of the state)
     ("learn_error_min", 3),  # rad: ... nor while |e| is below this (a dead zone: no learning from errors the loop
                              # already holds below what learning could improve); 0: none
+    ("direction_band", 3),   # rad/s: the direction offset's regressor tanh(qd_d / band) (0: no direction offset)
+    ("gamma_direction", 3),  # the share of the step it measures at a reversal that it takes up (1: all of it)
+    ("direction_window", 3), # rad/s: it learns only while |qd_d| is below this (at a velocity reversal) ...
+    ("direction_swing_min", 3),  # s: ... of a swing, before or after the reversal, that lasted at least this long
     ("eps_loop", 1),         # eq 42's regions: 1 per loop (||s_i|| against the box eps_i, the proof's cases), 0 per joint
 ], base=_b.GAINS)
 #: State after BSMC's: weights (6, n), centres (6, n, 3), widths (6, n, 3), robust gains (6), D1hat, D2hat.
 STATE = Layout("AbsmcState", [("weights", _R * N_NODES), ("centres", _R * N_NODES * 3),
                               ("widths", _R * N_NODES * 3), ("eta", _R), ("d1_hat", 3), ("d2_hat", 3),
-                              ("elapsed", 1)],  # s since the first step
+                              ("elapsed", 1),  # s since the first step
+                              ("direction_offset", 3),  # V: b of the direction offset b tanh(qd_d / band)
+                              # s the reference has moved one way, s the swing before lasted, and which way (+-1; 0
+                              # before the first step)
+                              ("swing", 3), ("swing_before", 3), ("swing_sign", 3),
+                              # this reversal's window so far: the sum of tanh * share dt, its time, whether it crossed
+                              ("direction_sum", 3), ("direction_time", 3), ("direction_crossed", 3)],
                base=_b.STATE)
 #: Scratch after BSMC's: mu (6, n) and r = (E - m)/sigma (6, n, 3) of this step.
 WORK = Layout("AbsmcWork", [("mu", _R * N_NODES), ("r", _R * N_NODES * 3)], base=_b.WORK)
-SIGNALS = _b.SIGNALS + (("eta1", 3), ("eta2", 3), ("w1_norm", 3), ("w2_norm", 3), ("d1_hat", 3), ("d2_hat", 3))
+SIGNALS = _b.SIGNALS + (("eta1", 3), ("eta2", 3), ("w1_norm", 3), ("w2_norm", 3), ("d1_hat", 3), ("d2_hat", 3),
+                        ("direction_offset", 3))
 SIG = Layout("AbsmcSignals", SIGNALS)
 G, S, W, Y = GAINS.at, STATE.at, WORK.at, SIG.at
 
-#: Table 2, ABSMC (simulation column). Lambda11 "2, 2.10^-3" read as 2.2e-3 (decimal comma).
-PAPER_ADAPT = {
-    "gamma_w1": 2.0, "lambda_w1": 2.2e-3,
-    "gamma_m1": 10.0, "lambda_m1": 1e-6,
-    "gamma_s1": 1e-6, "lambda_s1": 1e-5,
-    "eps1": (200e-4, 1e-4, 1e-4), "eps1_ratio": 1e-2,          # eps10 = 1e-2 eps1
-    "gamma_eta1": 6e3, "kappa1": (40.0, 40.0, 28.0),
-    "gamma_w2": 20e-4, "lambda_w2": 4.4e-3,
-    "gamma_m2": 10.0, "lambda_m2": 1e-6,
-    "gamma_s2": 1e-6, "lambda_s2": 1e-5,
-    "eps2": (1.0, 1.0, 1.0), "eps2_ratio": 1e-2,
-    "gamma_eta2": 6e3, "kappa2": (0.2, 0.2, 0.14),
-    # not in the paper (docs/paper-notes.md "Eq 42 as printed diverges"): a projection of eta-hat onto
-    # [eta, 2 eta] of BSMC's inherited gains (Remark 3). Table 2's eps1 (1e-4 rad/s on joints 2-3) lies
-    # below what a tanh boundary layer can reach, so eq 42 only ever grows: unprojected, eta-hat reached
-    # 1e5 (position loop) and 1e9 (torque loop) and the run diverged at 1.4 s.
-    "eta1_min": 50.0, "eta2_min": 100.0, "eta1_max": 100.0, "eta2_max": 200.0,
-    "scale1": (0.0175, 0.1, 1.0),          # e (rad), de (rad/s), s1 (rad/s) -> ~1
-    "scale2": (20.0, 20.0, 500.0),         # e3 and s2 per joint (N m, N m, N)
-    "centre_span": 1.0,                    # initial centres on the diagonal in [-span, span]
-    "centre_grid2": 0.0,                   # per joint, the torque-loop network's initial centres: 0 the diagonal,
-                                           # 1 STAGGERED_GRID
-    "width0": 1.0,                         # initial widths (scaled units)
-    "sigma_min": 0.1, "sigma_max": 10.0, "centre_max": 5.0,
-    "weight_max1": np.inf, "weight_max2": np.inf,   # projection bounds on |W| (none in the paper)
-    "state_inputs": 0, "learn_on_s1": 0, "learn_on_integral": 0.0, "input_offset": (0.0, 0.0, 0.0),
-    "learn_error_max": np.inf,
-    "learn_error_min": 0.0, "learn_after": 0.0, "learn_leak_rate_max": np.inf, "learn_speed_min": 0.0,
-    "learn_accel_max": np.inf,
-    # eq 42's case is the loop's (docs/paper-notes.md "Eq 42's regions are the loop's"): s_i is outside eps_i when
-    # any joint's |s_ij| > eps_ij, inside [eps_i0, eps_i] when every joint is inside eps_i and one is at or above
-    # eps_i0; the proof's cases (44)-(46) ("exists ||s_i|| >= eps_i", "for all ||s_i|| < eps_i") need exactly that.
-    "eps_loop": 1,
-}
-
-#: The sampled-data form (docs/paper-notes.md): on BSMC's sampled-data loops the paper's position
-#: network (output into x3d) and both switching gains act only through the force loop, which is
-#: open at 10 ms (K2 = 0), so the ablation finds them inert and they are off. The torque-loop network
-#: does the work: it learns the valve offset the plant needs (leakage flow, flow-gain error, friction) as a
-#: function of the reference state, from the integral action's share (joints 1-2) or s1 (joint 3), so the
-#: integral no longer has to carry it.
-SAMPLED_ADAPT = dict(
-    PAPER_ADAPT,
-    gamma_w1=0.0, gamma_m1=0.0, gamma_s1=0.0, kappa1=0.0, kappa2=0.0, eta2=0.0,
-    state_inputs=1, learn_on_s1=1,
-    eps_loop=0,                            # eq 42 per joint, as the ablation (docs/ablation.md) ran it
-    input_offset=(0.0, 0.3, 0.8),          # the home pose (rad): the networks' input origin
-    # q_d - q0 (rad), qd_d (rad/s), unused: the grid spans the workspace and both scenarios' speeds (sim's joint 1
-    # reaches 0.66 rad/s: at 0.4 rad/s per unit it ran off the grid, where ABSMC's joint 1 was 1.25x BSMC's)
-    scale2=(0.6, 0.8, 1.0),
-    width0=0.5,
-    # joints 1-2: the centres on a staggered grid of the input plane, not the diagonal: Gaussians of equal width
-    # centred on the diagonal are symmetric in their two inputs, so they cannot hold an offset that depends on
-    # qd_d alone (a flow-gain error: on exp joint 1's path, a circle in the scaled plane, f(x, y) = f(y, x)).
-    # Joint 3 keeps the diagonal: on the grid its s1-learning made exp_large's joint 3 2.0x BSMC's (learning a
-    # transient where the cylinder's flow gain is at its extreme; 0.98x on the diagonal)
-    centre_grid2=(1.0, 1.0, 0.0),
-    # joints 1-2 learn the integral action's share of the command (learning feed-forward): the integral
-    # surface (lam_i) takes the offset first and leaves s1 at ~3e-3 rad/s, whose sigma-modification equilibrium
-    # was ~0.06 V against the ~1.5 V a flow-gain error needs; the integral's share is the offset itself, smooth,
-    # and the network that takes it over (slower than the integral) adds no fast integrator of s1 to the loop;
-    # learning on s1 at the gain that offset needs rang in start-up transients (docs/paper-notes.md). Joint 3, whose
-    # integral is on the valve command and whose flow gain varies tenfold along the stroke, learns on s1.
-    learn_on_integral=(1.0, 1.0, 0.0),
-    gamma_w2=(5.0, 5.0, 5.0), lambda_w2=(0.05, 0.01, 0.05), gamma_m2=0.0, gamma_s2=0.0,
-    weight_max2=5.0,                       # V: a node never asks for more than 5 V of offset
-    # rad: learn from tracking, not from transients far off it: 0.5 deg on joint 3, 0.1 deg on joints 1-2 (which
-    # hold <= 0.03 deg in every study cell; coming off the valve limit their integral's share is the lag, not an
-    # offset: at 10 V on sim it had taught 1.06 V in a few samples)
-    learn_error_max=(0.00175, 0.00175, 0.0087),
-    # joint 3: not in the first 0.5 s (the start-up transient), nor while the leak-size estimator is still
-    # settling (faster than 0.05/s: its transient, e.g. 1 -> 0 on a leak-free plant, is the estimator's, not
-    # the plant's), nor from errors below 1e-5 rad, where the loop already holds it and learning on s1 only adds
-    # the weights' noise; joints 1-2, which learn the integral's smooth share, always (docs/paper-notes.md)
-    learn_after=(0.0, 0.0, 0.5), learn_leak_rate_max=(np.inf, np.inf, 0.05), learn_error_min=(0.0, 0.0, 1e-5),
-    # joints 1-2 learn along the path, not on a held reference (|qd_d| < 2 mrad/s): a held pose's disturbance is
-    # the integral's to hold, and the network learning it with the integral made a double integrator (a tool
-    # force's recovery took 0.58 s with a 27 % overshoot, against BSMC's 0.21 s)
-    learn_speed_min=(0.002, 0.002, 0.0),
-    # joint 3 learns only while |qdd_d| <= 1 rad/s^2: where the reference outruns the loop its error is the loop's
-    # dynamic lag (~|qdd_d| / w_c^2), a function of qdd_d and above that a network of (q_d, qd_d) learns as a
-    # spurious offset (on the benchmark's chirp it learnt 2 V and reversed its command on 28.5 % of the steps). The
-    # bound is the learning band times the loop's bandwidth squared: 0.0087 rad x (2 pi 1.7 Hz)^2 = 1.0 rad/s^2,
-    # 1.7 Hz being BSMC's joint-3 -3 dB on that chirp. sim, exp and exp_large stay below it (0.83 rad/s^2 at most),
-    # so the study cells do not change; joints 1-2 learn the integral's smooth share and need no such gate
-    learn_accel_max=(np.inf, np.inf, 1.0),
-    eps2=np.inf,
-    eta1_min=0.0, eta2_min=0.0, eta1_max=np.inf, eta2_max=np.inf,   # as before the paper preset's projection
-)
-#: Section 4.2, the experiment's ABSMC gains: Table 2's but Gamma41 = Gamma42 = 5e3.
-PAPER_EXP_ADAPT = dict(PAPER_ADAPT, gamma_eta1=5e3, gamma_eta2=5e3, eta1_min=5.0, eta1_max=10.0)
 TUNED_10MS_ADAPT = SAMPLED_ADAPT
 TUNED_1E4_ADAPT = SAMPLED_ADAPT
 
@@ -256,6 +181,56 @@ def switching_gain_rate(eta, s_abs, eps, eps0, rate, loops=False):
         shrink = np.broadcast_to(band, (len(band), 3)).reshape(shape)
     shrink = shrink & (eta > 0.0)   # the caller clamps to [eta_min >= 0, eta_max]
     return np.where(grow, rate * s_abs, np.where(shrink, -rate * s_abs, 0.0))
+
+
+def direction_offset_update(offset, direction, integral_share, gain):
+    """The direction offset after a reversal: b - gain * mean(tanh(qd_d / band) * share) over the reversal's
+    window. Over a window symmetric about the sign change the mean is half the share's step across the reversal,
+    what b must add (b tanh steps by 2 b; D2hat enters the command with -), and the share's smooth part cancels."""
+    return np.asarray(offset) - np.asarray(gain) * np.mean(np.asarray(direction) * np.asarray(integral_share), axis=0)
+
+
+@kernel
+def track_swings(g, s, x):
+    """How long the reference has moved one way (``swing``) and how long the swing before lasted."""
+    for j in range(3):
+        sign = 1.0 if x[X.qd_ref + j] >= 0.0 else -1.0
+        if sign != s[S.swing_sign + j]:
+            s[S.swing_before + j] = s[S.swing + j] if s[S.swing_sign + j] != 0.0 else 0.0
+            s[S.swing + j] = 0.0
+            s[S.swing_sign + j] = sign
+        else:
+            s[S.swing + j] = s[S.swing + j] + g[G.dt]
+
+
+@kernel
+def learn_direction(g, s, w, x, j):
+    """The direction offset of joint ``j`` (:func:`direction_offset_update`), learnt once per reversal: over the
+    window |qd_d| < ``direction_window`` the product tanh(qd_d / band) (integral's share) is summed on the steps
+    that pass the networks' error gates and belong to a swing, before or after the reversal, of at least
+    ``direction_swing_min`` (a fast oscillation's reversals, a chirp's, are the loop's dynamic lag, not the
+    offset's step); leaving the window after the sign change, b takes ``gamma_direction`` times its mean. b holds
+    while the window lasts, so the share measures the step b leaves. The caller has left out steps at the valve
+    limit."""
+    band = g[G.direction_band + j]
+    if band <= 0.0:
+        return
+    if abs(x[X.qd_ref + j]) >= g[G.direction_window + j]:
+        if s[S.direction_crossed + j] != 0.0 and s[S.direction_time + j] > 0.0:
+            s[S.direction_offset + j] -= g[G.gamma_direction + j] * s[S.direction_sum + j] / s[S.direction_time + j]
+        s[S.direction_sum + j] = 0.0
+        s[S.direction_time + j] = 0.0
+        s[S.direction_crossed + j] = 0.0
+        return
+    if s[S.swing + j] == 0.0:  # the reference changed direction on this step
+        s[S.direction_crossed + j] = 1.0
+    if not g[G.learn_error_min + j] <= abs(w[_b.W.e + j]) <= g[G.learn_error_max + j]:
+        return
+    swing_min = g[G.direction_swing_min + j]
+    if s[S.swing + j] < swing_min and s[S.swing_before + j] < swing_min:
+        return
+    s[S.direction_sum + j] += g[G.dt] * math.tanh(x[X.qd_ref + j] / band) * w[_b.W.integral_command + j]
+    s[S.direction_time + j] += g[G.dt]
 
 
 @kernel
@@ -323,6 +298,8 @@ def adapt(g, s, w, x, sig):
     for row in range(_R):
         if s[S.saturated + row % 3] != 0.0:
             continue
+        if row >= 3:
+            learn_direction(g, s, w, x, row - 3)
         if row >= 3 and not (g[G.learn_error_min + row - 3] <= abs(w[_b.W.e + row - 3])
                              <= g[G.learn_error_max + row - 3] and s[S.elapsed] >= g[G.learn_after + row - 3]
                              and w[_b.W.leak_scale_rate + row - 3] <= g[G.learn_leak_rate_max + row - 3]
@@ -380,6 +357,8 @@ def absmc_step(g, s, w, x, u, sig):
     for j in range(3):
         if g[G.state_inputs] != 0.0:
             s[S.d2_hat + j] = rbf_row(g, s, w, 3 + j, x[X.q_ref + j] - g[G.input_offset + j], x[X.qd_ref + j], 0.0)
+            if g[G.direction_band + j] > 0.0:  # the valve offset's step at a reversal (docs/results.md)
+                s[S.d2_hat + j] += s[S.direction_offset + j] * math.tanh(x[X.qd_ref + j] / g[G.direction_band + j])
         else:
             s[S.d2_hat + j] = rbf_row(g, s, w, 3 + j, sig[Y.force_error + j], sig[Y.s2 + j], 0.0)
     zero = w[_b.W.zero:_b.W.zero + 3]
@@ -387,6 +366,7 @@ def absmc_step(g, s, w, x, u, sig):
         _b.valve_command(g, s, w, x, u, sig, zero, s[S.eta + 3:S.eta + 6], s[S.d2_hat:S.d2_hat + 3])
     else:
         _b.valve_command(g, s, w, x, u, sig, s[S.d2_hat:S.d2_hat + 3], s[S.eta + 3:S.eta + 6], zero)
+    track_swings(g, s, x)
     adapt(g, s, w, x, sig)
     s[S.elapsed] = s[S.elapsed] + g[G.dt]
     for j in range(3):
@@ -394,6 +374,7 @@ def absmc_step(g, s, w, x, u, sig):
         sig[Y.eta2 + j] = s[S.eta + 3 + j]
         sig[Y.d1_hat + j] = s[S.d1_hat + j]
         sig[Y.d2_hat + j] = s[S.d2_hat + j]
+        sig[Y.direction_offset + j] = s[S.direction_offset + j]
         n1 = 0.0
         n2 = 0.0
         for k in range(N_NODES):
@@ -463,7 +444,9 @@ class ABSMC(BSMC):
             learn_accel_max=p["learn_accel_max"],
             input_offset=p["input_offset"], learn_error_max=p["learn_error_max"],
             learn_error_min=p["learn_error_min"], learn_after=p["learn_after"],
-            learn_leak_rate_max=p["learn_leak_rate_max"], eps_loop=float(p["eps_loop"]))
+            learn_leak_rate_max=p["learn_leak_rate_max"], eps_loop=float(p["eps_loop"]),
+            direction_band=p["direction_band"], gamma_direction=p["gamma_direction"],
+            direction_window=p["direction_window"], direction_swing_min=p["direction_swing_min"])
         if p["state_inputs"]:  # scale2 is (q_d - q0, qd_d, unused) for every joint's torque-loop network
             values["inv_scale"][9:] = np.tile(1.0 / np.broadcast_to(np.asarray(p["scale2"], float), (3,)), 3)
         if self.estimator is not None:
@@ -483,6 +466,7 @@ class ABSMC(BSMC):
         eta = STATE.view(s, "eta")
         self.eta1_hat, self.eta2_hat = eta[:3], eta[3:]
         self.d1_hat, self.d2_hat = STATE.view(s, "d1_hat"), STATE.view(s, "d2_hat")
+        self.direction_offset = STATE.view(s, "direction_offset")
         span = np.linspace(-p["centre_span"], p["centre_span"], N_NODES)
         self.centres[:] = span[None, :, None]
         on_grid = np.broadcast_to(np.asarray(p["centre_grid2"], dtype=float), (3,)) != 0.0
@@ -504,4 +488,5 @@ class ABSMC(BSMC):
         """Copies of every adaptive parameter: weights, centres, widths and robust gains."""
         return {"w1": self.w1.copy(), "m1": self.m1.copy(), "sigma1": self.sigma1.copy(),
                 "w2": self.w2.copy(), "m2": self.m2.copy(), "sigma2": self.sigma2.copy(),
-                "eta1": self.eta1_hat.copy(), "eta2": self.eta2_hat.copy()}
+                "eta1": self.eta1_hat.copy(), "eta2": self.eta2_hat.copy(),
+                "direction_offset": self.direction_offset.copy()}
