@@ -113,7 +113,8 @@ def test_the_command_line_names_the_form_in_its_table_and_summary(tmp_path, caps
     assert summary["absmc"]["label"] == "ABSMC (paper form, Table 2, eta projected, continuous)"
     assert main(["--ctrl", "abmsc", "--duration", "0.1", "--quiet", "--out", str(tmp_path / "one")]) == 0
     doc = json.loads((tmp_path / "one" / "metrics.json").read_text())
-    assert doc["label"] == "ABSMC (sampled-data: force loop open, valve-offset network, every 10 ms)"
+    assert doc["label"] == ("ABSMC (sampled-data: force loop open, valve-offset network and direction offset, "
+                            "every 10 ms)")
 
 
 @pytest.mark.parametrize("law", ["gamma_m1", "gamma_s1"])

@@ -93,6 +93,20 @@ def test_no_label_overlaps_any_other(trio, key):
     figures._pyplot().close(fig)
 
 
+@pytest.mark.parametrize("key", ["joint_errors", "joint_errors_after_1s"])
+def test_controllers_named_with_their_forms_fit_the_legend(trio, key):
+    """The real labels (a controller with the form that ran, up to 95 characters) stay inside the figure: a
+    legend row of two of them ran off both edges."""
+    from hydromj.controllers import ABSMC, BSMC, PID
+
+    runs, _, colors = trio
+    labels = [f"{cls.TITLE} ({cls.FORMS['tuned-10ms']}, every 10 ms)" for cls in (PID, BSMC, ABSMC)]
+    assert max(map(len, labels)) > 90
+    fig = figures.PLOTS[key](runs, labels, colors)
+    assert_no_overlapping_labels(fig)
+    figures._pyplot().close(fig)
+
+
 def test_overlaid_lines_in_the_fixed_order_and_colours(trio):
     runs, names, colors = trio
     fig = figures.plot_joint_errors(runs, names, colors)

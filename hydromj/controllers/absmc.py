@@ -399,8 +399,9 @@ class ABSMC(BSMC):
     }
     TITLE = "ABSMC"
     FORMS = {"paper": "paper form, Table 2, eta projected", "paper-exp": "paper form, Section 4.2 gains, eta projected",
-             "tuned-10ms": "sampled-data: force loop open, valve-offset network",
-             "tuned-1e-4": "sampled-data: force loop closed on joints 1-2, open on joint 3, valve-offset network"}
+             "tuned-10ms": "sampled-data: force loop open, valve-offset network and direction offset",
+             "tuned-1e-4": "sampled-data: force loop closed on joints 1-2, open on joint 3, valve-offset network and "
+                            "direction offset"}
 
     @classmethod
     def default_preset(cls, dt: float) -> str:

@@ -25,6 +25,7 @@ sit outside the axes, below the panels. Every function returns a matplotlib
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 from typing import Sequence
 
@@ -103,6 +104,8 @@ def _pyplot():
 def _overlay_figure(key: str, runs, ylabel: str, note: str = ""):
     plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(8.0, 7.5), sharex=True, layout="constrained")
+    # the note names controllers with their forms: wrapped to the figure's width, not cut off at its edges
+    note = "\n".join(textwrap.wrap(note, 95)) if note else ""
     fig.suptitle(figure_title(key, runs) + (f"\n{note}" if note else ""), fontsize=11)
     for j, ax in enumerate(axes):
         ax.set_ylabel(f"joint {j + 1}\n{ylabel}")
@@ -137,9 +140,12 @@ def _legend_below(fig, handles=None, labels=None) -> None:
                 seen.setdefault(lab, h)
         labels, handles = list(seen), list(seen.values())
     if handles:
-        wide = sum(len(str(lab)) for lab in labels[:4]) > 110  # long names (a controller with its form): fewer columns
-        fig.legend(handles, labels, loc="outside lower center", ncol=min(len(handles), 2 if wide else 4), fontsize=8,
-                   frameon=False)
+        # as many columns (at most 4) as the longest names fit side by side in about 110 characters (a controller
+        # named with its form runs to 95): the legend is centred, so a row wider than the figure is cut off at both
+        # ends
+        longest = sorted((len(str(lab)) + 6 for lab in labels), reverse=True)
+        ncol = max([1] + [n for n in range(1, min(len(handles), 4) + 1) if sum(longest[:n]) <= 116])
+        fig.legend(handles, labels, loc="outside lower center", ncol=ncol, fontsize=8, frameon=False)
 
 
 def _widths(n: int) -> list[float]:
