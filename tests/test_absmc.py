@@ -398,7 +398,8 @@ def test_sigma_modification_keeps_the_weights_bounded():
 
 def _ramp_through_zero(c, start, accel, steps, offset=1e-3, dt=1e-2):
     """Step ``c`` along a reference whose velocity ramps from ``start`` at ``accel``, measured ``offset`` rad
-    off it; returns per step (tanh(qd_d / band), the integral's share, whether b's window sums it)."""
+    (a number, or one per step) off it; returns per step (tanh(qd_d / band), the integral's share, whether b's
+    window sums it)."""
     from hydromj.controllers import bsmc as B
     from hydromj.controllers.absmc import STATE
 
@@ -409,7 +410,8 @@ def _ramp_through_zero(c, start, accel, steps, offset=1e-3, dt=1e-2):
         velocity = start + accel * k * dt
         position += velocity * dt
         ref = Reference(np.array([position, 0.5, 0.9]), np.array([velocity, 0.0, 0.0]), np.array([accel, 0.0, 0.0]))
-        meas = Measurements(k * dt, ref.position + offset, ref.velocity, M0.head_pressures, M0.rod_pressures)
+        meas = Measurements(k * dt, ref.position + np.broadcast_to(offset, (steps,))[k], ref.velocity,
+                            M0.head_pressures, M0.rod_pressures)
         c.step(k * dt, ref, meas)
         swing, before = STATE.view(c._s, "swing")[0], STATE.view(c._s, "swing_before")[0]
         summed = abs(velocity) < window and (swing >= swing_min or before >= swing_min)
@@ -424,7 +426,7 @@ def test_the_direction_offset_takes_the_step_measured_across_a_reversal():
     chirp's), moves nothing."""
     from hydromj.controllers.absmc import direction_offset_update
 
-    c = make_controller("absmc", NOM, 1e-2, gamma_direction=0.8)
+    c = make_controller("absmc", NOM, 1e-2, gamma_direction=0.8, direction_max=np.inf)  # (the share is volts here)
     rows = _ramp_through_zero(c, -0.1, 0.08, 200)  # 1.25 s one way, then the reversal; the window is 1.25 s wide
     velocity = -0.1 + 0.08 * np.arange(200) * 1e-2
     assert rows[:, 2].sum() > 100 and velocity[-1] > 0.05     # summed over the window, then left it
@@ -442,20 +444,45 @@ def test_the_direction_offset_takes_the_step_measured_across_a_reversal():
     assert short.direction_offset[0] == 0.0 and not rows[:, 2].any()
 
 
+def test_the_direction_offset_learns_from_whole_windows_only_and_within_its_bound():
+    """A window of which one step failed the networks' error gate (|e| above learn_error_max) moves nothing: the
+    mean over the rest of a window is the share's level, not its step (after a stretch at the valve limit, cut
+    windows took b to 3 V; test_sampled_data's 10 V limit). Whatever a whole window measures, |b| stays within
+    direction_max."""
+    c = make_controller("absmc", NOM, 1e-2, direction_max=np.inf)
+    base = _ramp_through_zero(c, -0.1, 0.08, 200)
+    assert c.direction_offset[0] != 0.0                       # the whole window moves b
+    gate = float(np.asarray(c.params["learn_error_max"])[0])
+    velocity = -0.1 + 0.08 * np.arange(200) * 1e-2
+    offsets = np.full(200, 1e-3)
+    offsets[np.flatnonzero(np.abs(velocity) < 0.05)[-5:]] = 2.0 * gate   # the window's last five steps
+    cut = make_controller("absmc", NOM, 1e-2, direction_max=np.inf)
+    _ramp_through_zero(cut, -0.1, 0.08, 200, offset=offsets)
+    assert cut.direction_offset[0] == 0.0
+    bound = 0.2 * abs(c.direction_offset[0])
+    capped = make_controller("absmc", NOM, 1e-2, direction_max=bound)
+    rows = _ramp_through_zero(capped, -0.1, 0.08, 200)
+    np.testing.assert_array_equal(rows[:, 2], base[:, 2])
+    assert capped.direction_offset[0] == np.copysign(bound, c.direction_offset[0])
+
+
 def test_the_direction_offset_leaves_a_chirps_reversals_alone():
     """The benchmark's chirp reverses joints 1-2 up to 40 times a second: there the error is the loop's dynamic
     lag, not the friction's leak step. With the swing gate (reversals of swings >= 0.5 s only) b stays within
-    hundredths of a volt and the command is BSMC's; without it b learns volts and the command's increments and
-    peaks grow past BSMC's (the valve's 10 V rating)."""
+    hundredths of a volt and the command is BSMC's; without it (and without b's bound) b learns volts, the
+    command reverses on over 1.5 times BSMC's share of the steps and the peak error grows by over a third."""
     cfg = CFG.replace(**{"sim.ctrl_dt": 1e-2})
     nom, scenario = NominalModel.from_config(cfg), get_scenario("chirp")
     out = {}
     for key, name, gains in (("bsmc", "bsmc", {}), ("absmc", "absmc", {}),
-                             ("ungated", "absmc", {"direction_swing_min": 0.0})):
+                             ("ungated", "absmc", {"direction_swing_min": 0.0, "direction_max": np.inf})):
         r = simulate(make_controller(name, nom, 1e-2, **gains), scenario, cfg, duration=scenario.duration)
         assert r.status == "ok", r.message
         m = r.metrics()
-        out[key] = (np.asarray(m["command_increment_rms_V"][:2]), np.asarray(m["peak_command_after_1s_V"][:2]),
+        out[key] = (np.asarray(m["command_increment_rms_V"][:2]), np.asarray(m["command_reversal_fraction"][:2]),
+                    np.asarray(m["max_error_after_1s_deg"][:2]),
                     np.abs(r.signals["direction_offset"][:, :2]).max() if name == "absmc" else 0.0)
-    assert out["absmc"][2] < 0.05 and np.all(out["absmc"][0] <= 1.01 * out["bsmc"][0]), out
-    assert out["ungated"][2] > 1.0 and np.all(out["ungated"][1] > 10.0), out
+    assert out["absmc"][3] < 0.05 and np.all(out["absmc"][0] <= 1.01 * out["bsmc"][0]), out
+    assert np.all(out["absmc"][1] <= out["bsmc"][1] + 1e-3), out
+    assert out["ungated"][3] > 1.0 and np.all(out["ungated"][1] > 1.5 * out["bsmc"][1]), out
+    assert np.all(out["ungated"][2] > 1.33 * out["bsmc"][2]), out

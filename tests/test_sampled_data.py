@@ -79,6 +79,8 @@ def test_no_wind_up_under_a_10V_valve_limit(dt):
             assert np.abs(c.z1).max() < 0.05
         if ctrl == "absmc":
             assert np.abs(r.signals["d2_hat"]).max() < 1.0         # volts of learned valve offset
+            # the direction offset learns from whole reversal windows only (windows cut by the limit took it to 3 V)
+            assert np.abs(r.signals["direction_offset"]).max() < 0.05
     for ctrl in ("bsmc", "absmc"):
         assert np.all(worst[ctrl] <= worst["pid"] * 1.001), (ctrl, worst[ctrl], worst["pid"])
 

@@ -52,8 +52,8 @@ the weights projected to ``|W| <= weight_max2``. No network learns on a step who
 valve limit, nor on a joint whose estimate is projected onto an encoder count. On joints 1-2 a direction
 offset b tanh(qd_d / ``direction_band``) joins D2hat: the valve offset's step at a velocity reversal, where
 the friction's flip flips the leak flow (docs/results.md), learnt by :func:`learn_direction` from the
-integral's share within ``direction_window`` of a reversal, where the network (whose inputs are smooth
-across it) leaves it.
+integral's share over whole windows within ``direction_window`` of a reversal, where the network (whose
+inputs are smooth across it) leaves it, with ``|b| <= direction_max``.
 
 The step is the kernel :func:`absmc_step` (BSMC's pieces plus the networks and
 laws above, over flat arrays); :func:`rbf_forward`, :func:`rbf_rates` and
@@ -113,6 +113,7 @@ GAINS = Layout("AbsmcGains", [
     ("gamma_direction", 3),  # the share of the step it measures at a reversal that it takes up (1: all of it)
     ("direction_window", 3), # rad/s: it learns only while |qd_d| is below this (at a velocity reversal) ...
     ("direction_swing_min", 3),  # s: ... of a swing, before or after the reversal, that lasted at least this long
+    ("direction_max", 3),    # V: projection bound on |b| (inf: none)
     ("eps_loop", 1),         # eq 42's regions: 1 per loop (||s_i|| against the box eps_i, the proof's cases), 0 per joint
 ], base=_b.GAINS)
 #: State after BSMC's: weights (6, n), centres (6, n, 3), widths (6, n, 3), robust gains (6), D1hat, D2hat.
@@ -124,7 +125,8 @@ STATE = Layout("AbsmcState", [("weights", _R * N_NODES), ("centres", _R * N_NODE
                               # before the first step)
                               ("swing", 3), ("swing_before", 3), ("swing_sign", 3),
                               # this reversal's window so far: the sum of tanh * share dt, its time, whether it crossed
-                              ("direction_sum", 3), ("direction_time", 3), ("direction_crossed", 3)],
+                              ("direction_sum", 3), ("direction_time", 3), ("direction_crossed", 3),
+                              ("direction_spoiled", 3)],  # 1: a step of this window failed a gate
                base=_b.STATE)
 #: Scratch after BSMC's: mu (6, n) and r = (E - m)/sigma (6, n, 3) of this step.
 WORK = Layout("AbsmcWork", [("mu", _R * N_NODES), ("r", _R * N_NODES * 3)], base=_b.WORK)
@@ -183,11 +185,13 @@ def switching_gain_rate(eta, s_abs, eps, eps0, rate, loops=False):
     return np.where(grow, rate * s_abs, np.where(shrink, -rate * s_abs, 0.0))
 
 
-def direction_offset_update(offset, direction, integral_share, gain):
+def direction_offset_update(offset, direction, integral_share, gain, bound=np.inf):
     """The direction offset after a reversal: b - gain * mean(tanh(qd_d / band) * share) over the reversal's
-    window. Over a window symmetric about the sign change the mean is half the share's step across the reversal,
-    what b must add (b tanh steps by 2 b; D2hat enters the command with -), and the share's smooth part cancels."""
-    return np.asarray(offset) - np.asarray(gain) * np.mean(np.asarray(direction) * np.asarray(integral_share), axis=0)
+    window, projected onto [-bound, bound]. Over a window symmetric about the sign change the mean is half the
+    share's step across the reversal, what b must add (b tanh steps by 2 b; D2hat enters the command with -), and
+    the share's smooth part cancels."""
+    step = np.asarray(gain) * np.mean(np.asarray(direction) * np.asarray(integral_share), axis=0)
+    return np.clip(np.asarray(offset) - step, -np.asarray(bound), np.asarray(bound))
 
 
 @kernel
@@ -206,28 +210,31 @@ def track_swings(g, s, x):
 @kernel
 def learn_direction(g, s, w, x, j):
     """The direction offset of joint ``j`` (:func:`direction_offset_update`), learnt once per reversal: over the
-    window |qd_d| < ``direction_window`` the product tanh(qd_d / band) (integral's share) is summed on the steps
-    that pass the networks' error gates and belong to a swing, before or after the reversal, of at least
-    ``direction_swing_min`` (a fast oscillation's reversals, a chirp's, are the loop's dynamic lag, not the
-    offset's step); leaving the window after the sign change, b takes ``gamma_direction`` times its mean. b holds
-    while the window lasts, so the share measures the step b leaves. The caller has left out steps at the valve
-    limit."""
+    window |qd_d| < ``direction_window`` the product tanh(qd_d / band) (integral's share) is summed; leaving the
+    window after a sign change, b takes ``gamma_direction`` times its mean, within +-``direction_max``. b holds
+    while the window lasts, so the share measures the step b leaves. Only a whole window counts: one step at the
+    valve limit, outside the networks' error gates, or of a swing (before and after the reversal) shorter than
+    ``direction_swing_min`` voids it. The mean over part of a window is the share's level, not its step: learnt
+    from the steps left after a stretch at the valve limit, b took 3 V (a chirp's reversals are its dynamic lag,
+    not the offset's step)."""
     band = g[G.direction_band + j]
     if band <= 0.0:
         return
     if abs(x[X.qd_ref + j]) >= g[G.direction_window + j]:
-        if s[S.direction_crossed + j] != 0.0 and s[S.direction_time + j] > 0.0:
-            s[S.direction_offset + j] -= g[G.gamma_direction + j] * s[S.direction_sum + j] / s[S.direction_time + j]
+        if s[S.direction_crossed + j] != 0.0 and s[S.direction_spoiled + j] == 0.0 and s[S.direction_time + j] > 0.0:
+            b = s[S.direction_offset + j] - g[G.gamma_direction + j] * s[S.direction_sum + j] / s[S.direction_time + j]
+            s[S.direction_offset + j] = _clip(b, -g[G.direction_max + j], g[G.direction_max + j])
         s[S.direction_sum + j] = 0.0
         s[S.direction_time + j] = 0.0
         s[S.direction_crossed + j] = 0.0
+        s[S.direction_spoiled + j] = 0.0
         return
-    if s[S.swing + j] == 0.0:  # the reference changed direction on this step
-        s[S.direction_crossed + j] = 1.0
-    if not g[G.learn_error_min + j] <= abs(w[_b.W.e + j]) <= g[G.learn_error_max + j]:
-        return
+    if s[S.swing + j] == 0.0 and s[S.swing_before + j] > 0.0:  # the reference changed direction on this step
+        s[S.direction_crossed + j] = 1.0                         # (the first step's sign is none)
     swing_min = g[G.direction_swing_min + j]
-    if s[S.swing + j] < swing_min and s[S.swing_before + j] < swing_min:
+    if (s[S.saturated + j] != 0.0 or not g[G.learn_error_min + j] <= abs(w[_b.W.e + j]) <= g[G.learn_error_max + j]
+            or (s[S.swing + j] < swing_min and s[S.swing_before + j] < swing_min)):
+        s[S.direction_spoiled + j] = 1.0
         return
     s[S.direction_sum + j] += g[G.dt] * math.tanh(x[X.qd_ref + j] / band) * w[_b.W.integral_command + j]
     s[S.direction_time + j] += g[G.dt]
@@ -296,10 +303,10 @@ def adapt(g, s, w, x, sig):
     out1, band1 = _loop_regions(g, sig, 0)
     out2, band2 = _loop_regions(g, sig, 1)
     for row in range(_R):
+        if row >= 3:
+            learn_direction(g, s, w, x, row - 3)   # before the skip: a step at the limit voids b's window
         if s[S.saturated + row % 3] != 0.0:
             continue
-        if row >= 3:
-            learn_direction(g, s, w, x, row - 3)
         if row >= 3 and not (g[G.learn_error_min + row - 3] <= abs(w[_b.W.e + row - 3])
                              <= g[G.learn_error_max + row - 3] and s[S.elapsed] >= g[G.learn_after + row - 3]
                              and w[_b.W.leak_scale_rate + row - 3] <= g[G.learn_leak_rate_max + row - 3]
@@ -447,7 +454,8 @@ class ABSMC(BSMC):
             learn_error_min=p["learn_error_min"], learn_after=p["learn_after"],
             learn_leak_rate_max=p["learn_leak_rate_max"], eps_loop=float(p["eps_loop"]),
             direction_band=p["direction_band"], gamma_direction=p["gamma_direction"],
-            direction_window=p["direction_window"], direction_swing_min=p["direction_swing_min"])
+            direction_window=p["direction_window"], direction_swing_min=p["direction_swing_min"],
+            direction_max=p["direction_max"])
         if p["state_inputs"]:  # scale2 is (q_d - q0, qd_d, unused) for every joint's torque-loop network
             values["inv_scale"][9:] = np.tile(1.0 / np.broadcast_to(np.asarray(p["scale2"], float), (3,)), 3)
         if self.estimator is not None:

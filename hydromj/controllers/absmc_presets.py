@@ -39,7 +39,7 @@ PAPER_ADAPT = {
     "learn_error_min": 0.0, "learn_after": 0.0, "learn_leak_rate_max": np.inf, "learn_speed_min": 0.0,
     "learn_accel_max": np.inf,
     "direction_band": 0.0, "gamma_direction": 0.0, "direction_window": 0.0, "direction_swing_min": 0.0,  # no
-    # direction offset (not in the paper)
+    "direction_max": np.inf,  # direction offset (not in the paper)
     # eq 42's case is the loop's (docs/paper-notes.md "Eq 42's regions are the loop's"): s_i is outside eps_i when
     # any joint's |s_ij| > eps_ij, inside [eps_i0, eps_i] when every joint is inside eps_i and one is at or above
     # eps_i0; the proof's cases (44)-(46) ("exists ||s_i|| >= eps_i", "for all ||s_i|| < eps_i") need exactly that.
@@ -107,11 +107,15 @@ SAMPLED_ADAPT = dict(
     # the first reversal's peak error grew 27 %), and the network learns the rest: learning the same share
     # everywhere, b took up whatever of the smooth offset correlates with the direction (0.1 V of exp joint 2's).
     # Only reversals of a swing of 0.5 s or more (longer than the reversal's 0.3 s transient): a chirp's
-    # reversals are its dynamic lag, and learning those, joints 1-2's commands peaked at 11 V, over the 10 V
-    # rating. gamma 1 takes the whole measured step (deadbeat on it); 1.5 does a little better, 2.5 a little
-    # worse, bounded (docs/paper-notes.md)
+    # reversals are its dynamic lag, and learning those, b reached 4.5 V and joints 1-2's commands reversed on
+    # 34 % of the steps (BSMC 20 %). gamma 1 takes the whole measured step (deadbeat on it); 1.5 does a little
+    # better, 2.5 a little worse, bounded (docs/paper-notes.md)
     direction_band=(0.01, 0.01, 0.0), gamma_direction=(1.0, 1.0, 0.0), direction_window=(0.05, 0.05, 0.0),
     direction_swing_min=(0.5, 0.5, 0.0),
+    # b's bound, a backstop: four times the largest b a study cell learns (0.11 V, joint 1 at ten times the
+    # leakage; the oracle's at Coulomb x3 is 0.035 V). Only whole windows count: a window cut short by the valve
+    # limit measured the share's level, not its step, and b took 3 V
+    direction_max=(0.5, 0.5, 0.0),
     eps2=np.inf,
     eta1_min=0.0, eta2_min=0.0, eta1_max=np.inf, eta2_max=np.inf,   # as before the paper preset's projection
 )
