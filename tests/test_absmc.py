@@ -399,7 +399,7 @@ def test_sigma_modification_keeps_the_weights_bounded():
 def _ramp_through_zero(c, start, accel, steps, offset=1e-3, dt=1e-2):
     """Step ``c`` along a reference whose velocity ramps from ``start`` at ``accel``, measured ``offset`` rad
     (a number, or one per step) off it; returns per step (tanh(qd_d / band), the integral's share, whether b's
-    window sums it)."""
+    window sums it, joint 1's command)."""
     from hydromj.controllers import bsmc as B
     from hydromj.controllers.absmc import STATE
 
@@ -412,10 +412,10 @@ def _ramp_through_zero(c, start, accel, steps, offset=1e-3, dt=1e-2):
         ref = Reference(np.array([position, 0.5, 0.9]), np.array([velocity, 0.0, 0.0]), np.array([accel, 0.0, 0.0]))
         meas = Measurements(k * dt, ref.position + np.broadcast_to(offset, (steps,))[k], ref.velocity,
                             M0.head_pressures, M0.rod_pressures)
-        c.step(k * dt, ref, meas)
+        command = c.step(k * dt, ref, meas)
         swing, before = STATE.view(c._s, "swing")[0], STATE.view(c._s, "swing_before")[0]
         summed = abs(velocity) < window and (swing >= swing_min or before >= swing_min)
-        rows.append((np.tanh(velocity / band), B.WORK.view(c._w, "integral_command")[0], summed))
+        rows.append((np.tanh(velocity / band), B.WORK.view(c._w, "integral_command")[0], summed, command[0]))
     return np.array(rows)
 
 
@@ -466,11 +466,51 @@ def test_the_direction_offset_learns_from_whole_windows_only_and_within_its_boun
     assert capped.direction_offset[0] == np.copysign(bound, c.direction_offset[0])
 
 
+def test_a_step_at_the_valve_limit_voids_the_window():
+    """One step of the window at the command limit (conditional integration holds the integral there) voids
+    the window as a step outside the error gate does; the error stays inside the gate throughout."""
+    c = make_controller("absmc", NOM, 1e-2, direction_max=np.inf)
+    rows = _ramp_through_zero(c, -0.1, 0.08, 200)
+    window = rows[:, 2] == 1
+    limit = 0.999 * np.abs(rows[window, 3]).max()
+    limited = make_controller("absmc", NOM, 1e-2, direction_max=np.inf, u_max=limit)
+    rows = _ramp_through_zero(limited, -0.1, 0.08, 200)
+    assert c.direction_offset[0] != 0.0 and (np.abs(rows[rows[:, 2] == 1, 3]) >= limit).any()
+    assert limited.direction_offset[0] == 0.0
+
+
+def _point_to_point(c, waypoints, offset):
+    """Step ``c`` along minimum-jerk moves of joint 1 through ``waypoints`` (rad) with 1 s dwells (qd_d = 0
+    there), measured ``offset`` rad off; returns b after each step."""
+    from hydromj.scenarios.references import PointToPoint
+
+    ref = PointToPoint(tuple((q, 0.5, 0.9) for q in waypoints), (1.0,) * (len(waypoints) - 1), 1.0)
+    offsets = []
+    for k in range(int(ref.total_time / 1e-2)):
+        r = ref(k * 1e-2)
+        c.step(k * 1e-2, r, Measurements(k * 1e-2, r.position + np.array([offset, 0.0, 0.0]), r.velocity,
+                                         M0.head_pressures, M0.rod_pressures))
+        offsets.append(c.direction_offset[0])
+    return np.array(offsets)
+
+
+@pytest.mark.parametrize("way", [1.0, -1.0])
+def test_a_stop_between_two_moves_the_same_way_is_no_reversal(way):
+    """At rest (qd_d = 0) the reference keeps the way it last moved: two moves the same way with a dwell
+    between learn nothing, up as down (a stop had read as a positive motion, so a move down, a stop and a move
+    down took the integral's level as a step, to b's bound); a move back through a dwell is a reversal."""
+    same = make_controller("absmc", NOM, 1e-2)
+    np.testing.assert_array_equal(_point_to_point(same, (0.0, 0.05 * way, 0.1 * way), -1e-3 * way), 0.0)
+    back = make_controller("absmc", NOM, 1e-2)
+    b = _point_to_point(back, (0.0, 0.05 * way, 0.0), -1e-3 * way)
+    assert np.count_nonzero(np.diff(b)) == 1 and b[-1] != 0.0      # moved once, at the one reversal
+
+
 def test_the_direction_offset_leaves_a_chirps_reversals_alone():
     """The benchmark's chirp reverses joints 1-2 up to 40 times a second: there the error is the loop's dynamic
     lag, not the friction's leak step. With the swing gate (reversals of swings >= 0.5 s only) b stays within
-    hundredths of a volt and the command is BSMC's; without it (and without b's bound) b learns volts, the
-    command reverses on over 1.5 times BSMC's share of the steps and the peak error grows by over a third."""
+    hundredths of a volt and the command is BSMC's; without it (and without b's bound) b learns tens of volts,
+    the command's steps grow past BSMC's and the peak error by over a third (b 62 V, 2.3 deg against 0.14)."""
     cfg = CFG.replace(**{"sim.ctrl_dt": 1e-2})
     nom, scenario = NominalModel.from_config(cfg), get_scenario("chirp")
     out = {}
@@ -484,5 +524,5 @@ def test_the_direction_offset_leaves_a_chirps_reversals_alone():
                     np.abs(r.signals["direction_offset"][:, :2]).max() if name == "absmc" else 0.0)
     assert out["absmc"][3] < 0.05 and np.all(out["absmc"][0] <= 1.01 * out["bsmc"][0]), out
     assert np.all(out["absmc"][1] <= out["bsmc"][1] + 1e-3), out
-    assert out["ungated"][3] > 1.0 and np.all(out["ungated"][1] > 1.5 * out["bsmc"][1]), out
+    assert out["ungated"][3] > 1.0 and np.all(out["ungated"][0] > 1.5 * out["bsmc"][0]), out
     assert np.all(out["ungated"][2] > 1.33 * out["bsmc"][2]), out

@@ -124,8 +124,9 @@ STATE = Layout("AbsmcState", [("weights", _R * N_NODES), ("centres", _R * N_NODE
                               # s the reference has moved one way, s the swing before lasted, and which way (+-1; 0
                               # before the first step)
                               ("swing", 3), ("swing_before", 3), ("swing_sign", 3),
-                              # this reversal's window so far: the sum of tanh * share dt, its time, whether it crossed
-                              ("direction_sum", 3), ("direction_time", 3), ("direction_crossed", 3),
+                              # this reversal's window so far: the sum of tanh * share dt, its time, the way the
+                              # reference moved on entering it (+-1; 0 before a way is known)
+                              ("direction_sum", 3), ("direction_time", 3), ("direction_entry", 3),
                               ("direction_spoiled", 3)],  # 1: a step of this window failed a gate
                base=_b.STATE)
 #: Scratch after BSMC's: mu (6, n) and r = (E - m)/sigma (6, n, 3) of this step.
@@ -196,9 +197,11 @@ def direction_offset_update(offset, direction, integral_share, gain, bound=np.in
 
 @kernel
 def track_swings(g, s, x):
-    """How long the reference has moved one way (``swing``) and how long the swing before lasted."""
+    """How long the reference has moved one way (``swing``) and how long the swing before lasted. A reference
+    at rest (qd_d = 0) keeps the way it last moved: a stop between two moves the same way is no reversal."""
     for j in range(3):
-        sign = 1.0 if x[X.qd_ref + j] >= 0.0 else -1.0
+        qd = x[X.qd_ref + j]
+        sign = 1.0 if qd > 0.0 else (-1.0 if qd < 0.0 else s[S.swing_sign + j])
         if sign != s[S.swing_sign + j]:
             s[S.swing_before + j] = s[S.swing + j] if s[S.swing_sign + j] != 0.0 else 0.0
             s[S.swing + j] = 0.0
@@ -211,26 +214,28 @@ def track_swings(g, s, x):
 def learn_direction(g, s, w, x, j):
     """The direction offset of joint ``j`` (:func:`direction_offset_update`), learnt once per reversal: over the
     window |qd_d| < ``direction_window`` the product tanh(qd_d / band) (integral's share) is summed; leaving the
-    window after a sign change, b takes ``gamma_direction`` times its mean, within +-``direction_max``. b holds
-    while the window lasts, so the share measures the step b leaves. Only a whole window counts: one step at the
-    valve limit, outside the networks' error gates, or of a swing (before and after the reversal) shorter than
-    ``direction_swing_min`` voids it. The mean over part of a window is the share's level, not its step: learnt
-    from the steps left after a stretch at the valve limit, b took 3 V (a chirp's reversals are its dynamic lag,
-    not the offset's step)."""
+    window the other way than it entered (a reversal, whatever sign changes inside), b takes ``gamma_direction``
+    times its mean, within +-``direction_max``. b holds while the window lasts, so the share measures the step
+    b leaves. Only a whole window counts: one step at the valve limit, outside the networks' error gates, or of
+    a swing (before and after the reversal) shorter than ``direction_swing_min`` voids it. The mean over part
+    of a window is the share's level, not its step: learnt from the steps left after a stretch at the valve
+    limit, b took 3 V (a chirp's reversals are its dynamic lag, not the offset's step)."""
     band = g[G.direction_band + j]
     if band <= 0.0:
         return
     if abs(x[X.qd_ref + j]) >= g[G.direction_window + j]:
-        if s[S.direction_crossed + j] != 0.0 and s[S.direction_spoiled + j] == 0.0 and s[S.direction_time + j] > 0.0:
+        entry = s[S.direction_entry + j]
+        if (entry != 0.0 and s[S.swing_sign + j] != entry and s[S.direction_spoiled + j] == 0.0
+                and s[S.direction_time + j] > 0.0):
             b = s[S.direction_offset + j] - g[G.gamma_direction + j] * s[S.direction_sum + j] / s[S.direction_time + j]
             s[S.direction_offset + j] = _clip(b, -g[G.direction_max + j], g[G.direction_max + j])
         s[S.direction_sum + j] = 0.0
         s[S.direction_time + j] = 0.0
-        s[S.direction_crossed + j] = 0.0
+        s[S.direction_entry + j] = 0.0
         s[S.direction_spoiled + j] = 0.0
         return
-    if s[S.swing + j] == 0.0 and s[S.swing_before + j] > 0.0:  # the reference changed direction on this step
-        s[S.direction_crossed + j] = 1.0                         # (the first step's sign is none)
+    if s[S.direction_entry + j] == 0.0:
+        s[S.direction_entry + j] = s[S.swing_sign + j]
     swing_min = g[G.direction_swing_min + j]
     if (s[S.saturated + j] != 0.0 or not g[G.learn_error_min + j] <= abs(w[_b.W.e + j]) <= g[G.learn_error_max + j]
             or (s[S.swing + j] < swing_min and s[S.swing_before + j] < swing_min)):

@@ -107,8 +107,8 @@ SAMPLED_ADAPT = dict(
     # the first reversal's peak error grew 27 %), and the network learns the rest: learning the same share
     # everywhere, b took up whatever of the smooth offset correlates with the direction (0.1 V of exp joint 2's).
     # Only reversals of a swing of 0.5 s or more (longer than the reversal's 0.3 s transient): a chirp's
-    # reversals are its dynamic lag, and learning those, b reached 4.5 V and joints 1-2's commands reversed on
-    # 34 % of the steps (BSMC 20 %). gamma 1 takes the whole measured step (deadbeat on it); 1.5 does a little
+    # reversals are its dynamic lag, and learning those (unbounded), b reached 62 V and the peak error 2.3 deg
+    # (BSMC 0.14). gamma 1 takes the whole measured step (deadbeat on it); 1.5 does a little
     # better, 2.5 a little worse, bounded (docs/paper-notes.md)
     direction_band=(0.01, 0.01, 0.0), gamma_direction=(1.0, 1.0, 0.0), direction_window=(0.05, 0.05, 0.0),
     direction_swing_min=(0.5, 0.5, 0.0),
