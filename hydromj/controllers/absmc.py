@@ -197,8 +197,7 @@ def direction_offset_update(offset, direction, integral_share, gain, bound=np.in
 
 @kernel
 def track_swings(g, s, x):
-    """How long the reference has moved one way (``swing``) and how long the swing before lasted. A reference
-    at rest (qd_d = 0) keeps the way it last moved: a stop between two moves the same way is no reversal."""
+    """How long the reference has moved one way and the swing before lasted; at rest it keeps its last way."""
     for j in range(3):
         qd = x[X.qd_ref + j]
         sign = 1.0 if qd > 0.0 else (-1.0 if qd < 0.0 else s[S.swing_sign + j])
@@ -212,14 +211,11 @@ def track_swings(g, s, x):
 
 @kernel
 def learn_direction(g, s, w, x, j):
-    """The direction offset of joint ``j`` (:func:`direction_offset_update`), learnt once per reversal: over the
-    window |qd_d| < ``direction_window`` the product tanh(qd_d / band) (integral's share) is summed; leaving the
-    window the other way than it entered (a reversal, whatever sign changes inside), b takes ``gamma_direction``
-    times its mean, within +-``direction_max``. b holds while the window lasts, so the share measures the step
-    b leaves. Only a whole window counts: one step at the valve limit, outside the networks' error gates, or of
-    a swing (before and after the reversal) shorter than ``direction_swing_min`` voids it. The mean over part
-    of a window is the share's level, not its step: learnt from the steps left after a stretch at the valve
-    limit, b took 3 V (a chirp's reversals are its dynamic lag, not the offset's step)."""
+    """The direction offset of joint ``j`` (:func:`direction_offset_update`), learnt once per reversal: b holds
+    while |qd_d| < ``direction_window`` and the steps sum tanh(qd_d / band) (integral's share); leaving the window
+    the other way than it entered, b takes ``gamma_direction`` times the mean, within +-``direction_max``. Only a
+    whole window counts (over part of one the mean is the share's level, not its step): a step at the valve
+    limit, outside the error gates, or of a swing shorter than ``direction_swing_min`` voids it."""
     band = g[G.direction_band + j]
     if band <= 0.0:
         return
