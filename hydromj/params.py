@@ -363,10 +363,12 @@ def _check_cross(cfg: PlantConfig) -> None:
     if cfg.sim.ctrl_dt > MAX_CTRL_DT:
         raise ConfigError(f"sim.ctrl_dt: at most {MAX_CTRL_DT:g} s (the rig runs at 0.01 s), got {cfg.sim.ctrl_dt!r}")
     if cfg.sim.ctrl_dt < cfg.sim.physics_dt:
-        raise ConfigError("sim.ctrl_dt must be at least sim.physics_dt")
+        raise ConfigError(f"sim.ctrl_dt must be at least sim.physics_dt ({cfg.sim.physics_dt:g} s), "
+                          f"got {cfg.sim.ctrl_dt!r}")
     ratio = cfg.sim.ctrl_dt / cfg.sim.physics_dt
     if abs(ratio - round(ratio)) > 1e-6:
-        raise ConfigError("sim.ctrl_dt must be a whole multiple of sim.physics_dt")
+        raise ConfigError(f"sim.ctrl_dt must be a whole multiple of sim.physics_dt ({cfg.sim.physics_dt:g} s), "
+                          f"got {cfg.sim.ctrl_dt!r}")
 
 
 def check_config(cfg: "PlantConfig") -> None:

@@ -89,6 +89,7 @@ def test_command_line_writes_the_scorecard_and_resumes(tmp_path):
         assert (out / name).is_file()
     rows = read_results(out)
     assert len(rows) == 4 and {r["case"] for r in rows} == {"step", "tool_force"}
+    assert {r["payload_schedule"] for r in rows} == {"[[0.0, 0.0]]"}     # the case's own loads, recorded
     again = _run("--ctrl", "pid,examples/my_controller.py:MyController", "--cases", "step,tool_force",
                  "--serial", "--out", str(out))
     assert again.returncode == 0 and "4 already done; 0 to run" in again.stderr
@@ -123,3 +124,27 @@ def test_a_folder_with_a_users_own_benchmark_json_is_refused(tmp_path):
     assert p.returncode == 2 and "not a benchmark" in p.stderr
     assert (tmp_path / "scorecard.md").read_text() == "my own notes"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["benchmark.json", "scorecard.md"]
+
+
+@pytest.mark.parametrize("cases", [("exp",), ("exp", "sim")])
+def test_every_scorecard_row_has_its_headers_cells(cases):
+    """A table's rows carry the case cell exactly where its header has a case column (with one tracking case
+    the rows had dropped it while the header kept it, so every number sat a column off)."""
+    from hydromj.studies.scorecard import scorecard_markdown
+
+    metrics = ("rms_error_after_1s_deg", "max_error_after_1s_deg", "command_increment_rms_V",
+               "command_reversal_fraction", "peak_command_after_1s_V")
+    rows = [{"controller": "bsmc", "case": case, "status": "ok", "label": "BSMC",
+             **{f"{m}_j{j}": 0.1 * j for m in metrics for j in (1, 2, 3)}} for case in cases]
+    card = scorecard_markdown(rows, 0.01, 10.0)
+    assert "- `exp`: Section 4.2, 20 N" in card                    # the cases say what they run (their loads)
+    tables = [line for line in card.splitlines() if line.startswith("|")]
+    header = None
+    for line in tables:
+        if line.startswith("|---"):
+            continue
+        if header is None or line.startswith("| case |") or line.startswith("| controller |"):
+            header = line
+            continue
+        assert line.count("|") == header.count("|"), (header, line)
+        assert line.startswith("| exp |") or line.startswith("| sim |") or not header.startswith("| case |")

@@ -67,8 +67,9 @@ def test_a_run_replaces_an_earlier_run_folder_whole(tmp_path, capsys):
     assert cli.main(["--ctrl", "all", "--duration", "0.1", "--out", str(out), "--quiet"]) == 0
     assert sorted(p.name for p in out.iterdir()) == [".hydromj-manifest.json", "absmc", "bsmc", "pid", "summary.json"]
     capsys.readouterr()
-    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(out)]) == 0
-    assert f"replacing the earlier run in {out}" in capsys.readouterr().err  # issue 20 item 13: said, not silent
+    assert cli.main(["--ctrl", "pid", "--duration", "0.1", "--out", str(out), "--quiet"]) == 0
+    # issue 20 item 13: said, not silent, and --quiet silences progress, not what happens to files
+    assert f"replacing the earlier run in {out}" in capsys.readouterr().err
     assert sorted(p.name for p in out.iterdir()) == [".hydromj-manifest.json", "metrics.json", "series.npz"]
     assert [p.name for p in tmp_path.iterdir()] == ["X"]
     from hydromj.outputs.report import find_runs

@@ -53,6 +53,21 @@ def test_save_load_roundtrip(tmp_path):
     assert back.meta["ctrl_dt"] == 0.01
 
 
+def test_a_saved_run_holds_the_gains_that_ran_and_repeats_from_them(tmp_path):
+    """metrics.json records every gain of the controller that ran and which were changed from its preset: a run
+    repeated from the saved gains alone is the same bit for bit (a gain set in a config file had left no trace)."""
+    cfg = PlantConfig()
+    nominal = NominalModel.from_config(cfg)
+    first = simulate(make_controller("bsmc", nominal, 0.01, lam1=[31.0, 30.0, 50.0]),
+                     get_scenario("exp"), cfg, duration=0.3)
+    first.save(tmp_path)
+    back = RunResult.load(tmp_path)
+    assert back.meta["changed_gains"] == ["lam1"] and back.meta["gains"]["lam1"] == [31.0, 30.0, 50.0]
+    saved = {k: back.meta["gains"][k] for k in back.meta["changed_gains"]}
+    again = simulate(make_controller("bsmc", nominal, 0.01, **saved), get_scenario("exp"), cfg, duration=0.3)
+    assert np.array_equal(again.command, first.command) and again.meta["gains"] == back.meta["gains"]
+
+
 def test_metrics_on_a_known_error():
     t = np.arange(0, 2.001, 0.01)
     n = len(t)

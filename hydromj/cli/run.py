@@ -383,7 +383,7 @@ def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing
     results: dict[str, RunResult] = {}
     try:
         try:
-            if replacing and not args.quiet:
+            if replacing:  # said even with --quiet (which silences progress, not what happens to files)
                 print(f"replacing the earlier run in {plan.out}", file=sys.stderr)
             execute(plan, quiet=args.quiet, folder=staging.path, results=results)
         except KeyboardInterrupt as exc:

@@ -179,6 +179,21 @@ def _forces_and_torques(position: np.ndarray, p_head: np.ndarray, p_rod: np.ndar
     return force, torque
 
 
+def _plain(params) -> dict:
+    """``params`` as JSON: numeric arrays as (nested) lists, numbers as they are, anything else by its repr."""
+    def plain(v):
+        if isinstance(v, (bool, int, float, str)) or v is None:
+            return v
+        if isinstance(v, np.generic):
+            return v.item()
+        if isinstance(v, np.ndarray) and v.dtype.kind in "biuf":
+            return v.tolist()
+        if isinstance(v, (list, tuple)):
+            return [plain(x) for x in v]
+        return repr(v)
+    return {str(k): plain(v) for k, v in params.items()} if isinstance(params, dict) else {}
+
+
 def _command_ramp(controller, config) -> np.ndarray:
     """Seconds over which each valve's input ramps to a new command: the controller's ``command_ramp``
     (fractions of its period) times the period; none in continuous mode, where the controller already
@@ -391,6 +406,9 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
             "form": controller.form(config.sim.continuous), "label": controller.label(config.sim.continuous),
             "loop": "python" if why_python else "compiled",
             "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config),
+            # what ran: every gain (the preset's with the overrides), so a run can be repeated from its folder
+            "gains": _plain(getattr(controller, "params", {})),
+            "changed_gains": list(getattr(controller, "changed_gains", ())),
             "command_ramp_s": _command_ramp(controller, config).tolist(),
             "physics_chatter": {"force_increment_sq_sum": chatter_sq.tolist(), "steps": chatter_steps}}
     if getattr(scenario, "events", ()):  # the tool wrenches the run was under (N, N m, world frame)

@@ -166,6 +166,7 @@ def run_benchmark_case(case: Case) -> dict[str, Any]:
     try:
         config = config_from_dict(case.config)
         scenario = suite_scenario(case.scenario)
+        row["payload_schedule"] = json.dumps(scenario.payload_schedule)   # the case's own loads (s, N)
         with _RUN_LOCK:
             controller = make_controller(case.controller, NominalModel.from_config(config), config.sim.controller_dt)
             result = simulate(controller, scenario, config, duration=scenario.duration)

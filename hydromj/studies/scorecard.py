@@ -49,7 +49,9 @@ def scorecard_markdown(rows: list[dict[str, Any]], ctrl_dt: float, rating: float
     ctrls = _controllers(rows)
     out = [f"# Benchmark scorecard (suite v{SUITE_VERSION})", "",
            f"Control every {ctrl_dt * 1e3:g} ms; joints 1/2/3; controllers named with the form that ran; "
-           f"valve rating {rating:g} V. Cases: `hydromj/studies/benchmark.py`.", ""]
+           f"valve rating {rating:g} V. Cases (`hydromj/studies/benchmark.py`):", ""]
+    out.extend(f"- `{case}`: {SUITE[case][1].description}" for case in SUITE if any(r["case"] == case for r in rows))
+    out.append("")
     failed = [r for r in rows if r.get("status") != "ok"]
     for r in failed:
         out.append(f"- **{_label(r)} on {r['case']}: {r.get('status')}** {r.get('message', '')}")
@@ -62,7 +64,7 @@ def scorecard_markdown(rows: list[dict[str, Any]], ctrl_dt: float, rating: float
             for c in ctrls:
                 r = by.get((c, case))
                 if r is not None:
-                    out.append("| " + " | ".join(([case] if len(cases) > 1 else []) + [_label(r)] + cells(r)) + " |")
+                    out.append("| " + " | ".join(([case] if head[0] == "case" else []) + [_label(r)] + cells(r)) + " |")
         out.append("")
 
     tracking = [c for c in SUITE if KIND[c] == "tracking" and any(k[1] == c for k in by)]
