@@ -399,7 +399,7 @@ def test_sigma_modification_keeps_the_weights_bounded():
 def _ramp_through_zero(c, start, accel, steps, offset=1e-3, dt=1e-2):
     """Step ``c`` along a reference whose velocity ramps from ``start`` at ``accel``, measured ``offset`` rad
     (a number, or one per step) off it; returns per step (tanh(qd_d / band), the integral's share, whether b's
-    window sums it, joint 1's command)."""
+    window sums it (a step at rest adds nothing), joint 1's command)."""
     from hydromj.controllers import bsmc as B
     from hydromj.controllers.absmc import STATE
 
@@ -414,7 +414,7 @@ def _ramp_through_zero(c, start, accel, steps, offset=1e-3, dt=1e-2):
                             M0.head_pressures, M0.rod_pressures)
         command = c.step(k * dt, ref, meas)
         swing, before = STATE.view(c._s, "swing")[0], STATE.view(c._s, "swing_before")[0]
-        summed = abs(velocity) < window and (swing >= swing_min or before >= swing_min)
+        summed = 0.0 < abs(velocity) < window and (swing >= swing_min or before >= swing_min)
         rows.append((np.tanh(velocity / band), B.WORK.view(c._w, "integral_command")[0], summed, command[0]))
     return np.array(rows)
 
@@ -481,17 +481,23 @@ def test_a_step_at_the_valve_limit_voids_the_window():
 
 def _point_to_point(c, waypoints, offset):
     """Step ``c`` along minimum-jerk moves of joint 1 through ``waypoints`` (rad) with 1 s dwells (qd_d = 0
-    there), measured ``offset`` rad off; returns b after each step."""
+    there), measured ``offset`` rad off; returns b after each step, and per step (tanh(qd_d / band), the
+    integral's share, whether the joint moves inside b's window)."""
+    from hydromj.controllers import bsmc as B
     from hydromj.scenarios.references import PointToPoint
 
+    band, window = (float(np.asarray(c.params[k], float)[0]) for k in ("direction_band", "direction_window"))
     ref = PointToPoint(tuple((q, 0.5, 0.9) for q in waypoints), (1.0,) * (len(waypoints) - 1), 1.0)
-    offsets = []
+    offsets, rows = [], []
     for k in range(int(ref.total_time / 1e-2)):
         r = ref(k * 1e-2)
         c.step(k * 1e-2, r, Measurements(k * 1e-2, r.position + np.array([offset, 0.0, 0.0]), r.velocity,
                                          M0.head_pressures, M0.rod_pressures))
         offsets.append(c.direction_offset[0])
-    return np.array(offsets)
+        v = r.velocity[0]
+        rows.append((np.tanh(v / band), B.WORK.view(c._w, "integral_command")[0], 0.0 < abs(v) < window,
+                     abs(v) < window))
+    return np.array(offsets), np.array(rows)
 
 
 @pytest.mark.parametrize("way", [1.0, -1.0])
@@ -500,10 +506,29 @@ def test_a_stop_between_two_moves_the_same_way_is_no_reversal(way):
     between learn nothing, up as down (a stop had read as a positive motion, so a move down, a stop and a move
     down took the integral's level as a step, to b's bound); a move back through a dwell is a reversal."""
     same = make_controller("absmc", NOM, 1e-2)
-    np.testing.assert_array_equal(_point_to_point(same, (0.0, 0.05 * way, 0.1 * way), -1e-3 * way), 0.0)
+    np.testing.assert_array_equal(_point_to_point(same, (0.0, 0.05 * way, 0.1 * way), -1e-3 * way)[0], 0.0)
     back = make_controller("absmc", NOM, 1e-2)
-    b = _point_to_point(back, (0.0, 0.05 * way, 0.0), -1e-3 * way)
+    b = _point_to_point(back, (0.0, 0.05 * way, 0.0), -1e-3 * way)[0]
     assert np.count_nonzero(np.diff(b)) == 1 and b[-1] != 0.0      # moved once, at the one reversal
+
+
+def test_a_dwell_does_not_thin_the_step_measured_across_a_reversal():
+    """Through a dwell (qd_d = 0) b takes the mean over the window's moving steps alone: the dwell's steps add
+    nothing to the sum (tanh 0 = 0), and counted in its time they had thinned the step to the moving part's share
+    of the window (a third here), so gamma = 1 was not the whole measured step."""
+    from hydromj.controllers.absmc import direction_offset_update
+
+    c = make_controller("absmc", NOM, 1e-2, direction_max=np.inf)
+    b, rows = _point_to_point(c, (0.0, 0.05, 0.0), -1e-3)
+    (updated,) = np.flatnonzero(np.diff(b)) + 1  # the step that left the reversal's window
+    start = updated - 1
+    while rows[start - 1, 3]:
+        start -= 1
+    window = np.arange(start, updated)
+    moving = window[rows[window, 2] == 1]
+    assert 0.2 < len(moving) / len(window) < 0.4      # the dwell is most of the window
+    expected = direction_offset_update(0.0, rows[moving, 0], rows[moving, 1], 1.0)
+    np.testing.assert_allclose(b[-1], expected, rtol=1e-9)
 
 
 def test_the_direction_offset_leaves_a_chirps_reversals_alone():

@@ -212,10 +212,11 @@ def track_swings(g, s, x):
 @kernel
 def learn_direction(g, s, w, x, j):
     """The direction offset of joint ``j`` (:func:`direction_offset_update`), learnt once per reversal: b holds
-    while |qd_d| < ``direction_window`` and the steps sum tanh(qd_d / band) (integral's share); leaving the window
-    the other way than it entered, b takes ``gamma_direction`` times the mean, within +-``direction_max``. Only a
-    whole window counts (over part of one the mean is the share's level, not its step): a step at the valve
-    limit, outside the error gates, or of a swing shorter than ``direction_swing_min`` voids it."""
+    while |qd_d| < ``direction_window`` and the moving steps sum tanh(qd_d / band) (integral's share); leaving
+    the window the other way than it entered, b takes ``gamma_direction`` times the mean, within
+    +-``direction_max``. Only a whole window counts (over part of one the mean is the share's level, not its
+    step): a step at the valve limit, outside the error gates, or of a swing shorter than
+    ``direction_swing_min`` voids it."""
     band = g[G.direction_band + j]
     if band <= 0.0:
         return
@@ -236,6 +237,8 @@ def learn_direction(g, s, w, x, j):
     if (s[S.saturated + j] != 0.0 or not g[G.learn_error_min + j] <= abs(w[_b.W.e + j]) <= g[G.learn_error_max + j]
             or (s[S.swing + j] < swing_min and s[S.swing_before + j] < swing_min)):
         s[S.direction_spoiled + j] = 1.0
+        return
+    if x[X.qd_ref + j] == 0.0:  # at rest: a dwell adds nothing to the sum and must not thin the mean
         return
     s[S.direction_sum + j] += g[G.dt] * math.tanh(x[X.qd_ref + j] / band) * w[_b.W.integral_command + j]
     s[S.direction_time + j] += g[G.dt]
