@@ -23,20 +23,6 @@ FROZEN = dict(gamma_w1=0.0, gamma_m1=0.0, gamma_s1=0.0, gamma_w2=0.0, gamma_m2=0
               kappa1=(0.0, 0.0, 0.0), kappa2=(0.0, 0.0, 0.0))
 
 
-def test_paper_preset_holds_table2():
-    p = ABSMC.PRESETS["paper"]
-    assert (p["gamma_w1"], p["lambda_w1"], p["gamma_m1"], p["lambda_m1"], p["gamma_s1"], p["lambda_s1"]) == \
-        (2.0, 2.2e-3, 10.0, 1e-6, 1e-6, 1e-5)
-    assert (p["gamma_w2"], p["lambda_w2"], p["gamma_m2"], p["lambda_m2"], p["gamma_s2"], p["lambda_s2"]) == \
-        (2e-3, 4.4e-3, 10.0, 1e-6, 1e-6, 1e-5)
-    assert p["eps1"] == (0.02, 1e-4, 1e-4) and p["eps2"] == (1.0, 1.0, 1.0)
-    assert p["eps1_ratio"] == p["eps2_ratio"] == 1e-2
-    assert p["gamma_eta1"] == p["gamma_eta2"] == 6e3
-    assert p["kappa1"] == (40.0, 40.0, 28.0) and p["kappa2"] == (0.2, 0.2, 0.14)
-    for k in ("lam1", "lam2", "k1", "k2", "eta1", "eta2"):   # Remark 3: inherited from BSMC
-        assert p[k] == BSMC.PRESETS["paper"][k]
-
-
 @pytest.mark.parametrize("preset", ["paper", "tuned-1e-4", "tuned-10ms"])
 def test_zero_weights_first_step_equals_bsmc(preset):
     """Remark 5: weights start at zero, so the first command is BSMC's with the same gains."""

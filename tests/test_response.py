@@ -76,4 +76,3 @@ def test_first_order_bandwidth_and_lag_from_a_chirp():
     assert phase_lag_deg(frequency_response(t, r, y, [1.0])[0]) == pytest.approx(
         math.degrees(math.atan(2 * math.pi * tau)), abs=1.0)
     assert math.isnan(bandwidth(f, np.ones(len(f))))  # flat: above the highest frequency
-

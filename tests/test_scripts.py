@@ -137,8 +137,9 @@ def test_gain_tables_are_checked_by_kind_naming_the_key(inputs, table, needle, c
 
 def test_inf_is_taken_where_a_preset_uses_it_and_refused_elsewhere(inputs, capsys, monkeypatch):
     """One rule at every door: a gate or bound the presets switch off with inf (ABSMC's learn_accel_max) may be
-    switched off so from a config file; a gain no preset makes infinite may not, and NaN never."""
-    from hydromj.controllers import ControllerLoadError, check_controller
+    switched off so from a config file or the API; a gain no preset makes infinite may not, and NaN never (the
+    API had taken both)."""
+    from hydromj.controllers import ControllerLoadError, check_controller, make_controller
     from hydromj.controllers.nominal import NominalModel
     from hydromj.params import PlantConfig
 
@@ -148,11 +149,16 @@ def test_inf_is_taken_where_a_preset_uses_it_and_refused_elsewhere(inputs, capsy
     assert cli.main(["--ctrl", "absmc", "--config", "gate_off.toml", "--duration", "0.2", "--out", "run",
                      "--quiet"]) == 0, capsys.readouterr().err
     nominal = NominalModel.from_config(PlantConfig())
-    check_controller("absmc", nominal, 0.01, gains={"weight_max2": float("inf")})  # the API door: the same rule
+    check_controller("absmc", nominal, 0.01, gains={"weight_max2": float("inf")})
+    make_controller("absmc", nominal, 0.01, weight_max2=float("inf"))         # the API door: the same rule
     for gains, needle in (({"learn_accel_max": float("nan")}, "must be finite"),
-                          ({"gamma_w2": float("inf")}, "inf only where a preset uses it")):
+                          ({"gamma_w2": float("inf")}, "inf only where a preset uses it"),
+                          ({"kp": [0.0, float("inf"), 0.0]}, "inf only where a preset uses it")):
+        name = "pid" if "kp" in gains else "absmc"
         with pytest.raises(ControllerLoadError, match=needle):
-            check_controller("absmc", nominal, 0.01, gains=gains)
+            check_controller(name, nominal, 0.01, gains=gains)
+        with pytest.raises(ValueError, match=needle):
+            make_controller(name, nominal, 0.01, **gains)
 
 
 def test_compiling_message_on_a_cold_numba_cache(tmp_path):

@@ -133,11 +133,16 @@ def assert_same_run(a, b):
         assert np.array_equal(a.signals[name], b.signals[name], equal_nan=True), name
 
 
-def both_loops(ctrl, dt, duration, scenario="sim", payload_schedule=None, **gains):
+def both_loops(ctrl, dt, duration, scenario="sim", payload_schedule=None, kernel_gains=None, **gains):
+    """Both loops on one case; ``kernel_gains`` {name: values} are written into the controller's parameters after
+    construction, which the kernel's gains are built from at reset (a non-finite gain, which every door refuses,
+    to drive a non-finite command on purpose)."""
     cfg = PlantConfig().replace(**{"sim.ctrl_dt": dt})
     out = {}
     for loop in ("python", "compiled"):
         c = make_controller(ctrl, NominalModel.from_config(cfg), dt, **gains)
+        for name, values in (kernel_gains or {}).items():
+            c.params[name] = np.asarray(values, dtype=float)
         out[loop] = simulate(c, get_scenario(scenario), cfg, duration=duration, loop=loop,
                              payload_schedule=payload_schedule)
         out[loop + "_controller"] = c
@@ -164,7 +169,7 @@ def test_compiled_loop_equals_python_loop_with_a_payload_change(ctrl, dt, durati
 @pytest.mark.parametrize("ctrl, dt, duration, gains", [
     ("bsmc", 1e-2, 2.0, {"preset": "paper"}),                 # state check: velocity limit
     ("pid", 1e-4, 0.3, {"kp": (3e4, 3e4, 3e4)}),              # state check at the paper's rate
-    ("pid", 1e-2, 0.3, {"kp": (0.0, np.inf, 0.0)}),           # non-finite command
+    ("pid", 1e-2, 0.3, {"kernel_gains": {"kp": (0.0, np.inf, 0.0)}}),   # non-finite command
 ])
 def test_compiled_loop_diverges_like_the_python_loop(ctrl, dt, duration, gains):
     out = both_loops(ctrl, dt, duration, **gains)

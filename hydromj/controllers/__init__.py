@@ -11,10 +11,10 @@ model shares with the plant); never the simulator, outputs, studies or command l
 """
 
 from .absmc import ABSMC
-from .base import Controller, FunctionController
+from .base import Controller, FunctionController, check_finite_gains
 from .bsmc import BSMC
 from .loader import (ALIASES, PAPER_CONTROLLERS, REGISTRY, ControllerLoadError, canonical_name, check_controller,
-                     check_finite_gains, controller_class, make_controller)
+                     controller_class, make_controller)
 from .pid import PID
 
 __all__ = ["Controller", "FunctionController", "PID", "BSMC", "ABSMC", "REGISTRY", "PAPER_CONTROLLERS", "ControllerLoadError", "make_controller",

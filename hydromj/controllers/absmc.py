@@ -210,6 +210,12 @@ def track_swings(g, s, x):
 
 
 @kernel
+def _within_error_gate(g, w, j):
+    """Whether joint ``j``'s |e| lies within [learn_error_min, learn_error_max], where its networks learn."""
+    return g[G.learn_error_min + j] <= abs(w[_b.W.e + j]) <= g[G.learn_error_max + j]
+
+
+@kernel
 def learn_direction(g, s, w, x, j):
     """The direction offset of joint ``j`` (:func:`direction_offset_update`), learnt once per reversal: b holds
     while |qd_d| < ``direction_window`` and the moving steps sum tanh(qd_d / band) (integral's share); leaving
@@ -234,7 +240,7 @@ def learn_direction(g, s, w, x, j):
     if s[S.direction_entry + j] == 0.0:
         s[S.direction_entry + j] = s[S.swing_sign + j]
     swing_min = g[G.direction_swing_min + j]
-    if (s[S.saturated + j] != 0.0 or not g[G.learn_error_min + j] <= abs(w[_b.W.e + j]) <= g[G.learn_error_max + j]
+    if (s[S.saturated + j] != 0.0 or not _within_error_gate(g, w, j)
             or (s[S.swing + j] < swing_min and s[S.swing_before + j] < swing_min)):
         s[S.direction_spoiled + j] = 1.0
         return
@@ -311,8 +317,7 @@ def adapt(g, s, w, x, sig):
             learn_direction(g, s, w, x, row - 3)   # before the skip: a step at the limit voids b's window
         if s[S.saturated + row % 3] != 0.0:
             continue
-        if row >= 3 and not (g[G.learn_error_min + row - 3] <= abs(w[_b.W.e + row - 3])
-                             <= g[G.learn_error_max + row - 3] and s[S.elapsed] >= g[G.learn_after + row - 3]
+        if row >= 3 and not (_within_error_gate(g, w, row - 3) and s[S.elapsed] >= g[G.learn_after + row - 3]
                              and w[_b.W.leak_scale_rate + row - 3] <= g[G.learn_leak_rate_max + row - 3]
                              and abs(x[X.qd_ref + row - 3]) >= g[G.learn_speed_min + row - 3]
                              and abs(x[X.qdd_ref + row - 3]) <= g[G.learn_accel_max + row - 3]):
@@ -498,7 +503,7 @@ class ABSMC(BSMC):
     sigma2 = property(lambda self: self.widths[3:, :, :2])
 
     def adaptive_state(self) -> dict[str, np.ndarray]:
-        """Copies of every adaptive parameter: weights, centres, widths and robust gains."""
+        """Copies of every adaptive parameter: weights, centres, widths, robust gains and the direction offset."""
         return {"w1": self.w1.copy(), "m1": self.m1.copy(), "sigma1": self.sigma1.copy(),
                 "w2": self.w2.copy(), "m2": self.m2.copy(), "sigma2": self.sigma2.copy(),
                 "eta1": self.eta1_hat.copy(), "eta2": self.eta2_hat.copy(),

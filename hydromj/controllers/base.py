@@ -41,6 +41,36 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
 
 
+def unbounded_gains(cls) -> set[str]:
+    """The gains of ``cls`` that some preset sets to infinity: bounds and gates whose "none" is inf."""
+    out = set()
+    for preset in getattr(cls, "PRESETS", {}).values():
+        for key, value in preset.items():
+            try:
+                if np.any(np.isinf(np.asarray(value, dtype=float))):
+                    out.add(key)
+            except (TypeError, ValueError):
+                pass
+    return out
+
+
+def check_finite_gains(name: str, gains: dict, unbounded: frozenset[str] | set[str] = frozenset()) -> None:
+    """ValueError naming the first gain that is a number (or holds numbers) that is not finite.
+
+    NaN never; +-inf only for the keys in ``unbounded`` (:func:`unbounded_gains`: where the presets themselves
+    write "no bound" or "gate off" as inf, a caller may too). Every controller's constructor applies it, so
+    the config files, the studies and the API share the rule.
+    """
+    for key, value in gains.items():
+        values = list(np.ravel(value)) if isinstance(value, (list, tuple, np.ndarray)) else [value]
+        for v in values:
+            if _is_number(v) and not np.isfinite(v):
+                if np.isinf(v) and key in unbounded:
+                    continue
+                hint = " (inf only where a preset uses it: a bound or gate that is off)" if np.isinf(v) else ""
+                raise ValueError(f"{name}: gain '{key}' must be finite, got {value!r}{hint}"[:300])
+
+
 def check_gain(controller: str, key: str, value: Any, default: Any) -> None:
     """TypeError/ValueError naming ``key`` unless ``value`` has the kind of its preset ``default``.
 
@@ -112,6 +142,7 @@ class Controller:
         unknown = set(gains) - set(params)
         if unknown and params:
             raise ValueError(f"{self.name}: unknown parameter '{sorted(unknown)[0]}' (known: {', '.join(sorted(params))})")
+        check_finite_gains(self.name, gains, unbounded_gains(type(self)))
         for key, value in gains.items():
             check_gain(self.name, key, value, params.get(key))
         #: The gains given over the preset's that change it (the label names them: what runs is not the preset).

@@ -8,11 +8,8 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import math
 import sys
 from pathlib import Path
-
-import numpy as np
 
 from .absmc import ABSMC
 from .base import Controller
@@ -105,8 +102,7 @@ def check_controller(spec: str, nominal, dt: float, preset: str | None = None, g
         cls = controller_class(spec)
         if not isinstance(gains, dict):
             raise ControllerLoadError(f"[controller.{canonical_name(spec)}] must be a table of gains, got {gains!r}"[:300])
-        check_finite_gains(cls.name, gains, unbounded_gains(cls))
-        try:
+        try:  # the constructor checks the gains' kinds and finiteness (base.check_gain), as at every door
             cls(nominal, dt, preset=preset, **gains)
         except (ValueError, TypeError) as exc:
             raise ControllerLoadError(_first_line(exc) or type(exc).__name__) from None
@@ -115,37 +111,6 @@ def check_controller(spec: str, nominal, dt: float, preset: str | None = None, g
     except ControllerLoadError as exc:
         raise ControllerLoadError(f"{where}{exc}") from None
     return cls
-
-
-def unbounded_gains(cls) -> set[str]:
-    """The gains of ``cls`` that some preset sets to infinity: bounds and gates whose "none" is inf."""
-    out = set()
-    for preset in getattr(cls, "PRESETS", {}).values():
-        for key, value in preset.items():
-            try:
-                if np.any(np.isinf(np.asarray(value, dtype=float))):
-                    out.add(key)
-            except (TypeError, ValueError):
-                pass
-    return out
-
-
-def check_finite_gains(name: str, gains: dict, unbounded: frozenset[str] | set[str] = frozenset()) -> None:
-    """ValueError naming the first gain that is a number (or holds numbers) that is not finite.
-
-    NaN never; +-inf only for the keys in ``unbounded`` (:func:`unbounded_gains`: where the presets themselves
-    write "no bound" or "gate off" as inf, a config file may too). The command lines check the gains of config
-    files with it; :func:`make_controller` does not, so a test can still drive a run to a non-finite command
-    on purpose.
-    """
-    for key, value in gains.items():
-        values = value if isinstance(value, (list, tuple)) else [value]
-        for v in values:
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and not math.isfinite(v):
-                if math.isinf(v) and key in unbounded:
-                    continue
-                hint = " (inf only where a preset uses it: a bound or gate that is off)" if math.isinf(v) else ""
-                raise ControllerLoadError(f"{name}: gain '{key}' must be finite, got {value!r}{hint}")
 
 
 def make_controller(spec: str, nominal, dt: float, preset: str | None = None, **gains) -> Controller:
