@@ -3,6 +3,7 @@ the check that nothing was written."""
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import subprocess
 import sys
@@ -98,6 +99,14 @@ class Interrupt(Controller):
 '''
 
 BAD_XML = "<mujoco>\n  <worldbody>\n    <body name=\"a\">\n  </worldbody>\n</mujoco>\n"
+
+
+def load_example(name: str):
+    """The module ``examples/<name>.py``, loaded as a user's script is (the examples are not a package)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "examples" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def script(name: str, *args: str, cwd: Path, env: dict | None = None, timeout: float = 60.0):

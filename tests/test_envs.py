@@ -243,12 +243,9 @@ def test_async_vector_env_matches_sync():
 
 
 def test_the_learning_example_improves_on_pid(capsys):
-    import importlib.util
+    from script_helpers import load_example
 
-    path = Path(__file__).resolve().parent.parent / "examples" / "learn_residual.py"
-    spec = importlib.util.spec_from_file_location("learn_residual", path)
-    example = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(example)
+    example = load_example("learn_residual")
     assert example.main(["--iterations", "2", "--population", "6", "--elite", "3", "--duration", "1"]) == 0
     assert "return" in capsys.readouterr().out
 

@@ -4,20 +4,11 @@ seen (docs/results.md, issue 18 item 5), measured through the plant."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
-
-def _example():
-    path = Path(__file__).resolve().parent.parent / "examples" / "first_reversal.py"
-    spec = importlib.util.spec_from_file_location("first_reversal", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from script_helpers import load_example
 
 
 def test_the_first_reversal_sets_joint_3s_miss_and_the_estimators_split_sets_it():
-    example = _example()
+    example = load_example("first_reversal")
     row = example.measure(plants=("Coulomb x3, 20 N",))["Coulomb x3, 20 N"]
     (bsmc, bsmc_late), (absmc, absmc_late) = row["bsmc"], row["absmc"]
     # the first reversal is most of BSMC's squared error after 1 s, and there ABSMC misses 0.7x; after it, it meets it

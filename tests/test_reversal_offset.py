@@ -4,22 +4,12 @@ measured through the plant."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
-
-
-def _example():
-    path = Path(__file__).resolve().parent.parent / "examples" / "reversal_offset.py"
-    spec = importlib.util.spec_from_file_location("reversal_offset", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from script_helpers import load_example
 
 
 def test_the_reversal_error_is_the_leak_and_the_direction_offset_holds_it():
-    runs = _example().measure()
+    runs = load_example("reversal_offset").measure()
     bsmc, leak_off = runs["BSMC"], runs["BSMC, plant leak off"]
     alone, absmc, fixed = runs["ABSMC, network alone"], runs["ABSMC"], runs["network + fixed offset"]
     # BSMC's error at the reversals is most of its error, and it goes with the plant's leak
