@@ -368,14 +368,20 @@ def _locked(args: argparse.Namespace, plan: RunPlan) -> int:
     except KeyboardInterrupt as exc:
         if staging is not None:
             simulator.FATAL_CLEANUPS.remove(staging.discard)
-            staging.discard()
-        word, code = stop_words(exc)
-        print(f"run.py: {word}; nothing saved", file=sys.stderr)
-        return code
+        return _nothing_saved(exc, staging)
     try:
         return _staged(args, plan, staging, replacing)
     finally:
         staging.release()
+
+
+def _nothing_saved(stop: KeyboardInterrupt, staging: Staging | None = None) -> int:
+    """A stop before anything was kept: the staging folder (if made) removed, one line, the stop's exit status."""
+    if staging is not None:
+        staging.discard()
+    word, code = stop_words(stop)
+    print(f"run.py: {word}; nothing saved", file=sys.stderr)
+    return code
 
 
 def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing: bool) -> int:
@@ -397,21 +403,17 @@ def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing
                 staging.commit()
                 print(f"run.py: {word}; kept the finished runs ({', '.join(results)}) in {plan.out}",
                       file=sys.stderr)
-            else:
-                staging.discard()
-                print(f"run.py: {word}; nothing saved", file=sys.stderr)
-            return code
+                return code
+            return _nothing_saved(exc, staging)
         try:
             staging.commit()
         except KeyboardInterrupt as exc:
             # a stop that came while the commit held it is raised once the run is in place: say so (it was
             # "terminated" alone, as if nothing had been saved); one before the moves leaves the staging folder
-            word, code = stop_words(exc)
             if staging.path.exists():
-                staging.discard()
-                print(f"run.py: {word}; nothing saved", file=sys.stderr)
-            else:
-                print(f"run.py: {word}; the runs are saved in {plan.out}, no outputs were made", file=sys.stderr)
+                return _nothing_saved(exc, staging)
+            word, code = stop_words(exc)
+            print(f"run.py: {word}; the runs are saved in {plan.out}, no outputs were made", file=sys.stderr)
             return code
     except (ModelError, ControllerError, RunTooLarge, OSError) as exc:
         staging.discard()
