@@ -12,8 +12,8 @@ for each, and the load estimator's tool mass and Coulomb torque just before that
 Joint 3's leak feed-forward takes the force the nominal model lacks from a slow estimator of two parameters, the
 tool mass and the Coulomb torque (hydromj.controllers.load_estimator), evaluated at the reference, so that its
 friction force flips with the reference's reversal. Along the first swing the Coulomb regressor keeps its sign
-and the gravity regressor changes slowly, so the estimator fits their sum and splits it only as far as the data
-tell it; it reaches the first reversal with the wrong split (Coulomb x3: about 9 N m and 4.2 kg against 12 N m
+and the gravity regressor changes slowly, so the estimator's gradient fits their sum fast and their split very
+slowly; it reaches the first reversal with the wrong split (Coulomb x3: about 9 N m and 4.2 kg against 12 N m
 and 2.04 kg), the friction force it flips is wrong, and both controllers' joint 3 takes the error that sets
 most of the run's RMS. Started at the plant's own payload and friction (``oracle``, not a controller anyone
 could run: it is told the plant), the estimator flips the right force and both controllers' joint 3 halves;
