@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydromj.studies.ablation import ablation_markdown, load_ablation, run_ablation
+from hydromj.studies.ablation import ablation_markdown, load_ablation, run_ablation, table_written_here
 from hydromj.cli.ablation import main
 from hydromj.params import ConfigError
 
@@ -109,6 +109,26 @@ def test_command_line_writes_the_table_and_refuses_bad_input(small, tmp_path, ca
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("ablation.py: error:") for line in err)
     assert not (tmp_path / "missing").exists()
+
+
+def test_out_replaces_its_own_table_and_nothing_else(small, tmp_path, capsys):
+    """--out replaces a table ablation.py wrote (docs/ablation.md is one) and refuses, before running, a file it
+    did not write or a folder: nothing a user wrote is overwritten."""
+    path, _, _ = small
+    assert table_written_here(ROOT / "docs" / "ablation.md")
+    notes = tmp_path / "notes.md"
+    notes.write_text("my notes\n")
+    assert main([str(path), "--out", str(notes), "--quiet", "--duration", "2"]) == 2
+    assert notes.read_text() == "my notes\n"
+    assert main([str(path), "--out", str(tmp_path), "--quiet", "--duration", "2"]) == 2
+    err = capsys.readouterr()
+    assert err.out == "" and len(err.err.strip().splitlines()) == 2
+    assert "was not written by ablation.py" in err.err and "is a folder" in err.err
+    table = tmp_path / "table.md"
+    assert main([str(path), "--out", str(table), "--quiet", "--duration", "2"]) == 0
+    table.write_text(table.read_text().replace("| BSMC |", "| edited |"))
+    assert main([str(path), "--out", str(table), "--quiet", "--duration", "2"]) == 0  # its own table: replaced
+    assert "| BSMC |" in table.read_text() and sorted(f.name for f in tmp_path.iterdir()) == ["notes.md", "table.md"]
 
 
 def test_script_is_one_line_and_exit_2_on_a_missing_file(tmp_path):

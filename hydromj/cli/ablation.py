@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from ..studies.ablation import ablation_markdown, load_ablation, run_ablation
+from ..studies.ablation import ablation_markdown, load_ablation, run_ablation, table_written_here
 from ..params import ConfigError
 
 
@@ -18,7 +18,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                                            "(TOML) and print the table of RMS errors after the "
                                                            "first second.")
     parser.add_argument("file", help="ablation TOML, e.g. examples/ablation.toml")
-    parser.add_argument("--out", help="also write the markdown table to this file")
+    parser.add_argument("--out", help="also write the markdown table to this file (new, or a table "
+                                          "ablation.py wrote: nothing else is replaced)")
     parser.add_argument("--duration", type=positive_float, help="override the file's duration (s, above 1)")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     try:
@@ -31,6 +32,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         out = Path(args.out) if args.out else None
         if out is not None and not out.parent.is_dir():
             raise ConfigError(f"--out: folder not found: {out.parent}")
+        if out is not None and out.is_dir():
+            raise ConfigError(f"--out: {out} is a folder; give a file name such as {out / 'ablation.md'}")
+        if out is not None and out.exists() and not table_written_here(out):
+            raise ConfigError(f"--out: {out} exists and was not written by ablation.py; choose another name "
+                              "(nothing is replaced that the program did not write)")
     except (UsageError, ConfigError) as exc:
         print(f"ablation.py: error: {exc}", file=sys.stderr)
         return 2

@@ -142,11 +142,26 @@ def _case_label(scenario: str, payload: float) -> str:
     return f"{scenario} {payload:g} N" if payload >= 0 else scenario
 
 
+#: How every table :func:`ablation_markdown` writes begins (what :func:`table_written_here` recognises).
+TABLE_OPENING = "Ablation `"
+
+
+def table_written_here(path: str | Path) -> bool:
+    """Whether ``path`` is a table :func:`ablation_markdown` wrote (``scripts/ablation.py --out`` replaces only
+    those): its first line opens with :data:`TABLE_OPENING` and names the cell it tabulates."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            first = f.readline()
+    except (OSError, UnicodeDecodeError):
+        return False
+    return first.startswith(TABLE_OPENING) and "cell = RMS tracking error after the first second" in first
+
+
 def ablation_markdown(study: Ablation, rows: list[dict[str, Any]], reference: str | None = None) -> str:
     """Per rate, a table of RMS error after 1 s (deg, joints 1/2/3) per variant and case, and each
     variant's worst ratio to ``reference`` (default: the first variant) over joints and cases."""
     reference = reference or study.variants[0].name
-    out = [f"Ablation `{study.name}`: {study.duration:g} s runs; cell = RMS tracking error after the first "
+    out = [f"{TABLE_OPENING}{study.name}`: {study.duration:g} s runs; cell = RMS tracking error after the first "
            f"second, joints 1/2/3 (deg); ratio = the variant's largest and smallest per-joint ratio to "
            f"`{reference}` over all cases.", ""]
     for rate in study.rates:
