@@ -48,3 +48,21 @@ def test_log_axis_where_the_errors_span_decades(tmp_path):
 def test_spans_decades():
     assert spans_decades([0.001, 0.5, 2.0]) and not spans_decades([1.0, 5.0])
     assert not spans_decades([0.0, np.nan, 3.0])  # zeros and NaN are not on a log axis
+
+
+def test_the_table_keeps_small_errors_readable_and_says_what_its_cells_are():
+    """Three significant digits, not three decimals (BSMC's joints sit at 1e-4 deg and read 0.000; a new user's
+    try); the per-case form's columns are per joint, the pivot's cells the worst joint."""
+    one_key = study_from_dict({"controllers": ["pid", "bsmc"], "scenario": "exp", "duration": 2.0,
+                               "grid": {"payload.newtons": [0, 20]}})
+    md = summary_markdown(one_key, _rows(one_key, {"pid": 0.00057, "bsmc": 0.00022}))
+    assert "per joint" in md.splitlines()[0] and "worst joint" not in md
+    assert "| bsmc |" in md
+    assert "0.00022 | 0.00044 | 0.00066 |" in md and "0.000 |" not in md
+    two_keys = study_from_dict({"controllers": ["bsmc"], "scenario": "exp", "duration": 2.0,
+                                "grid": {"payload.newtons": [0, 20], "leakage_scale": [1, 10]}})
+    rows = [{"controller": "bsmc", "payload.newtons": n, "leakage_scale": k, "status": "ok",
+             "rms_error_after_1s_deg_j1": 0.00022, "rms_error_after_1s_deg_j2": 0.00031,
+             "rms_error_after_1s_deg_j3": 0.0123 * k} for n in (0, 20) for k in (1, 10)]
+    md = summary_markdown(two_keys, rows)
+    assert "worst joint" in md.splitlines()[0] and "| 0.0123 | 0.123 |" in md

@@ -41,14 +41,16 @@ def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
     """
     def cell(r):
         if r["status"] == "ok":
-            return f"{worst_joint_rms(r):.3f}"
+            return f"{worst_joint_rms(r):.3g}"  # significant digits: BSMC's joints sit at 1e-4 deg
         return {"diverged": "div", "tracking lost": "lost"}.get(r["status"], "err")
 
-    lines = [f"Study `{study.name}`: scenario {study.scenario}, {study.duration:g} s per run, control every "
-             f"{study.base.sim.ctrl_dt * 1e3:g} ms; cell = worst joint's RMS tracking error after the "
-             f"first second [deg] (div = diverged, lost = tracking lost, err = failed).", ""]
     keys = list(study.grid)
-    if len(keys) == 2 and not study.montecarlo:
+    pivot = len(keys) == 2 and not study.montecarlo
+    what = ("cell = worst joint's RMS tracking error after the first second [deg] (div = diverged, lost = tracking "
+            "lost, err = failed)" if pivot else "RMS tracking error after the first second per joint [deg]")
+    lines = [f"Study `{study.name}`: scenario {study.scenario}, {study.duration:g} s per run, control every "
+             f"{study.base.sim.ctrl_dt * 1e3:g} ms; {what}.", ""]
+    if pivot:
         k1, k2 = keys
         for ctrl in ordered_names(study.controllers):
             sub = [r for r in rows if r["controller"] == ctrl]
@@ -69,7 +71,7 @@ def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "---|" * len(head))
     for r in rows:
-        rms = [f"{r[f'rms_error_after_1s_deg_j{j}']:.3f}" for j in (1, 2, 3)]
+        rms = [f"{r[f'rms_error_after_1s_deg_j{j}']:.3g}" for j in (1, 2, 3)]
         lines.append("| " + " | ".join([r.get("label") or r["controller"]] + [_fmt(r.get(k, "")) for k in varied]
                                        + [r["status"]] + rms) + " |")
     return "\n".join(lines) + "\n"
