@@ -154,6 +154,24 @@ def test_a_sampling_period_of_no_whole_number_of_physics_steps_is_refused_at_bot
     assert line == f"identify.py: error: {_api_error(path, {})}"
 
 
+def test_angles_logged_in_degrees_are_refused_at_both_doors(log_csv, tmp_path, capsys):
+    """A log whose angles are degrees replays a pose the arm cannot take: the fit moved nothing and called its
+    estimates certain (a new user's try). Both doors refuse it, naming the column, the row and the range."""
+    import numpy as np
+    import pandas as pd
+
+    frame = pd.read_csv(log_csv)
+    for j in (1, 2, 3):
+        frame[f"position_{j}"] = np.degrees(frame[f"position_{j}"])
+    path = tmp_path / "log_deg.csv"
+    frame.to_csv(path, index=False)
+    assert main([str(path), "--params", "friction.viscous", "--out", str(tmp_path / "c.toml"), "--quiet"]) == 2
+    line = _err(capsys)
+    assert "position_1 is 1.672 rad at data row 61 (t = 0.6 s)" in line and "outside joint 1's range [-1.5, 1.5] rad" in line
+    assert "angles are in radians" in line and not (tmp_path / "c.toml").exists()
+    assert line == f"identify.py: error: {_api_error(path, {})}"
+
+
 def test_the_command_line_estimates_null_offsets_with_other_parameters(offsets_run, tmp_path, capsys):
     out = tmp_path / "valves.toml"
     assert main([str(offsets_run), "--params", "hydraulics.valve_null_offset,friction.coulomb[2]", "--fit", "0:1.5",

@@ -36,7 +36,8 @@ def _window(text: str) -> tuple[float, float]:
 def build_parser() -> OneLineParser:
     p = OneLineParser(prog="identify.py", description="Estimate plant parameters from logged data by an "
                       "output-error fit through the plant (docs/identification.md).")
-    p.add_argument("data", metavar="DATA", help="a .csv or .parquet file, or a saved run folder")
+    p.add_argument("data", metavar="DATA", help="a .csv or .parquet file (columns time s, command_1..3 V, position_1..3 rad; "
+                   "optional velocity_* rad/s, head_pressure_*, rod_pressure_* absolute Pa), or a saved run folder")
     p.add_argument("--params", required=True, metavar="KEYS",
                    help="comma-separated config keys to estimate, e.g. hydraulics.bulk_modulus,friction.coulomb "
                         "(a per-joint key for all joints, key[0..2] for one)")

@@ -103,13 +103,32 @@ class IdentificationResult:
         return "\n".join(lines)
 
 
+def _check_angles(data: IdentificationData, base: PlantConfig) -> None:
+    """DataError where a logged angle lies outside its joint's range in the model: the angles are radians (a log
+    in degrees replays as a pose the arm cannot take, and the fit moved nothing with a "95 % interval" of 0)."""
+    from ...physics.callback import JOINTS
+    from ..operating_point import plant_for
+
+    model = plant_for(base).model
+    for j, name in enumerate(JOINTS):
+        jid = model.joint(name).id
+        lo, hi = model.jnt_range[jid]
+        column = data.position[:, j]
+        outside = np.flatnonzero((column < lo - 1e-6) | (column > hi + 1e-6)) if model.jnt_limited[jid] else []
+        if len(outside):
+            row = int(outside[0])
+            raise DataError(f"{data.source}: position_{j + 1} is {column[row]:.4g} rad at data row {row + 1} "
+                            f"(t = {data.time[row]:g} s), outside joint {j + 1}'s range [{lo:.4g}, {hi:.4g}] rad: "
+                            "angles are in radians")
+
+
 def check_request(data: IdentificationData, base: PlantConfig, options: FitOptions,
                   fit_window: tuple[float, float] | None = None,
                   validation_window: tuple[float, float] | None = None) -> tuple[tuple[float, float], tuple | None]:
     """The fit's and validation's windows (s) for ``data``; DataError (one line) if the request cannot be fitted.
 
     The one rule for both doors (:func:`identify` and ``identify.py``, which checks before it fits so that
-    nothing is written): a window inside the data, a sampling period that is a whole number of physics
+    nothing is written): angles inside the joints' ranges, a window inside the data, a sampling period that is a whole number of physics
     steps (the replay holds each command over whole steps), a segment of at least two sampling periods.
     By default the fit takes the first two thirds and the validation the last third; a fit window alone
     is validated on what follows it (nothing, if it reaches the end); a validation window alone is
@@ -124,6 +143,7 @@ def check_request(data: IdentificationData, base: PlantConfig, options: FitOptio
             raise DataError(f"{name} ({flag}) {a:g}:{b:g} must be START:STOP with START < STOP")
         if a < t0 - 1e-9 or b > t1 + 1e-9:
             raise DataError(f"{name} ({flag}) {a:g}:{b:g} lies outside the data's {t0:g}..{t1:g} s")
+    _check_angles(data, base)
     ratio = data.dt / base.sim.physics_dt
     if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
         raise DataError(f"{data.source}: the sampling period {data.dt:g} s is not a whole number of physics "
