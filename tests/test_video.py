@@ -196,6 +196,20 @@ def test_render_frames_returns_the_video_frames_in_memory(run, tmp_path):
     assert wide.shape == (4, 64, 2048, 3) and wide.std() > 0
 
 
+def test_render_frames_leaves_mediapy_able_to_show_them(run):
+    """The README's notebook recipe, mediapy.show_video(render_frames(...)): show_video encodes with ffmpeg, which
+    the machines do not have; render_frames points mediapy at imageio-ffmpeg's (it did so only when writing a
+    video, so the recipe failed with "Program 'ffmpeg' is not found"; a new user's try)."""
+    import mediapy
+
+    from hydromj.outputs.video import render_frames
+
+    mediapy.set_ffmpeg("ffmpeg")  # mediapy's default: whatever is on PATH
+    frames = render_frames(run, width=W, height=H, fps=FPS)
+    encoded = mediapy.compress_video(frames, fps=FPS)  # what show_video does before it displays
+    assert isinstance(encoded, bytes) and len(encoded) > 100
+
+
 def test_ctrl_c_during_a_video_leaves_no_file_under_the_final_name(run, tmp_path):
     def interrupt_after_two_frames(done, total):
         if done == 2:

@@ -249,6 +249,7 @@ def render_frames(results: RunResult | Mapping[str, RunResult] | Sequence[RunRes
     """
     if width <= 0 or height <= 0:
         raise ValueError(f"need a positive frame size and fps, got {width}x{height} at {fps}")
+    _ensure_ffmpeg()  # mediapy.show_video, the frames' next stop, needs an ffmpeg and the machines have none
     job, at, qs, qrs = _plan(results, camera, width, height, fps, ghost, shadows, fit, inset, model_path)
     n = at.shape[1]
     frames = np.empty((n, height, width * at.shape[0], 3), dtype=np.uint8)
