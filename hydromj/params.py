@@ -347,12 +347,13 @@ def _merge(obj: Any, mapping: dict[str, Any], prefix: str) -> Any:
 
 def _check_cross(cfg: PlantConfig) -> None:
     h = cfg.hydraulics
-    if not h.tank_pressure < h.supply_pressure:
-        raise ConfigError("hydraulics: tank_pressure must be below supply_pressure")
-    if not h.cavitation_pressure < h.tank_pressure:
-        raise ConfigError("hydraulics: cavitation_pressure must be below tank_pressure")
-    if not h.relief_pressure > h.supply_pressure:
-        raise ConfigError("hydraulics: relief_pressure must be above supply_pressure")
+    # the values and their unit: a supply given in bar (100) reads as below the tank's 1e5 Pa
+    for low, high in (("tank_pressure", "supply_pressure"), ("cavitation_pressure", "tank_pressure"),
+                      ("supply_pressure", "relief_pressure")):
+        a, b = getattr(h, low), getattr(h, high)
+        if not a < b:
+            raise ConfigError(f"hydraulics: {low} ({a:g} Pa) must be below {high} ({b:g} Pa); pressures are "
+                              "absolute pascals")
     if cfg.payload.newtons > MAX_PAYLOAD_N:
         raise ConfigError(f"payload.newtons: above the {MAX_PAYLOAD_N:g} N limit, got {cfg.payload.newtons!r}")
     if cfg.payload.schedule:

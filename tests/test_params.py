@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from hydromj.params import BAR, ConfigError, PlantConfig, config_from_dict, load_config, read_toml_section
@@ -91,6 +93,18 @@ def test_bad_values_are_one_line_errors_naming_the_key(tmp_path, text, key):
     message = str(info.value)
     assert key in message
     assert "\n" not in message
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[hydraulics]\nsupply_pressure = 100.0\n",                        # bar where pascals are meant
+     "tank_pressure (300000 Pa) must be below supply_pressure (100 Pa); pressures are absolute pascals"),
+    ("[hydraulics]\ntank_pressure = 500.0\n", "cavitation_pressure (1000 Pa) must be below tank_pressure (500 Pa)"),
+    ("[hydraulics]\nrelief_pressure = 150.0\n", "supply_pressure (1e+07 Pa) must be below relief_pressure (150 Pa)"),
+])
+def test_pressures_out_of_order_give_their_values_and_unit(tmp_path, text, words):
+    """A supply given in bar named only tank_pressure, a key the user never set, with no values (a new user's try)."""
+    with pytest.raises(ConfigError, match=re.escape(words)):
+        load_config(write(tmp_path, text))
 
 
 def test_broken_toml_is_a_one_line_config_error(tmp_path):
