@@ -38,7 +38,8 @@ def run_main(args, capsys):
     (["--plot", "--pose", "a,b,c"], "three"),
     (["--plot", "--pose", "0,inf,3"], "finite"),
     (["--pose", "0,40,50"], "give --plot too"),
-    (["--plot", "--pose", "0,40,200"], "outside its range"),
+    (["--plot", "--pose", "0,40,200"], "--pose: joint 3 at 200 deg is outside its range [1.719, 177.6] deg"),
+    (["--plot", "--pose", "0,400,50"], "--pose: joint 2 at 400 deg is outside its range [-85.94, 85.94] deg"),
     (["--plot", "figure.jpg"], "not a .png"),
     (["--config", "missing.toml"], "missing.toml"),
 ])

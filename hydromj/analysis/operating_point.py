@@ -13,17 +13,26 @@ from ..physics import hydraulics
 from ..physics.callback import JOINTS, callback_constants
 from ..physics.plant import Plant
 
-__all__ = ["check_pose", "plant_for", "operating_point"]
+__all__ = ["PoseOutOfRange", "check_pose", "plant_for", "operating_point"]
+
+
+class PoseOutOfRange(ValueError):
+    """A pose outside a limited joint's range: ``joint`` (0-2), ``angle`` and the range ``low``, ``high`` (rad),
+    for a door that speaks degrees to say it in its own unit."""
+
+    def __init__(self, joint: int, angle: float, low: float, high: float):
+        self.joint, self.angle, self.low, self.high = joint, float(angle), float(low), float(high)
+        super().__init__(f"pose: joint {joint + 1} at {angle:.4g} rad is outside its range [{low:.4g}, {high:.4g}] rad")
 
 
 def check_pose(plant: Plant, pose: np.ndarray) -> None:
-    """Refuse a pose outside a limited joint's range, naming the joint and the range."""
+    """Refuse a pose outside a limited joint's range (:class:`PoseOutOfRange`), naming the joint and the range."""
     m = plant.model
     for j, name in enumerate(JOINTS):
         jid = m.joint(name).id
         lo, hi = m.jnt_range[jid]
         if m.jnt_limited[jid] and not lo <= pose[j] <= hi:
-            raise ValueError(f"pose: joint {j + 1} at {pose[j]:.4g} rad is outside its range [{lo:.4g}, {hi:.4g}] rad")
+            raise PoseOutOfRange(j, pose[j], lo, hi)
 
 
 _PLANTS: dict[PlantConfig, Plant] = {}

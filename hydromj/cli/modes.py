@@ -13,6 +13,7 @@ import numpy as np
 
 from ..analysis.linearize import linearize
 from ..analysis.modes import DEG, RENDERS, format_table, plot, survey
+from ..analysis.operating_point import PoseOutOfRange
 from ..params import ConfigError, PlantConfig, load_config
 from ..scenarios import SCENARIOS, get_scenario
 from ..sim.run_folder import path_problem
@@ -107,6 +108,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         pose = args.pose if args.pose is not None else first.reference(0.0).position
         try:
             bode_model = linearize(cfg, pose, payload=payload)
+        except PoseOutOfRange as exc:  # said in the degrees it was given in
+            print(f"modes.py: error: --pose: joint {exc.joint + 1} at {exc.angle / DEG:.4g} deg is outside its range "
+                  f"[{exc.low / DEG:.4g}, {exc.high / DEG:.4g}] deg", file=sys.stderr)
+            return 2
         except ValueError as exc:
             print(f"modes.py: error: --pose: {exc}", file=sys.stderr)
             return 2
