@@ -136,7 +136,7 @@ def machine() -> str:
 
 def main(argv=None) -> int:
     ap = OneLineParser(prog="bench.py", description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="short paper-rate runs and fewer repeats (~20 s)")
+    ap.add_argument("--quick", action="store_true", help="short paper-rate runs and fewer repeats (about 30 s on 2 idle cores)")
     ap.add_argument("--paper-duration", type=positive_float, help="seconds simulated at the paper's rate (default 20, quick 2)")
     ap.add_argument("--video-seconds", type=positive_float, default=None,
                     help="seconds of the run rendered for the video overhead (default 2, quick 1)")

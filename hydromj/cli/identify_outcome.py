@@ -26,7 +26,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                       "drawn within +-30 % of Table 1 (ideal sensors, then the README's sensor set).")
     p.add_argument("--seed", type=nonneg_int, default=0, help="draws the true plant (default 0)")
     p.add_argument("--sensors", choices=("ideal", "readme", "both"), default="both")
-    p.add_argument("--workers", type=positive_int, default=2)
+    p.add_argument("--workers", type=positive_int, default=2, help="processes the fit's segments run in (default 2)")
     p.add_argument("--max-iterations", type=positive_int, default=40, help="evaluations of the fit, both passes "
                    "(default 40)")
     p.add_argument("--burn-in", type=nonneg_int, default=None,
@@ -48,7 +48,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    "rounding error once per 10 ms of the log, 0.00137 at 1 kHz)")
     p.add_argument("--limit", action="store_true", help="print the Cramer-Rao bound of each parameter at the truth "
                    "(README sensors; one Jacobian, no fit) and exit")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     try:
         args = p.parse_args(argv)
         noise = {} if args.position_noise is None else {"position_noise": args.position_noise}
@@ -61,6 +61,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"identify_outcome.py: error: {exc}", file=sys.stderr)
         return 2
     if args.limit:
+        if not args.quiet:  # one Jacobian over the 20 s experiment: about a minute on 2 cores, with nothing to show
+            print("identify_outcome.py: simulating the experiment and its Jacobian at the truth (about a minute)...",
+                  file=sys.stderr, flush=True)
         lim = information_limit(args.seed, workers=args.workers, speed_sweeps=args.speed_sweeps, segment=args.segment,
                                 period=args.period, burn_in=args.burn_in, **noise)
         print(f"## seed {args.seed}, README sensors{', speed sweeps' if args.speed_sweeps else ''}, sampled every "
