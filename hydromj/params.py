@@ -292,8 +292,11 @@ def _coerce(value: Any, hint: Any, key: str) -> Any:
         return value
     if origin is tuple:
         args = hint.__args__
+        per_joint = len(args) == 3 and all(a is float for a in args)
+        if per_joint and isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = [value] * 3  # one number for all three joints, as a study's grid takes it
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{key}: expected a list, got {value!r}")
+            raise ConfigError(f"{key}: expected {'a number or ' if per_joint else ''}a list, got {value!r}")
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_coerce(v, args[0], f"{key}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):

@@ -107,6 +107,26 @@ def test_pressures_out_of_order_give_their_values_and_unit(tmp_path, text, words
         load_config(write(tmp_path, text))
 
 
+def test_one_number_for_a_per_joint_key_is_all_three_joints_at_every_door(tmp_path):
+    """A config file refused coulomb = 12.0 (expected a list) while a study's grid took it for all three joints
+    (a new user's try): one rule at every door, the file, the dict and PlantConfig.replace."""
+    from hydromj.studies.spec import study_from_dict
+
+    filed = load_config(write(tmp_path, "[friction]\ncoulomb = 12.0\n[hydraulics]\nvalve_null_offset = -0.05\n"))
+    assert filed.friction.coulomb == (12.0, 12.0, 12.0) and filed.hydraulics.valve_null_offset == (-0.05,) * 3
+    assert PlantConfig().replace(**{"friction.coulomb": 12}).friction.coulomb == (12.0, 12.0, 12.0)
+    from hydromj.studies.plan import plan
+
+    study = study_from_dict({"controllers": ["pid"], "scenario": "exp", "duration": 2.0,
+                             "grid": {"friction.coulomb": [12.0]}})
+    assert tuple(plan(study)[0].config["friction"]["coulomb"]) == filed.friction.coulomb
+    for text, words in (("[friction]\ncoulomb = -1.0\n", "friction.coulomb: must not be negative"),
+                        ("[friction]\ncoulomb = \"12\"\n", "friction.coulomb: expected a number or a list"),
+                        ("[friction]\nenabled = 1\n", "friction.enabled: expected true or false")):
+        with pytest.raises(ConfigError, match=re.escape(words)):
+            load_config(write(tmp_path, text))
+
+
 def test_broken_toml_is_a_one_line_config_error(tmp_path):
     path = write(tmp_path, "[hydraulics\nbulk_modulus = 1e9\n")
     with pytest.raises(ConfigError) as info:
