@@ -77,7 +77,7 @@ def test_replace_with_dotted_keys():
     ("[friction]\nenabled = 1\n", "friction.enabled"),                          # int is not a bool
     ("[arm]\nl2 = true\n", "arm.l2"),                                           # bool is not a number
     ("[hydraulics]\nhead_area = [1e-3, 1e-3]\n", "hydraulics.head_area"),       # wrong length
-    ("[hydraulics]\nhead_area = 1e-3\n", "hydraulics.head_area"),               # scalar for a list
+    ("[hydraulics]\nhead_area = true\n", "hydraulics.head_area"),               # neither a number nor a list
     ("[arm]\nl2 = -0.5\n", "arm.l2"),                                           # wrong sign
     ("[hydraulics]\nleakage_coeff = [1e-11, -1e-11, 0]\n", "hydraulics.leakage_coeff"),
     ("[friction]\nviscous = [4, 4, -4]\n", "friction.viscous"),
