@@ -127,6 +127,7 @@ def make_inputs(tmp_path):
     (tmp_path / "inf_gain.toml").write_text("[controller.pid]\nkp = inf\n")
     (tmp_path / "heavy.toml").write_text("[payload]\nnewtons = 1e308\n")
     (tmp_path / "slow.toml").write_text("[sim]\nctrl_dt = 1.0\n")
+    (tmp_path / "cm2.toml").write_text("[hydraulics]\nhead_area = [15.0, 15.0, 15.0]\n")  # cm^2 for m^2
     (tmp_path / "not_a_run").mkdir()
     (tmp_path / "not_a_run" / "notes.txt").write_text("mine")
     return tmp_path, sorted(os.listdir(tmp_path))

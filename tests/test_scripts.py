@@ -41,6 +41,7 @@ RUN_BAD_INPUT = [
 IN_PROCESS = [
     (["--duration", "0.05"], "at least 10 control periods"),
     (["--config", "slow.toml"], "at most 0.05 s"),
+    (["--config", "cm2.toml", "--ctrl", "bsmc"], "cannot be integrated at its physics step of 0.0001 s"),  # was a run
     (["--config", "heavy.toml"], "200 N limit"),
     (["--config", "inf_gain.toml", "--ctrl", "pid"], "gain 'kp' must be finite"),
     (["--fps", "60"], "only apply with --video"),

@@ -407,7 +407,7 @@ def is_native(callback) -> bool:
 
 
 def self_check(model: mujoco.MjModel, state: mujoco.MjData, python_callback, make_native,
-               nstep: int = 60) -> str:
+               nstep: int = _plant.PROBE_STEPS) -> str:
     """Step two copies of ``state``, one per engine, through both valve branches; empty if bit-identical.
 
     ``make_native(data)`` returns a :class:`NativeHydraulics` for ``data``.
@@ -416,8 +416,7 @@ def self_check(model: mujoco.MjModel, state: mujoco.MjData, python_callback, mak
     for d in (da, db):
         mujoco.mj_copyData(d, model, state)
     handle = make_native(db)
-    commands = [(3.0, -2.0, 1.0), (-4.0, 5.0, -6.0), (0.0, 0.0, 0.0), (10.0, -10.0, 10.0),
-                (-1e-4, 1e-4, -10.0), (0.5, 0.25, 0.125)]
+    commands = _plant.PROBE_COMMANDS
     previous = mujoco.get_mjcb_control()
     try:
         for i in range(nstep):

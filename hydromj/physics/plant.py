@@ -24,7 +24,7 @@ from . import hydraulics
 from ..measurements import Measurements
 from .callback import (ACTUATED_JOINTS, JOINTS, UD_CHATTER_FROM, UD_CHATTER_SQ, UD_CHATTER_STEPS, UD_FORCE_PREV,
                        UD_HEAD, UD_LAST_TIME, UD_RAMP, UD_ROD, UD_SIZE, UD_SPOOL, UD_VALVE, UD_VALVE_FROM,
-                       UD_VALVE_SINCE, callback_constants, make_python_callback)
+                       UD_VALVE_SINCE, PROBE_COMMANDS, PROBE_STEPS, callback_constants, make_python_callback)
 from .linkage import cylinder_jacobian, linkage_coordinates
 from .model_params import apply_arm, apply_joint_friction
 from ..params import PlantConfig
@@ -42,7 +42,8 @@ def mujoco_message(text: str) -> str:
 
 
 class ModelError(RuntimeError):
-    """The MJCF model cannot be used for this plant."""
+    """The MJCF model cannot be used for this plant (or this plant cannot be integrated)."""
+
 
 
 def start_pose_problem(model: mujoco.MjModel, q0) -> str:
@@ -119,8 +120,30 @@ class Plant:
         self._native = None
         self.engine = "python"
         self.reset()
+        self._check_integrable()
         self.engine = self._select_engine(engine)  # self-checked from the reset state
         self._install()
+
+    def _check_integrable(self) -> None:
+        """ModelError unless a copy of the reset state stays finite, with no MuJoCo warning, through
+        :data:`PROBE_COMMANDS` (the reference engine; the native one is then checked against it bit for bit)."""
+        m = self.model
+        d = mujoco.MjData(m)
+        mujoco.mj_copyData(d, m, self.data)
+        previous = mujoco.get_mjcb_control()
+        try:
+            mujoco.set_mjcb_control(self._callback)
+            with np.errstate(all="ignore"):
+                for i in range(PROBE_STEPS):
+                    d.userdata[UD_VALVE] = PROBE_COMMANDS[i // 10]
+                    mujoco.mj_step(m, d)
+        finally:
+            mujoco.set_mjcb_control(previous)
+        if not (np.all(np.isfinite(d.userdata)) and np.all(np.isfinite(d.qpos))) or any(w.number for w in d.warning):
+            raise ModelError(f"the plant cannot be integrated at its physics step of {m.opt.timestep:g} s: its state "
+                             f"left the finite numbers within {PROBE_STEPS * m.opt.timestep * 1e3:g} ms of valve "
+                             "commands (check the config's units: areas m^2 (cylinder) or m^3/rad (rotary), "
+                             "pressures and bulk modulus Pa, volumes m^3)")
 
     # ------------------------------------------------------------------ configuration
 
