@@ -135,6 +135,22 @@ def test_replay_at_the_true_parameters_reproduces_the_log(run4):
     assert np.abs(off.simulate(ps.start(), 2, np.zeros(0))[:, :3] - off.measured(2)[:, :3]).max() > 1e-5
 
 
+def test_parameters_the_physics_step_cannot_integrate_are_a_failed_residual_not_a_crash(run4):
+    """The fit's bounds reach plants the integrability probe refuses (bulk modulus at its upper bound, link masses
+    at their lower: Plant raises ModelError); the replay reports them as failed, as it does a divergence, and the
+    fit goes on (a review found the fit crashing with a traceback)."""
+    from hydromj.analysis.identify.segments import FAILED_RESIDUAL
+
+    data = from_run(run4)
+    ps = parse_parameters("hydraulics.bulk_modulus,arm.link_masses", PlantConfig())
+    model = SegmentModel(data, ps, FitOptions(), cut_segments(len(data), 50))
+    x = ps.upper.copy()
+    x[1:] = ps.lower[1:]
+    assert model.simulate(x, 0, np.zeros(0)) is None
+    assert np.all(model.residual(x, 0, np.zeros(0)) == FAILED_RESIDUAL)
+    assert model.simulate(ps.start(), 0, np.zeros(0)) is not None
+
+
 def test_the_jacobian_from_known_residuals_and_its_sparse_form_are_the_full_one(run4):
     # the fit hands the Jacobian the residuals it has just evaluated (a replay less) and stacks it sparse for lsmr
     data = with_sensors(from_run(run4).window(0.0, 1.0), SensorParams(encoder_resolution=0.0015, pressure_noise=1e4),

@@ -167,9 +167,30 @@ def test_angles_logged_in_degrees_are_refused_at_both_doors(log_csv, tmp_path, c
     frame.to_csv(path, index=False)
     assert main([str(path), "--params", "friction.viscous", "--out", str(tmp_path / "c.toml"), "--quiet"]) == 2
     line = _err(capsys)
-    assert "position_1 is 1.672 rad at data row 61 (t = 0.6 s)" in line and "outside joint 1's range [-1.5, 1.5] rad" in line
+    assert "position_1 is 1.894 rad at data row 62 (t = 0.61 s)" in line and "outside joint 1's range [-1.5, 1.5] rad" in line
     assert "angles are in radians" in line and not (tmp_path / "c.toml").exists()
     assert line == f"identify.py: error: {_api_error(path, {})}"
+    # a radian log a little past a joint's range (the limits are soft) is no degree log
+    from hydromj.analysis.identify import FitOptions, load_data
+    from hydromj.analysis.identify.fit import ANGLE_MARGIN, check_request
+
+    frame = pd.read_csv(log_csv)
+    frame.loc[5, "position_3"] = 3.1 + 0.8 * ANGLE_MARGIN
+    frame.to_csv(path, index=False)
+    check_request(load_data(path), PlantConfig(), FitOptions())
+    frame.loc[5, "position_3"] = 3.1 + 1.2 * ANGLE_MARGIN
+    frame.to_csv(path, index=False)
+    with pytest.raises(ValueError, match="position_3 is 3.4 rad at data row 6"):
+        check_request(load_data(path), PlantConfig(), FitOptions())
+
+
+def test_a_base_config_its_physics_step_cannot_integrate_is_one_line_exit_2(log_csv, tmp_path, capsys):
+    """A review found a traceback (exit 1) here: the angle check builds the base config's plant, which refuses."""
+    config = tmp_path / "cm2.toml"
+    config.write_text("[hydraulics]\nhead_area = [15.0, 15.0, 15.0]\n")
+    assert main([str(log_csv), "--params", "friction.viscous", "--config", str(config), "--out",
+                 str(tmp_path / "c.toml"), "--quiet"]) == 2
+    assert "cannot be integrated" in _err(capsys) and not (tmp_path / "c.toml").exists()
 
 
 def test_the_command_line_estimates_null_offsets_with_other_parameters(offsets_run, tmp_path, capsys):

@@ -483,7 +483,7 @@ def test_time_is_the_step_count_times_the_step():
 
 
 @pytest.mark.parametrize("engine", ["python", "native"])
-def test_a_plant_too_stiff_for_its_physics_step_is_refused_naming_the_units(engine):
+def test_a_plant_too_stiff_for_its_physics_step_is_refused_naming_the_units(engine, tmp_path, monkeypatch):
     """Areas in cm^2 where m^2 is meant (15 for 15e-4) make the oil columns too stiff for a 1e-4 s step: driven
     through the probe's valve commands the state leaves the finite numbers. The plant refuses itself, whatever
     the engine (the native one had fallen back to python with a warning, and the run then blamed the
@@ -491,6 +491,12 @@ def test_a_plant_too_stiff_for_its_physics_step_is_refused_naming_the_units(engi
     from hydromj.params import PlantConfig
     from hydromj.physics.plant import ModelError
 
+    monkeypatch.chdir(tmp_path)
+    log = mujoco.MjLogConfig.get()
+    before = (log.logto_file, log.logto_console)
     with pytest.raises(ModelError, match=r"cannot be integrated at its physics step of 0\.0001 s: .* units"):
         Plant(PlantConfig().replace(**{"hydraulics.head_area": 15.0}), engine=engine)
+    # MuJoCo warned in the probe, but wrote no MUJOCO_LOG.TXT into the user's folder, and its log setting is back
+    log = mujoco.MjLogConfig.get()
+    assert list(tmp_path.iterdir()) == [] and (log.logto_file, log.logto_console) == before
     Plant(PlantConfig(), engine=engine)  # passes

@@ -20,6 +20,7 @@ from ..analysis.identify.config_file import config_text, config_written_here
 from ..analysis.identify.fit import check_request, first_pass_set
 from ..analysis.identify.validation import figure_written_here
 from ..params import ConfigError, load_config
+from ..physics.plant import ModelError
 from .common import EXIT_INTERRUPTED, OneLineParser, UsageError, progress_bar
 
 
@@ -124,7 +125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if figure is not None and val_w is None:
             raise UsageError("--figure plots the held-out validation: give --validate (or a --fit that leaves "
                              "data after it)")
-    except (UsageError, ConfigError, DataError, ValueError) as exc:
+    except (UsageError, ConfigError, DataError, ValueError, ModelError) as exc:
         print(f"identify.py: error: {exc}", file=sys.stderr)
         return 2
     update, close = progress_bar("fitting", args.quiet, unit="evaluation")

@@ -13,8 +13,9 @@ import numpy as np
 
 from ..analysis.linearize import linearize
 from ..analysis.modes import DEG, RENDERS, format_table, plot, survey
-from ..analysis.operating_point import PoseOutOfRange
+from ..analysis.operating_point import PoseOutOfRange, plant_for
 from ..params import ConfigError, PlantConfig, load_config
+from ..physics.plant import ModelError
 from ..scenarios import SCENARIOS, get_scenario
 from ..sim.run_folder import path_problem
 from .common import nonneg_int, payload_newtons
@@ -98,7 +99,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise _UsageError("--pose chooses the Bode plot's pose: give --plot too")
         if args.plot is not None and _plot_problem(Path(args.plot)):
             raise _UsageError(_plot_problem(Path(args.plot)))
-    except (_UsageError, ConfigError) as exc:
+        plant_for(cfg)  # a plant its physics step cannot integrate is refused here, not as a traceback mid-survey
+    except (_UsageError, ConfigError, ModelError) as exc:
         print(f"modes.py: error: {exc}", file=sys.stderr)
         return 2
     names = list(SCENARIOS) if args.scenario == "all" else [args.scenario]

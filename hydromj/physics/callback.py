@@ -38,8 +38,8 @@ UD_CHATTER_STEPS, UD_CHATTER_FROM = _U.chatter_steps, _U.chatter_from
 UD_SIZE = USERDATA.size
 
 #: Valve commands (V, per valve) a plant's callback is driven through, ten physics steps each, from a new plant's
-#: reset state: to check that the plant can be integrated at its step (a config in the wrong units, areas in cm^2
-#: or a bulk modulus in GPa, makes an oil column too stiff for it) and that the native engine matches this one.
+#: reset state: to check that the plant can be integrated at its step (a value in the wrong unit, such as a head
+#: area in cm^2, can make an oil column too stiff for it) and that the native engine matches this one.
 #: Both valve branches, the limit and a near-null command.
 PROBE_COMMANDS = ((3.0, -2.0, 1.0), (-4.0, 5.0, -6.0), (0.0, 0.0, 0.0), (10.0, -10.0, 10.0), (-1e-4, 1e-4, -10.0),
                   (0.5, 0.25, 0.125))

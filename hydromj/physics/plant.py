@@ -13,6 +13,7 @@ MuJoCo's control callback is process-global: only one plant steps at a time.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
 from pathlib import Path
@@ -44,6 +45,26 @@ def mujoco_message(text: str) -> str:
 class ModelError(RuntimeError):
     """The MJCF model cannot be used for this plant (or this plant cannot be integrated)."""
 
+
+
+@contextlib.contextmanager
+def _mujoco_log_off():
+    """MuJoCo's warning log off for the block: a probe that makes it warn must not write MUJOCO_LOG.TXT into the
+    user's folder (nor print); the setting it had is restored."""
+    try:
+        log = mujoco.MjLogConfig.get()
+        saved = (log.logto_file, log.logto_console)
+        log.logto_file = log.logto_console = False
+        log.set()
+    except (AttributeError, TypeError):  # a MuJoCo without log configuration: its default stays
+        yield
+        return
+    try:
+        yield
+    finally:
+        log = mujoco.MjLogConfig.get()
+        log.logto_file, log.logto_console = saved
+        log.set()
 
 
 def start_pose_problem(model: mujoco.MjModel, q0) -> str:
@@ -133,7 +154,7 @@ class Plant:
         previous = mujoco.get_mjcb_control()
         try:
             mujoco.set_mjcb_control(self._callback)
-            with np.errstate(all="ignore"):
+            with np.errstate(all="ignore"), _mujoco_log_off():
                 for i in range(PROBE_STEPS):
                     d.userdata[UD_VALVE] = PROBE_COMMANDS[i // 10]
                     mujoco.mj_step(m, d)

@@ -34,10 +34,11 @@ def _fmt(value: Any) -> str:
 
 
 def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
-    """A markdown robustness table: worst-joint RMS error after 1 s [deg] per case ("div"/"lost"/"err" when it failed).
+    """A markdown robustness table of the RMS error after 1 s [deg], three significant digits.
 
-    With exactly two grid keys (and no Monte Carlo) it is one pivot per
-    controller, the first key down and the second across; otherwise one line per case.
+    With exactly two grid keys (and no Monte Carlo) it is one pivot per controller, the first key down and the
+    second across, each cell the worst joint's ("div"/"lost"/"err" when the run failed); otherwise one line per
+    case with the three joints' errors and the run's status.
     """
     def cell(r):
         if r["status"] == "ok":

@@ -103,9 +103,15 @@ class IdentificationResult:
         return "\n".join(lines)
 
 
+#: rad: how far past its range a logged angle may lie (the joint limits are soft: full valve took joint 3 0.17 rad
+#: past its 3.1 rad; an angle in degrees is 57 times its radians)
+ANGLE_MARGIN = 0.25
+
+
 def _check_angles(data: IdentificationData, base: PlantConfig) -> None:
-    """DataError where a logged angle lies outside its joint's range in the model: the angles are radians (a log
-    in degrees replays as a pose the arm cannot take, and the fit moved nothing with a "95 % interval" of 0)."""
+    """DataError where a logged angle lies outside its joint's range in the model by more than ANGLE_MARGIN: the
+    angles are radians (a log in degrees replays as a pose the arm cannot take, and the fit moved nothing with a
+    "95 % interval" of 0)."""
     from ...physics.callback import JOINTS
     from ..operating_point import plant_for
 
@@ -114,7 +120,8 @@ def _check_angles(data: IdentificationData, base: PlantConfig) -> None:
         jid = model.joint(name).id
         lo, hi = model.jnt_range[jid]
         column = data.position[:, j]
-        outside = np.flatnonzero((column < lo - 1e-6) | (column > hi + 1e-6)) if model.jnt_limited[jid] else []
+        outside = (np.flatnonzero((column < lo - ANGLE_MARGIN) | (column > hi + ANGLE_MARGIN))
+                   if model.jnt_limited[jid] else [])
         if len(outside):
             row = int(outside[0])
             raise DataError(f"{data.source}: position_{j + 1} is {column[row]:.4g} rad at data row {row + 1} "

@@ -23,7 +23,7 @@ import numpy as np
 
 from ...params import PlantConfig
 from ...physics.callback import UD_HEAD, UD_ROD, UD_SPOOL, UD_VALVE
-from ...physics.plant import Plant
+from ...physics.plant import ModelError, Plant
 from .data import IdentificationData
 from .parameters import ParameterSet
 
@@ -290,7 +290,10 @@ class SegmentModel:
     def simulate(self, x: np.ndarray, s: int, local: np.ndarray) -> np.ndarray | None:
         """Segment ``s``'s outputs with scaled parameters ``x`` and its unknowns ``local``; None if it failed."""
         cfg = self.params.config(x)
-        plant = self.plant(cfg)
+        try:
+            plant = self.plant(cfg)
+        except ModelError:  # parameters the physics step cannot integrate (the fit's bounds reach some): a failure
+            return None
         d = self.data
         k0, k1 = self.segments[s]
         substeps = int(round(d.dt / cfg.sim.physics_dt))
