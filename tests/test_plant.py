@@ -489,14 +489,17 @@ def test_a_plant_too_stiff_for_its_physics_step_is_refused_naming_the_units(engi
     the engine (the native one had fallen back to python with a warning, and the run then blamed the
     controller for a non-finite command at t = 0; a new user's try); Table 1's plant passes the same probe."""
     from hydromj.params import PlantConfig
-    from hydromj.physics.plant import ModelError
+    from hydromj.physics.plant import ModelError, set_mujoco_log
 
     monkeypatch.chdir(tmp_path)
-    log = mujoco.MjLogConfig.get()
-    before = (log.logto_file, log.logto_console)
-    with pytest.raises(ModelError, match=r"cannot be integrated at its physics step of 0\.0001 s: .* units"):
-        Plant(PlantConfig().replace(**{"hydraulics.head_area": 15.0}), engine=engine)
-    # MuJoCo warned in the probe, but wrote no MUJOCO_LOG.TXT into the user's folder, and its log setting is back
-    log = mujoco.MjLogConfig.get()
-    assert list(tmp_path.iterdir()) == [] and (log.logto_file, log.logto_console) == before
+    # MuJoCo's default, a log file in the current folder (the command lines turn it off when imported, so a
+    # test run after theirs would not see the probe write one)
+    before = set_mujoco_log(True, False)
+    try:
+        with pytest.raises(ModelError, match=r"cannot be integrated at its physics step of 0\.0001 s: .* units"):
+            Plant(PlantConfig().replace(**{"hydraulics.head_area": 15.0}), engine=engine)
+        # MuJoCo warned in the probe, but wrote no MUJOCO_LOG.TXT into the user's folder, and the setting is back
+        assert list(tmp_path.iterdir()) == [] and set_mujoco_log(True, False) == (True, False)
+    finally:
+        set_mujoco_log(*before)
     Plant(PlantConfig(), engine=engine)  # passes

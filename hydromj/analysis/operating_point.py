@@ -10,8 +10,8 @@ import numpy as np
 
 from ..params import PlantConfig
 from ..physics import hydraulics
-from ..physics.callback import JOINTS, callback_constants
-from ..physics.plant import Plant
+from ..physics.callback import callback_constants
+from ..physics.plant import Plant, joint_ranges
 
 __all__ = ["PoseOutOfRange", "check_pose", "plant_for", "operating_point"]
 
@@ -27,11 +27,8 @@ class PoseOutOfRange(ValueError):
 
 def check_pose(plant: Plant, pose: np.ndarray) -> None:
     """Refuse a pose outside a limited joint's range (:class:`PoseOutOfRange`), naming the joint and the range."""
-    m = plant.model
-    for j, name in enumerate(JOINTS):
-        jid = m.joint(name).id
-        lo, hi = m.jnt_range[jid]
-        if m.jnt_limited[jid] and not lo <= pose[j] <= hi:
+    for j, (lo, hi) in enumerate(joint_ranges(plant.model)):
+        if not lo <= pose[j] <= hi:
             raise PoseOutOfRange(j, pose[j], lo, hi)
 
 

@@ -92,15 +92,9 @@ def stop_words(exc: BaseException) -> tuple[str, int]:
 def _no_mujoco_log_file() -> None:
     """MuJoCo writes its warnings to MUJOCO_LOG.TXT in the current folder by default: a file the user did
     not ask for. The command lines turn that off (a run's warnings are read as divergence and named)."""
-    import mujoco
+    from ..physics.plant import set_mujoco_log
 
-    try:
-        log = mujoco.MjLogConfig.get()
-        log.logto_file = False
-        log.logto_console = False
-        log.set()
-    except (AttributeError, TypeError):  # a MuJoCo without log configuration: its default stays
-        pass
+    set_mujoco_log(False, False)
 
 
 _no_mujoco_log_file()

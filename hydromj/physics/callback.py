@@ -39,11 +39,25 @@ UD_SIZE = USERDATA.size
 
 #: Valve commands (V, per valve) a plant's callback is driven through, ten physics steps each, from a new plant's
 #: reset state: to check that the plant can be integrated at its step (a value in the wrong unit, such as a head
-#: area in cm^2, can make an oil column too stiff for it) and that the native engine matches this one.
+#: area in cm^2, can make an oil column too stiff for it) and that the native engine matches this one
+#: (:func:`drive_probe`).
 #: Both valve branches, the limit and a near-null command.
 PROBE_COMMANDS = ((3.0, -2.0, 1.0), (-4.0, 5.0, -6.0), (0.0, 0.0, 0.0), (10.0, -10.0, 10.0), (-1e-4, 1e-4, -10.0),
                   (0.5, 0.25, 0.125))
 PROBE_STEPS = 10 * len(PROBE_COMMANDS)
+
+
+def drive_probe(model: mujoco.MjModel, data: mujoco.MjData, install) -> None:
+    """Step ``data`` through :data:`PROBE_COMMANDS` under the callback ``install()`` makes MuJoCo's; the callback
+    MuJoCo had is restored (callbacks are process-global)."""
+    previous = mujoco.get_mjcb_control()
+    try:
+        install()
+        for i in range(PROBE_STEPS):
+            data.userdata[UD_VALVE] = PROBE_COMMANDS[i // 10]
+            mujoco.mj_step(model, data)
+    finally:
+        mujoco.set_mjcb_control(previous)
 
 JOINTS = ("joint1", "joint2", "joint3")
 #: The MuJoCo joint that carries each actuator's x_a (joint 3's is the slide).

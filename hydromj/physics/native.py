@@ -406,38 +406,26 @@ def is_native(callback) -> bool:
 # --------------------------------------------------------------------------- self-check
 
 
-def self_check(model: mujoco.MjModel, state: mujoco.MjData, python_callback, make_native,
-               nstep: int = _plant.PROBE_STEPS) -> str:
-    """Step two copies of ``state``, one per engine, through both valve branches; empty if bit-identical.
+def self_check(model: mujoco.MjModel, state: mujoco.MjData, reference: mujoco.MjData, make_native) -> str:
+    """Drive a copy of ``state`` under the native callback through the probe (:func:`callback.drive_probe`);
+    empty if it ends bit-identical to ``reference``, the same probe under the Python callback (the plant's own
+    check that it can be integrated, :meth:`Plant._check_integrable`).
 
     ``make_native(data)`` returns a :class:`NativeHydraulics` for ``data``.
     """
-    da, db = mujoco.MjData(model), mujoco.MjData(model)
-    for d in (da, db):
-        mujoco.mj_copyData(d, model, state)
-    handle = make_native(db)
-    commands = _plant.PROBE_COMMANDS
-    previous = mujoco.get_mjcb_control()
+    d = mujoco.MjData(model)
+    mujoco.mj_copyData(d, model, state)
+    handle = make_native(d)
     try:
-        for i in range(nstep):
-            u = commands[(i // 10) % len(commands)]
-            da.userdata[UD_VALVE0:UD_VALVE0 + 3] = u
-            db.userdata[UD_VALVE0:UD_VALVE0 + 3] = u
-            mujoco.set_mjcb_control(python_callback)
-            mujoco.mj_step(model, da)
-            handle.install()
-            mujoco.mj_step(model, db)
+        _plant.drive_probe(model, d, handle.install)
     finally:
-        mujoco.set_mjcb_control(previous)
         handle.release()
     for name in ("qpos", "qvel", "userdata", "ctrl"):
-        a, b = getattr(da, name), getattr(db, name)
+        a, b = getattr(reference, name), getattr(d, name)
         if not np.array_equal(a, b):
             with np.errstate(all="ignore"):
                 rel = np.nanmax(np.abs(a - b) / np.maximum(np.abs(a), 1e-300))
             return f"native and python callbacks differ in {name} (max relative {rel:.3g})"
-    if not np.all(np.isfinite(da.userdata)) or any(w.number for w in da.warning):
-        return "self-check state became unstable"
     return ""
 
 

@@ -25,7 +25,7 @@ from . import hydraulics
 from ..measurements import Measurements
 from .callback import (ACTUATED_JOINTS, JOINTS, UD_CHATTER_FROM, UD_CHATTER_SQ, UD_CHATTER_STEPS, UD_FORCE_PREV,
                        UD_HEAD, UD_LAST_TIME, UD_RAMP, UD_ROD, UD_SIZE, UD_SPOOL, UD_VALVE, UD_VALVE_FROM,
-                       UD_VALVE_SINCE, PROBE_COMMANDS, PROBE_STEPS, callback_constants, make_python_callback)
+                       UD_VALVE_SINCE, PROBE_STEPS, callback_constants, drive_probe, make_python_callback)
 from .linkage import cylinder_jacobian, linkage_coordinates
 from .model_params import apply_arm, apply_joint_friction
 from ..params import PlantConfig
@@ -46,31 +46,45 @@ class ModelError(RuntimeError):
     """The MJCF model cannot be used for this plant (or this plant cannot be integrated)."""
 
 
+def set_mujoco_log(to_file: bool, to_console: bool) -> tuple[bool, bool] | None:
+    """Where MuJoCo writes its warnings (by default MUJOCO_LOG.TXT in the current folder, and the console);
+    returns the setting it had (None for a MuJoCo without log configuration, whose default stays)."""
+    try:
+        log = mujoco.MjLogConfig.get()
+        before = (bool(log.logto_file), bool(log.logto_console))
+        log.logto_file, log.logto_console = to_file, to_console
+        log.set()
+    except (AttributeError, TypeError):
+        return None
+    return before
+
 
 @contextlib.contextmanager
 def _mujoco_log_off():
     """MuJoCo's warning log off for the block: a probe that makes it warn must not write MUJOCO_LOG.TXT into the
     user's folder (nor print); the setting it had is restored."""
-    try:
-        log = mujoco.MjLogConfig.get()
-        saved = (log.logto_file, log.logto_console)
-        log.logto_file = log.logto_console = False
-        log.set()
-    except (AttributeError, TypeError):  # a MuJoCo without log configuration: its default stays
-        yield
-        return
+    before = set_mujoco_log(False, False)
     try:
         yield
     finally:
-        log = mujoco.MjLogConfig.get()
-        log.logto_file, log.logto_console = saved
-        log.set()
+        if before is not None:
+            set_mujoco_log(*before)
+
+
+def joint_ranges(model: mujoco.MjModel) -> list[tuple[float, float]]:
+    """(low, high) of each of the arm's joints in ``model`` (rad; -inf, inf where a joint is not limited, whose
+    jnt_range MuJoCo leaves at 0, 0)."""
+    out = []
+    for name in JOINTS:
+        jid = model.joint(name).id
+        low, high = model.jnt_range[jid]
+        out.append((float(low), float(high)) if model.jnt_limited[jid] else (-math.inf, math.inf))
+    return out
 
 
 def start_pose_problem(model: mujoco.MjModel, q0) -> str:
     """Why the arm cannot start at ``q0`` in ``model`` (a joint's range excludes it), or ""."""
-    for j, jname in enumerate(JOINTS):
-        low, high = model.jnt_range[model.joint(jname).id]
+    for j, (low, high) in enumerate(joint_ranges(model)):
         if not low <= q0[j] <= high:  # NaN fails too
             return f"q0[{j}] = {q0[j]:g} rad is outside joint {j + 1}'s range [{low:g}, {high:g}] rad"
     return ""
@@ -141,30 +155,25 @@ class Plant:
         self._native = None
         self.engine = "python"
         self.reset()
-        self._check_integrable()
-        self.engine = self._select_engine(engine)  # self-checked from the reset state
+        probed = self._check_integrable()
+        self.engine = self._select_engine(engine, probed)  # self-checked from the reset state
         self._install()
 
-    def _check_integrable(self) -> None:
-        """ModelError unless a copy of the reset state stays finite, with no MuJoCo warning, through
-        :data:`PROBE_COMMANDS` (the reference engine; the native one is then checked against it bit for bit)."""
+    def _check_integrable(self) -> mujoco.MjData:
+        """A copy of the reset state driven through the probe (:func:`callback.drive_probe`) by the reference
+        engine; ModelError unless it stays finite, with no MuJoCo warning. The native engine is then checked
+        against this copy bit for bit."""
         m = self.model
         d = mujoco.MjData(m)
         mujoco.mj_copyData(d, m, self.data)
-        previous = mujoco.get_mjcb_control()
-        try:
-            mujoco.set_mjcb_control(self._callback)
-            with np.errstate(all="ignore"), _mujoco_log_off():
-                for i in range(PROBE_STEPS):
-                    d.userdata[UD_VALVE] = PROBE_COMMANDS[i // 10]
-                    mujoco.mj_step(m, d)
-        finally:
-            mujoco.set_mjcb_control(previous)
+        with np.errstate(all="ignore"), _mujoco_log_off():
+            drive_probe(m, d, lambda: mujoco.set_mjcb_control(self._callback))
         if not (np.all(np.isfinite(d.userdata)) and np.all(np.isfinite(d.qpos))) or any(w.number for w in d.warning):
             raise ModelError(f"the plant cannot be integrated at its physics step of {m.opt.timestep:g} s: its state "
                              f"left the finite numbers within {PROBE_STEPS * m.opt.timestep * 1e3:g} ms of valve "
                              "commands (check the config's units: areas m^2 (cylinder) or m^3/rad (rotary), "
                              "pressures and bulk modulus Pa, volumes m^3)")
+        return d
 
     # ------------------------------------------------------------------ configuration
 
@@ -259,8 +268,9 @@ class Plant:
 
     # ------------------------------------------------------------------ stepping
 
-    def _select_engine(self, engine: str) -> str:
-        """Build the native callback for this plant's mjData if asked for and sound; else python."""
+    def _select_engine(self, engine: str, probed: mujoco.MjData) -> str:
+        """Build the native callback for this plant's mjData if asked for and sound (it reproduces ``probed``,
+        the reference engine's run of the probe, bit for bit); else python."""
         if engine not in ENGINES:
             raise ValueError(f"unknown engine '{engine}' (choose from: {', '.join(ENGINES)})")
         if engine == "python":
@@ -275,7 +285,7 @@ class Plant:
                 return native.NativeHydraulics(m, data, c["rows"], c["qadr"], c["vadr"], c["dt"], c["limit"],
                                                c["spool_gain"], c["null_offset"])
 
-            problem = native.self_check(m, self.data, self._callback, make)
+            problem = native.self_check(m, self.data, probed, make)
             if problem:
                 raise native.NativeUnavailable(f"self-check failed: {problem}")
             self._native = make(self.data)

@@ -422,7 +422,8 @@ def _get_dotted(cfg: PlantConfig, dotted: str) -> Any:
 
 
 def _broadcast(value: Any, like: Any) -> Any:
-    """A scalar given where a 3-vector is expected applies to all three joints."""
+    """A gain given as a scalar where its preset has three values applies to all three joints (a plant key's
+    scalar is broadcast by the config's own rule, ``params._coerce``)."""
     if isinstance(like, (tuple, list)) and len(like) == 3 and isinstance(value, (int, float)) \
             and not isinstance(value, bool):
         return [value] * 3
@@ -462,7 +463,7 @@ def resolve_point(study: Study, controller: str, point: dict[str, Any]):
         elif kind == "scale":
             scales[target] = scales.get(target, 1.0) * _number(value, key)
         else:
-            plant[target] = _broadcast(value, _get_dotted(study.base, target))
+            plant[target] = value  # a scalar for a per-joint key: all three, by the config's own rule
         relevant[key] = value
     for dotted, factor in scales.items():
         current = plant.get(dotted, _get_dotted(study.base, dotted))

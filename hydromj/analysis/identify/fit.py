@@ -112,16 +112,12 @@ def _check_angles(data: IdentificationData, base: PlantConfig) -> None:
     """DataError where a logged angle lies outside its joint's range in the model by more than ANGLE_MARGIN: the
     angles are radians (a log in degrees replays as a pose the arm cannot take, and the fit moved nothing with a
     "95 % interval" of 0)."""
-    from ...physics.callback import JOINTS
+    from ...physics.plant import joint_ranges
     from ..operating_point import plant_for
 
-    model = plant_for(base).model
-    for j, name in enumerate(JOINTS):
-        jid = model.joint(name).id
-        lo, hi = model.jnt_range[jid]
+    for j, (lo, hi) in enumerate(joint_ranges(plant_for(base).model)):
         column = data.position[:, j]
-        outside = (np.flatnonzero((column < lo - ANGLE_MARGIN) | (column > hi + ANGLE_MARGIN))
-                   if model.jnt_limited[jid] else [])
+        outside = np.flatnonzero((column < lo - ANGLE_MARGIN) | (column > hi + ANGLE_MARGIN))
         if len(outside):
             row = int(outside[0])
             raise DataError(f"{data.source}: position_{j + 1} is {column[row]:.4g} rad at data row {row + 1} "
