@@ -196,7 +196,7 @@ def test_render_frames_returns_the_video_frames_in_memory(run, tmp_path):
     assert wide.shape == (4, 64, 2048, 3) and wide.std() > 0
 
 
-def test_render_frames_leaves_mediapy_able_to_show_them(run):
+def test_render_frames_leaves_mediapy_able_to_show_them(run, monkeypatch, tmp_path):
     """The README's notebook recipe, mediapy.show_video(render_frames(...)): show_video encodes with ffmpeg, which
     the machines do not have; render_frames points mediapy at imageio-ffmpeg's (it did so only when writing a
     video, so the recipe failed with "Program 'ffmpeg' is not found"; a new user's try)."""
@@ -205,9 +205,30 @@ def test_render_frames_leaves_mediapy_able_to_show_them(run):
     from hydromj.outputs.video import render_frames
 
     mediapy.set_ffmpeg("ffmpeg")  # mediapy's default: whatever is on PATH
+    monkeypatch.setenv("PATH", str(tmp_path))  # a machine with no ffmpeg on PATH, whatever this one has
     frames = render_frames(run, width=W, height=H, fps=FPS)
     encoded = mediapy.compress_video(frames, fps=FPS)  # what show_video does before it displays
     assert isinstance(encoded, bytes) and len(encoded) > 100
+
+
+def test_a_users_own_ffmpeg_setting_is_left_alone(monkeypatch, tmp_path):
+    """mediapy.set_ffmpeg is the user's: only mediapy's default with no ffmpeg on PATH is pointed at
+    imageio-ffmpeg's (it was overridden whenever PATH had none)."""
+    import mediapy
+
+    from hydromj.outputs.video import _ensure_ffmpeg
+
+    monkeypatch.setenv("PATH", str(tmp_path))
+    users_choice = str(tmp_path / "my-ffmpeg")
+    mediapy.set_ffmpeg(users_choice)
+    try:
+        _ensure_ffmpeg()
+        assert mediapy._config.ffmpeg_name_or_path == users_choice
+        mediapy.set_ffmpeg("ffmpeg")
+        _ensure_ffmpeg()
+        assert mediapy._config.ffmpeg_name_or_path == imageio_ffmpeg.get_ffmpeg_exe()
+    finally:
+        mediapy.set_ffmpeg("ffmpeg")
 
 
 def test_ctrl_c_during_a_video_leaves_no_file_under_the_final_name(run, tmp_path):

@@ -63,10 +63,16 @@ def sample(time: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:
 
 # ---------------------------------------------------------------------- video
 
+_MEDIAPY_DEFAULT_FFMPEG = "ffmpeg"  # mediapy's own setting until someone calls mediapy.set_ffmpeg
+
+
 def _ensure_ffmpeg():
+    """mediapy, pointed at imageio-ffmpeg's ffmpeg only where it would find none: a user's own
+    mediapy.set_ffmpeg choice, or an ffmpeg on PATH, is left as it is."""
     import mediapy
 
-    if shutil.which("ffmpeg") is None:
+    setting = getattr(getattr(mediapy, "_config", None), "ffmpeg_name_or_path", _MEDIAPY_DEFAULT_FFMPEG)
+    if setting == _MEDIAPY_DEFAULT_FFMPEG and shutil.which("ffmpeg") is None:
         import imageio_ffmpeg
 
         mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
