@@ -5,8 +5,6 @@ valve voltages for the next control period. Gains live in ``PRESETS`` and can be
 config file's ``[controller.my_controller]`` table.
 """
 
-import numpy as np
-
 from hydromj.controllers import Controller
 
 

@@ -140,3 +140,35 @@ def test_the_public_api_is_short_and_importable():
 
     for name in hydromj.__all__:
         assert getattr(hydromj, name) is not None, name
+
+
+def _top_level_names(tree: ast.Module) -> set[str]:
+    names = set()
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            names |= {(a.asname or a.name).split(".")[0] for a in node.names}
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names |= {n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name)}
+        elif isinstance(node, (ast.If, ast.Try)):  # a guarded import or definition
+            names |= _top_level_names(ast.Module(body=[*node.body, *getattr(node, "orelse", [])], type_ignores=[]))
+    return names
+
+
+def test_every_name_a_module_exports_is_defined_there():
+    """``from module import *`` fails on a name in ``__all__`` the module no longer has (outputs.report and
+    analysis.modes still exported the ``main`` that moved to cli). The facade's names load lazily: it is left out."""
+    stale = {}
+    for m, path in MODULES.items():
+        if m == "hydromj":
+            continue
+        tree = ast.parse(path.read_text())
+        exported = [n for node in tree.body if isinstance(node, ast.Assign)
+                    for t in node.targets if isinstance(t, ast.Name) and t.id == "__all__"
+                    for n in ast.literal_eval(node.value)]
+        missing = sorted(set(exported) - _top_level_names(tree))
+        if missing:
+            stale[m] = missing
+    assert not stale, f"__all__ names a module does not define: {stale}"

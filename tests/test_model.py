@@ -94,7 +94,7 @@ def test_mass_matrix_and_bias_are_m0_c0_g0(arm):
     """
     plant = make_plant(light=LIGHT, light_payload=True, **arm)
     NOM = NominalModel.from_config(plant.config)
-    m, d = plant.model, plant.data
+    d = plant.data
     dofs = joint_dofs(plant)
     block = np.ix_(dofs, dofs)
     for q, qd in random_configurations(60, seed=11):

@@ -7,7 +7,6 @@ at symmetric points (equal pressures, equal volumes) where a swap cannot show.
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 

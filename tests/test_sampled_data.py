@@ -7,7 +7,6 @@ Short runs keep this file near half a minute; the 20 s matrix is `examples/robus
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import numpy as np

@@ -66,7 +66,7 @@ def test_the_example_pick_and_place(tmp_path):
 
 
 def test_a_csv_reference_inside_a_toml_file_is_relative_to_it():
-    doc = f'units = "deg"\n[reference]\ntype = "csv"\nfile = "recorded.csv"\n'
+    doc = 'units = "deg"\n[reference]\ntype = "csv"\nfile = "recorded.csv"\n'
     path = EXAMPLES / "_test_inline.toml"
     try:
         path.write_text(doc)

@@ -18,10 +18,8 @@ overdamped at some poses: it is left out of its ranges there, and counted.
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -33,11 +31,11 @@ from scipy.optimize import linear_sum_assignment
 from ..physics.hydraulics import chamber_volumes
 from .linearize import LinearModel, linearize
 from ..physics.linkage import cylinder_position
-from ..params import ConfigError, PlantConfig, load_config
-from ..scenarios import SCENARIOS, get_scenario
+from ..params import PlantConfig
+from ..scenarios import get_scenario
 
 __all__ = ["ModeSurvey", "survey", "actuator_modes", "oil_energy_shares", "format_table", "frequency_response", "plot",
-           "main", "N_MODES"]
+           "N_MODES"]
 
 RENDERS = Path(__file__).resolve().parents[2] / "renders"
 #: Coupled hydraulic modes of the arm (one per actuator).

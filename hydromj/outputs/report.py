@@ -16,7 +16,6 @@ sentence saying what it shows. Figures are PNG (default), PDF or SVG.
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -28,7 +27,7 @@ from ..sim.metrics import JOINT_METRICS, TRANSIENT_S
 from ..sim.simulator import METRICS_FILE, RAD2DEG, RunResult
 from .style import colors_for, display_name, order_key
 
-__all__ = ["run_differences", "build_report", "find_runs", "label_runs", "metrics_table", "headline_table", "main", "FIGURES",
+__all__ = ["run_differences", "build_report", "find_runs", "label_runs", "metrics_table", "headline_table", "FIGURES",
            "METRIC_LABELS", "REPORT_FILE", "REPORT_HEADING", "DEFAULT_DPI"]
 
 DESIRED_TORQUE = "torque_desired"

@@ -23,7 +23,7 @@ import numpy as np
 
 from . import hydraulics
 from ..measurements import Measurements
-from .callback import (ACTUATED_JOINTS, JOINTS, UD_CHATTER_FROM, UD_CHATTER_SQ, UD_CHATTER_STEPS, UD_FORCE_PREV,
+from .callback import (JOINTS, UD_CHATTER_FROM, UD_CHATTER_SQ, UD_CHATTER_STEPS, UD_FORCE_PREV,
                        UD_HEAD, UD_LAST_TIME, UD_RAMP, UD_ROD, UD_SIZE, UD_SPOOL, UD_VALVE, UD_VALVE_FROM,
                        UD_VALVE_SINCE, PROBE_STEPS, callback_constants, drive_probe, make_python_callback)
 from .linkage import cylinder_jacobian, linkage_coordinates

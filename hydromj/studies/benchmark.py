@@ -51,7 +51,6 @@ SUITE_VERSION = 1
 DEFAULT_VALVE_RATING_V = 10.0
 DEG = math.pi / 180.0
 RAD2DEG = 180.0 / math.pi
-TRANSIENT_S = 1.0
 
 _EXP = get_scenario("exp").reference
 #: Settled after a point-to-point move: within this band (deg) of the reference for good.
@@ -111,7 +110,6 @@ def case_metrics(kind: str, scenario: Scenario, result, rating: float) -> dict[s
 
     t, q, qd = result.time, result.position, result.reference
     e = (q - qd) * RAD2DEG
-    late = t >= TRANSIENT_S
     m = result.metrics()
     row: dict[str, float] = {}
     _per_joint(row, "command_increment_rms_V", m["command_increment_rms_V"])
