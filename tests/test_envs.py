@@ -283,3 +283,29 @@ def test_an_action_of_the_wrong_shape_is_a_value_error(action):
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action must have shape"):
         env.step(action)
+
+
+def test_the_readmes_zero_residual_returns_are_what_an_episode_returns():
+    """The README quotes a whole `exp` episode's return with a zero residual on each base; each number is
+    rerun here at the precision it is printed with, so the README cannot drift from the environment."""
+    import re
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    sentence = re.search(r"zero residual returns (.*?) on ABSMC", " ".join(readme.split()))
+    assert sentence, "the README's sentence on the zero-residual returns moved"
+    quoted = re.findall(r"(-?[\d.]+) on (Table 2's PID|the tuned PID|BSMC|ABSMC)", sentence.group(0))
+    bases = {"Table 2's PID": ("pid", {"preset": "paper"}), "the tuned PID": ("pid", {}),
+             "BSMC": ("bsmc", {}), "ABSMC": ("absmc", {})}
+    assert sorted(name for _, name in quoted) == sorted(bases)
+    for text, name in quoted:
+        base, kwargs = bases[name]
+        env = gym.make("hydromj/HydroArmExp-v0", base=base, **kwargs)
+        env.reset(seed=0)
+        total, done = 0.0, False
+        while not done:
+            _, reward, terminated, truncated, _ = env.step(np.zeros(3, np.float32))
+            total += reward
+            done = terminated or truncated
+        env.close()
+        digits = len(text.split(".")[1]) if "." in text else 0
+        assert round(total, digits) == float(text), (name, total, text)
