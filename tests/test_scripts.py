@@ -201,8 +201,9 @@ def test_sweep_out_that_cannot_be_made_is_one_line_exit_2(tmp_path):
     assert os.listdir(tmp_path) == []
 
 
-@pytest.mark.parametrize("args, needle", [(["--duration", "1e9"], "at most 3600 s"),
-                                          (["--duration", "0.01"], "at least 10 control periods")])
+@pytest.mark.parametrize("args, needle", [(["--duration", "1e9"], "--duration: must be finite and at most 3600 s"),
+                                          # the flag is at fault, not the file (it named the file)
+                                          (["--duration", "0.01"], "error: --duration: must cover at least 10 control")])
 def test_sweep_duration_out_of_bounds_is_one_line_exit_2(tmp_path, args, needle):
     proc = script("sweep.py", str(ROOT / "examples" / "robustness.toml"), *args, "--out", "study", "--serial",
                   "--quiet", cwd=tmp_path)
@@ -211,9 +212,15 @@ def test_sweep_duration_out_of_bounds_is_one_line_exit_2(tmp_path, args, needle)
     assert os.listdir(tmp_path) == []
 
 
+def test_endurance_help_gives_the_period_and_minimum_its_check_uses(tmp_path):
+    """The help said "period 10 s", so 4 x 10 = 40 s read as enough; the check uses 10.005 s (a new user's try)."""
+    text = " ".join(script("endurance.py", "--help", cwd=tmp_path).stdout.split())
+    assert "10.005 s" in text and "at least 4 periods (40.03 s)" in text and "period 10 s" not in text
+
+
 @pytest.mark.parametrize("args, needle", [
     (["--ctrl", "ctrls.py:Boom", "--duration", "50"], "ZeroDivisionError"),  # was a traceback, exit 1
-    (["--duration", "40"], "at least 4 periods of 10.01 s (40.03 s), got 40"),  # said the minimum was 40.0 s
+    (["--duration", "40"], "at least 4 periods of 10.005 s (40.03 s), got 40"),  # said the minimum was 40.0 s
     (["--ctrl", "all", "--duration", "10"], "at least 4 periods"),        # 'all' was listed but refused
     (["--ctrl", "pid,bsmc", "--duration", "10"], "at least 4 periods"),   # comma-separated, as run.py's --ctrl
     (["--ctrl", "pid,nosuch"], "unknown controller 'nosuch'"),

@@ -18,15 +18,18 @@ from .common import MAX_DURATION_S, EXIT_INTERRUPTED, OneLineParser, UsageError,
 
 
 def main(argv=None) -> int:
+    period = reference_period()
+    minimum = math.ceil(4 * period * 100) / 100  # shown as it is compared: 40.03 s, not a rounded 40.0
     parser = OneLineParser(prog="endurance.py", description=(
-        "Run controllers for a long time on the Section 4.2 trajectory (period 10 s) and report, comparing the "
+        f"Run controllers for a long time on the Section 4.2 trajectory (period 2π / 0.628 rad/s = {period:.3f} s) "
+        "and report, comparing the "
         "last quarter of the periods with the second, whether tracking error, chamber pressures, the linkage gap "
         "and adaptive states stay bounded. Use at least 600 s: in shorter runs the adaptive states are still "
         "learning and read as growth."))
     parser.add_argument("--ctrl", default="all",
                         help="all (the three), one of pid, bsmc, absmc (or abmsc), a user controller as "
                              "path/file.py:ClassName, or several separated by commas (default: all)")
-    parser.add_argument("--duration", type=positive_float, default=600.0, help="simulated seconds (default: 600)")
+    parser.add_argument("--duration", type=positive_float, default=600.0, help=f"simulated seconds, at least 4 periods ({minimum:.2f} s) (default: 600)")
     parser.add_argument("--payload", type=payload_newtons, default=20.0, help="constant payload in N (default: 20)")
     parser.add_argument("--config", metavar="FILE.toml",
                         help="plant parameters over Table 1, e.g. examples/no_leakage.toml for the leakage-off check")
@@ -63,10 +66,8 @@ def main(argv=None) -> int:
         names = [canonical_name(n) for n in names]
         if args.duration > MAX_DURATION_S:
             raise UsageError(f"--duration must be at most {MAX_DURATION_S:g} s, got {args.duration:g}")
-        period = reference_period()
-        minimum = math.ceil(4 * period * 100) / 100  # shown as it is compared: 40.02 s, not a rounded 40.0
         if args.duration < 4 * period:
-            raise UsageError(f"--duration must cover at least 4 periods of {period:.4g} s ({minimum:.2f} s), "
+            raise UsageError(f"--duration must cover at least 4 periods of {period:.3f} s ({minimum:.2f} s), "
                              f"got {args.duration:g}")
         check_run_size(args.duration, 0.01, signal_width=64)
     except (UsageError, ControllerLoadError, RunTooLarge) as exc:

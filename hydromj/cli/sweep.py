@@ -102,7 +102,7 @@ def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
         try:
-            study = S.load_study(args.study, duration=args.duration)
+            study = S.load_study(args.study, duration=args.duration, duration_name="--duration")
             cases = S.plan(study)
         except ConfigError as exc:
             raise UsageError(str(exc)) from None

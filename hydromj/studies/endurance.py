@@ -87,7 +87,7 @@ def boundedness_problems(stats: dict[str, np.ndarray], growth: float = 1.5, pres
 
 def run(controller: str, duration: float = 600.0, payload: float = 20.0, ctrl_dt: float = 0.01,
         seed: int = 0, progress=None, config=None, gains=None) -> RunResult:
-    """A long run of ``controller`` on the Section 4.2 trajectory (period 10 s) with a constant payload.
+    """A long run of ``controller`` on the Section 4.2 trajectory (period 2π / 0.628 rad/s, 10.005 s) with a constant payload.
 
     ``config``: the plant configuration (Table 1 by default; its control period is replaced by ``ctrl_dt``);
     ``gains``: the controller's gains over its preset (a config file's ``[controller.<name>]``).

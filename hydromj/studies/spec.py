@@ -119,12 +119,22 @@ def _number(value: Any, what: str) -> float:
     return float(value)
 
 
-def load_study(path: str | Path, duration: float | None = None) -> Study:
-    """Read and check a study file; raise :class:`ConfigError` (one line) on anything unusable."""
+class _OverrideError(ConfigError):
+    """A value given over the study file's is wrong, not the file: its message does not name the file."""
+
+
+def load_study(path: str | Path, duration: float | None = None, duration_name: str = "duration") -> Study:
+    """Read and check a study file; raise :class:`ConfigError` (one line) on anything unusable.
+
+    ``duration`` replaces the file's; a problem with it is said under ``duration_name`` (a command line
+    passes its flag) and without the file's name, since the file is not at fault."""
     path = Path(path)
     data = read_toml(path, "study file")
     try:
-        study = study_from_dict(data, base_dir=path.parent, name=path.stem, duration=duration)
+        study = study_from_dict(data, base_dir=path.parent, name=path.stem, duration=duration,
+                                duration_name=duration_name)
+    except _OverrideError as exc:
+        raise ConfigError(str(exc)) from None
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
     study.path = path
@@ -132,7 +142,7 @@ def load_study(path: str | Path, duration: float | None = None) -> Study:
 
 
 def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str = "study",
-                    duration: float | None = None) -> Study:
+                    duration: float | None = None, duration_name: str = "duration") -> Study:
     """Check a study given as a mapping (the parsed TOML)."""
     from ..controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, controller_class
     from ..scenarios import get_scenario
@@ -176,10 +186,12 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
         scenario = get_scenario(scenario_key)
     except ValueError as exc:
         raise ConfigError(f"scenario: {exc}") from None
+    duration_error = _OverrideError if duration is not None else ConfigError
     if duration is None:
+        duration_name = "duration"
         duration = _number(data["duration"], "duration") if "duration" in data else scenario.duration
     if not duration > 0:
-        raise ConfigError(f"duration: must be positive, got {duration!r}")
+        raise duration_error(f"{duration_name}: must be positive, got {duration!r}")
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"seed: expected a non-negative integer, got {seed!r}")
@@ -260,9 +272,9 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
     from ..sim.simulator import MIN_CONTROL_PERIODS, check_duration_value
 
     try:  # run.py's rule (a study runs from the command line): every case would fail or mean nothing otherwise
-        check_duration_value(float(duration), base.sim.ctrl_dt, min_periods=MIN_CONTROL_PERIODS)
+        check_duration_value(float(duration), base.sim.ctrl_dt, what=duration_name, min_periods=MIN_CONTROL_PERIODS)
     except ValueError as exc:
-        raise ConfigError(str(exc)) from None
+        raise duration_error(str(exc)) from None
     study = Study(name, None, controllers, scenario_key if is_file else scenario.name,
                   float(duration), preset, seed, base, base_gains,
                   grid, montecarlo, int(mc_n or 0), int(mc_seed))
