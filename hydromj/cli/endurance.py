@@ -21,15 +21,15 @@ def main(argv=None) -> int:
     period = reference_period()
     minimum = math.ceil(4 * period * 100) / 100  # shown as it is compared: 40.03 s, not a rounded 40.0
     parser = OneLineParser(prog="endurance.py", description=(
-        f"Run controllers for a long time on the Section 4.2 trajectory (period 2π / 0.628 rad/s = {period:.3f} s) "
-        "and report, comparing the "
-        "last quarter of the periods with the second, whether tracking error, chamber pressures, the linkage gap "
+        f"Run controllers for a long time on the Section 4.2 trajectory (period {period:.3f} s) and report, "
+        "comparing the last quarter of the periods with the second, whether tracking error, chamber pressures, the linkage gap "
         "and adaptive states stay bounded. Use at least 600 s: in shorter runs the adaptive states are still "
         "learning and read as growth."))
     parser.add_argument("--ctrl", default="all",
                         help="all (the three), one of pid, bsmc, absmc (or abmsc), a user controller as "
                              "path/file.py:ClassName, or several separated by commas (default: all)")
-    parser.add_argument("--duration", type=positive_float, default=600.0, help=f"simulated seconds, at least 4 periods ({minimum:.2f} s) (default: 600)")
+    parser.add_argument("--duration", type=positive_float, default=600.0,
+                        help=f"simulated seconds, at least 4 periods ({minimum:.2f} s) (default: 600)")
     parser.add_argument("--payload", type=payload_newtons, default=20.0, help="constant payload in N (default: 20)")
     parser.add_argument("--config", metavar="FILE.toml",
                         help="plant parameters over Table 1, e.g. examples/no_leakage.toml for the leakage-off check")
