@@ -389,9 +389,21 @@ def check_config(cfg: "PlantConfig") -> None:
     _check_cross(cfg)
 
 
+def plant_config(config: "PlantConfig | None", what: str = "config") -> "PlantConfig":
+    """``config``, or Table 1's defaults for None; a TypeError naming ``what`` for anything else (a dict had
+    raised an AttributeError deep in the plant, or, being falsy when empty, silently stood for the defaults)."""
+    if config is None:
+        return PlantConfig()
+    if not isinstance(config, PlantConfig):
+        hint = " (hydromj.params.config_from_dict builds one from a mapping)" if isinstance(config, dict) else ""
+        raise TypeError(f"{what}: expected a PlantConfig (PlantConfig().replace(...) or load_config(path)), "
+                        f"got {type(config).__name__}{hint}")
+    return config
+
+
 def config_from_dict(mapping: dict[str, Any], base: PlantConfig | None = None) -> PlantConfig:
     """Merge a nested mapping (as read from TOML) over ``base`` (default: Table 1)."""
-    return _merge(base or PlantConfig(), mapping, "")  # PlantConfig checks itself when built (check_config)
+    return _merge(plant_config(base, "base"), mapping, "")  # PlantConfig checks itself when built (check_config)
 
 
 def apply_overrides(cfg: PlantConfig, overrides: dict[str, Any]) -> PlantConfig:

@@ -153,3 +153,15 @@ def test_a_ramping_preset_in_continuous_mode_steps_its_commands_alike_in_both_lo
     assert runs["compiled"].meta["loop"] == "compiled" and runs["python"].meta["loop"] == "python"
     assert np.array_equal(runs["compiled"].position, runs["python"].position)
     assert np.array_equal(runs["compiled"].command, runs["python"].command)
+
+
+@pytest.mark.parametrize("kwargs, needle", [({"log_dt": 0.0}, "log_dt: must be positive"),
+                                            ({"physics_dt": -1.0}, "physics_dt: must be positive"),
+                                            ({"log_dt": 1.3e-5}, "log_dt must be a whole multiple of physics_dt")])
+def test_continuous_config_names_its_own_arguments(kwargs, needle):
+    """It said sim.ctrl_dt for a log_dt the user passed."""
+    from hydromj.params import ConfigError
+    from hydromj.sim.continuous import continuous_config
+
+    with pytest.raises(ConfigError, match=needle):
+        continuous_config(**kwargs)

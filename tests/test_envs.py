@@ -309,3 +309,22 @@ def test_the_readmes_zero_residual_returns_are_what_an_episode_returns():
         env.close()
         digits = len(text.split(".")[1]) if "." in text else 0
         assert round(total, digits) == float(text), (name, total, text)
+
+
+@pytest.mark.parametrize("kwargs, needle", [
+    ({"residual_scale": 2.0}, "residual_scale applies to a base controller and there is none"),
+    ({"preset": "paper"}, "preset applies to a base controller"),
+    ({"gains": {"kp": 1.0}, "residual_scale": 2.0}, "residual_scale, gains apply to a base controller"),
+])
+def test_base_controller_arguments_without_a_base_are_refused(kwargs, needle):
+    """Without base= the action is max_voltage volts per unit, and residual_scale was silently ignored (a user
+    believed the action scaled by 2 V when it was 20 V); so were preset and gains."""
+    with pytest.raises(ValueError, match=needle):
+        HydroArmEnv(**kwargs)
+    env = HydroArmEnv(base="pid", **kwargs) if "preset" not in kwargs else HydroArmEnv(base="pid", preset="paper")
+    env.close()
+
+
+def test_a_dict_config_is_refused_by_the_environment():
+    with pytest.raises(TypeError, match="config: expected a PlantConfig"):
+        HydroArmEnv(config={"payload": {"newtons": 3.0}})

@@ -338,3 +338,16 @@ def test_statespace_when_python_control_is_installed():
     sampled = sys.sample(1e-4)
     np.testing.assert_allclose(np.sort(np.abs(np.log(sampled.poles().astype(complex)) / 1e-4)),
                                np.sort(np.abs(sys.poles())), rtol=1e-6, atol=1e-3)
+
+
+def test_the_docstring_example_gives_what_it_shows():
+    """It was marked +SKIP and showed three modes at 24/75/178 Hz the linearisation no longer has."""
+    import doctest
+
+    from hydromj.analysis import linearize as module
+
+    finder = doctest.DocTestFinder()
+    (test,) = [t for t in finder.find(module.linearize, "linearize", globs={}) if t.examples]
+    runner = doctest.DocTestRunner(optionflags=doctest.NORMALIZE_WHITESPACE)
+    runner.run(test)
+    assert runner.summarize(verbose=False).failed == 0 and len(test.examples) == 4

@@ -466,8 +466,37 @@ def test_reset_outside_the_joint_ranges_is_refused_with_the_range():
         plant.reset(q0=[0.0, 5.0, 5.0])
     with pytest.raises(ValueError, match="joint 3's range"):
         plant.reset(q0=[0.0, 0.3, 0.0])
-    with pytest.raises(ValueError, match="outside"):
+    with pytest.raises(ValueError, match="q0: must be finite"):
         plant.reset(q0=[np.nan, 0.3, 0.8])
+    with pytest.raises(ValueError, match=r"q0: expected three numbers \(one per joint\), got shape \(2,\)"):
+        plant.reset(q0=[0.0, 0.5])  # was an IndexError from inside the range check
+    with pytest.raises(ValueError, match="qd0: must be finite"):
+        plant.reset(qd0=[0.0, np.inf, 0.0])
+
+
+@pytest.mark.parametrize("q, qd, needle", [
+    ([0.0, 0.5, np.nan], (0.0, 0.0, 0.0), "q: must be finite"),      # MuJoCo reset its data at the next step
+    ([0.0, 5.0, 0.8], (0.0, 0.0, 0.0), r"q\[1\] = 5 rad is outside joint 2's range"),  # reset's rule
+    ([0.0, 0.5], (0.0, 0.0, 0.0), r"q: expected three numbers \(one per joint\), got shape \(2,\)"),
+    ([0.0, 0.5, 0.8], (0.0, 0.0), r"qd: expected three numbers"),
+    ([0.0, 0.5, 0.8], (0.0, np.nan, 0.0), "qd: must be finite"),
+])
+def test_set_joint_state_refuses_what_reset_refuses_and_writes_nothing(q, qd, needle):
+    """A NaN angle was taken and MuJoCo's next step reset the arm to its model pose with only a warning;
+    a pose past a range was taken although reset refuses it. Checked before anything is written."""
+    plant = Plant()
+    plant.reset(q0=(0.1, 0.4, 0.9))
+    before = plant.data.qpos.copy(), plant.data.qvel.copy()
+    with pytest.raises(ValueError, match=needle):
+        plant.set_joint_state(q, qd)
+    assert np.array_equal(plant.data.qpos, before[0]) and np.array_equal(plant.data.qvel, before[1])
+
+
+def test_set_joint_state_past_a_stop_on_purpose_is_placed_there():
+    plant = Plant()
+    plant.set_joint_state([0.0, 1.6, 0.8], within_range=False)
+    mujoco.mj_forward(plant.model, plant.data)
+    assert plant.joint_positions[1] == pytest.approx(1.6)
 
 
 def test_time_is_the_step_count_times_the_step():

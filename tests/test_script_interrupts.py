@@ -209,7 +209,7 @@ def small_arena_model(folder: Path) -> Path | None:
             plant = Plant(model_path=folder / "scene.xml", engine="python")
         except ModelError:
             continue
-        plant.set_joint_state([1.55, -1.55, 0.8])
+        plant.set_joint_state([1.55, -1.55, 0.8], within_range=False)  # against the stops
         try:
             mujoco.mj_forward(plant.model, plant.data)
         except mujoco.FatalError:

@@ -319,3 +319,47 @@ def test_load_of_a_series_without_its_arrays_names_the_missing_one(tmp_path):
     np.savez(tmp_path / "series.npz", time=r.time)
     with pytest.raises(ValueError, match="no 'reference'"):
         RunResult.load(tmp_path)
+
+
+def test_a_scenario_is_taken_by_name_and_gives_the_same_run():
+    by_name = simulate("pid", "exp", duration=0.3)
+    by_object = simulate("pid", get_scenario("exp"), duration=0.3)
+    assert by_name.scenario == by_object.scenario == "exp"
+    assert np.array_equal(by_name.position, by_object.position)
+    with pytest.raises(ValueError, match="unknown scenario 'nosuch'"):
+        simulate("pid", "nosuch", duration=0.3)
+    with pytest.raises(TypeError, match="scenario: expected a Scenario or a scenario's name or file, got int"):
+        simulate("pid", 3, duration=0.3)
+
+
+@pytest.mark.parametrize("seed", ["a", 1.5, -1, True, None])
+def test_a_seed_that_is_not_a_non_negative_integer_is_refused_by_name(seed):
+    """numpy's SeedSequence error named neither the argument nor the rule."""
+    with pytest.raises(ValueError, match="seed: expected a non-negative integer"):
+        simulate("pid", "exp", duration=0.3, seed=seed)
+
+
+@pytest.mark.parametrize("config", [{"payload": {"newtons": 3}}, {}, "table1.toml"])
+def test_a_config_that_is_not_a_plant_config_is_refused_at_every_api_door(config):
+    """A dict raised an AttributeError deep in the plant; an empty one, being falsy, silently stood for the
+    defaults (linearize)."""
+    from hydromj.analysis.linearize import linearize
+    from hydromj.sim.continuous import continuous_config
+
+    doors = [lambda: simulate("pid", "exp", config, duration=0.3), lambda: Plant(config),
+             lambda: linearize(config, np.radians([0, 40, 50])), lambda: continuous_config(config)]
+    for door in doors:
+        with pytest.raises(TypeError, match="config: expected a PlantConfig"):
+            door()
+
+
+def test_a_controller_returning_complex_voltages_is_stopped_not_truncated():
+    """np.asarray(..., float) dropped the imaginary part with only numpy's ComplexWarning; the run read 'ok'."""
+    from hydromj.controllers import FunctionController
+    from hydromj.sim.simulator import ControllerError
+
+    cfg = PlantConfig()
+    ctrl = FunctionController(NominalModel.from_config(cfg), cfg.sim.ctrl_dt, name="complex",
+                              command=lambda t, reference, measurements: np.array([1j, 0.0, 0.0]))
+    with pytest.raises(ControllerError, match="returned complex values at t = 0.0000 s"):
+        simulate(ctrl, "exp", cfg, duration=0.3)

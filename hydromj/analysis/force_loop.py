@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import expm
 
-from ..params import PlantConfig
+from ..params import PlantConfig, plant_config
 from .linearize import linearize
 
 __all__ = ["sampled_force_loop", "RIG_CANDIDATES", "rig_candidates", "print_rig_candidates"]
@@ -34,7 +34,7 @@ def sampled_force_loop(config: PlantConfig | None, pose, k2, ts: float, payload:
     Returns ``{"radius": spectral radius of the sampled closed loop (> 1: unstable),
     "scalar": 1 - K2 ts per joint (the integrator estimate), "valve_gain": diag of C_f B}``.
     """
-    config = config or PlantConfig()
+    config = plant_config(config)
     lin = linearize(config, pose, payload=payload)
     n = lin.A.shape[0]
     h = config.hydraulics

@@ -63,7 +63,7 @@ import numpy as np
 from scipy.linalg import expm, logm
 
 from ..physics import hydraulics
-from ..params import PlantConfig
+from ..params import PlantConfig, plant_config
 from ..physics.callback import JOINTS, UD_HEAD, UD_LAST_TIME, UD_ROD, UD_SPOOL, UD_VALVE, callback_constants
 from ..physics.plant import Plant
 from .operating_point import check_pose as _check_pose, operating_point as _operating_point, plant_for as _plant_for
@@ -223,7 +223,7 @@ class _PlantRates:
     def __call__(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         p = self.plant
         d = p.data
-        p.set_joint_state(x[:3], x[3:6])  # the linkage placed consistently: the pin's gap is zero
+        p.set_joint_state(x[:3], x[3:6], within_range=False)  # the linkage placed consistently: the pin's gap is zero
         d.userdata[UD_HEAD] = x[6:9]
         d.userdata[UD_ROD] = x[9:12]
         d.userdata[UD_LAST_TIME] = d.time  # the callback then only writes the forces from these pressures
@@ -278,7 +278,7 @@ class _PlantStep:
 
     def full(self, x: np.ndarray) -> np.ndarray:
         p = self.plant
-        p.set_joint_state(x[:3], x[3:6])
+        p.set_joint_state(x[:3], x[3:6], within_range=False)  # a finite difference may step past a range's edge
         return np.concatenate([p.data.qpos, p.data.qvel, x[6:]])
 
     def __call__(self, z: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -396,11 +396,13 @@ def linearize(config: PlantConfig | None, pose, pressures=None, payload: float =
 
     Examples
     --------
-    >>> lin = hydromj.analysis.linearize(None, np.radians([0, 40, 50]))
-    >>> lin.modes().frequency_hz  # doctest: +SKIP
-    array([ 24.0,  75.3, 177.7])
+    >>> import numpy as np
+    >>> from hydromj import linearize
+    >>> modes = linearize(None, np.radians([0, 40, 50])).modes()
+    >>> np.round(modes.frequency_hz).tolist()  # the third hydraulic mode is overdamped at this pose
+    [151.0, 182.0]
     """
-    cfg = config or PlantConfig()
+    cfg = plant_config(config)
     if method not in METHODS:
         raise ValueError(f"unknown method '{method}' (choose from: {', '.join(METHODS)})")
     pose = np.asarray(pose, dtype=float)

@@ -31,7 +31,7 @@ from scipy.optimize import linear_sum_assignment
 from ..physics.hydraulics import chamber_volumes
 from .linearize import LinearModel, linearize
 from ..physics.linkage import cylinder_position
-from ..params import PlantConfig
+from ..params import PlantConfig, plant_config
 from ..scenarios import get_scenario
 
 __all__ = ["ModeSurvey", "survey", "actuator_modes", "oil_energy_shares", "format_table", "frequency_response", "plot",
@@ -127,7 +127,7 @@ def survey(config: PlantConfig | None, scenario: str, n_poses: int = 36, payload
     list of ModeSurvey
         One per payload.
     """
-    cfg = config or PlantConfig()
+    cfg = plant_config(config)
     sc = get_scenario(scenario)
     if n_poses < 1:
         raise ValueError(f"n_poses must be at least 1, got {n_poses}")

@@ -208,7 +208,7 @@ class FunctionController(Controller):
         super().__init__(nominal, dt)
 
     def step(self, t, reference, measurements):
-        return np.asarray(self._command(t, reference, measurements), dtype=float)
+        return np.asarray(self._command(t, reference, measurements))  # the simulator checks and converts it
 
 
 class KernelController(Controller):

@@ -24,7 +24,7 @@ from gymnasium.utils import EzPickle
 from ..controllers import make_controller
 from ..measurements import Reference
 from ..controllers.nominal import NominalModel
-from ..params import PlantConfig, schedule_value
+from ..params import PlantConfig, plant_config, schedule_value
 from ..physics.plant import Plant
 from ..scenarios import Scenario, get_scenario
 from ..physics.sensors import Sensors
@@ -169,12 +169,20 @@ class HydroArmEnv(gym.Env, EzPickle):
                           termination_penalty=termination_penalty, randomize=randomize, render_mode=render_mode,
                           width=width, height=height, camera=camera, engine=engine)
         self.scenario = get_scenario(scenario)  # a name, a .toml/.csv file or a Scenario
-        config = config or PlantConfig()
+        config = plant_config(config)
         if ctrl_dt is not None:
             config = config.replace(**{"sim.ctrl_dt": float(ctrl_dt)})
         self.config = config
         if base is not None and base not in BASES:
             raise ValueError(f"unknown base '{base}' (choose from: {', '.join(BASES)}, or None)")
+        if base is None:  # these shape a base controller's residual; without one they would be ignored
+            given = [name for name, v in (("residual_scale", residual_scale), ("preset", preset), ("gains", gains))
+                     if v is not None]
+            if given:
+                raise ValueError(f"{', '.join(given)} appl{'ies' if len(given) == 1 else 'y'} to a base controller "
+                                 f"and there is none: give base= ({', '.join(BASES)}), or leave "
+                                 f"{'it' if len(given) == 1 else 'them'} out (the action is then max_voltage "
+                                 "volts per unit)")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if payload is not None and not (math.isfinite(payload) and payload >= 0):

@@ -38,7 +38,7 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from ..params import PlantConfig, config_from_dict
+from ..params import PlantConfig, config_from_dict, plant_config
 from ..physics.linkage import linkage_coordinates
 from ..physics.plant import DEFAULT_MODEL, JOINTS, MODELS_DIR, load_model
 from ..sim.simulator import RunResult
@@ -76,7 +76,7 @@ class Replay:
 
     def __init__(self, config: PlantConfig | None = None, model_path: str | Path = DEFAULT_MODEL,
                  model: mujoco.MjModel | None = None):
-        self.config = config or PlantConfig()
+        self.config = plant_config(config)
         self.model = model if model is not None else load_model(model_path)
         self.data = mujoco.MjData(self.model)
         m = self.model

@@ -28,7 +28,7 @@ from .callback import (JOINTS, UD_CHATTER_FROM, UD_CHATTER_SQ, UD_CHATTER_STEPS,
                        UD_VALVE_SINCE, PROBE_STEPS, callback_constants, drive_probe, make_python_callback)
 from .linkage import cylinder_jacobian, linkage_coordinates
 from .model_params import apply_arm, apply_joint_friction
-from ..params import PlantConfig
+from ..params import PlantConfig, plant_config
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 DEFAULT_MODEL = MODELS_DIR / "scene.xml"
@@ -82,12 +82,25 @@ def joint_ranges(model: mujoco.MjModel) -> list[tuple[float, float]]:
     return out
 
 
-def start_pose_problem(model: mujoco.MjModel, q0) -> str:
+def start_pose_problem(model: mujoco.MjModel, q0, what: str = "q0") -> str:
     """Why the arm cannot start at ``q0`` in ``model`` (a joint's range excludes it), or ""."""
     for j, (low, high) in enumerate(joint_ranges(model)):
         if not low <= q0[j] <= high:  # NaN fails too
-            return f"q0[{j}] = {q0[j]:g} rad is outside joint {j + 1}'s range [{low:g}, {high:g}] rad"
+            return f"{what}[{j}] = {q0[j]:g} rad is outside joint {j + 1}'s range [{low:g}, {high:g}] rad"
     return ""
+
+
+def joint_vector(value, what: str) -> np.ndarray:
+    """``value`` as three finite floats, one per arm joint; a ValueError naming ``what`` otherwise."""
+    try:
+        vector = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}: expected three numbers (one per joint), got {value!r}"[:200]) from None
+    if vector.shape != (3,):
+        raise ValueError(f"{what}: expected three numbers (one per joint), got shape {vector.shape}")
+    if not np.all(np.isfinite(vector)):
+        raise ValueError(f"{what}: must be finite, got {vector.tolist()}")
+    return vector
 
 
 def load_model(path: str | Path = DEFAULT_MODEL) -> mujoco.MjModel:
@@ -132,7 +145,7 @@ class Plant:
 
     def __init__(self, config: PlantConfig | None = None, model_path: str | Path = DEFAULT_MODEL,
                  engine: str = "native"):
-        self.config = config or PlantConfig()
+        self.config = plant_config(config)
         self.model = load_model(model_path)
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -196,10 +209,17 @@ class Plant:
 
     # ------------------------------------------------------------------ state
 
-    def set_joint_state(self, q, qd=(0.0, 0.0, 0.0)) -> None:
-        """Place the arm (and the cylinder linkage consistently) at ``q`` with velocity ``qd``."""
+    def set_joint_state(self, q, qd=(0.0, 0.0, 0.0), within_range: bool = True) -> None:
+        """Place the arm (and the cylinder linkage consistently) at ``q`` with velocity ``qd`` (rad, rad/s).
+
+        Three finite numbers each, and ``q`` within the joints' ranges as :meth:`reset` requires (a ValueError
+        otherwise); ``within_range=False`` lets a caller place the arm against or past its stops on purpose
+        (a finite difference about a pose at a range's edge, a test of the limit constraint)."""
         d = self.data
-        q, qd = np.asarray(q, float), np.asarray(qd, float)
+        q, qd = joint_vector(q, "q"), joint_vector(qd, "qd")
+        problem = start_pose_problem(self.model, q, "q") if within_range else ""
+        if problem:
+            raise ValueError(problem)
         d.qpos[self._jq] = q
         d.qvel[self._jv] = qd
         phi, x, dphi, dx = linkage_coordinates(float(q[2]), float(qd[2]), self.config.arm)
@@ -242,7 +262,7 @@ class Plant:
         payload at ``time``); valve commands are zero.
         """
         m, d = self.model, self.data
-        q0 = np.asarray(q0, dtype=float)
+        q0, qd0 = joint_vector(q0, "q0"), joint_vector(qd0, "qd0")
         problem = start_pose_problem(m, q0)
         if problem:
             raise ValueError(problem)

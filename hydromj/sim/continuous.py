@@ -10,7 +10,7 @@ the controller's integrators and adaptive laws step at ``physics_dt``.
 
 from __future__ import annotations
 
-from ..params import PlantConfig
+from ..params import ConfigError, PlantConfig, plant_config
 
 #: Physics and controller step of the continuous mode (s). The stiffest loop is the paper-form ABSMC's
 #: position loop on joint 3 (eta1-hat up to 100 N m over psi1 = 0.05 rad/s, through 1/J3 ~ 33 1/m): at
@@ -25,8 +25,12 @@ LOG_DT = 1e-4
 def continuous_config(config: PlantConfig | None = None, physics_dt: float = CONTINUOUS_DT,
                       log_dt: float = LOG_DT) -> PlantConfig:
     """``config`` in the continuous mode: controller and physics at ``physics_dt``, logged every ``log_dt``."""
-    config = config or PlantConfig()
-    return config.replace(**{"sim.physics_dt": physics_dt, "sim.ctrl_dt": log_dt, "sim.continuous": True})
+    config = plant_config(config)
+    try:
+        return config.replace(**{"sim.physics_dt": physics_dt, "sim.ctrl_dt": log_dt, "sim.continuous": True})
+    except ConfigError as exc:  # said in this function's names (the config's would be sim.physics_dt, sim.ctrl_dt)
+        message = str(exc).replace("sim.physics_dt", "physics_dt").replace("sim.ctrl_dt", "log_dt")
+        raise ConfigError(message) from None
 
 
 __all__ = ["CONTINUOUS_DT", "LOG_DT", "continuous_config"]

@@ -32,10 +32,10 @@ from ..controllers.base import Controller
 from ..measurements import Reference
 from .metrics import TRANSIENT_S, status_for
 from ..physics.linkage import cylinder_jacobian
-from ..params import PlantConfig, to_dict, validate_schedule
+from ..params import PlantConfig, plant_config, to_dict, validate_schedule
 from ..physics.plant import Plant
 from .result import METRICS_FILE, SERIES_FILE, RunResult, named_runs
-from ..scenarios import Scenario
+from ..scenarios import Scenario, get_scenario
 from ..physics.sensors import Sensors
 from .state_checks import GAP_LIMIT, VELOCITY_LIMIT, StateWatch, check_state
 from .events import ToolLoads
@@ -206,11 +206,15 @@ def _command_ramp(controller, config) -> np.ndarray:
 def _controller_command(controller, t, ref, meas) -> np.ndarray:
     """The controller's command for one call, or a one-line ControllerError naming the time and the cause."""
     try:
-        u = np.asarray(controller.step(t, ref, meas), dtype=float)
+        raw = controller.step(t, ref, meas)
+        u = None if np.iscomplexobj(raw) else np.asarray(raw, dtype=float)  # float() would drop the imaginary part
     except (Exception, SystemExit) as exc:  # a user's controller can fail in any way (sys.exit too)
         first = _first_line(exc)
         raise ControllerError(f"controller '{controller.name}' failed at t = {t:.4f} s: "
                               f"{type(exc).__name__}: {first}{_failure_site(exc, controller)}") from exc
+    if u is None:
+        raise ControllerError(f"controller '{controller.name}' returned complex values at t = {t:.4f} s; "
+                              "step() must return three real valve voltages")
     if u.shape != (3,):
         raise ControllerError(f"controller '{controller.name}' returned shape {u.shape} at t = {t:.4f} s; "
                               "step() must return three valve voltages")
@@ -306,7 +310,23 @@ def _build(controller, config: PlantConfig) -> Controller:
     return controller(NominalModel.from_config(config), config.sim.controller_dt)
 
 
-def simulate(controller: Controller | type | str, scenario: Scenario, config: PlantConfig | None = None,
+def _scenario(scenario) -> Scenario:
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, (str, os.PathLike)):
+        return get_scenario(str(scenario))  # a ValueError naming the known scenarios
+    raise TypeError(f"scenario: expected a Scenario or a scenario's name or file, got {type(scenario).__name__}")
+
+
+def check_seed(seed) -> int:
+    """``seed`` as an int; a ValueError naming it unless it is a non-negative integer (numpy's own error
+    named neither the argument nor the rule)."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed: expected a non-negative integer, got {seed!r}"[:200])
+    return int(seed)
+
+
+def simulate(controller: Controller | type | str, scenario: Scenario | str, config: PlantConfig | None = None,
              duration: float | None = None, payload_schedule=None, plant: Plant | None = None,
              progress: Callable[[int, int], None] | None = None, seed: int = 0,
              loop: str = "auto") -> RunResult:
@@ -320,7 +340,8 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
         built here with the nominal model of ``config`` and its control period (default
         preset and gains), so the rate is given once.
     scenario:
-        Reference trajectory and default payload schedule and duration.
+        Reference trajectory and default payload schedule and duration: a :class:`Scenario` or a name or
+        file that :func:`~hydromj.scenarios.get_scenario` takes (``"exp"``, ``"path/to/scenario.toml"``).
     config:
         Plant parameters; the scenario's payload schedule is used unless
         ``payload_schedule`` or a schedule/newtons in ``config.payload`` is given
@@ -331,14 +352,16 @@ def simulate(controller: Controller | type | str, scenario: Scenario, config: Pl
         Called as ``progress(done, total)``: every control instant in the Python loop,
         every 1% of the run in the compiled loop.
     seed:
-        Seeds every random source of the run (recorded in the result).
+        Seeds every random source of the run (a non-negative integer, recorded in the result).
     loop:
         ``"auto"`` (the compiled loop where it applies, see the module docstring),
         ``"python"`` or ``"compiled"`` (an error where it does not apply).
     """
     if loop not in ("auto", "python", "compiled"):
         raise ValueError(f"unknown loop '{loop}' (choose from: auto, python, compiled)")
-    config = config or PlantConfig()
+    config = plant_config(config)
+    scenario = _scenario(scenario)
+    seed = check_seed(seed)
     controller = _build(controller, config)
     if payload_schedule is None:
         if config.payload.schedule or config.payload.newtons > 0:

@@ -93,11 +93,11 @@ def run(controller: str, duration: float = 600.0, payload: float = 20.0, ctrl_dt
     ``gains``: the controller's gains over its preset (a config file's ``[controller.<name>]``).
     """
     from ..controllers import make_controller
-    from ..params import PlantConfig
+    from ..params import plant_config
     from ..scenarios import get_scenario
     from ..sim.simulator import simulate
 
-    cfg = (config or PlantConfig()).replace(**{"sim.ctrl_dt": ctrl_dt})
+    cfg = plant_config(config).replace(**{"sim.ctrl_dt": ctrl_dt})
     ctrl = make_controller(controller, NominalModel.from_config(cfg), ctrl_dt, **(gains or {}))
     return simulate(ctrl, get_scenario("exp"), cfg, duration=duration, payload_schedule=((0.0, payload),),
                     seed=seed, progress=progress)

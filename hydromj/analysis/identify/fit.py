@@ -17,7 +17,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.sparse import csr_matrix
 
-from ...params import PlantConfig
+from ...params import PlantConfig, plant_config
 from .data import DataError, IdentificationData
 from .parameters import ParameterSet, describe, parse_parameters
 from .segments import Evaluator, FitOptions, SegmentModel, burn_in_for, initial_states_free
@@ -293,7 +293,7 @@ def identify(data: IdentificationData, params: str | list[str] | ParameterSet, b
     progress:
         Called as ``progress(evaluations, max_evaluations)`` after each evaluation of the fit.
     """
-    base = base or PlantConfig()
+    base = plant_config(base, "base")
     options = options or FitOptions()
     pset = params if isinstance(params, ParameterSet) else parse_parameters(params, base)
     fit_window, validation_window = check_request(data, base, options, fit_window, validation_window)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...params import MAX_PAYLOAD_N, MAX_SUPPLY_PRESSURE, ConfigError, PlantConfig, apply_overrides
+from ...params import ConfigError, MAX_PAYLOAD_N, MAX_SUPPLY_PRESSURE, PlantConfig, apply_overrides, plant_config
 
 __all__ = ["IDENTIFIABLE", "SIGNED", "Parameter", "ParameterSet", "parse_parameters"]
 
@@ -126,7 +126,7 @@ class ParameterSet:
 
 def parse_parameters(spec: str | list[str], base: PlantConfig | None = None) -> ParameterSet:
     """The unknowns named by ``spec`` (comma-separated keys or a list); ValueError (one line) on a bad key."""
-    base = base or PlantConfig()
+    base = plant_config(base, "base")
     items = [s.strip() for s in (spec.split(",") if isinstance(spec, str) else spec) if s.strip()]
     if not items:
         raise ValueError("no parameters to estimate (give config keys, e.g. hydraulics.bulk_modulus)")
