@@ -135,6 +135,9 @@ def test_payload_enters_the_model():
     assert plant.model.body_mass[body] < 1e-6
     with pytest.raises(ValueError):
         plant.set_payload(-1.0)
+    for not_a_weight in ("5", True, None):  # a string had raised math's TypeError; True read as 1 N
+        with pytest.raises(ValueError, match="payload must be a finite, non-negative weight in newtons"):
+            plant.set_payload(not_a_weight)
 
 
 # ----------------------------------------------------------------------------- energy
@@ -532,3 +535,15 @@ def test_a_plant_too_stiff_for_its_physics_step_is_refused_naming_the_units(engi
     finally:
         set_mujoco_log(*before)
     Plant(PlantConfig(), engine=engine)  # passes
+
+
+def test_set_state_refuses_a_state_of_another_size_or_not_finite():
+    """A NaN state was taken, and MuJoCo's next step reset the arm to its model pose with only a warning."""
+    plant = Plant()
+    state = plant.get_state()
+    for bad, needle in [(state[:-1], "got shape"), (np.full_like(state, np.nan), "must be finite"), ("x", "expected")]:
+        with pytest.raises(ValueError, match=f"state: {needle}" if needle == "must be finite" else needle):
+            plant.set_state(bad)
+    assert np.array_equal(plant.get_state(), state)
+    plant.set_state(state)  # its own state round-trips
+    assert np.array_equal(plant.get_state(), state)

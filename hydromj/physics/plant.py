@@ -202,8 +202,9 @@ class Plant:
 
     def set_payload(self, newtons: float) -> None:
         """Put a payload of weight ``newtons`` at the tool (the controllers are not told)."""
-        if not (math.isfinite(newtons) and newtons >= 0):
-            raise ValueError(f"payload must be a finite, non-negative weight in newtons, got {newtons}")
+        is_number = isinstance(newtons, (int, float, np.integer, np.floating)) and not isinstance(newtons, bool)
+        if not (is_number and math.isfinite(newtons) and newtons >= 0):
+            raise ValueError(f"payload must be a finite, non-negative weight in newtons, got {newtons!r}"[:200])
         self.model.body_mass[self._payload_body] = max(newtons / self.config.arm.gravity, 1e-9)
         self.payload = float(newtons)
 
@@ -542,4 +543,16 @@ class Plant:
         return state
 
     def set_state(self, state: np.ndarray) -> None:
-        mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        """Restore a state :meth:`get_state` returned (a ValueError for one of another size or not finite:
+        a NaN state was taken, and MuJoCo's next step reset the arm with only a warning)."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        size = mujoco.mj_stateSize(self.model, spec)
+        try:
+            state = np.asarray(state, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"state: expected get_state()'s array of {size} numbers, got {state!r}"[:200]) from None
+        if state.shape != (size,):
+            raise ValueError(f"state: expected get_state()'s array of {size} numbers, got shape {state.shape}")
+        if not np.all(np.isfinite(state)):
+            raise ValueError("state: must be finite (get_state() never returns NaN or inf)")
+        mujoco.mj_setState(self.model, self.data, state, spec)
