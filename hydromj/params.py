@@ -408,6 +408,7 @@ def config_from_dict(mapping: dict[str, Any], base: PlantConfig | None = None) -
 
 def apply_overrides(cfg: PlantConfig, overrides: dict[str, Any]) -> PlantConfig:
     """Apply dotted-key overrides such as ``{"hydraulics.bulk_modulus": 1e9}``."""
+    cfg = plant_config(cfg, "cfg")
     nested: dict[str, Any] = {}
     for dotted, value in overrides.items():
         parts = dotted.split(".")

@@ -297,6 +297,14 @@ def test_the_readmes_zero_residual_returns_are_what_an_episode_returns():
     bases = {"Table 2's PID": ("pid", {"preset": "paper"}), "the tuned PID": ("pid", {}),
              "BSMC": ("bsmc", {}), "ABSMC": ("absmc", {})}
     assert sorted(name for _, name in quoted) == sorted(bases)
+    # the environment's own docstring says the same (it had kept older numbers)
+    doc = re.search(r"with a zero residual: (.*?)\.\s", " ".join(HydroArmEnv.__doc__.split()))
+    assert doc, "the environment docstring's sentence on the zero-residual returns moved"
+    in_doc = dict((name, text) for name, text in re.findall(r"(PID `paper`|the tuned PID|BSMC|ABSMC) (-?[\d.]+)",
+                                                              doc.group(1)))
+    in_readme = {name: text for text, name in quoted}
+    assert in_doc == {"PID `paper`": in_readme["Table 2's PID"], "the tuned PID": in_readme["the tuned PID"],
+                      "BSMC": in_readme["BSMC"], "ABSMC": in_readme["ABSMC"]}
     for text, name in quoted:
         base, kwargs = bases[name]
         env = gym.make("hydromj/HydroArmExp-v0", base=base, **kwargs)
@@ -321,10 +329,30 @@ def test_base_controller_arguments_without_a_base_are_refused(kwargs, needle):
     believed the action scaled by 2 V when it was 20 V); so were preset and gains."""
     with pytest.raises(ValueError, match=needle):
         HydroArmEnv(**kwargs)
-    env = HydroArmEnv(base="pid", **kwargs) if "preset" not in kwargs else HydroArmEnv(base="pid", preset="paper")
+    env = HydroArmEnv(base="pid", **kwargs)  # with a base each is taken: the base controller is built at reset
+    env.reset(seed=0)
+    assert env.controller is not None and env.residual_scale == kwargs.get("residual_scale", env.max_voltage)
     env.close()
+    HydroArmEnv(gains={}).close()  # an empty table asks nothing of a base
+
+
+def test_a_scenario_of_the_wrong_type_is_refused_as_simulate_refuses_it():
+    with pytest.raises(TypeError, match="scenario: expected a Scenario or a scenario's name or file, got int"):
+        HydroArmEnv(scenario=3)
+    with pytest.raises(TypeError, match="got NoneType"):
+        HydroArmEnv(scenario=None)
 
 
 def test_a_dict_config_is_refused_by_the_environment():
     with pytest.raises(TypeError, match="config: expected a PlantConfig"):
         HydroArmEnv(config={"payload": {"newtons": 3.0}})
+
+
+def test_a_base_controllers_preset_and_gains_are_checked_at_construction():
+    """They were checked only when reset() built the controller, so a typo surfaced at the first episode."""
+    from hydromj.controllers import ControllerLoadError
+
+    with pytest.raises(ControllerLoadError, match="base: pid: unknown preset 'nosuch'"):
+        HydroArmEnv(base="pid", preset="nosuch")
+    with pytest.raises(ControllerLoadError, match="base: bsmc: gain 'lam1' must be finite"):
+        HydroArmEnv(base="bsmc", gains={"lam1": float("nan")})

@@ -346,10 +346,13 @@ def test_a_config_that_is_not_a_plant_config_is_refused_at_every_api_door(config
     from hydromj.analysis.linearize import linearize
     from hydromj.sim.continuous import continuous_config
 
+    from hydromj.params import apply_overrides
+
     doors = [lambda: simulate("pid", "exp", config, duration=0.3), lambda: Plant(config),
-             lambda: linearize(config, np.radians([0, 40, 50])), lambda: continuous_config(config)]
+             lambda: linearize(config, np.radians([0, 40, 50])), lambda: continuous_config(config),
+             lambda: NominalModel.from_config(config), lambda: apply_overrides(config, {"payload.newtons": 1.0})]
     for door in doors:
-        with pytest.raises(TypeError, match="config: expected a PlantConfig"):
+        with pytest.raises(TypeError, match="(config|cfg): expected a PlantConfig"):
             door()
 
 

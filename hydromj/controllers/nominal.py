@@ -26,7 +26,7 @@ import numpy as np
 from ..physics import hydraulics as _hydraulics
 from .._jit import kernel
 from ..layout import Layout
-from ..params import ArmParams, HydraulicParams, PlantConfig, SensorParams
+from ..params import ArmParams, HydraulicParams, PlantConfig, SensorParams, plant_config
 from ..physics.linkage import (cylinder_jacobian, cylinder_jacobian_rate, cylinder_position,  # noqa: F401 (re-exported)
                                linkage_coordinates, linkage_length, theta3_from_cylinder)
 
@@ -196,7 +196,8 @@ class NominalModel:
 
     @classmethod
     def from_config(cls, cfg: PlantConfig) -> "NominalModel":
-        """The model a controller gets: the plant's parameters scaled by ``cfg.mismatch``."""
+        """The model a controller gets: the plant's parameters scaled by ``cfg.mismatch`` (None: Table 1's)."""
+        cfg = plant_config(cfg, "cfg")
         mm = cfg.mismatch
         arm = dataclasses.replace(cfg.arm, link_masses=tuple(
             m * s for m, s in zip(cfg.arm.link_masses, mm.link_mass_scale)))

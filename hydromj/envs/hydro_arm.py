@@ -21,7 +21,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from ..controllers import make_controller
+from ..controllers import check_controller, make_controller
 from ..measurements import Reference
 from ..controllers.nominal import NominalModel
 from ..params import PlantConfig, plant_config, schedule_value
@@ -99,7 +99,7 @@ class HydroArmEnv(gym.Env, EzPickle):
     A step that ends in divergence adds $-$`termination_penalty` (default 1e5, ten times the return of
     Table 2's PID over a whole 20 s episode on `exp`, about -9e3), so that dying early does not pay.
     `info` holds each term (`reward_tracking`, `reward_effort`, `reward_rate`). Returns of whole `exp`
-    episodes with a zero residual: PID `paper` -9285, the tuned PID -1.09, BSMC -0.32, ABSMC -0.25.
+    episodes with a zero residual: PID `paper` -9285, the tuned PID -1.09, BSMC -0.183, ABSMC -0.178.
 
     ## Starting State
     At rest at the reference's start $q_d(0)$ plus the drawn `initial_offset` (if randomised), the
@@ -131,12 +131,12 @@ class HydroArmEnv(gym.Env, EzPickle):
     | `scenario` | **str, path or Scenario** | `"exp"` | reference, payload schedule, tool wrenches (`"sim"`, `"exp"`, a .toml/.csv file) |
     | `config` | **PlantConfig** | Table 1 | plant parameters (sensors, valve limit, mismatch, ...) |
     | `base` | **str or None** | `None` | controller the action is a residual on (`"pid"`, `"bsmc"`, `"absmc"`) |
-    | `preset`, `gains` | **str, dict** | `None` | the base controller's preset and gain overrides |
+    | `preset`, `gains` | **str, dict** | `None` | the base controller's preset and gain overrides (need `base`) |
     | `ctrl_dt` | **float** | `config.sim.ctrl_dt` (0.01 s) | control period, a whole multiple of `physics_dt` |
     | `duration` | **float** | scenario's | episode length (s) |
     | `payload` | **float or None** | schedule | constant payload (N) instead of the scenario's schedule |
     | `max_voltage` | **float** | valve limit or 20 V | volts of action 1 |
-    | `residual_scale` | **float** | `max_voltage` | volts of residual action 1 |
+    | `residual_scale` | **float** | `max_voltage` | volts of residual action 1 (needs `base`) |
     | `normalize_observation` | **bool** | `False` | scale the observation (see above) |
     | `tracking_weight` | **float or 3 floats** | `100` | 1/rad^2 |
     | `effort_weight`, `rate_weight` | **float** | `1e-6`, `1e-4` | 1/V^2 |
@@ -177,7 +177,7 @@ class HydroArmEnv(gym.Env, EzPickle):
             raise ValueError(f"unknown base '{base}' (choose from: {', '.join(BASES)}, or None)")
         if base is None:  # these shape a base controller's residual; without one they would be ignored
             given = [name for name, v in (("residual_scale", residual_scale), ("preset", preset), ("gains", gains))
-                     if v is not None]
+                     if v is not None and not (name == "gains" and not v)]  # an empty gains table asks nothing
             if given:
                 raise ValueError(f"{', '.join(given)} appl{'ies' if len(given) == 1 else 'y'} to a base controller "
                                  f"and there is none: give base= ({', '.join(BASES)}), or leave "
@@ -189,6 +189,9 @@ class HydroArmEnv(gym.Env, EzPickle):
             raise ValueError(f"payload must be a finite, non-negative weight in newtons, got {payload}")
         self.base, self.preset, self.gains = base, preset, dict(gains or {})
         self.ctrl_dt = config.sim.ctrl_dt
+        if base is not None:  # the base controller is built at reset; its preset and gains are checked now
+            check_controller(base, NominalModel.from_config(config), self.ctrl_dt, preset=preset, gains=self.gains,
+                             where="base: ")
         self.substeps = int(round(self.ctrl_dt / config.sim.physics_dt))  # the frame skip
         self.dt = self.ctrl_dt
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.ctrl_dt)}

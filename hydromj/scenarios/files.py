@@ -33,6 +33,7 @@ naming the file and the key. A CSV file alone is a scenario of its trajectory, p
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -239,6 +240,9 @@ def get_scenario(name) -> Scenario:
     (``.toml``, ``.csv``), or a Scenario itself."""
     if isinstance(name, Scenario):
         return name
+    if not isinstance(name, (str, os.PathLike)):  # every door's rule (simulate, the environment, a study)
+        raise TypeError(f"scenario: expected a Scenario or a scenario's name or file, got {type(name).__name__}")
+    name = os.fspath(name)
     from .library import LIBRARY
 
     for table in (SCENARIOS, LIBRARY):

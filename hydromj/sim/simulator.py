@@ -310,14 +310,6 @@ def _build(controller, config: PlantConfig) -> Controller:
     return controller(NominalModel.from_config(config), config.sim.controller_dt)
 
 
-def _scenario(scenario) -> Scenario:
-    if isinstance(scenario, Scenario):
-        return scenario
-    if isinstance(scenario, (str, os.PathLike)):
-        return get_scenario(str(scenario))  # a ValueError naming the known scenarios
-    raise TypeError(f"scenario: expected a Scenario or a scenario's name or file, got {type(scenario).__name__}")
-
-
 def check_seed(seed) -> int:
     """``seed`` as an int; a ValueError naming it unless it is a non-negative integer (numpy's own error
     named neither the argument nor the rule)."""
@@ -360,7 +352,7 @@ def simulate(controller: Controller | type | str, scenario: Scenario | str, conf
     if loop not in ("auto", "python", "compiled"):
         raise ValueError(f"unknown loop '{loop}' (choose from: auto, python, compiled)")
     config = plant_config(config)
-    scenario = _scenario(scenario)
+    scenario = get_scenario(scenario)  # a name or file too; a TypeError for anything else
     seed = check_seed(seed)
     controller = _build(controller, config)
     if payload_schedule is None:

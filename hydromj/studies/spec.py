@@ -119,6 +119,16 @@ def _number(value: Any, what: str) -> float:
     return float(value)
 
 
+def _seed(value, what: str) -> int:
+    """simulate()'s rule for a seed (:func:`~hydromj.sim.simulator.check_seed`), as a ConfigError naming ``what``."""
+    from ..sim.simulator import check_seed
+
+    try:
+        return check_seed(value)
+    except ValueError as exc:
+        raise ConfigError(str(exc).replace("seed:", f"{what}:", 1)) from None
+
+
 class _OverrideError(ConfigError):
     """A value given over the study file's is wrong, not the file: its message does not name the file."""
 
@@ -192,9 +202,7 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
         duration = _number(data["duration"], "duration") if "duration" in data else scenario.duration
     if not duration > 0:
         raise duration_error(f"{duration_name}: must be positive, got {duration!r}")
-    seed = data.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"seed: expected a non-negative integer, got {seed!r}")
+    seed = _seed(data.get("seed", 0), "seed")
     preset = data.get("preset")
     if preset is not None and not isinstance(preset, str):
         raise ConfigError(f"preset: expected a name, got {preset!r}")
@@ -260,8 +268,7 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
             raise ConfigError(f"montecarlo.n: expected a positive integer, got {mc_n!r}")
         if mc_n > MAX_MONTECARLO_N:
             raise ConfigError(f"montecarlo.n: at most {MAX_MONTECARLO_N} samples, got {mc_n}")
-        if isinstance(mc_seed, bool) or not isinstance(mc_seed, int) or mc_seed < 0:
-            raise ConfigError(f"montecarlo.seed: expected a non-negative integer, got {mc_seed!r}")
+        mc_seed = _seed(mc_seed, "montecarlo.seed")
         if not montecarlo:
             raise ConfigError("[montecarlo] has no key to vary")
     for key, spec in montecarlo.items():
