@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Figures like the paper's Figs. 4-8 and report.md for saved runs: ``python scripts/report.py RUN_DIR...``."""
+"""Figures like the paper's (Figs. 4-8 for sim, 10-14 for exp) and report.md for saved runs:
+``python scripts/report.py RUN_DIR...``."""
 
 import sys
 from pathlib import Path

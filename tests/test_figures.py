@@ -93,10 +93,11 @@ def test_no_label_overlaps_any_other(trio, key):
     figures._pyplot().close(fig)
 
 
-@pytest.mark.parametrize("key", ["joint_errors", "joint_errors_after_1s"])
+@pytest.mark.parametrize("key", list(figures.PLOTS))
 def test_controllers_named_with_their_forms_fit_the_legend(trio, key):
     """The real labels (a controller with the form that ran, up to 95 characters) stay inside the figure: a
-    legend row of two of them ran off both edges."""
+    legend row of two of them ran off both edges, and in the one-panel-per-controller figures the panel titles
+    ran into each other and off the right edge (an engineer's read of a report)."""
     from hydromj.controllers import ABSMC, BSMC, PID
 
     runs, _, colors = trio

@@ -66,14 +66,17 @@ def test_report_from_saved_runs_alone(saved, tmp_path, monkeypatch):
         assert png.is_file() and png.stat().st_size > 5000, key
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"({key}.png)" in text
-    # the headline table: RMS after 1 s per joint, and every metric in JOINT_METRICS order
+    # the headline table: RMS after 1 s per joint, and every metric in JOINT_METRICS order, then the time at the
+    # valve limit (left out, although it says whether the valves rather than the controller set the tracking)
     from hydromj.sim.metrics import JOINT_METRICS
 
+    assert report.REPORT_METRICS == (*JOINT_METRICS, "valve_limit_fraction")
     for name, r in runs.items():
         m = r.metrics()
         assert f"| {name.upper()} | ok | " + " | ".join(f"{v:.3g}" for v in m["rms_error_after_1s_deg"]) + " |" in text
-        assert f"| {name.upper()} | 1 | " + " | ".join(report._num(m[k][0], 4) for k in JOINT_METRICS) + " |" in text
-    heads = [report.METRIC_LABELS[k] for k in JOINT_METRICS]
+        row = " | ".join(report._num(m[k][0], 4) for k in report.REPORT_METRICS)
+        assert f"| {name.upper()} | 1 | " + row + " |" in text
+    heads = [report.METRIC_LABELS[k] for k in report.REPORT_METRICS]
     assert all(text.index(a) < text.index(b) for a, b in zip(heads, heads[1:]))
     assert "start-up transient" in text and text.index("after the first 1 s") < text.index("## All metrics")
     assert "| BSMC |" in text
@@ -230,3 +233,40 @@ def test_report_into_a_users_folder_replaces_nothing_it_did_not_write(saved, tmp
     ours = tmp_path / "ours"
     assert report_cli.main([str(all_dir), "--out", str(ours)]) == 0
     assert report_cli.main([str(all_dir), "--out", str(ours)]) == 0  # its own earlier report: replaced
+
+
+def test_the_error_caption_gives_each_joints_unit_as_the_figure_draws_it():
+    """The caption said "in °" from the largest error of all joints while the figure drew joints 1-2 in m°
+    (an engineer's read of a report: a factor of 1000 misread)."""
+    run = synthetic("bsmc", 0.0, True)
+    run.position[:, 2] += np.radians(0.3)  # joint 3 off by 0.3°, joints 1-2 on the reference
+    run.position[:, :2] += np.radians(0.002)
+    said = report.describe_figure("joint_errors_after_1s", [run], ["BSMC"])
+    fig = figures.plot_joint_errors_after_1s([run], ["BSMC"], style.colors_for(["bsmc"]))
+    drawn = [ax.get_ylabel().split("[")[1].rstrip("]") for ax in fig.axes]
+    figures._pyplot().close(fig)
+    assert drawn == ["m°", "m°", "°"] and "joints 1/2/3 in m°/m°/°" in said
+
+
+def test_the_torque_error_rms_is_over_the_span_the_figure_scales_to():
+    """The figure's y scale is the values after the first second; its caption's RMS was over the whole run,
+    start-up included, and did not say so."""
+    run = synthetic("bsmc", 0.1, True)
+    run.signals["torque_desired"][run.time < 1.0] += 50.0  # a start-up gap
+    said = report.describe_figure("torque_errors", [run], ["BSMC"])
+    late = run.time >= 1.0
+    rms = np.sqrt(np.mean((run.signals["torque_desired"] - run.torque)[late] ** 2, axis=0))
+    assert "RMS after the first 1 s" in said and report._per_joint(rms, "N m") in said
+    short = synthetic("bsmc", 0.1, True, duration=0.5)
+    assert "RMS over the whole run" in report.describe_figure("torque_errors", [short], ["BSMC"])
+
+
+def test_the_metrics_table_gives_the_time_each_valve_sat_at_its_limit():
+    run = synthetic("pid", 0.1, False)
+    run.meta["config"] = {"hydraulics": {"valve_limit": 1.5}}  # commands cos(t) x (1, 2, 3) V
+    at_limit = np.mean(np.abs(run.command) >= 1.5, axis=0)
+    assert at_limit[0] == 0.0 and 0.0 < at_limit[1] < at_limit[2] < 1.0
+    table = report.metrics_table(["PID"], [run])
+    rows = [line for line in table.splitlines() if line.startswith("| PID |") or line.startswith("|  |")]
+    assert table.splitlines()[0].rstrip(" |").endswith("at the valve limit [fraction of control instants]")
+    assert [float(r.rstrip(" |").rsplit("|", 1)[1]) for r in rows] == pytest.approx(at_limit, abs=5e-5)

@@ -83,8 +83,8 @@ def overwrite_problem(target: Path, fmt: str) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = OneLineParser(prog="report.py", description="Figures like the paper's Figs. 4-8 and report.md "
-                                                    "for saved runs (no simulation).")
+    p = OneLineParser(prog="report.py", description="Figures like the paper's (Figs. 4-8 for sim, Figs. 10-14 "
+                                                    "for exp) and report.md for saved runs (no simulation).")
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR",
                    help="run folders, or folders above them (searched for metrics.json)")
     p.add_argument("--out", metavar="DIR", help="where the figures and report.md go (default: the first RUN_DIR)")

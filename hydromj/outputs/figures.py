@@ -37,7 +37,8 @@ from .style import REFERENCE_COLOR, display_name
 
 __all__ = ["FIGURE_KEYS", "FORMATS", "paper_figure", "figure_title", "dwarfing_runs", "plot_joint_responses",
            "plot_joint_errors", "plot_joint_errors_after_1s", "plot_torque_responses", "plot_torque_errors",
-           "plot_control_signals", "save_figure", "PLOTS", "DESIRED_TORQUE", "error_unit", "after_1s_runs"]
+           "plot_control_signals", "save_figure", "PLOTS", "DESIRED_TORQUE", "error_unit", "joint_error_units",
+           "after_1s_runs"]
 
 DESIRED_TORQUE = "torque_desired"
 FORMATS = ("png", "pdf", "svg")
@@ -122,7 +123,10 @@ def _panel_figure(key: str, runs, names: Sequence[str], ylabel: str):
                              layout="constrained")
     fig.suptitle(figure_title(key, runs), fontsize=11)
     for c, name in enumerate(names):
-        axes[0, c].set_title(f"({PANEL_LETTERS[c % 26]}) {name}", fontsize=10)
+        # a controller named with its form runs to 95 characters: wrapped to its column (2.9 in of 10 pt text,
+        # about 34 characters), not run into the next panel's title or off the figure's edge
+        title = f"({PANEL_LETTERS[c % 26]}) {name}"
+        axes[0, c].set_title("\n".join(textwrap.wrap(title, 34)), fontsize=10)
         axes[-1, c].set_xlabel("time [s]")
         for j in range(3):
             axes[j, c].grid(True, alpha=0.3)
@@ -223,6 +227,14 @@ def after_1s_runs(runs) -> tuple[list[int], list[int]]:
     return keep, sorted(drop - set(keep))
 
 
+def joint_error_units(runs, keep) -> list[tuple[str, float]]:
+    """Each joint's (unit, factor from degrees) in the after-1 s error figure: its own, so that m° chosen from
+    joints 1-2 does not read joint 3 in thousands, nor ° from joint 3 joints 1-2 as 0.0015 °."""
+    late = [r.time >= TRANSIENT_S for r in runs]
+    return [error_unit(max(float(np.max(np.abs(runs[i].error[late[i], j]))) * RAD2DEG for i in keep))
+            for j in range(3)]
+
+
 def plot_joint_errors_after_1s(runs, labels, colors):
     """The errors after the first second, each joint on its own scale (m° when small), without the runs
     that dwarf the others (named in the title); None when no run lasts past the first second."""
@@ -230,9 +242,7 @@ def plot_joint_errors_after_1s(runs, labels, colors):
     if not keep:
         return None
     late = [r.time >= TRANSIENT_S for r in runs]
-    # each joint its own unit: m° from joint 3's error would read joints 1-2 as 0.0015 °
-    units = [error_unit(max(float(np.max(np.abs(runs[i].error[late[i], j]))) * RAD2DEG for i in keep))
-             for j in range(3)]
+    units = joint_error_units(runs, keep)
     note = ""
     if dropped:
         best = min(_late_rms(runs[i]) for i in keep)

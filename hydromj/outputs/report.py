@@ -9,7 +9,8 @@ commands in V.
 ``report.md`` leads with the RMS error after the first second (the run starts
 at rest while the reference already moves, so the first second is a start-up
 transient that dominates whole-run figures), then every metric of
-:data:`hydromj.sim.metrics.JOINT_METRICS` in that order, then each figure with one
+:data:`REPORT_METRICS` (those of :data:`hydromj.sim.metrics.JOINT_METRICS`, then the time at the valve
+limit) in that order, then each figure with one
 sentence saying what it shows. Figures are PNG (default), PDF or SVG.
 """
 
@@ -21,14 +22,14 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .figures import (FIGURE_KEYS, FORMATS, PLOTS, after_1s_runs, desired_torque, error_unit,
+from .figures import (FIGURE_KEYS, FORMATS, PLOTS, after_1s_runs, desired_torque, joint_error_units,
                       figure_title, save_figure)
 from ..sim.metrics import JOINT_METRICS, TRANSIENT_S
 from ..sim.simulator import METRICS_FILE, RAD2DEG, RunResult
 from .style import colors_for, display_name, order_key
 
 __all__ = ["run_differences", "build_report", "find_runs", "label_runs", "metrics_table", "headline_table", "FIGURES",
-           "METRIC_LABELS", "REPORT_FILE", "REPORT_HEADING", "DEFAULT_DPI"]
+           "METRIC_LABELS", "REPORT_METRICS", "REPORT_FILE", "REPORT_HEADING", "DEFAULT_DPI"]
 
 DESIRED_TORQUE = "torque_desired"
 #: Figure file stem -> what it shows.
@@ -51,7 +52,11 @@ METRIC_LABELS = {
     "peak_command_after_1s_V": "peak command after 1 s [V]",
     "rms_error_reversals_deg": "RMS error after 1 s, reversals' share [deg]",
     "rms_error_between_reversals_deg": "RMS error after 1 s between reversals [deg]",
+    "valve_limit_fraction": "at the valve limit [fraction of control instants]",
 }
+#: The all-metrics table's columns: every per-joint metric of a run, the valve-limit time included (it tells
+#: whether the valves rather than the controller set the tracking; run.py's table has it as "at limit").
+REPORT_METRICS = (*JOINT_METRICS, "valve_limit_fraction")
 
 
 def find_runs(paths: Iterable[str | Path]) -> list[Path]:
@@ -112,13 +117,13 @@ def headline_table(labels: Sequence[str], runs: Sequence[RunResult]) -> str:
 
 
 def metrics_table(labels: Sequence[str], runs: Sequence[RunResult]) -> str:
-    """Markdown table of every per-joint metric, in :data:`~hydromj.sim.metrics.JOINT_METRICS` order."""
-    head = [METRIC_LABELS.get(k, k) for k in JOINT_METRICS]
+    """Markdown table of every per-joint metric, in :data:`REPORT_METRICS` order."""
+    head = [METRIC_LABELS.get(k, k) for k in REPORT_METRICS]
     lines = ["| run | joint | " + " | ".join(head) + " |", "|---|---:|" + "---:|" * len(head)]
     for lab, r in zip(labels, runs):
         m = r.metrics()
         for j in range(3):
-            cells = " | ".join(_num(m[k][j], 4) for k in JOINT_METRICS)
+            cells = " | ".join(_num(m[k][j], 4) for k in REPORT_METRICS)
             lines.append(f"| {display_name(lab) if j == 0 else ''} | {j + 1} | {cells} |")
     return "\n".join(lines)
 
@@ -149,13 +154,13 @@ def describe_figure(key: str, runs: Sequence[RunResult], labels: Sequence[str]) 
                 f"({display_name(lab)}, joint {j + 1}), sets the scale.")
     if key == "joint_errors_after_1s":
         keep, dropped = after_1s_runs(runs)
-        late = [float(np.max(np.abs(runs[i].error[runs[i].time >= TRANSIENT_S]))) * RAD2DEG for i in keep]
-        unit, _ = error_unit(max(late))
+        units = "/".join(unit for unit, _ in joint_error_units(runs, keep))  # the figure's own, joint by joint
         rms = "; ".join(f"{display_name(labels[i])} "
                         f"{_per_joint(runs[i].metrics()['rms_error_after_1s_deg'], 'deg')}" for i in keep)
         left = (f"; {', '.join(display_name(labels[i]) for i in dropped)} left out (over 10 times the "
                 "best run's error)") if dropped else ""
-        return (f"The error after the first {TRANSIENT_S:g} s, each joint on its own scale in {unit}, so the "
+        return (f"The error after the first {TRANSIENT_S:g} s, each joint on its own scale (joints 1/2/3 in "
+                f"{units}), so the "
                 f"steady tracking can be compared (RMS, joints 1/2/3: {rms}){left}.")
     if key == "torque_responses":
         have = [display_name(lab) for r, lab in zip(runs, labels) if desired_torque(r) is not None]
@@ -165,17 +170,21 @@ def describe_figure(key: str, runs: Sequence[RunResult], labels: Sequence[str]) 
                 f"pressures, one panel per controller ({names}; desired torque logged by {', '.join(have)}).")
     if key == "torque_errors":
         parts = []
+        late = all(np.any(r.time >= TRANSIENT_S) for r in runs)  # the figure's y scale is the same span's
         for r, lab in zip(runs, labels):
             d = desired_torque(r)
             if d is not None:
-                e = d - r.torque
+                window = r.time >= TRANSIENT_S if late else np.ones(len(r.time), bool)
+                e = (d - r.torque)[window]
                 parts.append(f"{display_name(lab)} {_per_joint(np.sqrt(np.mean(e**2, axis=0)), 'N m')}")
+        span = f"after the first {TRANSIENT_S:g} s" if late else "over the whole run"
         open_loop = [display_name(lab) for r, lab in zip(runs, labels)
                      if desired_torque(r) is not None and "force loop open" in (r.label or "")]
         why = (f" For {', '.join(open_loop)} the gap is by design: its sampled-data form leaves the force loop "
                "open (the valve gets the flow of the desired velocity, not a correction of this torque error), "
                "so the desired torque is a reference the plant is not driven to.") if open_loop else ""
-        return (f"Desired minus actual torque, one panel per controller (RMS, joints 1/2/3: {'; '.join(parts)})."
+        return (f"Desired minus actual torque, one panel per controller (RMS {span}, joints 1/2/3: "
+                f"{'; '.join(parts)})."
                 + why)
     if key == "control_signals":
         parts = [f"{display_name(lab)} {_per_joint(r.metrics()['command_increment_rms_V'], 'V')}"
