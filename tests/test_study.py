@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from hydromj import studies as S  # noqa: E402
-from hydromj.params import PlantConfig  # noqa: E402
+from hydromj.params import ConfigError, PlantConfig  # noqa: E402
 
 SWEEP = ROOT / "scripts" / "sweep.py"
 
@@ -315,3 +315,80 @@ def test_a_scenario_file_with_an_upper_case_suffix_runs(tmp_path):
     study = S.study_from_dict({"controllers": ["pid"], "scenario": "HOLD.TOML", "duration": 1.0}, base_dir=tmp_path)
     (case,) = S.plan(study)
     assert S.run_case(case)["status"] == "ok"
+
+
+USER_CONTROLLER = """
+import numpy as np
+from hydromj.controllers import Controller
+
+
+class PDG(Controller):
+    name = "pdg"
+    PRESETS = {"default": {"kp": [10.0, 10.0, 10.0]}}
+
+    def step(self, t, reference, measurements):
+        return self.params["kp"] * (reference.position - measurements.joint_positions)
+
+
+class Unnamed(Controller):
+    def step(self, t, reference, measurements):
+        return np.zeros(3)
+"""
+
+
+def test_a_user_controllers_gains_reach_its_cases_from_every_table_a_user_would_write(tmp_path, monkeypatch):
+    """A study ignored a user controller's [controller.<name>] gains from its config file (the cases ran on the
+    preset's, silently), refused the same table in the study file, could not sweep its gains, and read its file
+    from wherever sweep.py ran (a user's workflow try). Its table name is its class's ``name``, as in run.py."""
+    (tmp_path / "pdg.py").write_text(USER_CONTROLLER)
+    (tmp_path / "rig.toml").write_text("[controller.pdg]\nkp = [40.0, 40.0, 100.0]\n")
+    path = _study(tmp_path, """
+        controllers = ["bsmc", "pdg.py:PDG"]
+        scenario = "exp"
+        duration = 0.5
+        config = "rig.toml"
+
+        [grid]
+        "controller.pdg.kp" = [20.0, 30.0]
+        """)
+    monkeypatch.chdir(ROOT)  # not the study's folder: the controller file is found beside the study all the same
+    study = S.load_study(path)
+    user = study.controllers[1]
+    assert user == f"{(tmp_path / 'pdg.py').resolve()}:PDG" and S.table_name(user) == "pdg"
+    cases = [c for c in S.plan(study) if c.controller == user]
+    assert [c.gains["kp"] for c in cases] == [[20.0] * 3, [30.0] * 3]  # the grid's, broadcast
+    assert all(c.gains == {} for c in S.plan(study) if c.controller == "bsmc")
+    config_only = S.load_study(_study(tmp_path, """
+        controllers = ["pdg.py:PDG"]
+        duration = 0.5
+        config = "rig.toml"
+        """, "config_only.toml"))
+    (case,) = S.plan(config_only)
+    assert case.gains == {"kp": [40.0, 40.0, 100.0]}
+    row = S.run_case(case)
+    assert row["status"] == "ok" and "gains changed: kp" in row["label"]
+    inline = S.load_study(_study(tmp_path, """
+        controllers = ["pdg.py:PDG"]
+        duration = 0.5
+        [controller.pdg]
+        kp = 5.0
+        """, "inline.toml"))
+    assert S.plan(inline)[0].gains == {"kp": 5.0}
+    with pytest.raises(ConfigError, match=r"controller 'nosuch' is not in the study's controllers \(pdg\)"):
+        S.study_from_dict({"controllers": ["pdg.py:PDG"], "duration": 0.5,
+                           "grid": {"controller.nosuch.kp": [1.0]}}, base_dir=tmp_path)
+    with pytest.raises(ConfigError, match=r"\[controller.other\]: unknown controller \(choose from: pid, bsmc, "
+                                            r"absmc, pdg\)"):
+        S.study_from_dict({"controllers": ["pdg.py:PDG"], "duration": 0.5, "controller": {"other": {"kp": 1}}},
+                          base_dir=tmp_path)
+
+
+def test_a_user_controller_without_a_name_is_named_after_its_class(tmp_path):
+    """Two unnamed user controllers had both read "controller" in tables, folders and studies."""
+    from hydromj.controllers import controller_class
+
+    (tmp_path / "pdg.py").write_text(USER_CONTROLLER)
+    assert controller_class(f"{tmp_path / 'pdg.py'}:Unnamed").name == "Unnamed"
+    with pytest.raises(ConfigError, match="two share the table name 'pdg'"):
+        (tmp_path / "pdg2.py").write_text(USER_CONTROLLER)
+        S.study_from_dict({"controllers": ["pdg.py:PDG", "pdg2.py:PDG"], "duration": 0.5}, base_dir=tmp_path)

@@ -123,14 +123,21 @@ class Controller:
         Keyword overrides of the preset's parameters.
     """
 
+    #: The controller's identifier: its run folder, its ``[controller.<name>]`` gains table, its rows. A subclass
+    #: that sets none is named after its class (two unnamed user controllers had both read "controller").
     name = "controller"
-    #: The name a reader sees (tables, figures, recordings); the class name of a user controller by default.
+    #: The name a reader sees (tables, figures, recordings); ``name`` by default.
     TITLE: str | None = None
     #: Named gain sets; ``default_preset`` picks one per control rate.
     PRESETS: dict[str, dict[str, Any]] = {"default": {}}
     #: What each preset runs, in words a reader understands without the README (the single source of
     #: the form named beside the controller wherever its results appear); a preset not listed has none.
     FORMS: dict[str, str] = {}
+
+    def __init_subclass__(cls, **kwargs: Any):
+        super().__init_subclass__(**kwargs)
+        if "name" not in cls.__dict__:
+            cls.name = cls.__name__
 
     def __init__(self, nominal: NominalModel, dt: float, preset: str | None = None, **gains: Any):
         self.nominal = nominal

@@ -20,12 +20,13 @@ from .plan import CASE_FORMAT, Case, case_seed, make_case, plan, plant_key
 from .run import (CASES_DIR, NONDETERMINISTIC_COLUMNS, RESULTS_CSV, RESULTS_PARQUET, code_fingerprint,
                   deterministic_part, merge_results, pending, read_case_rows, read_results, run_case, write_case_row)
 from .spec import (DERIVED_KEYS, DISTRIBUTIONS, STUDY_KEYS, Study, load_study, resolve_point, sample_montecarlo,
-                   study_from_dict)
+                   study_from_dict, table_name)
 from .summary import SUMMARY_MD, SUMMARY_PNG, plot_summary, summary_markdown, worst_joint_rms
 
 __all__ = ["Study", "Case", "load_study", "study_from_dict", "plan", "make_case", "run_case", "run_cases", "pending",
            "merge_results", "read_results", "read_case_rows", "write_case_row", "deterministic_part",
-           "summary_markdown", "plot_summary", "sample_montecarlo", "resolve_point", "case_seed", "plant_key",
+           "summary_markdown", "plot_summary", "sample_montecarlo", "resolve_point", "table_name", "case_seed",
+           "plant_key",
            "NONDETERMINISTIC_COLUMNS", "code_fingerprint", "worst_joint_rms", "CASE_FORMAT", "CASES_DIR",
            "RESULTS_PARQUET", "RESULTS_CSV", "SUMMARY_PNG", "SUMMARY_MD", "STUDY_KEYS", "DISTRIBUTIONS",
            "DERIVED_KEYS"]

@@ -4,7 +4,7 @@ A study file (TOML) names the controllers, the scenario and the duration, a base
 plant configuration and what to vary::
 
     name = "robustness"
-    controllers = ["pid", "bsmc", "absmc"]    # or "all"
+    controllers = ["pid", "bsmc", "absmc"]    # or "all"; a user's "file.py:Class", relative to the study file
     scenario = "exp"
     duration = 20.0                            # s (default: the scenario's)
     ctrl_dt = 0.01                             # s (default: the base config's sim.ctrl_dt)
@@ -15,8 +15,8 @@ plant configuration and what to vary::
     [plant.hydraulics]                         # optional inline plant tables over the base config
     bulk_modulus = 1.2e9
 
-    [controller.bsmc]                          # optional base gains per controller
-    k1 = [30.0, 25.0, 30.0]
+    [controller.bsmc]                          # optional base gains per controller (a user controller's
+    k1 = [30.0, 25.0, 30.0]                    # table is its class's ``name``, as in run.py's config)
 
     [grid]                                     # cartesian product; dotted keys (quoted or as tables)
     "payload.newtons" = [0, 10, 20, 30, 40]
@@ -40,7 +40,9 @@ Keys (the one place that knows them is :func:`resolve_point`):
 - ``leakage_scale``: multiplies ``hydraulics.leakage_coeff`` (x0 = no leakage).
 - ``scale.section.field``: multiplies any numeric plant key of the base config.
 - ``controller.<name>.<param>``: a gain of one controller (scalars broadcast to
-  three joints); the cases of the other controllers do not vary with it.
+  three joints); the cases of the other controllers do not vary with it. ``<name>``
+  is the controller's table name: a paper controller's name, a user controller's
+  class ``name`` (as ``[controller.<name>]`` in run.py's config).
 
 A study is checked whole when it is read: every key, every grid value and the
 controllers built with the gains of every grid point (a Monte Carlo draw that
@@ -64,7 +66,7 @@ from ..params import (ConfigError, PlantConfig, apply_overrides, config_from_dic
                      read_toml_section)
 
 __all__ = ["Study", "load_study", "study_from_dict", "sample_montecarlo", "resolve_point", "grid_points",
-           "controller_error", "STUDY_KEYS", "DISTRIBUTIONS", "DERIVED_KEYS"]
+           "controller_error", "table_name", "STUDY_KEYS", "DISTRIBUTIONS", "DERIVED_KEYS"]
 
 #: The most Monte Carlo samples a study takes (each is a run per controller and grid point).
 MAX_MONTECARLO_N = 100_000
@@ -117,6 +119,28 @@ def _number(value: Any, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise ConfigError(f"{what}: expected a finite number, got {value!r}")
     return float(value)
+
+
+def table_name(controller: str) -> str:
+    """The name a controller's gains go under (``[controller.<name>]``, ``controller.<name>.<param>``): a paper
+    controller's own, a user controller's class ``name``, as run.py reads a config file's tables."""
+    from ..controllers import canonical_name, controller_class
+
+    return canonical_name(controller) if ":" not in controller else controller_class(controller).name
+
+
+def _shared_name(controllers: list[str]) -> str:
+    names = [table_name(c) for c in controllers]
+    return next(n for n in names if names.count(n) > 1)
+
+
+def _relative_to(spec: str, base_dir: Path) -> str:
+    """A user controller's ``file.py:Class`` with a relative file, resolved against the study file's folder,
+    as its scenario and config files are (it was read from wherever sweep.py ran)."""
+    target, sep, cls_name = spec.rpartition(":")
+    if not sep or not target.endswith(".py") or Path(target).is_absolute():
+        return spec
+    return f"{(Path(base_dir) / target).resolve()}:{cls_name}"
 
 
 def _seed(value, what: str) -> int:
@@ -179,6 +203,7 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
         raise ConfigError(f"controllers: expected a non-empty list of names, got {ctrls!r}")
     controllers = []
     for c in ctrls:
+        c = _relative_to(c, base_dir)
         try:
             controller_class(c)
         except ControllerLoadError as exc:
@@ -186,6 +211,11 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
         spec = canonical_name(c) if ":" not in c else c
         if spec not in controllers:
             controllers.append(spec)
+    tables = {table_name(c): c for c in controllers}  # [controller.<name>] and gain keys name a controller so
+    if len(tables) < len(controllers):
+        raise ConfigError(f"controllers: two share the table name '{_shared_name(controllers)}' (a user "
+                          "controller's class attribute name sets it: give one another name)")
+    known_tables = ", ".join([*PAPER_CONTROLLERS, *(t for t in tables if t not in PAPER_CONTROLLERS)])
 
     # scenario, duration, seed
     scenario_key = str(data.get("scenario", "exp"))
@@ -218,6 +248,13 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
             cfg_path = base_dir / cfg_path
         base = load_config(cfg_path)
         base_gains = {canonical_name(k): v for k, v in read_toml_section(cfg_path, "controller").items()}
+        for k in base_gains:  # run.py's rule for the same file: every table names a controller
+            if k not in tables:
+                try:
+                    controller_class(k)
+                except ControllerLoadError:
+                    raise ConfigError(f"{cfg_path}: [controller.{k}]: unknown controller (choose from: "
+                                      f"{known_tables})") from None
     else:
         base = PlantConfig()
     plant = data.get("plant", {})
@@ -236,11 +273,11 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
     for cname, table in gains_table.items():
         if not isinstance(table, dict):
             raise ConfigError(f"[controller.{cname}] must be a table")
-        try:  # as run.py: every table names a controller, used or not
-            controller_class(cname)
-        except ControllerLoadError:
-            raise ConfigError(f"[controller.{cname}]: unknown controller (choose from: "
-                              f"{', '.join(PAPER_CONTROLLERS)})") from None
+        if canonical_name(cname) not in tables:
+            try:  # as run.py: every table names a controller, used or not
+                controller_class(cname)
+            except ControllerLoadError:
+                raise ConfigError(f"[controller.{cname}]: unknown controller (choose from: {known_tables})") from None
         base_gains[canonical_name(cname)] = {**base_gains.get(canonical_name(cname), {}), **table}
 
     if preset is not None and not any(preset in controller_class(c).PRESETS for c in controllers):
@@ -410,8 +447,9 @@ def _key_kind(key: str, controllers: Iterable[str] = ()) -> tuple[str, Any]:
         if len(parts) != 3 or not all(parts[1:]):
             raise ConfigError(f"{key}: a gain key is controller.<name>.<parameter>")
         name = canonical_name(parts[1])
-        if controllers and name not in controllers:
-            raise ConfigError(f"{key}: controller '{parts[1]}' is not in the study's controllers")
+        if controllers and name not in {table_name(c) for c in controllers}:
+            raise ConfigError(f"{key}: controller '{parts[1]}' is not in the study's controllers "
+                              f"({', '.join(table_name(c) for c in controllers)})")
         return "gain", (name, parts[2])
     _plant_hint(key, key)
     return "plant", key
@@ -459,7 +497,7 @@ def resolve_point(study: Study, controller: str, point: dict[str, Any]):
 
     plant: dict[str, Any] = {}
     scales: dict[str, float] = {}
-    gains = {k: v for k, v in study.base_gains.get(controller, {}).items()}
+    gains = {k: v for k, v in study.base_gains.get(table_name(controller), {}).items()}
     relevant: dict[str, Any] = {}
     schedule = None
     cls = controller_class(controller)
@@ -468,7 +506,7 @@ def resolve_point(study: Study, controller: str, point: dict[str, Any]):
         kind, target = _key_kind(key)
         if kind == "gain":
             name, param = target
-            if name != controller:
+            if name != table_name(controller):
                 continue
             defaults = cls.PRESETS.get(preset, {})
             gains[param] = _broadcast(value, defaults.get(param))
