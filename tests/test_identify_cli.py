@@ -217,3 +217,76 @@ def test_identify_outcome_checks_the_fit_options_by_the_fits_own_rule(args, need
     assert identify_outcome.main(args) == 2
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(err) == 1 and needle in err[0], err
+
+
+def test_pressures_logged_in_bar_are_refused_at_both_doors(log_csv, tmp_path, capsys):
+    """A log in bar fitted the bulk modulus onto its bound and called it certain to 10 % (a rig engineer's try):
+    every logged pressure below the tank pressure is no absolute pascal."""
+    import pandas as pd
+
+    frame = pd.read_csv(log_csv)
+    for side in ("head", "rod"):
+        for j in (1, 2, 3):
+            frame[f"{side}_pressure_{j}"] /= 1e5
+    path = tmp_path / "log_bar.csv"
+    frame.to_csv(path, index=False)
+    assert main([str(path), "--params", "hydraulics.bulk_modulus", "--out", str(tmp_path / "c.toml"), "--quiet"]) == 2
+    line = _err(capsys)
+    assert "every logged pressure is below the tank pressure (3e+05 Pa" in line and "absolute pascals" in line
+    assert line == f"identify.py: error: {_api_error(path, {})}" and not (tmp_path / "c.toml").exists()
+
+
+def test_a_runs_parquet_file_is_replayed_with_the_ramp_it_ran_under(tmp_path):
+    """RunResult.to_parquet keeps the run's meta, but the loader dropped its command ramp: joints 1-2 replayed as
+    held, and the fit's estimates left their truth with intervals that excluded it (a rig engineer's try)."""
+    from hydromj.analysis.identify import load_data
+
+    run = simulate("bsmc", "exp", duration=0.3)
+    assert run.meta["command_ramp_s"][0] > 0
+    folder = load_data(run.save(tmp_path / "run"))
+    for wide in (True, False):
+        table = load_data(run.to_parquet(tmp_path / f"run_{wide}.parquet", wide=wide))
+        assert table.command_ramp == folder.command_ramp and table.command_before == folder.command_before
+
+
+@pytest.mark.parametrize("given, expected", [("0.01", (0.01, 0.01, 0.01)), ("0.01,0.01,0", (0.01, 0.01, 0.0))])
+def test_command_ramp_sets_how_a_csv_is_replayed(log_csv, tmp_path, monkeypatch, given, expected):
+    """A CSV carries no ramp: --command-ramp says what the rig did (the tuned presets ramp joints 1-2)."""
+    import hydromj.cli.identify as cli
+
+    seen = {}
+
+    def stop_after_loading(data, *args, **kwargs):
+        seen["ramp"] = data.command_ramp
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "identify", stop_after_loading)
+    assert main([str(log_csv), "--params", "friction.viscous", "--command-ramp", given, "--quiet"]) == 130
+    assert seen["ramp"] == expected
+    assert main([str(log_csv), "--params", "friction.viscous", "--command-ramp", "-1", "--quiet"]) == 2
+
+
+def test_a_held_out_fit_at_or_below_zero_is_warned_of_and_written_into_the_config(log_csv, tmp_path, monkeypatch,
+                                                                                  capsys):
+    """A log without its payload column fitted joint 3's friction 68 % off with a "1 %" interval, and nothing
+    said the model did not explain the data (a rig engineer's try)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    import hydromj.cli.identify as cli
+
+    def poor_fit(data, pset, base, options, **kwargs):
+        validation = SimpleNamespace(time=np.array([1.0, 2.0]), signals=["position_1", "position_3"],
+                                     fit=np.array([97.5, -21.9]), table=lambda: "position_1 97.50%  position_3 -21.90%")
+        return SimpleNamespace(table=lambda: "(estimates)", n_segments=1, n_residuals=10, evaluations=3,
+                               rms_residual=1.0, status="ok", validation=validation, names=["friction.viscous"],
+                               overrides={"friction.viscous": [1.0, 1.0, 1.0]})
+
+    monkeypatch.setattr(cli, "identify", poor_fit)
+    out = tmp_path / "rig.toml"
+    assert main([str(log_csv), "--params", "friction.viscous", "--out", str(out), "--quiet"]) == 0
+    said = capsys.readouterr().out
+    assert "WARNING: the held-out fit of position_3 is at or below 0 %" in said and "position_1 is" not in said
+    assert "WARNING: the held-out fit of position_3" in out.read_text()
+    load_config(out)  # still a config every command loads

@@ -9,6 +9,9 @@ command's ``--config`` takes. Bad input is one line and exit status 2, with noth
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
+import math
 import os
 import sys
 from pathlib import Path
@@ -34,11 +37,26 @@ def _window(text: str) -> tuple[float, float]:
     return a, b  # the rule (inside the data, START < STOP) is check_request's, the API's too
 
 
+def _ramp(text: str) -> tuple[float, float, float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, one or three separated by commas, got '{text}'") from None
+    if len(values) not in (1, 3) or not all(math.isfinite(v) and v >= 0 for v in values):
+        raise argparse.ArgumentTypeError(f"expected one or three durations >= 0 s, got '{text}'")
+    return tuple(values * 3) if len(values) == 1 else tuple(values)
+
+
 def build_parser() -> OneLineParser:
     p = OneLineParser(prog="identify.py", description="Estimate plant parameters from logged data by an "
                       "output-error fit through the plant (docs/identification.md).")
     p.add_argument("data", metavar="DATA", help="a .csv or .parquet file (columns time s, command_1..3 V, position_1..3 rad; "
-                   "optional velocity_* rad/s, head_pressure_*, rod_pressure_* absolute Pa), or a saved run folder")
+                   "optional velocity_* rad/s, head_pressure_*, rod_pressure_* absolute Pa, payload N: without it the "
+                   "config's payload is taken for the whole log), or a saved run folder")
+    p.add_argument("--command-ramp", type=_ramp, metavar="S[,S,S]",
+                   help="seconds over which the rig's valve input ramped to each new command, one or one per valve "
+                        "(default: what a run folder or a run's Parquet file recorded, else 0: held over the period; "
+                        "the tuned presets ramp joints 1-2 over the 10 ms period)")
     p.add_argument("--params", required=True, metavar="KEYS",
                    help="comma-separated config keys to estimate, e.g. hydraulics.bulk_modulus,friction.coulomb "
                         "(a per-joint key for all joints, key[0..2] for one)")
@@ -115,6 +133,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         base = load_config(args.config)
         pset = parse_parameters(args.params, base)
         data = load_data(args.data)
+        if args.command_ramp is not None:
+            data = dataclasses.replace(data, command_ramp=args.command_ramp)
         out = Path(args.out) if args.out else None
         figure = Path(args.figure) if args.figure else None
         _check_out(out, "--out", config_written_here)
@@ -143,14 +163,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(result.table())
     print(f"{result.n_segments} segments, {result.n_residuals} residuals, {result.evaluations} evaluations, "
           f"RMS weighted residual {result.rms_residual:.3g}: {result.status}")
+    warning = ""
     if result.validation is not None:
         v = result.validation
         print(f"validation on {v.time[0] - data.dt:g}..{v.time[-1]:g} s (NRMSE fit): {v.table()}")
+        poor = [s for s, f in zip(v.signals, v.fit) if not f > 0]
+        if poor:  # the intervals assume the model explains the data; here it does no better than a constant
+            warning = (f"WARNING: the held-out fit of {', '.join(poor)} is at or below 0 %: the model does not "
+                       "explain this data and the intervals above do not hold (check the columns' units, a payload "
+                       "column, --command-ramp)")
+            print(warning)
         if figure is not None:
             plot_validation(v, figure)
             print(f"wrote {figure}")
     header = (f"from {args.data}; estimated: {', '.join(result.names)}\n"
-              + (f"over {args.config}" if args.config else "over Table 1"))
+              + (f"over {args.config}" if args.config else "over Table 1") + (f"\n{warning}" if warning else ""))
     comments = {n.split("[")[0]: "estimated" for n in result.names}
     try:
         if out is not None:

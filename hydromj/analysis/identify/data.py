@@ -196,7 +196,19 @@ def _read_parquet(path: Path) -> IdentificationData:
         get = {c: np.asarray(frame[c], dtype=float) for c in frame.columns if isinstance(c, str)}
     except (TypeError, ValueError) as exc:
         raise DataError(f"{path}: a column is not numeric: {exc}") from None
-    return _columns(lambda c: get[c], set(get), str(path))
+    data = _columns(lambda c: get[c], set(get), str(path))
+    from ...sim.frames import read_parquet_meta
+
+    try:
+        run = read_parquet_meta(path)
+    except (ValueError, KeyError, TypeError):
+        run = {}
+    meta = run.get("meta") if isinstance(run, dict) else None
+    if isinstance(meta, dict):  # a run's own file (RunResult.to_parquet): replayed as the run was, as a run folder is
+        ramp = meta.get("command_ramp_s", (0.0, 0.0, 0.0))
+        data = dataclasses.replace(data, command_ramp=tuple(ramp),
+                                   command_before=(0.0, 0.0, 0.0) if data.time[0] == 0.0 else None)
+    return data
 
 
 def from_run(result, source: str = "run") -> IdentificationData:

@@ -125,13 +125,25 @@ def _check_angles(data: IdentificationData, base: PlantConfig) -> None:
                             "angles are in radians")
 
 
+def _check_pressures(data: IdentificationData, base: PlantConfig) -> None:
+    """DataError where every logged pressure lies below the tank pressure: the pressures are not absolute pascals
+    (a log in bar fitted the bulk modulus onto its bound and called it certain to 10 %)."""
+    if data.head_pressure is None:
+        return
+    highest = float(max(np.max(data.head_pressure), np.max(data.rod_pressure)))
+    tank = base.hydraulics.tank_pressure
+    if highest < tank:
+        raise DataError(f"{data.source}: every logged pressure is below the tank pressure ({tank:.4g} Pa; the "
+                        f"highest is {highest:.4g}): pressures are absolute pascals (1 bar = 1e5 Pa)")
+
+
 def check_request(data: IdentificationData, base: PlantConfig, options: FitOptions,
                   fit_window: tuple[float, float] | None = None,
                   validation_window: tuple[float, float] | None = None) -> tuple[tuple[float, float], tuple | None]:
     """The fit's and validation's windows (s) for ``data``; DataError (one line) if the request cannot be fitted.
 
     The one rule for both doors (:func:`identify` and ``identify.py``, which checks before it fits so that
-    nothing is written): angles inside the joints' ranges, a window inside the data, a sampling period that is a whole number of physics
+    nothing is written): angles inside the joints' ranges, pressures in pascals, a window inside the data, a sampling period that is a whole number of physics
     steps (the replay holds each command over whole steps), a segment of at least two sampling periods.
     By default the fit takes the first two thirds and the validation the last third; a fit window alone
     is validated on what follows it (nothing, if it reaches the end); a validation window alone is
@@ -147,6 +159,7 @@ def check_request(data: IdentificationData, base: PlantConfig, options: FitOptio
         if a < t0 - 1e-9 or b > t1 + 1e-9:
             raise DataError(f"{name} ({flag}) {a:g}:{b:g} lies outside the data's {t0:g}..{t1:g} s")
     _check_angles(data, base)
+    _check_pressures(data, base)
     ratio = data.dt / base.sim.physics_dt
     if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
         raise DataError(f"{data.source}: the sampling period {data.dt:g} s is not a whole number of physics "
