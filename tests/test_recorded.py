@@ -102,3 +102,43 @@ def test_bad_csv_on_the_command_line_is_exit_2_with_nothing_written(tmp_path):
                        capture_output=True, text=True)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "line 3: not a number" in p.stderr
     assert not out.exists()
+
+
+def test_unevenly_spaced_samples_are_refused_where_the_filter_needs_one_rate(tmp_path):
+    """A log at 0.01 s then 0.2 s ran on a shrunken reference (-1.9 deg where the file said -10 deg), for the
+    filter took the median step as the rate of all (a user's try)."""
+    t, q = _samples()
+    keep = (t < 1.0) | (np.round(t / 0.2, 6) == np.round(t / 0.2))
+    path = _write(tmp_path, _csv(t[keep], q[keep]))
+    with pytest.raises(ConfigError, match=r"needs evenly spaced samples, but the step from t = 0.99 s is 0.01 s|"
+                                          r"needs evenly spaced samples, but the step from t = 1 s is 0.2 s"):
+        load_csv_reference(path)
+    unfiltered = load_csv_reference(path, filter_hz=0.0)  # a spline through the samples needs no single rate
+    assert unfiltered(2.6).position[0] == pytest.approx(np.radians(10 * np.sin(np.pi * 2.6)), abs=1e-9)
+
+
+def test_a_repeated_column_is_refused_not_the_last_copy_taken(tmp_path):
+    t, q = _samples()
+    text = _csv(t, q).replace("time,q1_deg,", "time,q1_deg,q1_deg,", 1)
+    lines = text.splitlines()
+    rows = [lines[0]] + [",".join([r.split(",")[0], r.split(",")[1], "0.0", *r.split(",")[2:]]) for r in lines[1:]]
+    with pytest.raises(ConfigError, match="line 1: column 'q1_deg' appears more than once"):
+        load_csv_reference(_write(tmp_path, "\n".join(rows) + "\n"))
+
+
+def test_a_file_with_a_byte_order_mark_reads_as_without(tmp_path):
+    """Excel writes one; the header then read '\\ufefftime' and the error said the first column must be 'time'."""
+    t, q = _samples()
+    plain = load_csv_reference(_write(tmp_path, _csv(t, q)))
+    path = tmp_path / "bom.csv"
+    path.write_text(_csv(t, q), encoding="utf-8-sig")
+    assert path.read_bytes()[:3] == b"\xef\xbb\xbf"
+    with_bom = load_csv_reference(path)
+    assert (with_bom.times, with_bom.positions) == (plain.times, plain.positions)
+
+
+def test_too_few_samples_to_filter_say_where_the_filter_is_turned_off(tmp_path):
+    """The advice was "give filter_hz = 0", which a bare CSV has no place for."""
+    t, q = _samples(seconds=0.04)
+    with pytest.raises(ConfigError, match=r'set filter_hz = 0 under \[reference\] \(type = "csv"'):
+        load_csv_reference(_write(tmp_path, _csv(t, q)))

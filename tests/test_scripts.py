@@ -363,3 +363,21 @@ def test_bench_bad_input_is_one_line(inputs):
     proc = script("bench.py", "--bogus", cwd=folder)
     assert proc.returncode == 2 and stderr_lines(proc) == ["bench.py: error: unrecognized arguments: --bogus"]
     assert_nothing_written(folder, before)
+
+
+def test_a_reference_that_leaves_a_joints_range_is_refused_before_the_run(tmp_path):
+    """Only a start outside the range was caught: a CSV whose joint 2 swung to 170 deg ran and ended 'diverged:
+    chamber pressure above the relief limit', naming neither the file nor the cause (a user's try)."""
+    t = np.arange(0, 3.0001, 0.01)
+    rows = "\n".join(f"{x:.2f},0,{20 + 150 * np.sin(np.pi * x / 3):.6f},40" for x in t)
+    (tmp_path / "swing.csv").write_text("time,q1_deg,q2_deg,q3_deg\n" + rows + "\n")
+    proc = script("run.py", "--ctrl", "bsmc", "--scenario", "swing.csv", "--duration", "2", "--out", "out", cwd=tmp_path)
+    lines = stderr_lines(proc)
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert "the reference leaves joint 2's range [-1.5, 1.5] rad at t = 0.44 s (q2 = 1.513 rad)" in lines[0]
+    assert sorted(os.listdir(tmp_path)) == ["swing.csv"]
+    from hydromj import simulate
+
+    with pytest.raises(ValueError, match="the reference leaves joint 2's range"):  # the API's door, the same rule
+        simulate("bsmc", str(tmp_path / "swing.csv"), duration=2.0)
+    assert simulate("bsmc", str(tmp_path / "swing.csv"), duration=0.4).status == "ok"  # before it leaves

@@ -28,7 +28,7 @@ from ..params import MAX_CTRL_DT, MAX_PAYLOAD_N, ConfigError, PlantConfig, load_
 from ..physics.plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model, start_pose_problem
 from ..scenarios import SCENARIOS, get_scenario, parse_payload_schedule
 from ..sim.metrics import VALVE_LIMIT_NOTICE
-from ..sim.simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, simulate
+from ..sim.simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, reference_range_problem, simulate
 from ..outputs.style import ordered_names
 from ..controllers.nominal import NominalModel
 from ..sim import simulator
@@ -89,7 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="constant payload in newtons, overriding the scenario's schedule")
     load.add_argument("--payload-schedule", metavar="T:N,...",
                       help="payload schedule as time_s:newtons pairs, e.g. 0:0,5:20,10:40")
-    p.add_argument("--duration", type=positive_float, metavar="S", help="simulated seconds (default: 20)")
+    p.add_argument("--duration", type=positive_float, metavar="S",
+                   help="simulated seconds (default: the scenario's own, 20 for sim and exp)")
     p.add_argument("--ctrl-dt", type=positive_float, metavar="S",
                    help="control period in s: 0.01 is the rig's rate (default), 1e-4 the paper's simulation")
     p.add_argument("--continuous", action="store_true",
@@ -247,6 +248,9 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
             raise UsageError(str(exc)) from None
     duration = args.duration if args.duration is not None else scenario.duration
     check_duration(duration, config.sim.ctrl_dt)
+    leaves = reference_range_problem(load_model(model), scenario.reference, duration, config.sim.ctrl_dt)
+    if leaves:  # simulate's rule, before anything is written (a run had ended in a relief-pressure failure)
+        raise UsageError(f"{model}: the scenario '{args.scenario}': {leaves}")
     scenario_label = args.scenario if args.scenario in SCENARIOS else Path(args.scenario).stem  # a file: its stem
     out = Path(args.out) if args.out else _default_out(ctrl, scenario_label, payload_label, config.sim.ctrl_dt,
                                                        args.preset)

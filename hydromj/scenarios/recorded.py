@@ -33,6 +33,8 @@ __all__ = ["RecordedReference", "load_csv_reference", "DEFAULT_FILTER_HZ"]
 DEFAULT_FILTER_HZ = 5.0
 UNITS = {"deg": math.pi / 180.0, "rad": 1.0}
 MIN_FILTER_SAMPLES = 10
+#: How to turn the filter off for a CSV, which has no place for it: a scenario TOML that names the file.
+NO_FILTER_HINT = 'set filter_hz = 0 under [reference] (type = "csv", file = "...") in a scenario TOML naming the file'
 
 
 @dataclass(frozen=True)
@@ -83,10 +85,17 @@ def _zero_phase_lowpass(t: np.ndarray, q: np.ndarray, filter_hz: float) -> np.nd
         return q
     from scipy.signal import butter, filtfilt
 
-    dt = float(np.median(np.diff(t)))
+    steps = np.diff(t)
+    dt = float(np.median(steps))
     nyquist = 0.5 / dt
     if len(t) < MIN_FILTER_SAMPLES:
-        raise ValueError(f"filtering needs at least {MIN_FILTER_SAMPLES} samples (got {len(t)}); give filter_hz = 0")
+        raise ValueError(f"filtering needs at least {MIN_FILTER_SAMPLES} samples (got {len(t)}); {NO_FILTER_HINT}")
+    uneven = np.flatnonzero(np.abs(steps - dt) > 1e-6 * dt + 1e-9)
+    if len(uneven):  # the filter has one rate: a gap or a rate change would be read at that rate
+        k = int(uneven[0])
+        raise ValueError(f"the {filter_hz:g} Hz filter needs evenly spaced samples, but the step from t = {t[k]:g} s "
+                         f"is {steps[k]:g} s against {dt:g} s; resample the log, give its velocities, or "
+                         f"{NO_FILTER_HINT}")
     if not 0 < filter_hz < nyquist:
         raise ValueError(f"filter_hz {filter_hz:g} must be below the samples' Nyquist rate {nyquist:g} Hz")
     b, a = butter(2, filter_hz / nyquist)
@@ -95,6 +104,9 @@ def _zero_phase_lowpass(t: np.ndarray, q: np.ndarray, filter_hz: float) -> np.nd
 
 def _header(names: list[str], path: Path) -> tuple[str, dict[str, int]]:
     names = [n.strip() for n in names]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:  # the last copy had silently won
+        raise ConfigError(f"{path}: line 1: column '{repeated[0]}' appears more than once")
     if not names or names[0] != "time":
         raise ConfigError(f"{path}: line 1: the first column must be 'time', e.g. time,q1_deg,q2_deg,q3_deg")
     units = {n.rsplit("_", 1)[-1] for n in names[1:]}
@@ -124,7 +136,7 @@ def load_csv_reference(path, filter_hz: float = DEFAULT_FILTER_HZ) -> RecordedRe
     if not path.is_file():
         raise ConfigError(f"scenario file not found: {path}" if not path.exists() else f"{path} is not a file")
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Excel writes one) is no part of 'time'
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a text file") from None
     lines = [(i + 1, ln) for i, ln in enumerate(text.splitlines()) if ln.strip() and not ln.lstrip().startswith("#")]

@@ -121,6 +121,32 @@ MIN_CONTROL_PERIODS = 10
 MIN_API_CONTROL_PERIODS = 2
 
 
+#: The most instants at which a run's reference is checked against the joints' ranges before it starts (at the
+#: control period up to this many, coarser beyond: a user's reference may cost 0.1 ms an evaluation).
+RANGE_CHECK_SAMPLES = 20_000
+
+
+def reference_range_problem(model, reference, duration: float, ctrl_dt: float) -> str:
+    """Where ``reference`` leaves a joint's range in ``model`` within ``duration`` (the first instant, the joint,
+    the angle), or "": the arm cannot take such a pose, and the run would end in a pressure or tracking failure
+    that names neither the file nor the cause."""
+    step = max(ctrl_dt, duration / RANGE_CHECK_SAMPLES)
+    times = np.arange(0.0, duration + 1e-9, step)
+    positions = None
+    if getattr(reference, "vectorized", False):  # the library's references: one call for the whole run
+        positions = np.asarray(reference(times).position, dtype=float)
+    if positions is None or positions.shape != (len(times), 3):
+        positions = np.array([reference(float(t)).position for t in times], dtype=float)
+    ranges = np.array(_plant.joint_ranges(model))
+    outside = (positions < ranges[:, 0]) | (positions > ranges[:, 1]) | ~np.isfinite(positions)
+    if not outside.any():
+        return ""
+    k, j = (int(v) for v in np.argwhere(outside)[0])
+    low, high = ranges[j]
+    return (f"the reference leaves joint {j + 1}'s range [{low:g}, {high:g}] rad at t = {times[k]:g} s "
+            f"(q{j + 1} = {positions[k, j]:.4g} rad): the arm cannot take that pose")
+
+
 def check_duration_value(duration, ctrl_dt: float, what: str = "duration",
                          min_periods: int = MIN_API_CONTROL_PERIODS) -> None:
     """ValueError naming ``what`` unless ``duration`` is a number of seconds in the accepted range."""
@@ -382,6 +408,9 @@ def simulate(controller: Controller | type | str, scenario: Scenario | str, conf
 
     if plant is None:
         plant = Plant(config)
+    problem = reference_range_problem(plant.model, scenario.reference, duration, ctrl_dt)
+    if problem:
+        raise ValueError(f"scenario '{scenario.name}': {problem}")
     ref0 = scenario.reference(0.0)
     payload = config.payload.at(0.0)
     plant.reset(ref0.position, payload=payload)  # at rest at the reference's start, pressures holding it
