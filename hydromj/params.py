@@ -181,7 +181,11 @@ MAX_CTRL_DT = 0.05
 
 def validate_schedule(schedule) -> tuple[tuple[float, float], ...]:
     """A payload schedule as a tuple of (time, newtons); ValueError unless it starts at 0 and is sane."""
-    pairs = tuple((float(t), float(n)) for t, n in schedule)
+    try:
+        pairs = tuple((float(t), float(n)) for t, n in schedule)
+    except (TypeError, ValueError):  # a string, a number, a triple: say what is expected, not how unpacking failed
+        raise ValueError(f"expected [time_s, newtons] pairs such as [[0, 0], [4, 20]], "
+                         f"got {schedule!r}"[:200]) from None
     if not pairs:
         raise ValueError("is empty (give time_s:newtons pairs, starting at 0)")
     for t, n in pairs:

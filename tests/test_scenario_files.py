@@ -93,7 +93,20 @@ def test_a_csv_reference_inside_a_toml_file_is_relative_to_it():
     ('units = "deg"\n[reference]\ntype = "step"\ninitial = 0\nfinal = 1\n[[event]]\ntype = "tool_force"\n',
      "event\\[0\\].start: missing"),
     ('units = "deg"\n[reference]\ntype = "step"\ninitial = 0\nfinal = 1\n[[event]]\ntype = "tool_force"\nstart = 1\n'
-     'force = [1, 2]\n', "event\\[0\\]: tool wrench force"),
+     'force = [1, 2]\n', "event\\[0\\].force: must be three numbers \\(x, y, z\\), got \\[1, 2\\]"),
+    # a number or a string for the force had said "'int' object is not iterable" (a user's try)
+    ('units = "deg"\n[reference]\ntype = "step"\ninitial = 0\nfinal = 1\n[[event]]\ntype = "tool_force"\nstart = 1\n'
+     'force = 50\n', "event\\[0\\].force: must be three numbers \\(x, y, z\\), got 50"),
+    ('units = "deg"\n[reference]\ntype = "step"\ninitial = 0\nfinal = 1\n[[event]]\ntype = "tool_force"\nstart = 1\n'
+     'torque = "abc"\n', "event\\[0\\].torque: must be three numbers"),
+    # the values as the file gives them, not their radians
+    ('units = "deg"\n[reference]\ntype = "step"\ninitial = [10, 5]\nfinal = 1\n',
+     "reference.initial must be a number or three numbers, got \\[10, 5\\]"),
+    # a schedule that is not pairs had said "not enough values to unpack"
+    ('units = "deg"\n[reference]\ntype = "step"\ninitial = 0\nfinal = 1\n[payload]\nschedule = "0:0,1:20"\n',
+     "payload: expected \\[time_s, newtons\\] pairs"),
+    ('units = "deg"\n[reference]\ntype = "step"\ninitial = 0\nfinal = 1\n[payload]\nschedule = [[0, 0], [1, 20, 3]]\n',
+     "payload: expected \\[time_s, newtons\\] pairs"),
     ('units = "deg"\n[reference]\ntype = "step"\ninitial = 0\nfinal = 1\n[[event]]\ntype = "payload_pickup"\n'
      'waypoint = 1\nnewtons = 5\n', "point_to_point"),
     ('units = "deg"\n[reference]\ntype = "point_to_point"\nwaypoints = [[0,0,0],[1,1,1]]\nmove_times = [1]\n'

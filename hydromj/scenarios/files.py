@@ -59,6 +59,8 @@ REFERENCE_KEYS: dict[str, tuple[set, set]] = {
     "csv": ({"file"}, {"filter_hz"}),
 }
 ANGLE_KEYS = {"offset", "amplitude", "phase", "initial", "final", "waypoints", "amplitudes", "phases", "positions"}
+#: The angle keys that are one value per joint (a number for all three, or three numbers).
+JOINT_VECTOR_KEYS = {"offset", "amplitude", "phase", "initial", "final"}
 EVENT_KEYS: dict[str, tuple[set, set]] = {
     "tool_force": ({"start"}, {"duration", "force", "torque"}),
     "payload_pickup": ({"waypoint", "newtons"}, {"delay"}),
@@ -86,6 +88,15 @@ def _scaled(value, scale: float, key: str):
         raise ValueError(f"{key}: must be numbers, got {value!r}") from None
 
 
+def _xyz(table: dict, key: str, where: str) -> tuple[float, float, float]:
+    """A tool wrench's force (N) or torque (N m): three numbers, x, y, z in the world frame."""
+    value = table.get(key, (0.0, 0.0, 0.0))
+    if not (isinstance(value, (list, tuple)) and len(value) == 3
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise ValueError(f"{where}.{key}: must be three numbers (x, y, z), got {value!r}")
+    return tuple(float(v) for v in value)
+
+
 def _number(table: dict, key: str, where: str, default=None) -> float:
     value = table.get(key, default)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -105,7 +116,9 @@ def _reference(table: Any, scale: float | None, folder: Path):
     if set(args) & ANGLE_KEYS:
         if scale is None:
             raise ValueError("units: missing (\"deg\" or \"rad\": the unit of every angle in the file)")
-        for k in set(args) & ANGLE_KEYS:
+        for k in sorted(set(args) & ANGLE_KEYS):
+            if k in JOINT_VECTOR_KEYS:  # checked as given: the message shows what the file says, not its radians
+                R.as_joint_vector(args[k], f"reference.{k}")
             args[k] = _scaled(args[k], scale, f"reference.{k}")
     if kind == "paper":
         if args["name"] not in SCENARIOS:
@@ -140,9 +153,8 @@ def _event(table: Any, i: int):
     _check_keys(table, where, *EVENT_KEYS[kind])
     try:
         if kind == "tool_force":
-            return E.ToolWrench(_number(table, "start", where), tuple(table.get("force", (0.0, 0.0, 0.0))),
-                                tuple(table.get("torque", (0.0, 0.0, 0.0))),
-                                _number(table, "duration", where, math.inf))
+            return E.ToolWrench(_number(table, "start", where), _xyz(table, "force", where),
+                                _xyz(table, "torque", where), _number(table, "duration", where, math.inf))
         waypoint = table["waypoint"]
         if isinstance(waypoint, bool) or not isinstance(waypoint, int):
             raise ValueError(f"{where}.waypoint: must be an integer, got {waypoint!r}")
