@@ -356,3 +356,12 @@ def test_a_base_controllers_preset_and_gains_are_checked_at_construction():
         HydroArmEnv(base="pid", preset="nosuch")
     with pytest.raises(ControllerLoadError, match="base: bsmc: gain 'lam1' must be finite"):
         HydroArmEnv(base="bsmc", gains={"lam1": float("nan")})
+
+
+def test_a_reference_that_leaves_a_joints_range_is_refused_as_simulate_refuses_it(tmp_path):
+    t = np.arange(0, 3.0001, 0.01)
+    rows = "\n".join(f"{x:.2f},0,{20 + 150 * np.sin(np.pi * x / 3):.6f},40" for x in t)
+    (tmp_path / "swing.csv").write_text("time,q1_deg,q2_deg,q3_deg\n" + rows + "\n")
+    with pytest.raises(ValueError, match="the reference leaves joint 2's range"):
+        HydroArmEnv(scenario=str(tmp_path / "swing.csv"), duration=2.0)
+    HydroArmEnv(scenario=str(tmp_path / "swing.csv"), duration=0.4).close()  # before it leaves

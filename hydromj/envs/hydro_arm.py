@@ -25,11 +25,11 @@ from ..controllers import check_controller, make_controller
 from ..measurements import Reference
 from ..controllers.nominal import NominalModel
 from ..params import PlantConfig, plant_config, schedule_value
-from ..physics.plant import Plant
+from ..physics.plant import Plant, load_model
 from ..scenarios import Scenario, get_scenario
 from ..physics.sensors import Sensors
 from ..sim.events import ToolLoads
-from ..sim.simulator import check_duration_value
+from ..sim.simulator import check_duration_value, reference_range_problem
 from ..sim.state_checks import StateWatch, check_state
 from . import randomization
 
@@ -198,6 +198,9 @@ class HydroArmEnv(gym.Env, EzPickle):
         self.duration = self.scenario.duration if duration is None else duration
         check_duration_value(self.duration, self.ctrl_dt)  # simulate()'s rule: finite, at most 3600 s
         self.duration = float(self.duration)
+        leaves = reference_range_problem(load_model(), self.scenario.reference, self.duration, self.ctrl_dt)
+        if leaves:  # simulate()'s rule: every episode would end in a pressure or tracking failure
+            raise ValueError(f"scenario '{self.scenario.name}': {leaves}")
         self.n_instants = int(math.floor(self.duration / self.ctrl_dt + 1e-9)) + 1  # as simulate counts them
         self.schedule = self._payload_schedule(payload)
         limit = config.hydraulics.valve_limit
