@@ -547,3 +547,19 @@ def test_set_state_refuses_a_state_of_another_size_or_not_finite():
     assert np.array_equal(plant.get_state(), state)
     plant.set_state(state)  # its own state round-trips
     assert np.array_equal(plant.get_state(), state)
+
+
+@pytest.mark.parametrize("element, renamed", [('name="link2_mass"', 'name="link2_heavy"'),
+                                              ('name="tool"', 'name="tip"'), ('name="joint3"', 'name="elbow"')])
+def test_a_model_missing_a_named_element_is_a_model_error(tmp_path, element, renamed):
+    """Only the elements looked up first were caught; a renamed geom, site or joint ended in a KeyError
+    traceback from the config's application or the joint ranges (a user's try)."""
+    from hydromj.physics.plant import DEFAULT_MODEL, ModelError
+
+    xml = (DEFAULT_MODEL.parent / "hydro3dof.xml").read_text()
+    assert element in xml
+    (tmp_path / "hydro3dof.xml").write_text(xml.replace(element, renamed, 1))
+    scene = (DEFAULT_MODEL.parent / "scene.xml").read_text()
+    (tmp_path / "scene.xml").write_text(scene)
+    with pytest.raises(ModelError, match="model lacks a named element the plant needs"):
+        Plant(model_path=tmp_path / "scene.xml")

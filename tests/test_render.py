@@ -143,3 +143,22 @@ def test_the_background_follows_a_moved_camera():
         r.render(q)
         r.camera.azimuth += 40.0
         np.testing.assert_allclose(r.render(q).astype(int), r._render_full(q).astype(int), atol=8)
+
+
+def test_the_replay_draws_the_configured_arm_where_the_plant_simulates_it():
+    """The replay behind the video and the recording kept the MJCF's link lengths, so a configured arm (l2 0.6 m)
+    was drawn 0.1 m off the path it was simulated on (a user's try)."""
+    import mujoco
+
+    from hydromj import Plant, PlantConfig
+
+    cfg = PlantConfig().replace(**{"arm.l2": 0.6, "arm.l3": 0.25, "arm.d1": 0.33})
+    plant = Plant(cfg)
+    plant.reset(q0=(0.2, 0.5, 0.8))
+    mujoco.mj_forward(plant.model, plant.data)
+    drawn = Replay(cfg).pose([0.2, 0.5, 0.8])
+    for name in ("tool", "rod_end", "rod_anchor"):
+        site = plant.model.site(name).id
+        assert np.allclose(drawn.site_xpos[site], plant.data.site_xpos[site], atol=1e-9), name
+    stock = Replay(PlantConfig()).pose([0.2, 0.5, 0.8])
+    assert not np.allclose(stock.site_xpos[plant.model.site("tool").id], drawn.site_xpos[plant.model.site("tool").id])

@@ -101,7 +101,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE.toml", help="TOML file over the Table 1 defaults "
                                                          "(plant sections, and [controller.<name>] gains)")
     p.add_argument("--model", default=str(DEFAULT_MODEL), metavar="FILE.xml",
-                   help="MJCF model of the arm (default: models/scene.xml)")
+                   help="MJCF model of the arm (default: models/scene.xml): its bodies, joints, visuals and "
+                        "contacts; link lengths, masses, the linkage's d0-d2, friction and the physics step come "
+                        "from the config ([arm], [friction], [sim]), one source of truth with the nominal model")
     p.add_argument("--out", metavar="DIR", help="run folder (default: a named folder under renders/)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed of every random source (default: 0)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

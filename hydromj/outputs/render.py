@@ -40,7 +40,8 @@ import numpy as np
 
 from ..params import PlantConfig, config_from_dict, plant_config
 from ..physics.linkage import linkage_coordinates
-from ..physics.plant import DEFAULT_MODEL, JOINTS, MODELS_DIR, load_model
+from ..physics.model_params import apply_arm
+from ..physics.plant import DEFAULT_MODEL, JOINTS, MODELS_DIR, ModelError, load_model
 from ..sim.simulator import RunResult
 
 __all__ = ["Replay", "ArmRenderer", "View", "fit_view", "swept_points", "pixel_angle_deg", "run_config",
@@ -78,6 +79,11 @@ class Replay:
                  model: mujoco.MjModel | None = None):
         self.config = plant_config(config)
         self.model = model if model is not None else load_model(model_path)
+        if model is None:  # drawn as simulated: the configured link lengths and linkage, not the MJCF's defaults
+            try:
+                apply_arm(self.model, self.config.arm, {})
+            except KeyError as exc:
+                raise ModelError(f"model lacks a named element the plant needs: {exc}") from None
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._jq = np.array([m.joint(n).qposadr[0] for n in JOINTS])

@@ -160,10 +160,11 @@ class Plant:
             self._rod_end = m.site("rod_end").id
             self._rod_anchor = m.site("rod_anchor").id
             self._actuators = np.array([m.actuator(n).id for n in ("joint1", "joint2", "cylinder")])
+            self._mjcf_mass: dict[str, tuple[float, np.ndarray]] = {}
+            self._apply_config()  # names the links' geoms and the tool site too
+            joint_ranges(m)
         except KeyError as exc:
             raise ModelError(f"model lacks a named element the plant needs: {exc}") from None
-        self._mjcf_mass: dict[str, tuple[float, np.ndarray]] = {}
-        self._apply_config()
         self._callback = make_python_callback(m, self.config)
         self._native = None
         self.engine = "python"
