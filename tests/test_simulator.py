@@ -366,3 +366,17 @@ def test_a_controller_returning_complex_voltages_is_stopped_not_truncated():
                               command=lambda t, reference, measurements: np.array([1j, 0.0, 0.0]))
     with pytest.raises(ControllerError, match="returned complex values at t = 0.0000 s"):
         simulate(ctrl, "exp", cfg, duration=0.3)
+
+
+def test_a_run_records_the_model_it_ran_on(tmp_path):
+    """A run on a user's --model left no trace of it in metrics.json."""
+    import shutil
+
+    from hydromj.physics.plant import DEFAULT_MODEL
+
+    for name in ("scene.xml", "hydro3dof.xml"):
+        shutil.copy(DEFAULT_MODEL.parent / name, tmp_path / name)
+    cfg = PlantConfig()
+    assert simulate("pid", "exp", cfg, duration=0.2).meta["model"] == str(DEFAULT_MODEL.resolve())
+    mine = simulate("pid", "exp", cfg, duration=0.2, plant=Plant(cfg, model_path=tmp_path / "scene.xml"))
+    assert mine.meta["model"] == str((tmp_path / "scene.xml").resolve())

@@ -392,3 +392,15 @@ def test_a_user_controller_without_a_name_is_named_after_its_class(tmp_path):
     with pytest.raises(ConfigError, match="two share the table name 'pdg'"):
         (tmp_path / "pdg2.py").write_text(USER_CONTROLLER)
         S.study_from_dict({"controllers": ["pdg.py:PDG", "pdg2.py:PDG"], "duration": 0.5}, base_dir=tmp_path)
+
+
+def test_a_study_whose_reference_leaves_a_joints_range_is_refused_when_read(tmp_path):
+    """simulate refuses such a reference; a study ran every case into that refusal, one error row each."""
+    import numpy as np
+
+    t = np.arange(0, 3.0001, 0.01)
+    rows = "\n".join(f"{x:.2f},0,{20 + 150 * np.sin(np.pi * x / 3):.6f},40" for x in t)
+    (tmp_path / "swing.csv").write_text("time,q1_deg,q2_deg,q3_deg\n" + rows + "\n")
+    with pytest.raises(ConfigError, match="scenario: the reference leaves joint 2's range"):
+        S.study_from_dict({"controllers": ["pid"], "scenario": "swing.csv", "duration": 2.0}, base_dir=tmp_path)
+    S.study_from_dict({"controllers": ["pid"], "scenario": "swing.csv", "duration": 0.4}, base_dir=tmp_path)

@@ -147,6 +147,8 @@ class Plant:
                  engine: str = "native"):
         self.config = plant_config(config)
         self.model = load_model(model_path)
+        #: The MJCF file the plant was compiled from (its structure; the config sets its values).
+        self.model_path = Path(model_path).resolve()
         self.data = mujoco.MjData(self.model)
         m = self.model
         try:

@@ -447,6 +447,7 @@ def simulate(controller: Controller | type | str, scenario: Scenario | str, conf
     chatter_sq, chatter_steps = plant.chatter_sums()
     meta = {"ctrl_dt": ctrl_dt, "physics_dt": config.sim.physics_dt, "continuous": config.sim.continuous, "duration": duration, "seed": seed,
             "preset": getattr(controller, "preset", None), "engine": plant.engine,
+            "model": str(plant.model_path),  # which MJCF ran (a --model of the user's is otherwise untraceable)
             "form": controller.form(config.sim.continuous), "label": controller.label(config.sim.continuous),
             "loop": "python" if why_python else "compiled",
             "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config),

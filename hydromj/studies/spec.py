@@ -319,6 +319,12 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
         check_duration_value(float(duration), base.sim.ctrl_dt, what=duration_name, min_periods=MIN_CONTROL_PERIODS)
     except ValueError as exc:
         raise duration_error(str(exc)) from None
+    from ..physics.plant import load_model
+    from ..sim.simulator import reference_range_problem
+
+    leaves = reference_range_problem(load_model(), scenario.reference, float(duration), base.sim.ctrl_dt)
+    if leaves:  # simulate's rule, when the study is read: every case would have been an error row
+        raise ConfigError(f"scenario: {leaves}")
     study = Study(name, None, controllers, scenario_key if is_file else scenario.name,
                   float(duration), preset, seed, base, base_gains,
                   grid, montecarlo, int(mc_n or 0), int(mc_seed))
