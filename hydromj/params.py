@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -179,10 +180,28 @@ MAX_PAYLOAD_N = 200.0
 MAX_CTRL_DT = 0.05
 
 
+def _real(value) -> float:
+    """``value`` as a float; TypeError for a bool or a non-number (float(True) would read as 1)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"not a number: {value!r}")
+    return float(value)
+
+
+def check_payload(newtons, what: str = "payload") -> float:
+    """``newtons`` as a float; a ValueError naming ``what`` unless it is a finite weight of 0 to MAX_PAYLOAD_N
+    newtons (a config's ``payload.newtons`` and a schedule take the same range)."""
+    is_number = isinstance(newtons, numbers.Real) and not isinstance(newtons, bool)  # numpy's numbers too
+    if not (is_number and math.isfinite(newtons) and newtons >= 0):
+        raise ValueError(f"{what} must be a finite, non-negative weight in newtons, got {newtons!r}"[:200])
+    if newtons > MAX_PAYLOAD_N:
+        raise ValueError(f"{what} must be at most {MAX_PAYLOAD_N:g} N, got {newtons!r}")
+    return float(newtons)
+
+
 def validate_schedule(schedule) -> tuple[tuple[float, float], ...]:
     """A payload schedule as a tuple of (time, newtons); ValueError unless it starts at 0 and is sane."""
     try:
-        pairs = tuple((float(t), float(n)) for t, n in schedule)
+        pairs = tuple((_real(t), _real(n)) for t, n in schedule)
     except (TypeError, ValueError):  # a string, a number, a triple: say what is expected, not how unpacking failed
         raise ValueError(f"expected [time_s, newtons] pairs such as [[0, 0], [4, 20]], "
                          f"got {schedule!r}"[:200]) from None

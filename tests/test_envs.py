@@ -365,3 +365,11 @@ def test_a_reference_that_leaves_a_joints_range_is_refused_as_simulate_refuses_i
     with pytest.raises(ValueError, match="the reference leaves joint 2's range"):
         HydroArmEnv(scenario=str(tmp_path / "swing.csv"), duration=2.0)
     HydroArmEnv(scenario=str(tmp_path / "swing.csv"), duration=0.4).close()  # before it leaves
+
+
+@pytest.mark.parametrize("payload, needle", [(True, "non-negative weight in newtons, got True"),
+                                             (250.0, "at most 200 N")])
+def test_a_payload_the_plant_refuses_is_refused_by_the_environment(payload, needle):
+    """The environment had its own payload check: True ran as 1 N and 250 N past the config's limit."""
+    with pytest.raises(ValueError, match=needle):
+        HydroArmEnv(payload=payload)

@@ -290,3 +290,25 @@ def test_a_held_out_fit_at_or_below_zero_is_warned_of_and_written_into_the_confi
     assert "WARNING: the held-out fit of position_3 is at or below 0 %" in said and "position_1 is" not in said
     assert "WARNING: the held-out fit of position_3" in out.read_text()
     load_config(out)  # still a config every command loads
+
+
+def test_a_csv_log_with_a_byte_order_mark_or_a_repeated_column(log_csv, tmp_path):
+    """As a scenario CSV: Excel's byte-order mark is read past, and a repeated column is refused (the last copy
+    had silently won)."""
+    from hydromj.analysis.identify import DataError, load_data
+
+    text = log_csv.read_text()
+    bom = tmp_path / "bom.csv"
+    bom.write_text(text, encoding="utf-8-sig")
+    import numpy as np
+
+    assert np.array_equal(load_data(bom).position, load_data(log_csv).position)
+    lines = text.splitlines()
+    head = lines[0].split(",")
+    k = head.index("position_1")
+    doubled = [",".join(r.split(",") + [r.split(",")[k]]) for r in lines]
+    doubled[0] = lines[0] + ",position_1"
+    path = tmp_path / "doubled.csv"
+    path.write_text("\n".join(doubled) + "\n")
+    with pytest.raises(DataError, match="column 'position_1' appears more than once"):
+        load_data(path)

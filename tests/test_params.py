@@ -191,3 +191,14 @@ def test_a_list_in_the_api_is_taken_as_a_config_file_takes_it():
     assert PlantConfig(arm=ArmParams(link_masses=[5.0, 5.0, 5.0])).arm.link_masses == (5.0, 5.0, 5.0)
     with pytest.raises(ConfigError, match=r"arm.link_masses\[2\]"):
         PlantConfig(arm=ArmParams(link_masses=[5.0, 5.0, "x"]))
+
+
+@pytest.mark.parametrize("schedule", [[(0, True)], [(0.0, "5")], [(True, 0.0)]])
+def test_a_schedule_of_bools_or_strings_is_refused_as_the_config_refuses_them(schedule):
+    """float(True) and float("5") read as 1 N and 5 N at the API's door, where a config file refuses both."""
+    from hydromj.params import validate_schedule
+
+    with pytest.raises(ValueError, match=r"expected \[time_s, newtons\] pairs"):
+        validate_schedule(schedule)
+    with pytest.raises(ConfigError):
+        PlantConfig().replace(**{"payload.schedule": schedule})

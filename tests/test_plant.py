@@ -138,6 +138,8 @@ def test_payload_enters_the_model():
     for not_a_weight in ("5", True, None):  # a string had raised math's TypeError; True read as 1 N
         with pytest.raises(ValueError, match="payload must be a finite, non-negative weight in newtons"):
             plant.set_payload(not_a_weight)
+    with pytest.raises(ValueError, match="payload must be at most 200 N"):  # the config's and the schedule's limit
+        plant.set_payload(250.0)
 
 
 # ----------------------------------------------------------------------------- energy

@@ -381,3 +381,16 @@ def test_a_reference_that_leaves_a_joints_range_is_refused_before_the_run(tmp_pa
     with pytest.raises(ValueError, match="the reference leaves joint 2's range"):  # the API's door, the same rule
         simulate("bsmc", str(tmp_path / "swing.csv"), duration=2.0)
     assert simulate("bsmc", str(tmp_path / "swing.csv"), duration=0.4).status == "ok"  # before it leaves
+
+
+def test_a_model_without_the_arms_joints_is_one_line_exit_2(tmp_path):
+    """The start-pose check read the joint ranges before any plant was built: a KeyError traceback."""
+    import shutil
+
+    shutil.copy(ROOT / "models" / "scene.xml", tmp_path / "scene.xml")
+    xml = (ROOT / "models" / "hydro3dof.xml").read_text()
+    (tmp_path / "hydro3dof.xml").write_text(xml.replace('name="joint3"', 'name="elbow"', 1))
+    proc = script("run.py", "--ctrl", "pid", "--duration", "1", "--model", "scene.xml", "--out", "out", cwd=tmp_path)
+    lines = stderr_lines(proc)
+    assert proc.returncode == 2 and len(lines) == 1 and "model lacks a named element the plant needs" in lines[0]
+    assert not (tmp_path / "out").exists()

@@ -25,7 +25,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering for --video (h
 
 from ..controllers import PAPER_CONTROLLERS, ControllerLoadError, canonical_name, check_controller, controller_class
 from ..params import MAX_CTRL_DT, MAX_PAYLOAD_N, ConfigError, PlantConfig, load_config, read_toml, read_toml_section
-from ..physics.plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, load_model, start_pose_problem
+from ..physics.plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, joint_ranges, load_model, start_pose_problem
 from ..scenarios import SCENARIOS, get_scenario, parse_payload_schedule
 from ..sim.metrics import VALVE_LIMIT_NOTICE
 from ..sim.simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, reference_range_problem, simulate
@@ -183,14 +183,15 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
             raise UsageError(f"--ctrl-dt: {exc}") from None
     model = Path(args.model)
     try:
-        load_model(model)  # a malformed model is bad input, found before anything is written
+        arm_model = load_model(model)  # a malformed model is bad input, found before anything is written
+        joint_ranges(arm_model)  # and one without the arm's joints (a user's --model)
     except ModelError as exc:
         raise UsageError(str(exc)) from None
     try:
         scenario = get_scenario(args.scenario)
     except ValueError as exc:  # an unknown name, or a scenario file's one line (ConfigError)
         raise UsageError(str(exc) if isinstance(exc, ConfigError) else f"--scenario: {exc}") from None
-    start = start_pose_problem(load_model(model), scenario.reference(0.0).position)
+    start = start_pose_problem(arm_model, scenario.reference(0.0).position)
     if start:  # the run starts at the reference's first pose, which the model must allow
         raise UsageError(f"{model}: the scenario '{args.scenario}' starts outside the model's joint range: {start}")
     schedule = None
@@ -250,7 +251,7 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
             raise UsageError(str(exc)) from None
     duration = args.duration if args.duration is not None else scenario.duration
     check_duration(duration, config.sim.ctrl_dt)
-    leaves = reference_range_problem(load_model(model), scenario.reference, duration, config.sim.ctrl_dt)
+    leaves = reference_range_problem(arm_model, scenario.reference, duration, config.sim.ctrl_dt)
     if leaves:  # simulate's rule, before anything is written (a run had ended in a relief-pressure failure)
         raise UsageError(f"{model}: the scenario '{args.scenario}': {leaves}")
     scenario_label = args.scenario if args.scenario in SCENARIOS else Path(args.scenario).stem  # a file: its stem

@@ -24,7 +24,7 @@ from gymnasium.utils import EzPickle
 from ..controllers import check_controller, make_controller
 from ..measurements import Reference
 from ..controllers.nominal import NominalModel
-from ..params import PlantConfig, plant_config, schedule_value
+from ..params import PlantConfig, check_payload, plant_config, schedule_value
 from ..physics.plant import Plant, load_model
 from ..scenarios import Scenario, get_scenario
 from ..physics.sensors import Sensors
@@ -185,8 +185,8 @@ class HydroArmEnv(gym.Env, EzPickle):
                                  "volts per unit)")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if payload is not None and not (math.isfinite(payload) and payload >= 0):
-            raise ValueError(f"payload must be a finite, non-negative weight in newtons, got {payload}")
+        if payload is not None:
+            payload = check_payload(payload)  # the plant's rule
         self.base, self.preset, self.gains = base, preset, dict(gains or {})
         self.ctrl_dt = config.sim.ctrl_dt
         if base is not None:  # the base controller is built at reset; its preset and gains are checked now

@@ -28,7 +28,7 @@ from .callback import (JOINTS, UD_CHATTER_FROM, UD_CHATTER_SQ, UD_CHATTER_STEPS,
                        UD_VALVE_SINCE, PROBE_STEPS, callback_constants, drive_probe, make_python_callback)
 from .linkage import cylinder_jacobian, linkage_coordinates
 from .model_params import apply_arm, apply_joint_friction
-from ..params import PlantConfig, plant_config
+from ..params import PlantConfig, check_payload, plant_config
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 DEFAULT_MODEL = MODELS_DIR / "scene.xml"
@@ -76,7 +76,10 @@ def joint_ranges(model: mujoco.MjModel) -> list[tuple[float, float]]:
     jnt_range MuJoCo leaves at 0, 0)."""
     out = []
     for name in JOINTS:
-        jid = model.joint(name).id
+        try:
+            jid = model.joint(name).id
+        except KeyError as exc:  # every caller's model is a user's --model too
+            raise ModelError(f"model lacks a named element the plant needs: {exc}") from None
         low, high = model.jnt_range[jid]
         out.append((float(low), float(high)) if model.jnt_limited[jid] else (-math.inf, math.inf))
     return out
@@ -164,7 +167,6 @@ class Plant:
             self._actuators = np.array([m.actuator(n).id for n in ("joint1", "joint2", "cylinder")])
             self._mjcf_mass: dict[str, tuple[float, np.ndarray]] = {}
             self._apply_config()  # names the links' geoms and the tool site too
-            joint_ranges(m)
         except KeyError as exc:
             raise ModelError(f"model lacks a named element the plant needs: {exc}") from None
         self._callback = make_python_callback(m, self.config)
@@ -205,9 +207,7 @@ class Plant:
 
     def set_payload(self, newtons: float) -> None:
         """Put a payload of weight ``newtons`` at the tool (the controllers are not told)."""
-        is_number = isinstance(newtons, (int, float, np.integer, np.floating)) and not isinstance(newtons, bool)
-        if not (is_number and math.isfinite(newtons) and newtons >= 0):
-            raise ValueError(f"payload must be a finite, non-negative weight in newtons, got {newtons!r}"[:200])
+        newtons = check_payload(newtons)
         self.model.body_mass[self._payload_body] = max(newtons / self.config.arm.gravity, 1e-9)
         self.payload = float(newtons)
 

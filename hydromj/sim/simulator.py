@@ -232,8 +232,8 @@ def _command_ramp(controller, config) -> np.ndarray:
 def _controller_command(controller, t, ref, meas) -> np.ndarray:
     """The controller's command for one call, or a one-line ControllerError naming the time and the cause."""
     try:
-        raw = controller.step(t, ref, meas)
-        u = None if np.iscomplexobj(raw) else np.asarray(raw, dtype=float)  # float() would drop the imaginary part
+        raw = np.asarray(controller.step(t, ref, meas))  # converted once; float() would drop an imaginary part
+        u = None if np.iscomplexobj(raw) else raw.astype(float, copy=False)
     except (Exception, SystemExit) as exc:  # a user's controller can fail in any way (sys.exit too)
         first = _first_line(exc)
         raise ControllerError(f"controller '{controller.name}' failed at t = {t:.4f} s: "

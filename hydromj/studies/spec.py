@@ -121,17 +121,15 @@ def _number(value: Any, what: str) -> float:
     return float(value)
 
 
-def table_name(controller: str) -> str:
+def table_name(controller: str, cls=None) -> str:
     """The name a controller's gains go under (``[controller.<name>]``, ``controller.<name>.<param>``): a paper
-    controller's own, a user controller's class ``name``, as run.py reads a config file's tables."""
+    controller's own, a user controller's class ``name``, as run.py reads a config file's tables. ``cls``: the
+    controller's class where the caller has it (loading a user's file again executes it again)."""
     from ..controllers import canonical_name, controller_class
 
-    return canonical_name(controller) if ":" not in controller else controller_class(controller).name
-
-
-def _shared_name(controllers: list[str]) -> str:
-    names = [table_name(c) for c in controllers]
-    return next(n for n in names if names.count(n) > 1)
+    if ":" not in controller:
+        return canonical_name(controller)
+    return (cls or controller_class(controller)).name
 
 
 def _relative_to(spec: str, base_dir: Path) -> str:
@@ -201,20 +199,22 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
         ctrls = [ctrls]
     if not isinstance(ctrls, list) or not ctrls or not all(isinstance(c, str) for c in ctrls):
         raise ConfigError(f"controllers: expected a non-empty list of names, got {ctrls!r}")
-    controllers = []
+    controllers, names = [], []
     for c in ctrls:
         c = _relative_to(c, base_dir)
         try:
-            controller_class(c)
+            cls = controller_class(c)
         except ControllerLoadError as exc:
             raise ConfigError(f"controllers: {exc}") from None
         spec = canonical_name(c) if ":" not in c else c
         if spec not in controllers:
             controllers.append(spec)
-    tables = {table_name(c): c for c in controllers}  # [controller.<name>] and gain keys name a controller so
+            names.append(table_name(spec, cls))
+    tables = dict(zip(names, controllers))  # [controller.<name>] and gain keys name a controller so
     if len(tables) < len(controllers):
-        raise ConfigError(f"controllers: two share the table name '{_shared_name(controllers)}' (a user "
-                          "controller's class attribute name sets it: give one another name)")
+        shared = next(n for n in names if names.count(n) > 1)
+        raise ConfigError(f"controllers: two share the table name '{shared}' (a user controller's class "
+                          "attribute name sets it: give one another name)")
     known_tables = ", ".join([*PAPER_CONTROLLERS, *(t for t in tables if t not in PAPER_CONTROLLERS)])
 
     # scenario, duration, seed
@@ -330,7 +330,7 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
                   grid, montecarlo, int(mc_n or 0), int(mc_seed))
     # every key and value of the grid is checked now, not when its case runs
     for key in study.varied_keys:
-        _key_kind(key, controllers)
+        _key_kind(key, tables)
     _check_grid(study)
     return study
 
@@ -434,8 +434,9 @@ def sample_montecarlo(study: Study) -> list[dict[str, Any]]:
 # --------------------------------------------------------------------------- keys
 
 
-def _key_kind(key: str, controllers: Iterable[str] = ()) -> tuple[str, Any]:
-    """What a study key is: ("plant", dotted), ("scale", dotted), ("gain", (ctrl, param)) or ("payload", None)."""
+def _key_kind(key: str, tables: Iterable[str] = ()) -> tuple[str, Any]:
+    """What a study key is: ("plant", dotted), ("scale", dotted), ("gain", (ctrl, param)) or ("payload", None);
+    a gain's controller must be one of ``tables`` (the study's controllers' table names) where given."""
     from ..controllers import canonical_name
 
     if key == "leakage_scale":
@@ -453,9 +454,9 @@ def _key_kind(key: str, controllers: Iterable[str] = ()) -> tuple[str, Any]:
         if len(parts) != 3 or not all(parts[1:]):
             raise ConfigError(f"{key}: a gain key is controller.<name>.<parameter>")
         name = canonical_name(parts[1])
-        if controllers and name not in {table_name(c) for c in controllers}:
+        if tables and name not in tables:
             raise ConfigError(f"{key}: controller '{parts[1]}' is not in the study's controllers "
-                              f"({', '.join(table_name(c) for c in controllers)})")
+                              f"({', '.join(tables)})")
         return "gain", (name, parts[2])
     _plant_hint(key, key)
     return "plant", key
@@ -503,16 +504,17 @@ def resolve_point(study: Study, controller: str, point: dict[str, Any]):
 
     plant: dict[str, Any] = {}
     scales: dict[str, float] = {}
-    gains = {k: v for k, v in study.base_gains.get(table_name(controller), {}).items()}
+    cls = controller_class(controller)
+    own = table_name(controller, cls)
+    gains = {k: v for k, v in study.base_gains.get(own, {}).items()}
     relevant: dict[str, Any] = {}
     schedule = None
-    cls = controller_class(controller)
     preset = _preset_for(study, controller)
     for key, value in point.items():
         kind, target = _key_kind(key)
         if kind == "gain":
             name, param = target
-            if name != table_name(controller):
+            if name != own:
                 continue
             defaults = cls.PRESETS.get(preset, {})
             gains[param] = _broadcast(value, defaults.get(param))

@@ -146,7 +146,7 @@ def _columns(get, names: set[str], src: str) -> IdentificationData:
 
 def _read_csv(path: Path) -> IdentificationData:
     try:
-        with path.open(newline="") as f:
+        with path.open(newline="", encoding="utf-8-sig") as f:  # a byte-order mark (Excel's) is no part of 'time'
             rows = list(csv.reader(f))
     except UnicodeDecodeError:
         raise DataError(f"{path}: not a text (CSV) file") from None
@@ -155,6 +155,9 @@ def _read_csv(path: Path) -> IdentificationData:
     if not rows:
         raise DataError(f"{path}: empty file")
     header = [h.strip() for h in rows[0]]
+    repeated = sorted({h for h in header if header.count(h) > 1})
+    if repeated:  # the last copy would silently win, as a scenario CSV's had
+        raise DataError(f"{path}: column '{repeated[0]}' appears more than once in the header")
     body = [r for r in rows[1:] if any(c.strip() for c in r)]
     width = len(header)
     values = np.empty((len(body), width))
