@@ -404,3 +404,19 @@ def test_a_study_whose_reference_leaves_a_joints_range_is_refused_when_read(tmp_
     with pytest.raises(ConfigError, match="scenario: the reference leaves joint 2's range"):
         S.study_from_dict({"controllers": ["pid"], "scenario": "swing.csv", "duration": 2.0}, base_dir=tmp_path)
     S.study_from_dict({"controllers": ["pid"], "scenario": "swing.csv", "duration": 0.4}, base_dir=tmp_path)
+
+
+def test_the_seeds_study_gives_each_draw_its_own_noise_and_both_controllers_the_same():
+    """docs/results.md's 1.05x comparison over noise draws: 8 encoder cells x 12 draws, one seed per draw shared
+    by BSMC and ABSMC (common random numbers), and the README's sensors in every draw."""
+    study = S.load_study(ROOT / "examples" / "robustness-fidelity-seeds.toml")
+    cases = S.plan(study)
+    assert len(cases) == 8 * 12 * 2
+    seeds = {}
+    for case in cases:
+        cell = tuple(sorted(case.point.items()))
+        seeds.setdefault((cell, case.sample), set()).add(case.seed)
+        assert case.config["sensors"]["encoder_resolution"] == 0.0015
+        assert case.config["sensors"]["pressure_noise"] == 1.0e4
+    assert all(len(s) == 1 for s in seeds.values())  # both controllers of a draw meet the same noise
+    assert len({s for v in seeds.values() for s in v}) == 8 * 12  # every draw of every cell its own
