@@ -128,6 +128,9 @@ def make_inputs(tmp_path):
     (tmp_path / "heavy.toml").write_text("[payload]\nnewtons = 1e308\n")
     (tmp_path / "slow.toml").write_text("[sim]\nctrl_dt = 1.0\n")
     (tmp_path / "cm2.toml").write_text("[hydraulics]\nhead_area = [15.0, 15.0, 15.0]\n")  # cm^2 for m^2
+    (tmp_path / "gpa.toml").write_text("[hydraulics]\nbulk_modulus = 1.25\n")  # GPa for Pa
+    # plausible in m^2 but a column far too stiff for the 1e-4 s step: the plant's probe refuses it
+    (tmp_path / "stiff.toml").write_text("[hydraulics]\nhead_area = [0.5, 0.5, 0.5]\n")
     (tmp_path / "not_a_run").mkdir()
     (tmp_path / "not_a_run" / "notes.txt").write_text("mine")
     return tmp_path, sorted(os.listdir(tmp_path))

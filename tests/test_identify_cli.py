@@ -187,7 +187,7 @@ def test_angles_logged_in_degrees_are_refused_at_both_doors(log_csv, tmp_path, c
 def test_a_base_config_its_physics_step_cannot_integrate_is_one_line_exit_2(log_csv, tmp_path, capsys):
     """A review found a traceback (exit 1) here: the angle check builds the base config's plant, which refuses."""
     config = tmp_path / "cm2.toml"
-    config.write_text("[hydraulics]\nhead_area = [15.0, 15.0, 15.0]\n")
+    config.write_text("[hydraulics]\nhead_area = [0.5, 0.5, 0.5]\n")  # plausible in m^2, too stiff for the step
     assert main([str(log_csv), "--params", "friction.viscous", "--config", str(config), "--out",
                  str(tmp_path / "c.toml"), "--quiet"]) == 2
     assert "cannot be integrated" in _err(capsys) and not (tmp_path / "c.toml").exists()

@@ -54,7 +54,7 @@ def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, monkeypa
 def test_a_plant_its_step_cannot_integrate_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
     """A review found a traceback here: the plant's integrability probe raises ModelError at the door."""
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "cm2.toml").write_text("[hydraulics]\nhead_area = [15.0, 15.0, 15.0]\n")
+    (tmp_path / "cm2.toml").write_text("[hydraulics]\nhead_area = [0.5, 0.5, 0.5]\n")  # plausible, too stiff
     before = sorted(p.name for p in tmp_path.iterdir())
     code, stdout, stderr = run_main(["--config", "cm2.toml", "--plot", "m.png"], capsys)
     assert code == 2 and stdout == "" and stderr.count("\n") == 1 and "cannot be integrated" in stderr

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 
 from hydromj.params import BAR, ConfigError, PlantConfig, config_from_dict, load_config, read_toml_section
@@ -105,6 +106,50 @@ def test_pressures_out_of_order_give_their_values_and_unit(tmp_path, text, words
     """A supply given in bar named only tank_pressure, a key the user never set, with no values (a new user's try)."""
     with pytest.raises(ConfigError, match=re.escape(words)):
         load_config(write(tmp_path, text))
+
+
+
+@pytest.mark.parametrize("key, value, unit", [
+    ("bulk_modulus", 1.25, "Pa"),                          # GPa
+    ("head_area", [15.0, 15.0, 15.0], "m^2"),              # cm^2
+    ("rod_area", 10.0, "m^2"),
+    ("head_volume0", [2370.0, 2370.0, 66.7], "m^3"),       # cm^3
+    ("rod_volume0", 44.2, "m^3"),                          # cm^3
+    ("flow_gain_head", 2.16, "m^3/(s V sqrt(Pa))"),        # the mantissa alone
+    ("flow_gain_rod", 3.5e-2, "m^3/(s V sqrt(Pa))"),
+    ("leakage_coeff", [2.0, 1.5, 0.15], "m^3/(s Pa)"),
+])
+def test_a_value_in_another_unit_is_refused_at_every_door_naming_the_si_unit(tmp_path, key, value, unit):
+    """Table 1 mixes bar, cm^2 and L/min: a bulk modulus in GPa ran and diverged at 0.84 s blaming joint 1, areas all
+    in cm^2 passed the plant's probe and diverged at t = 0.01 s, a leakage coefficient's mantissa lost tracking (a
+    new user's try). Each is refused where it is read, the file, the mapping and PlantConfig.replace alike, naming
+    the SI unit and Table 1's value."""
+    text = f"[hydraulics]\n{key} = {value}\n"
+    doors = (lambda: load_config(write(tmp_path, text)), lambda: config_from_dict({"hydraulics": {key: value}}),
+             lambda: PlantConfig().replace(**{f"hydraulics.{key}": value}))
+    for door in doors:
+        with pytest.raises(ConfigError, match=rf"hydraulics\.{key}: .* is outside .*the plausible range in "
+                                              rf"{re.escape(unit)}[^;]*; the default is .*another unit\?"):
+            door()
+    # no leakage at all, or as little as a fit may reach on its way to none, is plausible
+    for tiny in (0.0, 1e-20):
+        assert config_from_dict({"hydraulics": {"leakage_coeff": [tiny] * 3}}).hydraulics.leakage_coeff == (tiny,) * 3
+
+
+def test_a_fit_stays_inside_the_plausible_ranges():
+    """identify's bounds are multiples of the start (bulk modulus 0.1-10x): from a plausible start near the range's
+    end they would have tried plants the config refuses."""
+    from hydromj.analysis.identify.parameters import parse_parameters
+    from hydromj.params import PLAUSIBLE_BULK_MODULUS, PLAUSIBLE_LEAKAGE
+
+    base = PlantConfig().replace(**{"hydraulics.bulk_modulus": 5e10, "hydraulics.leakage_coeff": 2e-8})
+    ps = parse_parameters("hydraulics.bulk_modulus,hydraulics.leakage_coeff[2]", base)
+    upper = [p.upper for p in ps.parameters]
+    assert upper == [PLAUSIBLE_BULK_MODULUS[1], PLAUSIBLE_LEAKAGE[1]]
+    assert ps.parameters[1].lower == 0.0  # a leak-free fit stays possible
+    ps.config(ps.upper)  # the corners the fit may reach are plants the config takes
+    ps.config(ps.lower)
+    ps.config(np.array([0.5, 1e-9]))  # on its way to no leak (a lower end of 1e-16 had raised here)
 
 
 def test_one_number_for_a_per_joint_key_is_all_three_joints_at_every_door(tmp_path):

@@ -518,8 +518,9 @@ def test_time_is_the_step_count_times_the_step():
 
 @pytest.mark.parametrize("engine", ["python", "native"])
 def test_a_plant_too_stiff_for_its_physics_step_is_refused_naming_the_units(engine, tmp_path, monkeypatch):
-    """Areas in cm^2 where m^2 is meant (15 for 15e-4) make the oil columns too stiff for a 1e-4 s step: driven
-    through the probe's valve commands the state leaves the finite numbers. The plant refuses itself, whatever
+    """Areas far larger than Table 1's (0.5 m^2 for 15e-4; the config refuses 15, a value in cm^2, as implausible)
+    make the oil columns too stiff for a 1e-4 s step: driven through the probe's valve commands the state leaves
+    the finite numbers. The plant refuses itself, whatever
     the engine (the native one had fallen back to python with a warning, and the run then blamed the
     controller for a non-finite command at t = 0; a new user's try); Table 1's plant passes the same probe."""
     from hydromj.params import PlantConfig
@@ -531,7 +532,7 @@ def test_a_plant_too_stiff_for_its_physics_step_is_refused_naming_the_units(engi
     before = set_mujoco_log(True, False)
     try:
         with pytest.raises(ModelError, match=r"cannot be integrated at its physics step of 0\.0001 s: .* units"):
-            Plant(PlantConfig().replace(**{"hydraulics.head_area": 15.0}), engine=engine)
+            Plant(PlantConfig().replace(**{"hydraulics.head_area": 0.5}), engine=engine)
         # MuJoCo warned in the probe, but wrote no MUJOCO_LOG.TXT into the user's folder, and the setting is back
         assert list(tmp_path.iterdir()) == [] and set_mujoco_log(True, False) == (True, False)
     finally:

@@ -39,6 +39,19 @@ def test_bad_ranges_name_the_key(ranges, needle):
         randomization.check_ranges(ranges)
 
 
+
+def test_a_range_whose_end_the_plant_refuses_is_refused_when_the_environment_is_built():
+    """A leakage scale of 600 built the environment, and its first reset then refused the episode's plant as a value
+    in another unit; the ends of every range are checked when it is built, naming the randomisation."""
+    from hydromj.envs import HydroArmEnv
+
+    with pytest.raises(ValueError, match=r"randomisation 'leakage_scale' \(1.0, 600.0\): at 600, "
+                                         r"hydraulics.leakage_coeff: .* is outside 0 to 1e-07"):
+        HydroArmEnv(randomize={"leakage_scale": (1.0, 600.0)})
+    randomization.check_configs(PlantConfig(), randomization.check_ranges(
+        {"leakage_scale": (0.1, 10.0), "bulk_modulus_scale": (0.5, 1.5), "link_mass_scale": (0.8, 1.2)}))
+
+
 def test_a_point_to_point_family_draws_moves_inside_its_box():
     family = RandomPointToPoint(moves=3, move_time=(0.5, 1.0), dwell=(0.1, 0.2))
     ref = family.draw(np.random.default_rng(2))

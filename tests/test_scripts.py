@@ -41,7 +41,9 @@ RUN_BAD_INPUT = [
 IN_PROCESS = [
     (["--duration", "0.05"], "at least 10 control periods"),
     (["--config", "slow.toml"], "at most 0.05 s"),
-    (["--config", "cm2.toml", "--ctrl", "bsmc"], "cannot be integrated at its physics step of 0.0001 s"),  # was a run
+    (["--config", "cm2.toml", "--ctrl", "bsmc"], "head_area: 15 is outside 1e-07 to 1, the plausible range in m^2"),
+    (["--config", "gpa.toml", "--ctrl", "bsmc"], "bulk_modulus: 1.25 is outside 1e+07 to 1e+11, the plausible range in Pa"),
+    (["--config", "stiff.toml", "--ctrl", "bsmc"], "cannot be integrated at its physics step of 0.0001 s"),  # was a run
     (["--config", "heavy.toml"], "200 N limit"),
     (["--config", "inf_gain.toml", "--ctrl", "pid"], "gain 'kp' must be finite"),
     (["--fps", "60"], "only apply with --video"),

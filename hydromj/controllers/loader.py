@@ -6,6 +6,7 @@ accepted for ``"absmc"``.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import importlib.util
 import sys
@@ -43,17 +44,7 @@ def controller_class(spec: str) -> type[Controller]:
     if not target or not cls_name.isidentifier() or target.startswith("."):
         raise ControllerLoadError(f"--ctrl '{spec[:80]}': expected path/file.py:ClassName or package.module:ClassName")
     if target.endswith(".py"):
-        path = Path(target)
-        if not path.is_file():
-            raise ControllerLoadError(f"controller file not found: {path}")
-        mod_name = f"hydromj_user_{path.stem}"
-        module_spec = importlib.util.spec_from_file_location(mod_name, path)
-        module = importlib.util.module_from_spec(module_spec)
-        sys.modules[mod_name] = module
-        try:
-            module_spec.loader.exec_module(module)
-        except (Exception, SystemExit) as exc:  # a user's file can fail in any way (sys.exit too): one line
-            raise ControllerLoadError(f"{path}: {type(exc).__name__}: {_first_line(exc)}") from None
+        module = _user_module(Path(target))
     else:
         try:
             module = importlib.import_module(target)
@@ -68,6 +59,45 @@ def controller_class(spec: str) -> type[Controller]:
         raise ControllerLoadError(f"'{spec}' is not a subclass of hydromj.controllers.Controller")
     check_class_attributes(cls, spec)
     return cls
+
+
+#: A user's files as loaded: resolved path -> (digest of the file's bytes, module). A file is executed once while
+#: its content is unchanged, however many doors ask for its class (a study asks per case and per table name), so
+#: its classes keep one identity and its module-level code runs once; an edited file is executed afresh (by
+#: content, not modification time, whose granularity two quick edits of one size can share).
+_USER_MODULES: dict[Path, tuple[str, object]] = {}
+
+
+def _user_module(path: Path):
+    """The module of a user's controller file, executed at most once per version of the file."""
+    if not path.is_file():
+        raise ControllerLoadError(f"controller file not found: {path}")
+    resolved = path.resolve()
+    try:
+        version = hashlib.sha1(resolved.read_bytes()).hexdigest()
+    except OSError as exc:
+        raise ControllerLoadError(f"{path}: cannot be read: {exc.strerror or exc}") from None
+    cached = _USER_MODULES.get(resolved)
+    if cached is not None and cached[0] == version:
+        return cached[1]
+    # one module name per file, not per file name: two folders' ctrl.py must not replace each other's module
+    digest = hashlib.sha1(str(resolved).encode()).hexdigest()[:8]
+    mod_name = f"hydromj_user_{path.stem}_{digest}"
+    module_spec = importlib.util.spec_from_file_location(mod_name, path)  # __file__ as given (a link stays one)
+    module = importlib.util.module_from_spec(module_spec)
+    previous = sys.modules.get(mod_name)
+    sys.modules[mod_name] = module
+    try:
+        module_spec.loader.exec_module(module)
+    except (Exception, SystemExit) as exc:  # a user's file can fail in any way (sys.exit too): one line
+        # the last version that loaded keeps its module: restored to it, the file's cached classes still pickle
+        if previous is None:
+            sys.modules.pop(mod_name, None)
+        else:
+            sys.modules[mod_name] = previous
+        raise ControllerLoadError(f"{path}: {type(exc).__name__}: {_first_line(exc)}") from None
+    _USER_MODULES[resolved] = (version, module)
+    return module
 
 
 def _first_line(exc: BaseException) -> str:

@@ -226,6 +226,7 @@ class HydroArmEnv(gym.Env, EzPickle):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 2:
                 raise ValueError(f"{name} must be a whole number of pixels of at least 2, got {v!r}")
         self.randomize = randomization.check_ranges(randomize)
+        randomization.check_configs(self.config, self.randomize)
         self.render_mode, self.width, self.height, self.camera_name = render_mode, int(width), int(height), camera
         self.engine = engine
 

@@ -72,6 +72,24 @@ def check_ranges(ranges: Mapping[str, tuple[float, float]] | None) -> dict[str, 
     return out
 
 
+def check_configs(base: PlantConfig, ranges: Mapping[str, tuple[float, float]]) -> None:
+    """ValueError naming the key unless the plant and the nominal model of every range's ends are configurations the
+    plant takes (a leakage scale of 600 had built, and then refused the first reset as a value in another unit).
+    The configurations are monotone in each scale, so the ends are enough."""
+    from ..controllers.nominal import NominalModel
+    from ..params import ConfigError
+
+    for key in ("leakage_scale", "bulk_modulus_scale", "link_mass_scale"):
+        if key not in ranges:
+            continue
+        for end in ranges[key]:
+            d = EpisodeDraw(**{key: end if _DRAWS[key] == 1 else (end,) * _DRAWS[key]})
+            try:
+                NominalModel.from_config(nominal_config(plant_config(base, d), d))
+            except ConfigError as exc:
+                raise ValueError(f"randomisation '{key}' {tuple(ranges[key])!r}: at {end:g}, {exc}") from None
+
+
 def draw(ranges: Mapping[str, tuple[float, float]], rng: np.random.Generator) -> EpisodeDraw:
     """One episode's values, drawn in :data:`RANDOMIZABLE` order (keys absent from ``ranges`` draw nothing)."""
     values = {}
@@ -107,4 +125,5 @@ def nominal_config(base: PlantConfig, d: EpisodeDraw) -> PlantConfig:
     return dataclasses.replace(base, mismatch=dataclasses.replace(mm, **changes))
 
 
-__all__ = ["REFERENCE_FAMILY", "RANDOMIZABLE", "EpisodeDraw", "check_ranges", "draw", "plant_config", "nominal_config"]
+__all__ = ["REFERENCE_FAMILY", "RANDOMIZABLE", "EpisodeDraw", "check_configs", "check_ranges", "draw", "plant_config",
+           "nominal_config"]

@@ -124,7 +124,7 @@ def _number(value: Any, what: str) -> float:
 def table_name(controller: str, cls=None) -> str:
     """The name a controller's gains go under (``[controller.<name>]``, ``controller.<name>.<param>``): a paper
     controller's own, a user controller's class ``name``, as run.py reads a config file's tables. ``cls``: the
-    controller's class where the caller has it (loading a user's file again executes it again)."""
+    controller's class where the caller has it (the loader executes a user's file once per version of it)."""
     from ..controllers import canonical_name, controller_class
 
     if ":" not in controller:

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...params import ConfigError, MAX_PAYLOAD_N, MAX_SUPPLY_PRESSURE, PlantConfig, apply_overrides, plant_config
+from ...params import (ConfigError, MAX_PAYLOAD_N, MAX_SUPPLY_PRESSURE, PlantConfig, apply_overrides, plant_config,
+                      plausible_range)
 
 __all__ = ["IDENTIFIABLE", "SIGNED", "Parameter", "ParameterSet", "parse_parameters"]
 
@@ -158,13 +159,17 @@ def parse_parameters(spec: str | list[str], base: PlantConfig | None = None) -> 
             scale = abs(v) or abs(float(d if i is None else d[i])) or _ZERO_SCALE.get(key, 1.0)
             if key in SIGNED:  # a fixed unit; the fit starts at the base's value, zero included
                 scale = SIGNED[key]
-            upper = hi * scale
-            # the fit never tries a plant the config refuses: the payload's and supply's own limits
+            lower, upper = lo * scale, hi * scale
+            # the fit never tries a plant the config refuses: the payload's and supply's own limits, and the
+            # range a value in SI plausibly lies in (params._check)
             if key == "payload.newtons":
                 upper = min(upper, MAX_PAYLOAD_N)
             elif key == "hydraulics.supply_pressure":
                 upper = min(upper, MAX_SUPPLY_PRESSURE, base.hydraulics.relief_pressure * (1.0 - 1e-6))
-            params.append(Parameter(key, i, scale, lo * scale, upper))
+            plausible = plausible_range(key)
+            if plausible is not None:
+                lower, upper = max(lower, plausible[0]) if lower > 0 else lower, min(upper, plausible[1])
+            params.append(Parameter(key, i, scale, lower, upper))
     pset = ParameterSet(params, base)
     try:
         pset.config(pset.start())
