@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, get_type_hints
 
+from .units import PLAUSIBLE, implausible
+
 Vec3 = tuple[float, float, float]
 
 BAR = 1e5  # Pa
@@ -53,22 +55,9 @@ MAX_SUPPLY_PRESSURE = 1e9
 MAX_PHYSICS_DT = 2e-4
 
 
-def _check(kind: str, minimum: float | None = None, maximum: float | None = None,
-           plausible: tuple[float, float] | None = None, unit: str = ""):
-    """Field metadata: the sign rule a value must satisfy, an optional physical range, and the range a value in
-    ``unit`` plausibly lies in: outside it the value is refused as given in another unit (Table 1 mixes bar,
-    cm^2 and L/min; 15 for 15e-4 m^2 ran, and then failed far from its cause). Zero, where the sign rule
-    allows it, is not checked against the range."""
-    return {"check": kind, "min": minimum, "max": maximum, "plausible": plausible, "unit": unit}
-
-
-#: The ranges of :func:`_check`'s plausibility rule, in SI, wide enough for any rig's actuators and oil and
-#: each a factor of 1e3 or more from the same value in the unit it is most often mistaken for.
-PLAUSIBLE_AREA = (1e-7, 1.0)            # m^2 (m^3/rad on a rotary actuator): a 0.36 mm to 1.1 m bore
-PLAUSIBLE_VOLUME = (1e-9, 1.0)          # m^3: 1 mm^3 to 1000 litres
-PLAUSIBLE_FLOW_GAIN = (1e-12, 1e-5)     # m^3/(s V sqrt(Pa)): Table 1's 2.2e-8-3.5e-8
-PLAUSIBLE_LEAKAGE = (0.0, 1e-7)         # m^3/(s Pa): Table 1's 1.5e-11-2e-10; no lower end (a fit may reach 0)
-PLAUSIBLE_BULK_MODULUS = (1e7, 1e11)    # Pa: oil with entrained air (1e8) to steel (1.6e11); Table 1's 1.25e9
+def _check(kind: str, minimum: float | None = None, maximum: float | None = None):
+    """Field metadata: the sign rule a value must satisfy, and an optional physical range."""
+    return {"check": kind, "min": minimum, "max": maximum}
 
 
 @dataclass(frozen=True)
@@ -108,27 +97,20 @@ class HydraulicParams:
     is the piston coordinate of eq A5.
     """
 
-    head_area: Vec3 = field(default=(15e-4, 15e-4, 15e-4), metadata=_check("positive", plausible=PLAUSIBLE_AREA,
-                                                                           unit="m^2 (m^3/rad on joints 1-2)"))
-    rod_area: Vec3 = field(default=(15e-4, 15e-4, 1e-3), metadata=_check("positive", plausible=PLAUSIBLE_AREA,
-                                                                         unit="m^2 (m^3/rad on joints 1-2)"))
-    flow_gain_head: Vec3 = field(default=(2.16e-8, 2.16e-8, 3.5e-8),
-                                 metadata=_check("positive", plausible=PLAUSIBLE_FLOW_GAIN, unit="m^3/(s V sqrt(Pa))"))
-    flow_gain_rod: Vec3 = field(default=(2.16e-8, 2.16e-8, 3.5e-8),
-                                metadata=_check("positive", plausible=PLAUSIBLE_FLOW_GAIN, unit="m^3/(s V sqrt(Pa))"))
+    head_area: Vec3 = field(default=(15e-4, 15e-4, 15e-4), metadata=_check("positive"))
+    rod_area: Vec3 = field(default=(15e-4, 15e-4, 1e-3), metadata=_check("positive"))
+    flow_gain_head: Vec3 = field(default=(2.16e-8, 2.16e-8, 3.5e-8), metadata=_check("positive"))
+    flow_gain_rod: Vec3 = field(default=(2.16e-8, 2.16e-8, 3.5e-8), metadata=_check("positive"))
     supply_pressure: float = field(default=100 * BAR, metadata=_check("positive", maximum=MAX_SUPPLY_PRESSURE))
     tank_pressure: float = field(default=3 * BAR, metadata=_check("positive"))
-    bulk_modulus: float = field(default=1.25e9, metadata=_check("positive", plausible=PLAUSIBLE_BULK_MODULUS, unit="Pa"))
+    bulk_modulus: float = field(default=1.25e9, metadata=_check("positive"))
     #: Chamber volumes at x_a = 0 (not in the paper; see docs/paper-notes.md):
     #: a 1e-5 m^3 dead volume plus the swept volume to the chamber's end of stroke
     #: (+-pi/2 for the rotaries, theta3 in [0, pi] for the cylinder).
-    head_volume0: Vec3 = field(default=(2.37e-3, 2.37e-3, 6.67e-5),
-                               metadata=_check("positive", plausible=PLAUSIBLE_VOLUME, unit="m^3"))
-    rod_volume0: Vec3 = field(default=(2.37e-3, 2.37e-3, 4.42e-5),
-                              metadata=_check("positive", plausible=PLAUSIBLE_VOLUME, unit="m^3"))
+    head_volume0: Vec3 = field(default=(2.37e-3, 2.37e-3, 6.67e-5), metadata=_check("positive"))
+    rod_volume0: Vec3 = field(default=(2.37e-3, 2.37e-3, 4.42e-5), metadata=_check("positive"))
     #: Internal (cross-port) leakage coefficients of eq 48, m^3/(s Pa).
-    leakage_coeff: Vec3 = field(default=(20e-11, 15e-11, 1.5e-11),
-                                metadata=_check("nonneg", plausible=PLAUSIBLE_LEAKAGE, unit="m^3/(s Pa)"))
+    leakage_coeff: Vec3 = field(default=(20e-11, 15e-11, 1.5e-11), metadata=_check("nonneg"))
     #: Below this absolute pressure the oil cavitates: a chamber's pressure is held at it.
     cavitation_pressure: float = field(default=0.01 * BAR, metadata=_check("positive"))
     #: Above this a relief valve would open; the simulator treats it as a divergence.
@@ -371,25 +353,15 @@ def _validate(obj: Any, prefix: str) -> None:
                 raise ConfigError(f"{key}: must be at least {lo:g} (the model is not valid below), got {value!r}")
             if hi is not None and v > hi:
                 raise ConfigError(f"{key}: must be at most {hi:g} (the model is not valid above), got {value!r}")
-            plausible = f.metadata.get("plausible")
-            if plausible is not None and v != 0 and not plausible[0] <= v <= plausible[1]:
-                raise ConfigError(f"{key}: {v:g} is outside {plausible[0]:g} to {plausible[1]:g}, the plausible range in "
-                                  f"{f.metadata['unit']}; the default is {_default_of(obj, f)}: is it in another unit?")
+            why = implausible(key, v, _default_of(f)) if key in PLAUSIBLE else None  # a value in another unit
+            if why:
+                raise ConfigError(why)
 
 
-def _default_of(obj: Any, f: dataclasses.Field) -> str:
-    """Field ``f``'s default in ``obj``'s class, as a number or a vector, for a message."""
+def _default_of(f: dataclasses.Field) -> str:
+    """Field ``f``'s default, as a number or a vector, for a message."""
     value = f.default if f.default is not dataclasses.MISSING else f.default_factory()
     return "/".join(f"{v:g}" for v in value) if isinstance(value, tuple) else f"{value:g}"
-
-
-def plausible_range(dotted: str) -> tuple[float, float] | None:
-    """The range :func:`_check`'s plausibility rule holds the field ``dotted`` (``"hydraulics.bulk_modulus"``) to, or
-    None where it has none (a fit's bounds stay inside it, so that it never tries a plant the config refuses)."""
-    section, _, name = dotted.partition(".")
-    cls = get_type_hints(PlantConfig).get(section)
-    fields = {g.name: g for g in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) else {}
-    return fields[name].metadata.get("plausible") if name in fields else None
 
 
 def _merge(obj: Any, mapping: dict[str, Any], prefix: str) -> Any:

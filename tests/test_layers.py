@@ -17,7 +17,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "hydromj"
 #: Lowest first; a module may import its own layer and the ones before it.
 LAYERS = ("foundations", "physics", "controllers", "scenarios", "sim", "analysis", "outputs", "studies", "envs",
           "cli")
-FOUNDATIONS = {"params", "measurements", "layout", "_jit"}
+FOUNDATIONS = {"params", "units", "measurements", "layout", "_jit"}
 
 
 def module_name(path: Path) -> str:

@@ -140,7 +140,7 @@ def test_a_fit_stays_inside_the_plausible_ranges():
     """identify's bounds are multiples of the start (bulk modulus 0.1-10x): from a plausible start near the range's
     end they would have tried plants the config refuses."""
     from hydromj.analysis.identify.parameters import parse_parameters
-    from hydromj.params import PLAUSIBLE_BULK_MODULUS, PLAUSIBLE_LEAKAGE
+    from hydromj.units import PLAUSIBLE_BULK_MODULUS, PLAUSIBLE_LEAKAGE
 
     base = PlantConfig().replace(**{"hydraulics.bulk_modulus": 5e10, "hydraulics.leakage_coeff": 2e-8})
     ps = parse_parameters("hydraulics.bulk_modulus,hydraulics.leakage_coeff[2]", base)

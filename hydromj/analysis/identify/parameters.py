@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...params import (ConfigError, MAX_PAYLOAD_N, MAX_SUPPLY_PRESSURE, PlantConfig, apply_overrides, plant_config,
-                      plausible_range)
+from ...params import ConfigError, MAX_PAYLOAD_N, MAX_SUPPLY_PRESSURE, PlantConfig, apply_overrides, plant_config
+from ...units import plausible_range
 
 __all__ = ["IDENTIFIABLE", "SIGNED", "Parameter", "ParameterSet", "parse_parameters"]
 
@@ -161,7 +161,7 @@ def parse_parameters(spec: str | list[str], base: PlantConfig | None = None) -> 
                 scale = SIGNED[key]
             lower, upper = lo * scale, hi * scale
             # the fit never tries a plant the config refuses: the payload's and supply's own limits, and the
-            # range a value in SI plausibly lies in (params._check)
+            # range a value in SI plausibly lies in (hydromj.units)
             if key == "payload.newtons":
                 upper = min(upper, MAX_PAYLOAD_N)
             elif key == "hydraulics.supply_pressure":
