@@ -108,7 +108,6 @@ def test_pressures_out_of_order_give_their_values_and_unit(tmp_path, text, words
         load_config(write(tmp_path, text))
 
 
-
 @pytest.mark.parametrize("key, value, unit", [
     ("bulk_modulus", 1.25, "Pa"),                          # GPa
     ("head_area", [15.0, 15.0, 15.0], "m^2"),              # cm^2
@@ -123,7 +122,7 @@ def test_a_value_in_another_unit_is_refused_at_every_door_naming_the_si_unit(tmp
     """Table 1 mixes bar, cm^2 and L/min: a bulk modulus in GPa ran and diverged at 0.84 s blaming joint 1, areas all
     in cm^2 passed the plant's probe and diverged at t = 0.01 s, a leakage coefficient's mantissa lost tracking (a
     new user's try). Each is refused where it is read, the file, the mapping and PlantConfig.replace alike, naming
-    the SI unit and Table 1's value."""
+    the SI unit and the default value."""
     text = f"[hydraulics]\n{key} = {value}\n"
     doors = (lambda: load_config(write(tmp_path, text)), lambda: config_from_dict({"hydraulics": {key: value}}),
              lambda: PlantConfig().replace(**{f"hydraulics.{key}": value}))

@@ -39,7 +39,6 @@ def test_bad_ranges_name_the_key(ranges, needle):
         randomization.check_ranges(ranges)
 
 
-
 def test_a_range_whose_end_the_plant_refuses_is_refused_when_the_environment_is_built():
     """A leakage scale of 600 built the environment, and its first reset then refused the episode's plant as a value
     in another unit; the ends of every range are checked when it is built, naming the randomisation."""

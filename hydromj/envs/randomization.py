@@ -73,9 +73,10 @@ def check_ranges(ranges: Mapping[str, tuple[float, float]] | None) -> dict[str, 
 
 
 def check_configs(base: PlantConfig, ranges: Mapping[str, tuple[float, float]]) -> None:
-    """ValueError naming the key unless the plant and the nominal model of every range's ends are configurations the
-    plant takes (a leakage scale of 600 had built, and then refused the first reset as a value in another unit).
-    The configurations are monotone in each scale, so the ends are enough."""
+    """ValueError naming the key unless the configurations a reset builds at every range's ends, the plant's
+    (:func:`plant_config`) and the nominal model's (:func:`nominal_config`), are ones the config takes (a leakage
+    scale of 600 had built, and then refused the first reset as a value in another unit). Each is monotone in each
+    scale, so the ends are enough."""
     from ..controllers.nominal import NominalModel
     from ..params import ConfigError
 
@@ -85,7 +86,8 @@ def check_configs(base: PlantConfig, ranges: Mapping[str, tuple[float, float]]) 
         for end in ranges[key]:
             d = EpisodeDraw(**{key: end if _DRAWS[key] == 1 else (end,) * _DRAWS[key]})
             try:
-                NominalModel.from_config(nominal_config(plant_config(base, d), d))
+                plant_config(base, d)
+                NominalModel.from_config(nominal_config(base, d))
             except ConfigError as exc:
                 raise ValueError(f"randomisation '{key}' {tuple(ranges[key])!r}: at {end:g}, {exc}") from None
 

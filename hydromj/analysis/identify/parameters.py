@@ -167,7 +167,7 @@ def parse_parameters(spec: str | list[str], base: PlantConfig | None = None) -> 
             elif key == "hydraulics.supply_pressure":
                 upper = min(upper, MAX_SUPPLY_PRESSURE, base.hydraulics.relief_pressure * (1.0 - 1e-6))
             plausible = plausible_range(key)
-            if plausible is not None:
+            if plausible is not None:  # a lower end of 0 stays 0: zero is always plausible (hydromj.units)
                 lower, upper = max(lower, plausible[0]) if lower > 0 else lower, min(upper, plausible[1])
             params.append(Parameter(key, i, scale, lower, upper))
     pset = ParameterSet(params, base)
