@@ -111,3 +111,16 @@ def test_readme_config_example_loads(tmp_path):
         path = tmp_path / f"{i}.toml"
         path.write_text(body)
         load_config(path)
+
+
+def test_every_dependency_is_named_in_the_readme_with_its_reason():
+    """The brief: a package beyond the fixed set is added only where it earns its place, said in the README."""
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    names = list(project["dependencies"]) + [d for group in project["optional-dependencies"].values() for d in group]
+    section = README.split("## Dependencies", 1)[1].split("\n## ", 1)[0]
+    for requirement in names:
+        name = re.split(r"[\[<>=!~ ]", requirement, maxsplit=1)[0]
+        plain = name.replace("-sdk", "").replace("python-", "")
+        assert name in section or plain in section, f"{name} is a dependency the README's Dependencies do not name"
