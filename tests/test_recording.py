@@ -317,3 +317,33 @@ def test_the_ghost_is_one_pale_translucent_colour_apart_from_the_arm(runs, tmp_p
     got = {((c >> 24) & 255, (c >> 16) & 255, (c >> 8) & 255, c & 255) for c in colours["reference"]}
     assert got and all(max(abs(a - b) for a, b in zip(g, want)) <= 1 for g in got), got
     assert len(colours["arm"]) > 3 and not colours["arm"] & colours["reference"]
+
+
+def _static_paths(path) -> set[str]:
+    return {str(c.entity_path) for c in rrc.RrdReader(str(path)).stream() if c.is_static}
+
+
+def test_the_3d_views_draw_the_users_model_that_ran(tmp_path, monkeypatch, capsys):
+    """run.py --model: the recording drew the stock arm whatever model had run; it draws the user's."""
+    import shutil
+
+    from hydromj.cli import run as cli
+    from hydromj.physics.plant import MODELS_DIR
+
+    shutil.copytree(MODELS_DIR, tmp_path / "m")
+    arm = tmp_path / "m" / "hydro3dof.xml"
+    pedestal = '<geom name="pedestal" type="cylinder" size="0.09 0.25" pos="0 0 -0.25" material="base"/>'
+    assert pedestal in arm.read_text()
+    arm.write_text(arm.read_text().replace(pedestal, pedestal + '\n      <geom name="user_marker" type="box" '
+                                           'size="0.05 0.05 0.05" pos="0.3 0 -0.4" mass="0" contype="0" conaffinity="0"/>'))
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["--ctrl", "pid", "--model", "m/scene.xml", "--duration", "0.2", "--rerun", "--out", "user",
+                     "--quiet"]) == 0
+    assert cli.main(["--ctrl", "pid", "--duration", "0.2", "--rerun", "--out", "stock", "--quiet"]) == 0
+    user, stock = _static_paths(tmp_path / "user" / "run.rrd"), _static_paths(tmp_path / "stock" / "run.rrd")
+    for leaf in ("arm", "reference"):  # the arm and its ghost
+        assert f"/pid/scene/{leaf}/visual_geometries/base/user_marker" in user
+        assert f"/pid/scene/{leaf}/visual_geometries/base/pedestal" in stock
+    assert not any("user_marker" in p for p in stock)
+    assert not any("floor" in p for p in stock)  # the stock arm is drawn without its scene
+    assert recording.arm_model(None) == recording.arm_model(MODELS_DIR / "scene.xml") == ARM_MODEL

@@ -4,8 +4,9 @@ Everything is logged after the run, from its :class:`~hydromj.sim.simulator.RunR
 in batches (``rr.send_columns``) on a ``sim_time`` timeline (a duration in
 seconds), so recording never touches the simulation loop. The 3D arm is
 replayed from the logged joint positions (:class:`hydromj.outputs.video.Replay`,
-kinematics only) and drawn with ``rerun-loader-mjcf``; the reference pose is a
-translucent ghost arm.
+kinematics only) and drawn with ``rerun-loader-mjcf`` from the MJCF that ran (:func:`arm_model`: the
+stock arm without its scene, or a user's ``--model`` as given); the reference pose is a translucent
+ghost arm.
 
 Controllers come in :mod:`hydromj.outputs.style`'s order and colours; every series is
 named with its unit (``BSMC q1 [deg]``; the reference is ``reference``), head
@@ -53,7 +54,7 @@ from ..sim.simulator import RunResult, named_runs
 from .style import color_of, display_name, order_key, rgb255
 from .render import ARM_MODEL, DEFAULT_CAMERA, GHOST_RGBA, Replay, camera_forward, run_config, swept_points
 
-__all__ = ["viewer_problem", "save_rrd", "stream", "log_runs", "log_run", "blueprint", "signal_components", "TIMELINE",
+__all__ = ["viewer_problem", "arm_model", "save_rrd", "stream", "log_runs", "log_run", "blueprint", "signal_components", "TIMELINE",
            "JOINT_SERIES", "viewer_url", "scene_eye", "legend_corner", "series_name", "REFERENCE_NAME"]
 
 TIMELINE = "sim_time"
@@ -83,6 +84,14 @@ GHOST_OPACITY = 0.45
 
 
 # ---------------------------------------------------------------------- helpers
+
+def arm_model(model_path: str | Path | None = None) -> Path:
+    """The MJCF the 3D views draw: the stock arm without its scene's floor and light for the default model
+    (or none given), else the user's ``--model`` as it is, so the recording shows the arm that ran."""
+    if model_path is None or Path(model_path).resolve() == DEFAULT_MODEL.resolve():
+        return ARM_MODEL
+    return Path(model_path)
+
 
 def _as_runs(results) -> dict[str, RunResult]:
     """The runs by entity prefix, in :mod:`hydromj.outputs.style`'s order."""
@@ -150,7 +159,7 @@ def _scalars(rec: rr.RecordingStream, path: str, times: rr.TimeColumn, values: n
 # ---------------------------------------------------------------------- logging
 
 def log_run(rec: rr.RecordingStream, result: RunResult, prefix: str, color=(31, 119, 180),
-            arm: bool = True) -> None:
+            arm: bool = True, model_path: str | Path | None = None) -> None:
     """Send one run's series, signals and (with ``arm``) its 3D replay to ``rec`` under ``/<prefix>``."""
     times = rr.TimeColumn(TIMELINE, duration=np.asarray(result.time, float))
     shade = {"reference": REFERENCE_COLOR, "rod_pressure": _lighter(color)}
@@ -172,14 +181,15 @@ def log_run(rec: rr.RecordingStream, result: RunResult, prefix: str, color=(31, 
         for sub, column in signal_components(name, values):
             _scalars(rec, f"/{prefix}/signals/{sub}", times, column, f"{who} {sub}", color)
     if arm:
-        log_arm(rec, result, f"/{prefix}/scene")
+        log_arm(rec, result, f"/{prefix}/scene", model_path)
 
 
-def log_arm(rec: rr.RecordingStream, result: RunResult, root: str) -> None:
-    """The arm at the logged positions and the ghost at the reference, as 3D geometry plus body transforms."""
+def log_arm(rec: rr.RecordingStream, result: RunResult, root: str, model_path: str | Path | None = None) -> None:
+    """The arm at the logged positions and the ghost at the reference, as 3D geometry plus body transforms
+    (of :func:`arm_model`'s MJCF)."""
     import rerun_loader_mjcf as mjcf
 
-    replay = Replay(run_config(result), ARM_MODEL)
+    replay = Replay(run_config(result), arm_model(model_path))
     stride = transform_stride(result)
     idx = np.arange(0, len(result.time), stride)
     times = rr.TimeColumn(TIMELINE, duration=np.asarray(result.time[idx], float))
@@ -209,22 +219,23 @@ def _ghost_model(model: mujoco.MjModel) -> mujoco.MjModel:
     return ghost
 
 
-def log_runs(rec: rr.RecordingStream, results, arm: bool = True) -> dict[str, RunResult]:
+def log_runs(rec: rr.RecordingStream, results, arm: bool = True,
+             model_path: str | Path | None = None) -> dict[str, RunResult]:
     """Send every run to ``rec``, each under ``/<controller>``; returns the runs by entity prefix."""
     runs = _as_runs(results)
     for i, (name, r) in enumerate(runs.items()):
-        log_run(rec, r, name, _color(name, i), arm=arm)
+        log_run(rec, r, name, _color(name, i), arm=arm, model_path=model_path)
     return runs
 
 
 # ---------------------------------------------------------------------- blueprint
 
-def scene_eye(results, camera: str = DEFAULT_CAMERA, fov_deg: float = 40.0):
+def scene_eye(results, camera: str = DEFAULT_CAMERA, fov_deg: float = 40.0, model_path: str | Path | None = None):
     """Eye position and look target (m, world) that hold the arm and payload over every run: the sphere
     around the space their geoms sweep (arm and reference), seen along the video's ``camera``."""
     runs = _as_runs(results)
     first = next(iter(runs.values()))
-    replay = Replay(run_config(first), ARM_MODEL)
+    replay = Replay(run_config(first), arm_model(model_path))
     poses = [r.position for r in runs.values()] + [r.reference for r in runs.values()]
     pts = swept_points(replay, poses)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
@@ -258,7 +269,7 @@ def legend_corner(curves: Sequence[tuple[np.ndarray, np.ndarray]], share: float 
     return min(corners, key=lambda c: crossing(*corners[c]))  # ties: the first, right top
 
 
-def blueprint(results) -> rrb.Blueprint:
+def blueprint(results, model_path: str | Path | None = None) -> rrb.Blueprint:
     """Tabs like the paper's figures (joint responses, errors, torques, torque errors, commands,
     pressures, payload and signals), one 3D view per controller beside them."""
     runs = _as_runs(results)
@@ -306,7 +317,7 @@ def blueprint(results) -> rrb.Blueprint:
         per_joint("Pressures [bar]", ["head_pressure", "rod_pressure"]),
         rrb.Grid(payload, *signal_views, name="Payload and signals"),
     ]
-    eye, target = scene_eye(runs)
+    eye, target = scene_eye(runs, model_path=model_path)
     controls = rrb.EyeControls3D(position=eye.tolist(), look_target=target.tolist(), eye_up=[0.0, 0.0, 1.0])
     scenes = [rrb.Spatial3DView(name=f"{display_name(n)} (ghost: reference)", origin=f"/{n}/scene",
                                 eye_controls=controls) for n in names]
@@ -322,15 +333,16 @@ def new_recording(recording_id: str | None = None) -> rr.RecordingStream:
     return rr.RecordingStream(APP_ID, recording_id=recording_id)
 
 
-def save_rrd(results, path: str | Path, arm: bool = True) -> Path:
-    """Write the runs (one RunResult, a list, or a dict by name) and the default blueprint to an .rrd file."""
+def save_rrd(results, path: str | Path, arm: bool = True, model_path: str | Path | None = None) -> Path:
+    """Write the runs (one RunResult, a list, or a dict by name) and the default blueprint to an .rrd file;
+    the 3D views draw ``model_path``'s arm (the MJCF the runs ran on; the stock arm when None)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(f".{path.stem}.partial{path.suffix}")  # never a truncated file under the final name
     try:
         rec = new_recording()
-        rec.save(partial, default_blueprint=blueprint(results))
-        log_runs(rec, results, arm=arm)
+        rec.save(partial, default_blueprint=blueprint(results, model_path))
+        log_runs(rec, results, arm=arm, model_path=model_path)
         rec.flush()
         rec.disconnect()
         os.replace(partial, path)
@@ -341,18 +353,19 @@ def save_rrd(results, path: str | Path, arm: bool = True) -> Path:
 
 
 def stream(results, *, spawn: bool = False, connect: str | None = None, arm: bool = True,
-           flush_timeout: float = 10.0) -> rr.RecordingStream:
+           flush_timeout: float = 10.0, model_path: str | Path | None = None) -> rr.RecordingStream:
     """Send the same content to a viewer: a spawned one (``spawn``) or one at ``connect``
-    (``rerun+http://HOST:PORT/proxy``; a bare ``HOST:PORT`` is completed)."""
+    (``rerun+http://HOST:PORT/proxy``; a bare ``HOST:PORT`` is completed); ``model_path`` as for
+    :func:`save_rrd`."""
     if not spawn and not connect:
         raise ValueError("stream needs spawn=True or connect=ADDR")
     rec = new_recording()
-    bp = blueprint(results)
+    bp = blueprint(results, model_path)
     if spawn:
         rec.spawn(default_blueprint=bp)
     else:
         rec.connect_grpc(viewer_url(connect), default_blueprint=bp)
-    log_runs(rec, results, arm=arm)
+    log_runs(rec, results, arm=arm, model_path=model_path)
     try:
         rec.flush(timeout_sec=flush_timeout)
     except Exception as exc:  # noqa: BLE001 - rerun raises its own error type on a timeout
