@@ -42,6 +42,15 @@ class ConfigError(ValueError):
         super().__init__(one_line(message))
 
 
+class ImplausibleValue(ConfigError):
+    """A value of a field :mod:`hydromj.units` rules outside its plausible range (``key``: the dotted field,
+    ``value``: its whole value), which a caller that scaled the field can say as the factor it applied."""
+
+    def __init__(self, message: str, key: str, value):
+        super().__init__(message)
+        self.key, self.value = key, value
+
+
 #: The lightest barrel or piston (kg) the plant accepts (see ArmParams).
 MIN_LINKAGE_MASS = 1e-4
 #: The shortest physics step (s) the plant accepts: 1e-6 s is already 100 steps per 0.1 ms; shorter ones
@@ -355,7 +364,7 @@ def _validate(obj: Any, prefix: str) -> None:
                 raise ConfigError(f"{key}: must be at most {hi:g} (the model is not valid above), got {value!r}")
             why = implausible(key, v, _default_of(f)) if key in PLAUSIBLE else None  # a value in another unit
             if why:
-                raise ConfigError(why)
+                raise ImplausibleValue(why, key, value)
 
 
 def _default_of(f: dataclasses.Field) -> str:

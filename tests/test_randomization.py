@@ -41,12 +41,14 @@ def test_bad_ranges_name_the_key(ranges, needle):
 
 def test_a_range_whose_end_the_plant_refuses_is_refused_when_the_environment_is_built():
     """A leakage scale of 600 built the environment, and its first reset then refused the episode's plant as a value
-    in another unit; the ends of every range are checked when it is built, naming the randomisation."""
+    in another unit; the ends of every range are checked when it is built, naming the randomisation and the
+    factor."""
     from hydromj.envs import HydroArmEnv
 
-    with pytest.raises(ValueError, match=r"randomisation 'leakage_scale' \(1.0, 600.0\): at 600, "
-                                         r"hydraulics.leakage_coeff: .* is outside 0 to 1e-07"):
-        HydroArmEnv(randomize={"leakage_scale": (1.0, 600.0)})
+    with pytest.raises(ValueError, match=r"randomisation 'leakage_scale' \(1.0, 600.0\): 600 makes "
+                                         r"hydraulics.leakage_coeff 1.2e-07/.*, outside 0 to 1e-07, the plausible "
+                                         r"range in m\^3/\(s Pa\): use a smaller scale$"):
+        HydroArmEnv(randomize={"leakage_scale": (1.0, 600.0)})  # a factor, not a value in another unit
     randomization.check_configs(PlantConfig(), randomization.check_ranges(
         {"leakage_scale": (0.1, 10.0), "bulk_modulus_scale": (0.5, 1.5), "link_mass_scale": (0.8, 1.2)}))
 

@@ -307,6 +307,24 @@ def test_a_study_refuses_the_durations_the_simulator_refuses(tmp_path):
         S.study_from_dict({"controllers": ["pid"], "duration": 7200.0})
 
 
+def test_a_scale_past_a_plausible_range_is_refused_as_the_scale_the_user_gave():
+    """The plausibility rule asks whether a value is in another unit; a study's user gave a factor, and is told
+    which key made which value."""
+    from hydromj.params import ConfigError
+
+    with pytest.raises(ConfigError) as caught:
+        S.study_from_dict({"controllers": ["pid"], "duration": 0.5, "grid": {"leakage_scale": [1, 1000]}})
+    message = str(caught.value)
+    assert message.startswith("leakage_scale = 1000 makes hydraulics.leakage_coeff 2e-07/1.5e-07/1.5e-08, outside 0 "
+                              "to 1e-07"), message
+    assert "another unit" not in message
+    with pytest.raises(ConfigError, match=r"^scale.hydraulics.supply_pressure = -1 makes hydraulics.supply_pressure "
+                                          r"-1e\+07: must be positive"):
+        S.study_from_dict({"controllers": ["pid"], "duration": 0.5,
+                           "grid": {"scale.hydraulics.supply_pressure": [1, -1]}})
+    S.study_from_dict({"controllers": ["pid"], "duration": 0.5, "grid": {"leakage_scale": [0, 10, 400]}})
+
+
 def test_a_scenario_file_with_an_upper_case_suffix_runs(tmp_path):
     """`HOLD.TOML` was recognised as a file when loaded and then looked up as a scenario name per case."""
     import shutil

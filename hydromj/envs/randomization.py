@@ -78,7 +78,8 @@ def check_configs(base: PlantConfig, ranges: Mapping[str, tuple[float, float]]) 
     scale of 600 had built, and then refused the first reset as a value in another unit). Each is monotone in each
     scale, so the ends are enough."""
     from ..controllers.nominal import NominalModel
-    from ..params import ConfigError
+    from ..params import ConfigError, ImplausibleValue
+    from ..units import implausible_scale
 
     for key in ("leakage_scale", "bulk_modulus_scale", "link_mass_scale"):
         if key not in ranges:
@@ -88,6 +89,9 @@ def check_configs(base: PlantConfig, ranges: Mapping[str, tuple[float, float]]) 
             try:
                 plant_config(base, d)
                 NominalModel.from_config(nominal_config(base, d))
+            except ImplausibleValue as exc:  # a factor the user gave, not a value in another unit
+                raise ValueError(f"randomisation '{key}' {tuple(ranges[key])!r}: "
+                                 f"{implausible_scale(f'{end:g}', exc.key, exc.value)}") from None
             except ConfigError as exc:
                 raise ValueError(f"randomisation '{key}' {tuple(ranges[key])!r}: at {end:g}, {exc}") from None
 

@@ -62,7 +62,8 @@ from typing import Any, Callable, Iterable, get_type_hints
 import numpy as np
 
 from ..controllers.nominal import NominalModel
-from ..params import (ConfigError, PlantConfig, apply_overrides, config_from_dict, load_config, read_toml,
+from ..units import implausible_scale
+from ..params import (ConfigError, ImplausibleValue, PlantConfig, apply_overrides, config_from_dict, load_config, read_toml,
                      read_toml_section)
 
 __all__ = ["Study", "load_study", "study_from_dict", "sample_montecarlo", "resolve_point", "grid_points",
@@ -504,6 +505,7 @@ def resolve_point(study: Study, controller: str, point: dict[str, Any]):
 
     plant: dict[str, Any] = {}
     scales: dict[str, float] = {}
+    scaled_by: dict[str, list[str]] = {}  # the study keys that scale each field, for the message
     cls = controller_class(controller)
     own = table_name(controller, cls)
     gains = {k: v for k, v in study.base_gains.get(own, {}).items()}
@@ -527,6 +529,7 @@ def resolve_point(study: Study, controller: str, point: dict[str, Any]):
             schedule = [[0.0, newtons]]
         elif kind == "scale":
             scales[target] = scales.get(target, 1.0) * _number(value, key)
+            scaled_by.setdefault(target, []).append(key)
         else:
             plant[target] = value  # a scalar for a per-joint key: all three, by the config's own rule
         relevant[key] = value
@@ -536,8 +539,26 @@ def resolve_point(study: Study, controller: str, point: dict[str, Any]):
             plant[dotted] = [float(v) * factor for v in current]
         else:
             plant[dotted] = float(current) * factor
-    config = apply_overrides(study.base, plant) if plant else study.base
+    try:
+        config = apply_overrides(study.base, plant) if plant else study.base
+    except ConfigError as exc:
+        raise _scaled_error(exc, plant, scaled_by, point) from None
     return config, schedule, gains, relevant
+
+
+def _scaled_error(exc: ConfigError, plant: dict[str, Any], scaled_by: dict[str, list[str]],
+                  point: dict[str, Any]) -> ConfigError:
+    """A refused field the study scaled, said as the scale that made it (the config's plausibility rule asks
+    whether a value was given in another unit; here the user gave a factor)."""
+    for dotted, keys in scaled_by.items():
+        given = ", ".join(f"{k} = {point[k]!r}" for k in keys)
+        if isinstance(exc, ImplausibleValue) and exc.key == dotted:
+            return ConfigError(implausible_scale(given, dotted, exc.value))
+        if str(exc).startswith(f"{dotted}:"):  # the config's messages start with the key they refuse
+            value = plant[dotted]
+            shown = "/".join(f"{v:g}" for v in value) if isinstance(value, list) else f"{value:g}"
+            return ConfigError(f"{given} makes {dotted} {shown}: {str(exc)[len(dotted) + 2:]}")
+    return exc
 
 
 def _preset_for(study: Study, controller: str) -> str:
