@@ -123,3 +123,22 @@ def test_multisine_and_chirp_frequencies():
 def test_bad_arguments_say_what(make, match):
     with pytest.raises(ValueError, match=match):
         make()
+
+
+def test_schroeder_phases_keep_the_peak_of_equal_tones_near_their_rms():
+    """Schroeder's phases (one home, used by MultiSine.schroeder and the identification experiment): n equal
+    tones at harmonics of 1 Hz peak near their RMS sqrt(n / 2), while in phase they peak near n."""
+    from hydromj.scenarios.excitation import MultiSineExcitation
+    from hydromj.scenarios.references import schroeder_phases
+
+    n = 16
+    t = np.linspace(0.0, 1.0, 20000, endpoint=False)[:, None]
+    k = np.arange(1, n + 1)
+    crest = lambda phases: np.abs(np.sin(2 * np.pi * k * t + phases).sum(axis=1)).max() / math.sqrt(n / 2)  # noqa: E731
+    assert crest(schroeder_phases(n)) < 2.0 and crest(np.full(n, np.pi / 2)) > 5.0
+    ms = MultiSine.schroeder(list(k), 0.01)
+    np.testing.assert_array_equal(np.asarray(ms.phases)[:, 0], schroeder_phases(n))
+    one = MultiSineExcitation((0.0, 0.0, 0.0), (tuple(k), (1.0,), (1.0,)), (tuple([0.01] * n), (0.0,), (0.0,)),
+                              ramp_time=0.0)
+    np.testing.assert_allclose([one(float(x)).position[0] for x in t[::97, 0]],
+                               [ms(float(x)).position[0] for x in t[::97, 0]], rtol=0, atol=1e-15)

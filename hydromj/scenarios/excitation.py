@@ -30,6 +30,7 @@ import numpy as np
 
 from ..measurements import Reference
 from .paper import DEG, Scenario
+from .references import schroeder_phases
 
 __all__ = ["MultiSineExcitation", "excitation_scenario", "smooth_triangle", "FRICTION_SWEEPS", "EXCITATION_DURATION"]
 
@@ -61,10 +62,6 @@ class MultiSineExcitation:
         if len(self.sweeps) != 3 or any(not (a >= 0 and T > 0) for row in self.sweeps for a, T in row):
             raise ValueError("sweeps: three tuples (one a joint) of (amplitude >= 0 rad, period > 0 s) pairs")
 
-    def _phases(self, n: int) -> np.ndarray:
-        k = np.arange(1, n + 1)
-        return -math.pi * k * (k - 1) / n  # Schroeder: a low crest factor for equal amplitudes
-
     def __call__(self, t: float) -> Reference:
         pos, vel, acc = np.array(self.offset, float), np.zeros(3), np.zeros(3)
         # smooth fade-in s(t) = 3 x^2 - 2 x^3 on [0, ramp_time]
@@ -76,7 +73,7 @@ class MultiSineExcitation:
         for j in range(3):
             w = 2 * math.pi * np.asarray(self.frequencies[j], float)
             a = np.asarray(self.amplitudes[j], float)
-            arg = w * t + self._phases(len(w))
+            arg = w * t + schroeder_phases(len(w))
             y, dy, ddy = np.sum(a * np.sin(arg)), np.sum(a * w * np.cos(arg)), -np.sum(a * w * w * np.sin(arg))
             for amplitude, period in self.sweeps[j]:
                 ty, tdy, tddy = smooth_triangle(t, period)

@@ -26,7 +26,8 @@ import numpy as np
 
 from ..measurements import Reference
 
-__all__ = ["Trajectory", "Step", "PointToPoint", "MultiSine", "Chirp", "SplineReference", "as_joint_vector"]
+__all__ = ["Trajectory", "Step", "PointToPoint", "MultiSine", "Chirp", "SplineReference", "as_joint_vector",
+           "schroeder_phases"]
 
 TWO_PI = 2.0 * math.pi
 
@@ -182,6 +183,12 @@ def _per_joint_rows(value, rows: int, name: str) -> np.ndarray:
     return a
 
 
+def schroeder_phases(n: int) -> np.ndarray:
+    """Schroeder's phases ``-pi i (i - 1) / n``, i = 1..n: a low crest factor for n equal-amplitude tones."""
+    i = np.arange(1, n + 1)
+    return -math.pi * i * (i - 1) / n
+
+
 @dataclass(frozen=True)
 class MultiSine(Trajectory):
     """``q_j(t) = offset_j + sum_i amplitudes[i][j] sin(2 pi frequencies_hz[i] t + phases[i][j])``.
@@ -209,7 +216,7 @@ class MultiSine(Trajectory):
     def schroeder(cls, frequencies_hz, amplitude, offset=0.0) -> "MultiSine":
         """Equal amplitudes with Schroeder's phases ``-pi i (i - 1) / n`` (a low peak for the power)."""
         n = len(frequencies_hz)
-        return cls(frequencies_hz, [amplitude] * n, [-math.pi * i * (i - 1) / n for i in range(1, n + 1)], offset)
+        return cls(frequencies_hz, [amplitude] * n, schroeder_phases(n).tolist(), offset)
 
     def _evaluate(self, t):
         q = np.broadcast_to(np.asarray(self.offset), (len(t), 3)).copy()
