@@ -54,9 +54,11 @@ def implausible_scale(given: str, dotted: str, value) -> str:
     """The refusal of a factor (``given``: e.g. ``"leakage_scale = 1000"``) that makes the field ``dotted``
     ``value``, outside its plausible range: said as the factor the user gave, not as a value in another unit."""
     (low, high), unit = PLAUSIBLE[dotted]
-    shown = "/".join(f"{v:g}" for v in value) if isinstance(value, (list, tuple)) else f"{value:g}"
+    values = list(value) if isinstance(value, (list, tuple)) else [value]
+    shown = "/".join(f"{v:g}" for v in values)
+    which = "a smaller" if any(v > high for v in values) else "a larger"
     return (f"{given} makes {dotted} {shown}, outside {low:g} to {high:g}, the plausible range in {unit}: "
-            f"use a smaller scale")
+            f"use {which} scale")
 
 
 __all__ = ["PLAUSIBLE", "PLAUSIBLE_AREA", "PLAUSIBLE_BULK_MODULUS", "PLAUSIBLE_FLOW_GAIN", "PLAUSIBLE_LEAKAGE",

@@ -114,13 +114,20 @@ def test_readme_config_example_loads(tmp_path):
 
 
 def test_every_dependency_is_named_in_the_readme_with_its_reason():
-    """The brief: a package beyond the fixed set is added only where it earns its place, said in the README."""
+    """The brief: a package beyond the fixed set is added only where it earns its place, said in the README. The
+    fixed set is named in the section's first line; every other package as `name`, then (after an optional
+    parenthesis) a colon and its reason."""
     import tomllib
 
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     names = list(project["dependencies"]) + [d for group in project["optional-dependencies"].values() for d in group]
-    section = README.split("## Dependencies", 1)[1].split("\n## ", 1)[0]
+    section = README.split("## Dependencies\n", 1)[1].split("\n## ", 1)[0]
+    first = section.strip().splitlines()[0]
+    fixed = {"mujoco", "numpy", "scipy", "mediapy", "rerun-sdk", "pytest"}
     for requirement in names:
         name = re.split(r"[\[<>=!~ ]", requirement, maxsplit=1)[0]
-        plain = name.replace("-sdk", "").replace("python-", "")
-        assert name in section or plain in section, f"{name} is a dependency the README's Dependencies do not name"
+        if name in fixed:
+            assert re.search(rf"(?<![\w-]){re.escape(name)}(?![\w-])", first), f"{name} is not in the fixed set's line"
+            continue
+        reason = re.search(rf"`{re.escape(name)}(\[[^\]]*\])?`( \([^)]*\))?: \S", section)
+        assert reason, f"{name} is a dependency the README's Dependencies do not name with its reason"

@@ -347,3 +347,17 @@ def test_the_3d_views_draw_the_users_model_that_ran(tmp_path, monkeypatch, capsy
     assert not any("user_marker" in p for p in stock)
     assert not any("floor" in p for p in stock)  # the stock arm is drawn without its scene
     assert recording.arm_model(None) == recording.arm_model(MODELS_DIR / "scene.xml") == ARM_MODEL
+    saved = RunResult.load(tmp_path / "user")  # a saved run, recorded again from the API
+    assert "/pid/scene/arm/visual_geometries/base/user_marker" in _static_paths(recording.save_rrd(saved, "again.rrd"))
+    assert recording.arm_model(None, saved) == (tmp_path / "m" / "scene.xml").resolve()
+    scene = tmp_path / "m" / "scene.xml"
+    eye, target = recording.scene_eye(saved)
+    assert np.allclose(recording.scene_eye(saved, model_path=ARM_MODEL)[0], eye)  # the same iso camera
+    scene.write_text(scene.read_text().replace('<camera name="iso" pos="1.35 1.2 1.4" xyaxes="-0.737 0.676 0 '
+                                               '-0.234 -0.255 0.938"/>', '<camera name="iso" pos="0 -2 1" '
+                                               'xyaxes="1 0 0 0 0 1"/>'))
+    turned, same = recording.scene_eye(saved)  # the user's iso camera looks along +y
+    np.testing.assert_allclose(same, target)
+    np.testing.assert_allclose((target - turned) / np.linalg.norm(target - turned), [0.0, 1.0, 0.0], atol=1e-12)
+    scene.unlink()  # a run folder moved away from its model: the stock arm
+    assert recording.arm_model(None, saved) == ARM_MODEL

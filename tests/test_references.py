@@ -135,6 +135,7 @@ def test_schroeder_phases_keep_the_peak_of_equal_tones_near_their_rms():
     t = np.linspace(0.0, 1.0, 20000, endpoint=False)[:, None]
     k = np.arange(1, n + 1)
     crest = lambda phases: np.abs(np.sin(2 * np.pi * k * t + phases).sum(axis=1)).max() / math.sqrt(n / 2)  # noqa: E731
+    np.testing.assert_allclose(schroeder_phases(3), [0.0, -2 * np.pi / 3, -2 * np.pi], rtol=0, atol=1e-15)
     assert crest(schroeder_phases(n)) < 2.0 and crest(np.full(n, np.pi / 2)) > 5.0
     ms = MultiSine.schroeder(list(k), 0.01)
     np.testing.assert_array_equal(np.asarray(ms.phases)[:, 0], schroeder_phases(n))

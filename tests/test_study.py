@@ -322,6 +322,17 @@ def test_a_scale_past_a_plausible_range_is_refused_as_the_scale_the_user_gave():
                                           r"-1e\+07: must be positive"):
         S.study_from_dict({"controllers": ["pid"], "duration": 0.5,
                            "grid": {"scale.hydraulics.supply_pressure": [1, -1]}})
+    with pytest.raises(ConfigError, match=r"^scale.hydraulics.bulk_modulus = 0.001 makes hydraulics.bulk_modulus "
+                                          r"1.25e\+06, outside 1e\+07 to 1e\+11, .*: use a larger scale$"):
+        S.study_from_dict({"controllers": ["pid"], "duration": 0.5,
+                           "grid": {"scale.hydraulics.bulk_modulus": [1, 0.001]}})
+    with pytest.raises(ConfigError, match=r"^hydraulics.leakage_coeff = 1e-09, leakage_scale = 200 makes "
+                                          r"hydraulics.leakage_coeff 2e-07/2e-07/2e-07, .*smaller scale$"):
+        S.study_from_dict({"controllers": ["pid"], "duration": 0.5,
+                           "grid": {"hydraulics.leakage_coeff": [1e-9], "leakage_scale": [1, 200]}})
+    with pytest.raises(ConfigError, match=r"^hydraulics.leakage_coeff: 0.001 is outside .*another unit\?$"):
+        S.study_from_dict({"controllers": ["pid"], "duration": 0.5,  # the value set is wrong, not the scale
+                           "grid": {"hydraulics.leakage_coeff": [1e-3], "leakage_scale": [1]}})
     S.study_from_dict({"controllers": ["pid"], "duration": 0.5, "grid": {"leakage_scale": [0, 10, 400]}})
 
 

@@ -66,10 +66,10 @@ def publish(args: argparse.Namespace, out: Path, model: Path, results: dict[str,
         from ..outputs import recording
 
         if args.rerun:
-            print(f"recording: {recording.save_rrd(results, out / 'run.rrd', model_path=model)}")
+            print(f"recording: {recording.save_rrd(results, out / 'run.rrd')}")
         if args.rerun_spawn or args.rerun_connect:
             try:
-                recording.stream(results, spawn=args.rerun_spawn, connect=args.rerun_connect, model_path=model)
+                recording.stream(results, spawn=args.rerun_spawn, connect=args.rerun_connect)
                 print(f"streamed to {'a spawned viewer' if args.rerun_spawn else args.rerun_connect}")
             except Exception as exc:  # noqa: BLE001 - no viewer is not fatal: the runs are saved
                 print(f"run.py: error: cannot stream to a Rerun viewer: {str(exc).splitlines()[0]}", file=sys.stderr)

@@ -85,9 +85,14 @@ GHOST_OPACITY = 0.45
 
 # ---------------------------------------------------------------------- helpers
 
-def arm_model(model_path: str | Path | None = None) -> Path:
-    """The MJCF the 3D views draw: the stock arm without its scene's floor and light for the default model
-    (or none given), else the user's ``--model`` as it is, so the recording shows the arm that ran."""
+def arm_model(model_path: str | Path | None = None, result: RunResult | None = None) -> Path:
+    """The MJCF the 3D views draw, so that the recording shows the arm that ran: ``model_path``, else the
+    model ``result`` records it ran on (where that file still is), else the stock one. The stock model is
+    drawn as its arm alone, without its scene's floor and light; a user's ``--model`` as it is (its world's
+    geoms too: which of its files holds the arm is the user's)."""
+    if model_path is None and result is not None:
+        recorded = result.meta.get("model")
+        model_path = recorded if recorded and Path(recorded).is_file() else None
     if model_path is None or Path(model_path).resolve() == DEFAULT_MODEL.resolve():
         return ARM_MODEL
     return Path(model_path)
@@ -189,7 +194,7 @@ def log_arm(rec: rr.RecordingStream, result: RunResult, root: str, model_path: s
     (of :func:`arm_model`'s MJCF)."""
     import rerun_loader_mjcf as mjcf
 
-    replay = Replay(run_config(result), arm_model(model_path))
+    replay = Replay(run_config(result), arm_model(model_path, result))
     stride = transform_stride(result)
     idx = np.arange(0, len(result.time), stride)
     times = rr.TimeColumn(TIMELINE, duration=np.asarray(result.time[idx], float))
@@ -232,16 +237,21 @@ def log_runs(rec: rr.RecordingStream, results, arm: bool = True,
 
 def scene_eye(results, camera: str = DEFAULT_CAMERA, fov_deg: float = 40.0, model_path: str | Path | None = None):
     """Eye position and look target (m, world) that hold the arm and payload over every run: the sphere
-    around the space their geoms sweep (arm and reference), seen along the video's ``camera``."""
+    around the space their geoms sweep (arm and reference), seen along the video's ``camera`` (of the drawn
+    model, or the stock scene's where it has none of that name)."""
     runs = _as_runs(results)
     first = next(iter(runs.values()))
-    replay = Replay(run_config(first), arm_model(model_path))
+    drawn = arm_model(model_path, first)
+    replay = Replay(run_config(first), drawn)
     poses = [r.position for r in runs.values()] + [r.reference for r in runs.values()]
     pts = swept_points(replay, poses)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     centre = (lo + hi) / 2
     radius = float(np.linalg.norm(pts - centre, axis=1).max())
-    forward = camera_forward(load_model(DEFAULT_MODEL), camera)
+    try:  # the drawn model's camera; the stock arm's cameras are its scene's, as are a model's without it
+        forward = camera_forward(load_model(DEFAULT_MODEL if drawn == ARM_MODEL else drawn), camera)
+    except ValueError:
+        forward = camera_forward(load_model(DEFAULT_MODEL), camera)
     distance = radius / math.sin(math.radians(fov_deg) / 2)
     return centre - distance * forward / np.linalg.norm(forward), centre
 
@@ -335,7 +345,7 @@ def new_recording(recording_id: str | None = None) -> rr.RecordingStream:
 
 def save_rrd(results, path: str | Path, arm: bool = True, model_path: str | Path | None = None) -> Path:
     """Write the runs (one RunResult, a list, or a dict by name) and the default blueprint to an .rrd file;
-    the 3D views draw ``model_path``'s arm (the MJCF the runs ran on; the stock arm when None)."""
+    the 3D views draw ``model_path``'s arm (default: the MJCF each run records it ran on, see :func:`arm_model`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(f".{path.stem}.partial{path.suffix}")  # never a truncated file under the final name

@@ -506,6 +506,7 @@ def resolve_point(study: Study, controller: str, point: dict[str, Any]):
     plant: dict[str, Any] = {}
     scales: dict[str, float] = {}
     scaled_by: dict[str, list[str]] = {}  # the study keys that scale each field, for the message
+    set_by: dict[str, str] = {}  # the study key that sets a field, which a scale then multiplies
     cls = controller_class(controller)
     own = table_name(controller, cls)
     gains = {k: v for k, v in study.base_gains.get(own, {}).items()}
@@ -532,7 +533,9 @@ def resolve_point(study: Study, controller: str, point: dict[str, Any]):
             scaled_by.setdefault(target, []).append(key)
         else:
             plant[target] = value  # a scalar for a per-joint key: all three, by the config's own rule
+            set_by[target] = key
         relevant[key] = value
+    as_given = dict(plant)
     for dotted, factor in scales.items():
         current = plant.get(dotted, _get_dotted(study.base, dotted))
         if isinstance(current, (list, tuple)):
@@ -542,15 +545,18 @@ def resolve_point(study: Study, controller: str, point: dict[str, Any]):
     try:
         config = apply_overrides(study.base, plant) if plant else study.base
     except ConfigError as exc:
-        raise _scaled_error(exc, plant, scaled_by, point) from None
+        if as_given and any(dotted in set_by for dotted in scaled_by):
+            apply_overrides(study.base, as_given)  # a value set wrong is its own error, before any scale's
+        raise _scaled_error(exc, plant, scaled_by, set_by, point) from None
     return config, schedule, gains, relevant
 
 
-def _scaled_error(exc: ConfigError, plant: dict[str, Any], scaled_by: dict[str, list[str]],
+def _scaled_error(exc: ConfigError, plant: dict[str, Any], scaled_by: dict[str, list[str]], set_by: dict[str, str],
                   point: dict[str, Any]) -> ConfigError:
-    """A refused field the study scaled, said as the scale that made it (the config's plausibility rule asks
-    whether a value was given in another unit; here the user gave a factor)."""
+    """A refused field the study scaled, said as the keys that made it, the value set and the scales (the
+    config's plausibility rule asks whether a value was given in another unit; here the user gave a factor)."""
     for dotted, keys in scaled_by.items():
+        keys = ([set_by[dotted]] if dotted in set_by else []) + keys
         given = ", ".join(f"{k} = {point[k]!r}" for k in keys)
         if isinstance(exc, ImplausibleValue) and exc.key == dotted:
             return ConfigError(implausible_scale(given, dotted, exc.value))
