@@ -3,7 +3,8 @@ long endurance runs and ablations of controller variants.
 
 One import for the whole of it; the parts live by topic:
 
-- :mod:`hydromj.studies.spec`: the study file (format, checks, Monte Carlo draws, what each key does);
+- :mod:`hydromj.studies.spec`: the study file (format, checks, Monte Carlo draws);
+- :mod:`hydromj.studies.keys`: what each key does to a case's run;
 - :mod:`hydromj.studies.plan`: its cases, each with an id and a seed of its own;
 - :mod:`hydromj.studies.run`: running one case, storing rows, merging them, resuming;
 - :mod:`hydromj.studies.cluster`: running many cases, in-process or on Dask;
@@ -19,8 +20,8 @@ from .cluster import run_cases
 from .plan import CASE_FORMAT, Case, case_seed, make_case, plan, plant_key
 from .run import (CASES_DIR, NONDETERMINISTIC_COLUMNS, RESULTS_CSV, RESULTS_PARQUET, code_fingerprint,
                   deterministic_part, merge_results, pending, read_case_rows, read_results, run_case, write_case_row)
-from .spec import (DERIVED_KEYS, DISTRIBUTIONS, STUDY_KEYS, Study, load_study, resolve_point, sample_montecarlo,
-                   study_from_dict, table_name)
+from .keys import resolve_point, table_name
+from .spec import DERIVED_KEYS, DISTRIBUTIONS, STUDY_KEYS, Study, load_study, sample_montecarlo, study_from_dict
 from .summary import SUMMARY_MD, SUMMARY_PNG, plot_summary, summary_markdown, worst_joint_rms
 
 __all__ = ["Study", "Case", "load_study", "study_from_dict", "plan", "make_case", "run_case", "run_cases", "pending",

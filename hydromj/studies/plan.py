@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from ..params import ConfigError, to_dict
-from .spec import Study, _preset_for, controller_error, grid_points, resolve_point, sample_montecarlo
+from .keys import preset_for, resolve_point
+from .spec import Study, controller_error, grid_points, sample_montecarlo
 
 __all__ = ["Case", "plan", "make_case", "case_seed", "plant_key", "CASE_FORMAT", "CONTROLLER_INPUTS"]
 
@@ -89,7 +90,7 @@ def plant_key(inputs: dict[str, Any]) -> str:
 
 def make_case(study: Study, controller: str, point: dict[str, Any], sample: int | None) -> Case:
     """The case of ``controller`` at ``point`` (grid values and Monte Carlo draw), sample index ``sample``."""
-    preset = _preset_for(study, controller)
+    preset = preset_for(study, controller)
     error = ""
     try:
         config, schedule, gains, relevant = resolve_point(study, controller, point)

@@ -31,7 +31,7 @@ plant configuration and what to vary::
 
 The cases are controllers x grid points x Monte Carlo samples.
 
-Keys (the one place that knows them is :func:`resolve_point`):
+Keys (the one place that knows them is :func:`hydromj.studies.keys.resolve_point`):
 
 - ``section.field``: any PlantConfig key; a scalar given for a 3-vector field is
   applied to all three joints.
@@ -51,23 +51,21 @@ is out of range becomes a failed case instead, see :mod:`hydromj.studies.plan`).
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import math
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, get_type_hints
+from typing import Any, Callable
 
 import numpy as np
 
 from ..controllers.nominal import NominalModel
-from ..units import implausible_scale
-from ..params import (ConfigError, ImplausibleValue, PlantConfig, apply_overrides, config_from_dict, load_config, read_toml,
-                     read_toml_section)
+from ..params import ConfigError, PlantConfig, apply_overrides, config_from_dict, load_config, read_toml, read_toml_section
+from .keys import finite_number, key_kind, preset_for, resolve_point, table_name
 
-__all__ = ["Study", "load_study", "study_from_dict", "sample_montecarlo", "resolve_point", "grid_points",
-           "controller_error", "table_name", "STUDY_KEYS", "DISTRIBUTIONS", "DERIVED_KEYS"]
+__all__ = ["Study", "load_study", "study_from_dict", "sample_montecarlo", "grid_points", "controller_error",
+           "STUDY_KEYS", "DISTRIBUTIONS", "DERIVED_KEYS"]
 
 #: The most Monte Carlo samples a study takes (each is a run per controller and grid point).
 MAX_MONTECARLO_N = 100_000
@@ -114,23 +112,6 @@ def _flatten(table: dict[str, Any], prefix: str, is_leaf: Callable[[Any], bool])
         else:
             out[dotted] = value
     return out
-
-
-def _number(value: Any, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"{what}: expected a finite number, got {value!r}")
-    return float(value)
-
-
-def table_name(controller: str, cls=None) -> str:
-    """The name a controller's gains go under (``[controller.<name>]``, ``controller.<name>.<param>``): a paper
-    controller's own, a user controller's class ``name``, as run.py reads a config file's tables. ``cls``: the
-    controller's class where the caller has it (the loader executes a user's file once per version of it)."""
-    from ..controllers import canonical_name, controller_class
-
-    if ":" not in controller:
-        return canonical_name(controller)
-    return (cls or controller_class(controller)).name
 
 
 def _relative_to(spec: str, base_dir: Path) -> str:
@@ -230,7 +211,7 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
     duration_error = _OverrideError if duration is not None else ConfigError
     if duration is None:
         duration_name = "duration"
-        duration = _number(data["duration"], "duration") if "duration" in data else scenario.duration
+        duration = finite_number(data["duration"], "duration") if "duration" in data else scenario.duration
     if not duration > 0:
         raise duration_error(f"{duration_name}: must be positive, got {duration!r}")
     seed = _seed(data.get("seed", 0), "seed")
@@ -267,7 +248,7 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
         except ConfigError as exc:
             raise ConfigError(f"plant.{exc}") from None
     if "ctrl_dt" in data:
-        base = apply_overrides(base, {"sim.ctrl_dt": _number(data["ctrl_dt"], "ctrl_dt")})
+        base = apply_overrides(base, {"sim.ctrl_dt": finite_number(data["ctrl_dt"], "ctrl_dt")})
     gains_table = data.get("controller", {})
     if not isinstance(gains_table, dict):
         raise ConfigError("[controller] must hold one table per controller")
@@ -331,7 +312,7 @@ def study_from_dict(data: dict[str, Any], base_dir: Path = Path("."), name: str 
                   grid, montecarlo, int(mc_n or 0), int(mc_seed))
     # every key and value of the grid is checked now, not when its case runs
     for key in study.varied_keys:
-        _key_kind(key, tables)
+        key_kind(key, tables)
     _check_grid(study)
     return study
 
@@ -348,7 +329,7 @@ def controller_error(study: Study, controller: str, config: PlantConfig, gains: 
 
     try:  # run.py's check: kinds, finite values, and the controller builds
         check_controller(controller, NominalModel.from_config(config), config.sim.controller_dt,
-                         preset=_preset_for(study, controller), gains=gains)
+                         preset=preset_for(study, controller), gains=gains)
     except ValueError as exc:
         return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
     return ""
@@ -384,7 +365,7 @@ def _check_distribution(key: str, spec: Any) -> None:
     else:
         if not isinstance(args, list) or len(args) != 2:
             raise ConfigError(f"{where}: {kind} needs two numbers")
-        a, b = (_number(v, where) for v in args)
+        a, b = (finite_number(v, where) for v in args)
         if kind in ("uniform", "loguniform") and not a <= b:
             raise ConfigError(f"{where}: {kind} needs lo <= hi, got {args}")
         if kind == "loguniform" and not a > 0:
@@ -395,7 +376,7 @@ def _check_distribution(key: str, spec: Any) -> None:
         clip = spec["clip"]
         if kind == "choice" or not isinstance(clip, list) or len(clip) != 2:
             raise ConfigError(f"{where}: clip needs [lo, hi] on a numeric distribution")
-        lo, hi = (_number(v, where) for v in clip)
+        lo, hi = (finite_number(v, where) for v in clip)
         if not lo <= hi:
             raise ConfigError(f"{where}: clip needs lo <= hi")
 
@@ -430,147 +411,3 @@ def sample_montecarlo(study: Study) -> list[dict[str, Any]]:
             values = [float(v) for v in draws]
         columns[key] = values
     return [{k: v[i] for k, v in columns.items()} for i in range(study.mc_n)]
-
-
-# --------------------------------------------------------------------------- keys
-
-
-def _key_kind(key: str, tables: Iterable[str] = ()) -> tuple[str, Any]:
-    """What a study key is: ("plant", dotted), ("scale", dotted), ("gain", (ctrl, param)) or ("payload", None);
-    a gain's controller must be one of ``tables`` (the study's controllers' table names) where given."""
-    from ..controllers import canonical_name
-
-    if key == "leakage_scale":
-        return "scale", "hydraulics.leakage_coeff"
-    if key == "payload.newtons":
-        return "payload", None
-    if key.startswith("scale."):
-        dotted = key[len("scale."):]
-        hint = _plant_hint(dotted, key)
-        if hint not in (float, tuple[float, float, float]):
-            raise ConfigError(f"{key}: only a numeric plant key can be scaled")
-        return "scale", dotted
-    if key.startswith("controller."):
-        parts = key.split(".")
-        if len(parts) != 3 or not all(parts[1:]):
-            raise ConfigError(f"{key}: a gain key is controller.<name>.<parameter>")
-        name = canonical_name(parts[1])
-        if tables and name not in tables:
-            raise ConfigError(f"{key}: controller '{parts[1]}' is not in the study's controllers "
-                              f"({', '.join(tables)})")
-        return "gain", (name, parts[2])
-    _plant_hint(key, key)
-    return "plant", key
-
-
-def _plant_hint(dotted: str, key: str):
-    """The type of a PlantConfig field named by a dotted key; ConfigError if there is none."""
-    obj: Any = PlantConfig
-    parts = dotted.split(".")
-    for i, part in enumerate(parts):
-        hints = get_type_hints(obj) if dataclasses.is_dataclass(obj) else {}
-        if part not in hints:
-            known = ", ".join(sorted(hints)) + (", leakage_scale, scale.<key>, controller.<name>.<param>"
-                                                if i == 0 else "")
-            raise ConfigError(f"unknown key '{key}' (known at '{'.'.join(parts[:i]) or 'top'}': {known})")
-        obj = hints[part]
-    if dataclasses.is_dataclass(obj):
-        raise ConfigError(f"{key}: names a whole section, not a value")
-    return obj
-
-
-def _get_dotted(cfg: PlantConfig, dotted: str) -> Any:
-    obj: Any = cfg
-    for part in dotted.split("."):
-        obj = getattr(obj, part)
-    return obj
-
-
-def _broadcast(value: Any, like: Any) -> Any:
-    """A gain given as a scalar where its preset has three values applies to all three joints (a plant key's
-    scalar is broadcast by the config's own rule, ``params._coerce``)."""
-    if isinstance(like, (tuple, list)) and len(like) == 3 and isinstance(value, (int, float)) \
-            and not isinstance(value, bool):
-        return [value] * 3
-    return value
-
-
-def resolve_point(study: Study, controller: str, point: dict[str, Any]):
-    """The one place that turns study keys into what a run takes.
-
-    Returns (config, payload_schedule or None, gains, relevant point): the point
-    restricted to the keys that act on this controller's run.
-    """
-    from ..controllers import controller_class
-
-    plant: dict[str, Any] = {}
-    scales: dict[str, float] = {}
-    scaled_by: dict[str, list[str]] = {}  # the study keys that scale each field, for the message
-    set_by: dict[str, str] = {}  # the study key that sets a field, which a scale then multiplies
-    cls = controller_class(controller)
-    own = table_name(controller, cls)
-    gains = {k: v for k, v in study.base_gains.get(own, {}).items()}
-    relevant: dict[str, Any] = {}
-    schedule = None
-    preset = _preset_for(study, controller)
-    for key, value in point.items():
-        kind, target = _key_kind(key)
-        if kind == "gain":
-            name, param = target
-            if name != own:
-                continue
-            defaults = cls.PRESETS.get(preset, {})
-            gains[param] = _broadcast(value, defaults.get(param))
-        elif kind == "payload":
-            newtons = _number(value, key)
-            if newtons < 0:
-                raise ConfigError(f"{key}: must not be negative, got {value!r}")
-            plant["payload.newtons"] = newtons
-            plant["payload.schedule"] = []
-            schedule = [[0.0, newtons]]
-        elif kind == "scale":
-            scales[target] = scales.get(target, 1.0) * _number(value, key)
-            scaled_by.setdefault(target, []).append(key)
-        else:
-            plant[target] = value  # a scalar for a per-joint key: all three, by the config's own rule
-            set_by[target] = key
-        relevant[key] = value
-    as_given = dict(plant)
-    for dotted, factor in scales.items():
-        current = plant.get(dotted, _get_dotted(study.base, dotted))
-        if isinstance(current, (list, tuple)):
-            plant[dotted] = [float(v) * factor for v in current]
-        else:
-            plant[dotted] = float(current) * factor
-    try:
-        config = apply_overrides(study.base, plant) if plant else study.base
-    except ConfigError as exc:
-        if as_given and any(dotted in set_by for dotted in scaled_by):
-            apply_overrides(study.base, as_given)  # a value set wrong is its own error, before any scale's
-        raise _scaled_error(exc, plant, scaled_by, set_by, point) from None
-    return config, schedule, gains, relevant
-
-
-def _scaled_error(exc: ConfigError, plant: dict[str, Any], scaled_by: dict[str, list[str]], set_by: dict[str, str],
-                  point: dict[str, Any]) -> ConfigError:
-    """A refused field the study scaled, said as the keys that made it, the value set and the scales (the
-    config's plausibility rule asks whether a value was given in another unit; here the user gave a factor)."""
-    for dotted, keys in scaled_by.items():
-        keys = ([set_by[dotted]] if dotted in set_by else []) + keys
-        given = ", ".join(f"{k} = {point[k]!r}" for k in keys)
-        if isinstance(exc, ImplausibleValue) and exc.key == dotted:
-            return ConfigError(implausible_scale(given, dotted, exc.value))
-        if str(exc).startswith(f"{dotted}:"):  # the config's messages start with the key they refuse
-            value = plant[dotted]
-            shown = "/".join(f"{v:g}" for v in value) if isinstance(value, list) else f"{value:g}"
-            return ConfigError(f"{given} makes {dotted} {shown}: {str(exc)[len(dotted) + 2:]}")
-    return exc
-
-
-def _preset_for(study: Study, controller: str) -> str:
-    from ..controllers import controller_class
-
-    cls = controller_class(controller)
-    if study.preset is not None and study.preset in cls.PRESETS:
-        return study.preset
-    return cls.default_preset(study.base.sim.ctrl_dt)
