@@ -2,7 +2,8 @@
 
 Table 1 mixes bar, cm^2 and L/min, and a value converted wrongly ran and then failed far from its cause: a bulk
 modulus in GPa (1.25) diverged at 0.84 s blaming joint 1, areas all in cm^2 diverged at 0.01 s, a leakage
-coefficient's mantissa lost tracking. :mod:`hydromj.params` refuses a value outside its field's range here as given
+coefficient's mantissa lost tracking; a supply in bar was refused as out of order with the tank's pressure, a
+key the user had not set. :mod:`hydromj.params` refuses a value outside its field's range here as given
 in another unit, wherever a configuration is built; a fit's bounds stay inside the ranges
 (:mod:`hydromj.analysis.identify.parameters`). The ranges are wide enough for any rig's actuators and oil, and
 each lies a factor of 1e3 or more from the same value in the unit it is most often mistaken for.
@@ -15,6 +16,9 @@ PLAUSIBLE_VOLUME = (1e-9, 1.0)          # m^3: 1 mm^3 to 1000 litres
 PLAUSIBLE_FLOW_GAIN = (1e-12, 1e-5)     # m^3/(s V sqrt(Pa)): Table 1's 2.2e-8-3.5e-8
 PLAUSIBLE_LEAKAGE = (0.0, 1e-7)         # m^3/(s Pa): Table 1's 1.5e-11-2e-10; no lower end (a fit may reach 0)
 PLAUSIBLE_BULK_MODULUS = (1e7, 1e11)    # Pa: oil with entrained air (1e8) to steel (1.6e11); Table 1's 1.25e9
+PLAUSIBLE_SUPPLY = (1e5, 1e9)           # Pa absolute: 1 bar to 10 kbar (supply and relief; Table 1's 100 bar)
+PLAUSIBLE_TANK = (1e4, 1e8)             # Pa absolute: 0.1 bar to 1 kbar (the default 3 bar)
+PLAUSIBLE_CAVITATION = (10.0, 1e7)      # Pa absolute: gas release well below the tank (the default 0.01 bar)
 
 _AREA_UNIT = "m^2 (m^3/rad on joints 1-2)"
 _FLOW_GAIN_UNIT = "m^3/(s V sqrt(Pa))"
@@ -28,6 +32,10 @@ PLAUSIBLE: dict[str, tuple[tuple[float, float], str]] = {
     "hydraulics.flow_gain_rod": (PLAUSIBLE_FLOW_GAIN, _FLOW_GAIN_UNIT),
     "hydraulics.leakage_coeff": (PLAUSIBLE_LEAKAGE, "m^3/(s Pa)"),
     "hydraulics.bulk_modulus": (PLAUSIBLE_BULK_MODULUS, "Pa"),
+    "hydraulics.supply_pressure": (PLAUSIBLE_SUPPLY, "Pa (absolute)"),
+    "hydraulics.relief_pressure": (PLAUSIBLE_SUPPLY, "Pa (absolute)"),
+    "hydraulics.tank_pressure": (PLAUSIBLE_TANK, "Pa (absolute)"),
+    "hydraulics.cavitation_pressure": (PLAUSIBLE_CAVITATION, "Pa (absolute)"),
 }
 
 
@@ -62,4 +70,5 @@ def implausible_scale(given: str, dotted: str, value) -> str:
 
 
 __all__ = ["PLAUSIBLE", "PLAUSIBLE_AREA", "PLAUSIBLE_BULK_MODULUS", "PLAUSIBLE_FLOW_GAIN", "PLAUSIBLE_LEAKAGE",
-           "PLAUSIBLE_VOLUME", "implausible", "implausible_scale", "plausible_range"]
+           "PLAUSIBLE_VOLUME", "PLAUSIBLE_SUPPLY", "PLAUSIBLE_TANK", "PLAUSIBLE_CAVITATION", "implausible",
+           "implausible_scale", "plausible_range"]

@@ -98,12 +98,20 @@ def test_bad_values_are_one_line_errors_naming_the_key(tmp_path, text, key):
 
 @pytest.mark.parametrize("text, words", [
     ("[hydraulics]\nsupply_pressure = 100.0\n",                        # bar where pascals are meant
-     "tank_pressure (300000 Pa) must be below supply_pressure (100 Pa); pressures are absolute pascals"),
-    ("[hydraulics]\ntank_pressure = 500.0\n", "cavitation_pressure (1000 Pa) must be below tank_pressure (500 Pa)"),
-    ("[hydraulics]\nrelief_pressure = 150.0\n", "supply_pressure (1e+07 Pa) must be below relief_pressure (150 Pa)"),
+     "hydraulics.supply_pressure: 100 is outside 100000 to 1e+09, the plausible range in Pa (absolute); the "
+     "default is 1e+07: is it in another unit?"),
+    ("[hydraulics]\nsupply_pressure = 100.0\ntank_pressure = 3\n", "hydraulics.supply_pressure: 100 is outside"),
+    ("[hydraulics]\ntank_pressure = 500.0\n", "hydraulics.tank_pressure: 500 is outside 10000 to 1e+08"),
+    ("[hydraulics]\nrelief_pressure = 150.0\n", "hydraulics.relief_pressure: 150 is outside"),
+    ("[hydraulics]\ntank_pressure = 2e6\ncavitation_pressure = 5e6\n",  # each plausible, out of order
+     "cavitation_pressure (5e+06 Pa) must be below tank_pressure (2e+06 Pa); pressures are absolute pascals"),
+    ("[hydraulics]\nsupply_pressure = 1.5e7\nrelief_pressure = 1.2e7\n",
+     "supply_pressure (1.5e+07 Pa) must be below relief_pressure (1.2e+07 Pa)"),
 ])
 def test_pressures_out_of_order_give_their_values_and_unit(tmp_path, text, words):
-    """A supply given in bar named only tank_pressure, a key the user never set, with no values (a new user's try)."""
+    """A supply given in bar named only tank_pressure, a key the user never set, with no values (a new user's try);
+    then a supply of 100 with a tank of 3 (both in bar) blamed cavitation_pressure. A pressure in another unit is
+    refused as itself; the order is checked among plausible values."""
     with pytest.raises(ConfigError, match=re.escape(words)):
         load_config(write(tmp_path, text))
 

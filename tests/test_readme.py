@@ -104,6 +104,9 @@ def test_readme_python_example_runs(index):
         assert "rms_error_after_1s_deg" in proc.stdout
     if "HydroArm-v0" in code and "env.step" in code:  # issue 20 item 18: a newcomer sees returns and why
         assert re.search(r"return -?[\d.e+]+ after \d+ steps: .*\(joint \d\)", proc.stdout), proc.stdout
+        quoted = re.search(r"\(here first\s+`([^`]+)`\)", README)  # what the README says the first episode prints
+        assert quoted and f": {' '.join(quoted.group(1).split())}\n" in proc.stdout.split("\n", 1)[0] + "\n", \
+            (quoted and quoted.group(1), proc.stdout)
 
 
 def test_readme_config_example_loads(tmp_path):

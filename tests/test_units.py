@@ -15,6 +15,9 @@ MISTAKES = [
     ("hydraulics.bulk_modulus", 1e-9), ("hydraulics.bulk_modulus", 1e-5),     # GPa, bar
     ("hydraulics.flow_gain_head", 1e8), ("hydraulics.flow_gain_rod", 1e8),    # the mantissa of 2.16e-8
     ("hydraulics.leakage_coeff", 1e11), ("hydraulics.leakage_coeff", 6e9),    # the mantissa, L/(min bar)
+    ("hydraulics.supply_pressure", 1e-5), ("hydraulics.supply_pressure", 1e-6),  # bar, MPa
+    ("hydraulics.relief_pressure", 1e-5), ("hydraulics.tank_pressure", 1e-5),    # bar
+    ("hydraulics.tank_pressure", 1e-6), ("hydraulics.cavitation_pressure", 1e-5),  # MPa, bar
 ]
 
 
