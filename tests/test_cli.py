@@ -250,3 +250,23 @@ def test_all_runs_in_the_fixed_order_and_the_shadows_flag():
     assert args.shadows is True
     assert plan_from_args(args).controllers == list(CONTROLLER_ORDER)
     assert build_parser().parse_args([]).shadows is False
+
+
+def test_the_table_names_each_form_once_and_says_what_its_columns_are(tmp_path, capsys):
+    """A new user's try: the table was 230 characters wide (each row led by the whole form) and its columns
+    (dU rev, at limit, ...) were explained nowhere near it; the banner did not name the --config in use."""
+    config = tmp_path / "weak.toml"
+    config.write_text("[hydraulics]\nsupply_pressure = 8.0e6\n")
+    code, out, err = run_main(["--ctrl", "all", "--scenario", "exp", "--duration", "0.3", "--config", str(config),
+                               "--out", str(tmp_path / "run"), "--quiet"], capsys)
+    assert code == 0, err
+    lines = out.splitlines()
+    assert lines[0].endswith(f", config {config}")
+    table = lines[1:lines.index(next(line for line in lines if line.startswith("PID:")))]
+    assert max(len(line) for line in table) < 150 and [line.split()[0] for line in table[2::3]] == ["PID", "BSMC", "ABSMC"]
+    saved = {n: RunResult.load(tmp_path / "run" / n).label for n in ("pid", "bsmc", "absmc")}
+    for name, label in saved.items():  # the form that ran, under the table, by the name the rows use
+        assert f"{name.upper() + ':':<7}{label}" in lines
+    key = " ".join(lines[lines.index(next(line for line in lines if line.startswith("key: "))):-1])
+    for heading in ("RMS>1s", "dU rms", "dU rev", "dTq 1e-4", "at limit"):
+        assert heading in key

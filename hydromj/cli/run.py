@@ -18,6 +18,7 @@ import dataclasses
 import os
 import shutil
 import sys
+import textwrap
 from pathlib import Path
 from typing import Sequence
 
@@ -35,7 +36,7 @@ from ..sim import simulator
 from ..sim.run_folder import (STAGING_MARKER, FolderBusy, Staging, adopt, out_folder_problem, snapshot,  # noqa: F401
                               stops_held)
 from .common import (stop_on_signals, stop_words)
-from .run_table import format_table, write_summary  # noqa: F401 (the table is this command's output)
+from .run_table import TABLE_KEY, format_forms, format_table, write_summary  # noqa: F401 (the table is this command's output)
 from .run_outputs import MAX_FPS, check_output_args, publish
 from .common import (CompileTicker, EXIT_INTERRUPTED, MAX_DURATION_S, MIN_CONTROL_PERIODS, OneLineParser, UsageError,  # noqa: F401
                      check_duration, check_out_folder, nonneg_int, payload_newtons, positive_float, positive_int,
@@ -144,6 +145,7 @@ class RunPlan:
     seed: int
     model: Path
     engine: str = "native"
+    config_file: str | None = None  # the --config the plant's values came from, for the run's banner
 
 
 def _default_out(ctrl: str, scenario: str, payload_label: str, ctrl_dt: float, preset: str | None = None) -> Path:
@@ -261,7 +263,7 @@ def plan_from_args(args: argparse.Namespace) -> RunPlan:
         out = out.with_name(out.name + "_continuous")
     check_out_folder(out)
     return RunPlan(names, config, args.scenario, duration, schedule, gains, args.preset, out, args.seed, model,
-                   engine=args.engine)
+                   engine=args.engine, config_file=args.config)
 
 
 def _kernels_cached() -> bool:
@@ -331,7 +333,10 @@ def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
     sim = plan.config.sim
     rate = (f"continuous mode (controller and physics every {sim.physics_dt:g} s, logged every {sim.ctrl_dt:g} s)"
             if sim.continuous else f"control every {sim.ctrl_dt * 1e3:g} ms")
-    return (f"scenario {plan.scenario_name}, payload {load}, {plan.duration:g} s, {rate}, engine {first.meta['engine']}, presets {presets}")
+    given = f", config {plan.config_file}" if plan.config_file else ""
+    model = f", model {plan.model}" if Path(plan.model).resolve() != DEFAULT_MODEL.resolve() else ""
+    return (f"scenario {plan.scenario_name}, payload {load}, {plan.duration:g} s, {rate}, engine {first.meta['engine']}, "
+            f"presets {presets}{given}{model}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -435,6 +440,8 @@ def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing
         simulator.FATAL_CLEANUPS.remove(staging.discard)
     print(describe(plan, results))
     print(format_table(results))
+    print(format_forms(results))
+    print(textwrap.fill(TABLE_KEY, width=118))
     status = 0
     for name, r in results.items():
         if r.status != "ok":
