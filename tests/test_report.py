@@ -270,3 +270,20 @@ def test_the_metrics_table_gives_the_time_each_valve_sat_at_its_limit():
     rows = [line for line in table.splitlines() if line.startswith("| PID |") or line.startswith("|  |")]
     assert table.splitlines()[0].rstrip(" |").endswith("at the valve limit [fraction of control instants]")
     assert [float(r.rstrip(" |").rsplit("|", 1)[1]) for r in rows] == pytest.approx(at_limit, abs=5e-5)
+
+
+def test_a_studys_folder_is_told_where_its_summary_is(tmp_path, capsys):
+    """A new user's try: report.py on a sweep's folder said only that it held no run folder."""
+    from hydromj.studies import RESULTS_CSV, SUMMARY_MD
+
+    study = tmp_path / "sw"
+    study.mkdir()
+    (study / RESULTS_CSV).write_text("controller,status\npid,ok\n")
+    before = sorted(p.name for p in study.iterdir())
+    assert report_cli.main([str(study)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"is a study's folder: sweep.py wrote its {SUMMARY_MD}" in err[0], err
+    assert sorted(p.name for p in study.iterdir()) == before
+    (study / RESULTS_CSV).unlink()
+    assert report_cli.main([str(study)]) == 2
+    assert "a study's folder" not in capsys.readouterr().err

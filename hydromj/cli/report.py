@@ -14,6 +14,7 @@ from ..outputs.figures import FORMATS, PLOTS
 from ..outputs.report import DEFAULT_DPI, REPORT_FILE, REPORT_HEADING, build_report, find_runs
 from ..sim.simulator import METRICS_FILE, RunResult
 from ..sim.run_folder import adopt, foreign_files, snapshot
+from ..studies import RESULTS_CSV, RESULTS_PARQUET, SUMMARY_MD, SUMMARY_PNG
 
 from .common import OneLineParser, UsageError, positive_float
 
@@ -101,7 +102,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise UsageError(f"no such folder: {path}")
         folders = find_runs([Path(d) for d in args.run_dirs])
         if not folders:
-            raise UsageError(f"no run folder (holding {METRICS_FILE}) under {', '.join(args.run_dirs)}")
+            study = [d for d in args.run_dirs if any((Path(d) / f).is_file() for f in (RESULTS_CSV, RESULTS_PARQUET))]
+            hint = (f"; {study[0]} is a study's folder: sweep.py wrote its {SUMMARY_MD} and {SUMMARY_PNG} there"
+                    if study else "")
+            raise UsageError(f"no run folder (holding {METRICS_FILE}) under {', '.join(args.run_dirs)}{hint}")
         _check_loadable(folders)
         target = out if out is not None else Path(args.run_dirs[0])
         problem = overwrite_problem(target, args.format) if target.is_dir() else ""
