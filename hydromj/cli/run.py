@@ -402,7 +402,8 @@ def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing
     try:
         try:
             if replacing:  # said even with --quiet (which silences progress, not what happens to files)
-                print(f"replacing the earlier run in {plan.out}", file=sys.stderr)
+                print(f"replacing the earlier run in {plan.out} (with what run.py and report.py wrote there; "
+                      "--out DIR keeps it)", file=sys.stderr)
             execute(plan, quiet=args.quiet, folder=staging.path, results=results)
         except KeyboardInterrupt as exc:
             word, code = stop_words(exc)
