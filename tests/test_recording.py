@@ -165,12 +165,18 @@ def test_stream_to_a_viewer_address(runs):
     import rerun as rr
     import socket
 
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    server = rr.RecordingStream("hydromj-test-server")
-    url = server.serve_grpc(grpc_port=port)
-    rec = recording.stream(runs["pid"], connect=url, arm=False, flush_timeout=20)
+    for attempt in range(3):  # a free port, then served: another test worker may take it in between
+        with socket.socket() as sock:
+            sock.bind(("127.0.0.1", 0))
+            port = sock.getsockname()[1]
+        try:
+            server = rr.RecordingStream("hydromj-test-server")
+            url = server.serve_grpc(grpc_port=port)
+            rec = recording.stream(runs["pid"], connect=url, arm=False, flush_timeout=20)
+            break
+        except (ConnectionError, RuntimeError, OSError):
+            if attempt == 2:
+                raise
     rec.disconnect()
     with pytest.raises(ValueError):
         recording.stream(runs["pid"])
