@@ -1,4 +1,4 @@
-"""hydromj.cli.common: the command lines' shared pieces (the compile ticker here; the argument types are
+"""hydromj.cli.common: the command lines' shared pieces (the compile ticker and the progress bar here; the argument types are
 exercised through every command line's bad-input tests)."""
 
 from __future__ import annotations
@@ -59,3 +59,22 @@ def test_a_stop_signal_inside_a_c_callback_is_deferred_to_the_next_report():
             common._on_stop_signal(signal.SIGINT, sys._getframe())
     finally:
         common.STOP["signal"] = None
+
+
+def test_the_progress_bars_pace_starts_at_the_first_update(monkeypatch, capsys):
+    """A new user's try: the first run's bar read 20/301 [00:31<07:21] while numba compiled before the first
+    step; the run ended seconds later. The pace (and the time to go) counts from the first update."""
+    import tqdm.std
+
+    from hydromj.cli.common import progress_bar
+
+    clock = [1000.0]
+    monkeypatch.setattr(tqdm.std, "time", lambda: clock[0])
+    update, close = progress_bar("run", quiet=False)
+    clock[0] += 60.0  # compiling, before the run's first progress
+    update(20, 300)
+    clock[0] += 2.0
+    update(40, 300)  # 20 steps in 2 s: 10 a second, 26 s to go
+    close()
+    shown = capsys.readouterr().err.replace("\r", "\n").splitlines()
+    assert any("40/300 [00:02<00:26, 10.00step/s]" in line for line in shown), shown

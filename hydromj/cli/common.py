@@ -180,8 +180,9 @@ def progress_bar(label: str, quiet: bool, unit: str = "step"):
 
     def update(done: int, total: int) -> None:
         check_stop()
-        if bar.total is None:
-            bar.total = total
+        if bar.total is None:  # the pace from the first update on: compiling before it had read as minutes to go
+            bar.reset(total=total)
+            bar.initial = done
         if done == total or done % 10 == 0:
             bar.n = done
             bar.refresh()
