@@ -1,5 +1,5 @@
-"""hydromj.cli.common: the command lines' shared pieces (the compile ticker and the progress bar here; the argument types are
-exercised through every command line's bad-input tests)."""
+"""hydromj.cli.common: the command lines' shared pieces (the compile ticker and the progress bar here; the
+argument types are exercised through every command line's bad-input tests)."""
 
 from __future__ import annotations
 
