@@ -120,6 +120,28 @@ def test_cluster_rows_equal_serial_rows(tmp_path):
     assert _canon([alone]) == _canon([serial[2]])
 
 
+def test_an_interrupt_while_the_results_are_written_leaves_a_study_that_resumes(tmp_path, monkeypatch, capsys):
+    """A new user's try: Ctrl-C after every case had run, while the results were merged and plotted, left
+    results and a summary the folder's manifest did not list, and the rerun refused the folder as not a study."""
+    from hydromj.cli import sweep as sweep_cli
+
+    path = _study(tmp_path, SMALL.replace("duration = 1.0", "duration = 0.2"))
+    out = tmp_path / "out"
+
+    def interrupted(*args, **kwargs):
+        (out / S.SUMMARY_PNG).write_bytes(b"\x89PNG cut short")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_cli.S, "plot_summary", interrupted)
+    assert sweep_cli.main([str(path), "--out", str(out), "--serial", "--quiet"]) == 130
+    assert "interrupted while writing the results" in capsys.readouterr().err
+    assert (out / S.RESULTS_CSV).is_file() and (out / S.SUMMARY_MD).is_file()
+    monkeypatch.undo()
+    assert sweep_cli.main([str(path), "--out", str(out), "--serial", "--quiet"]) == 0, capsys.readouterr().err
+    assert "4 already done, 0 to run" in capsys.readouterr().err
+    assert (out / S.SUMMARY_PNG).read_bytes().startswith(b"\x89PNG\r\n")  # written whole this time
+
+
 def test_kill_midway_then_resume_runs_each_case_once(tmp_path):
     text = SMALL.replace('"payload.newtons" = [0, 20]', '"payload.newtons" = [0, 10, 20, 30, 40]')
     path = _study(tmp_path, text)

@@ -158,12 +158,18 @@ def main(argv=None) -> int:
         close()
         if client is not None:
             client.close()
-    rows = S.merge_results(out, cases)
-    foreign = len(S.read_case_rows(out)) - len(rows)
-    summary = S.summary_markdown(study, rows)
-    (out / S.SUMMARY_MD).write_text(summary)
-    if not args.no_plot and rows:
-        S.plot_summary(study, rows, out / S.SUMMARY_PNG)
+    try:  # the results and summary are the study's files too: an interrupt here must leave it resumable
+        rows = S.merge_results(out, cases)
+        foreign = len(S.read_case_rows(out)) - len(rows)
+        summary = S.summary_markdown(study, rows)
+        (out / S.SUMMARY_MD).write_text(summary)
+        if not args.no_plot and rows:
+            S.plot_summary(study, rows, out / S.SUMMARY_PNG)
+    except KeyboardInterrupt:
+        write_manifest(out, "sweep.py")
+        print(f"sweep.py: interrupted while writing the results; every finished case is kept in "
+              f"{out / S.CASES_DIR}, run the same command to write them", file=sys.stderr)
+        return 130
     write_manifest(out, "sweep.py")
     status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "error")}
     codes = {r.get("code") for r in rows if r.get("code")}
