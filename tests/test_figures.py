@@ -237,3 +237,30 @@ def test_the_open_force_loop_is_named_only_for_forms_that_leave_it_open(trio):
         fig = figures.plot_torque_responses(spiked, names, colors)
         assert ("force loop open" in fig._suptitle.get_text()) is said
         figures._pyplot().close(fig)
+
+
+def test_runs_of_different_scenarios_each_show_their_reference():
+    """A new user's try: report.py over runs of three scenarios drew only the first run's reference."""
+    runs = [synthetic("pid", 0.01, scenario="exp"), synthetic("bsmc", 0.01, scenario="sim"),
+            synthetic("absmc", 0.01, scenario="exp")]
+    names = [r.controller for r in runs]
+    fig = figures.plot_joint_responses(runs, names, style.colors_for(names))
+    for ax, j in zip(fig.axes[:3], range(3)):
+        drawn = {line.get_label(): line for line in ax.get_lines() if line.get_label().startswith("reference")}
+        assert sorted(drawn) == ["reference (exp)", "reference (sim)"]
+        for scenario, run in (("exp", runs[0]), ("sim", runs[1])):
+            np.testing.assert_allclose(drawn[f"reference ({scenario})"].get_ydata(), run.reference[:, j] * RAD2DEG)
+        assert drawn["reference (exp)"].get_linestyle() != drawn["reference (sim)"].get_linestyle()
+    one = figures.plot_joint_responses(runs[::2], names[::2], style.colors_for(names[::2]))
+    assert [line.get_label() for line in one.axes[0].get_lines()].count("reference") == 1
+
+
+def test_a_legend_label_too_long_for_the_figure_is_wrapped():
+    """A label of the form that ran plus what differs between runs ran off both sides of the image."""
+    runs = [synthetic("pid", 0.01), synthetic("absmc", 0.01)]
+    long = "ABSMC (sampled-data: force loop open, valve-offset network and direction offset, every 10 ms), " \
+           "payload schedule 0/20/0/30/20 N"
+    fig = figures.plot_joint_errors(runs, ["pid", long], style.colors_for(["pid", "absmc"]))
+    texts = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert all(max(map(len, t.splitlines())) <= 100 for t in texts) and any("\n" in t for t in texts)
+    assert " ".join(max(texts, key=len).split()) == long

@@ -38,7 +38,7 @@ from .style import REFERENCE_COLOR, display_name
 __all__ = ["FIGURE_KEYS", "FORMATS", "paper_figure", "figure_title", "dwarfing_runs", "plot_joint_responses",
            "plot_joint_errors", "plot_joint_errors_after_1s", "plot_torque_responses", "plot_torque_errors",
            "plot_control_signals", "save_figure", "PLOTS", "DESIRED_TORQUE", "error_unit", "joint_error_units",
-           "after_1s_runs"]
+           "after_1s_runs", "distinct_references"]
 
 DESIRED_TORQUE = "torque_desired"
 FORMATS = ("png", "pdf", "svg")
@@ -144,10 +144,11 @@ def _legend_below(fig, handles=None, labels=None) -> None:
                 seen.setdefault(lab, h)
         labels, handles = list(seen), list(seen.values())
     if handles:
+        labels = [textwrap.fill(str(lab), 100) for lab in labels]  # a longer one was cut at both edges
         # as many columns (at most 4) as the longest names fit side by side in about 110 characters (a controller
         # named with its form runs to 95): the legend is centred, so a row wider than the figure is cut off at both
         # ends
-        longest = sorted((len(str(lab)) + 6 for lab in labels), reverse=True)
+        longest = sorted((max(map(len, str(lab).splitlines())) + 6 for lab in labels), reverse=True)
         ncol = max([1] + [n for n in range(1, min(len(handles), 4) + 1) if sum(longest[:n]) <= 116])
         fig.legend(handles, labels, loc="outside lower center", ncol=ncol, fontsize=8, frameon=False)
 
@@ -183,10 +184,28 @@ def _plot_overlaid(name, runs, labels, colors, ylabel, series, reference=False):
         for r, lab, c, w in zip(runs, labels, colors, widths):
             ax.plot(r.time, series(r)[:, j] * RAD2DEG, color=c, lw=w, label=display_name(lab))
         if reference:
-            ax.plot(runs[0].time, runs[0].reference[:, j] * RAD2DEG, color=REFERENCE_COLOR, ls="--", lw=0.9,
-                    label="reference")
+            drawn = distinct_references(runs)
+            for (i, name), ls in zip(drawn, REFERENCE_STYLES):
+                ax.plot(runs[i].time, runs[i].reference[:, j] * RAD2DEG, color=REFERENCE_COLOR, ls=ls, lw=0.9,
+                        label="reference" if len(drawn) == 1 else f"reference ({name})")
     _legend_below(fig)
     return fig
+
+
+#: Line styles of the references drawn in one figure (runs of different scenarios), in order.
+REFERENCE_STYLES = ("--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)))
+
+
+def distinct_references(runs) -> list[tuple[int, str]]:
+    """(index of the first run, its scenario) for each distinct reference among ``runs`` (at most
+    len(REFERENCE_STYLES)): runs of different scenarios track different references, and each is drawn."""
+    out: list[tuple[int, str]] = []
+    for i, r in enumerate(runs):
+        same = any(np.array_equal(r.time, runs[k].time) and np.array_equal(r.reference, runs[k].reference)
+                   for k, _ in out)
+        if not same and len(out) < len(REFERENCE_STYLES):
+            out.append((i, r.scenario))
+    return out
 
 
 def plot_joint_responses(runs, labels, colors):
