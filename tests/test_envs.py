@@ -168,6 +168,7 @@ def test_reset_draws_within_the_ranges_and_rebuilds_only_what_changed():
         obs, info = env.reset(seed=seed)
         d = env.draw
         assert 0 <= d.payload <= 40 and info["payload"] == d.payload
+        assert info["draw"] == d.as_dict() and set(info["draw"]) == set(RANGES)  # what the episode drew, in info
         assert all(0.8 <= s <= 1.2 for s in d.link_mass_scale)
         assert np.all(np.abs(obs[:3] - obs[12:15]) <= 0.02)
         assert env.controller.nominal.hydraulics.bulk_modulus == pytest.approx(1.25e9 * d.bulk_modulus_scale)

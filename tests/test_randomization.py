@@ -49,6 +49,9 @@ def test_a_range_whose_end_the_plant_refuses_is_refused_when_the_environment_is_
                                          r"hydraulics.leakage_coeff 1.2e-07/.*, outside 0 to 1e-07, the plausible "
                                          r"range in m\^3/\(s Pa\): use a smaller scale$"):
         HydroArmEnv(randomize={"leakage_scale": (1.0, 600.0)})  # a factor, not a value in another unit
+    with pytest.raises(ValueError, match=r"randomisation 'payload' \(0.0, 400.0\): at 400, payload must be at "
+                                         r"most 200 N"):  # a new user's try: it had failed at a reset, at 254.78 N
+        HydroArmEnv(randomize={"payload": (0.0, 400.0)})
     randomization.check_configs(PlantConfig(), randomization.check_ranges(
         {"leakage_scale": (0.1, 10.0), "bulk_modulus_scale": (0.5, 1.5), "link_mass_scale": (0.8, 1.2)}))
 

@@ -70,6 +70,20 @@ def clip_run(result, seconds: float):
     return dataclasses.replace(result, signals={k: v[keep] for k, v in result.signals.items()}, **arrays)
 
 
+class Baseline:
+    """Bare stepping's cost per step: measured anew at each call, next to the run it divides, and the fastest of
+    this process's measurements returned. Load from other processes only slows a measurement; a slowed
+    baseline had read a full run as cheaper than bare stepping (0.77x)."""
+
+    def __init__(self, measure):
+        self._measure = measure
+        self.measured: list[float] = []
+
+    def __call__(self) -> float:
+        self.measured.append(float(self._measure()))
+        return min(self.measured)
+
+
 def continuous_section(repeats: int, batch: int, duration: float) -> None:
     """Section 2b: the continuous-time mode (``--continuous``: every paper-form law active, the controller at
     every physics step of CONTINUOUS_DT), as the ratio of its time to bare mj_step at that same step. Both are
@@ -82,13 +96,15 @@ def continuous_section(repeats: int, batch: int, duration: float) -> None:
     data = mujoco.MjData(model)
     mujoco.mj_step(model, data, 100)
 
-    def bare_step() -> float:
+    def measure() -> float:
         previous = mujoco.get_mjcb_control()
         mujoco.set_mjcb_control(None)
         try:
             return best_time(lambda: mujoco.mj_step(model, data, batch), repeats, time.process_time) / batch
         finally:
             mujoco.set_mjcb_control(previous)
+
+    bare_step = Baseline(measure)
 
     bare = bare_step()
     cfg = continuous_config()
@@ -107,7 +123,7 @@ def continuous_section(repeats: int, batch: int, duration: float) -> None:
 
         run(0.05)  # warm-up (JIT, caches)
         wall = best_time(run, max(1, repeats // 2), time.process_time)
-        bare = bare_step()  # again, next to the run: other processes change both alike
+        bare = bare_step()  # again, next to the run, and the fastest so far: load only slows a measurement
         r = out["r"]
         nphys = int(round(float(r.time[-1]) / CONTINUOUS_DT)) if len(r.time) else 0
         ratio = wall / (nphys * bare) if nphys else float("nan")
@@ -162,13 +178,15 @@ def main(argv=None) -> int:
     mujoco.set_mjcb_control(None)
     mujoco.mj_step(model, data, 100)
 
-    def bare_step() -> float:
+    def measure() -> float:
         previous = mujoco.get_mjcb_control()
         mujoco.set_mjcb_control(None)
         try:
             return best_time(lambda: mujoco.mj_step(model, data, batch), repeats) / batch
         finally:
             mujoco.set_mjcb_control(previous)
+
+    bare_step = Baseline(measure)
 
     bare = bare_step()
     print(f"\n1. plant alone ({batch} steps a batch)")
@@ -220,7 +238,7 @@ def main(argv=None) -> int:
 
             run(min(duration, 0.5))  # warm-up (JIT, caches)
             wall = best_time(run, reps)
-            bare = bare_step()  # again, next to the run: other processes change both alike
+            bare = bare_step()  # again, next to the run, and the fastest so far: load only slows a measurement
             r = out["r"]
             nphys = int(round(float(r.time[-1]) / cfg.sim.physics_dt)) if len(r.time) else 0
             ratio = wall / (nphys * bare) if nphys else float("nan")
@@ -356,7 +374,7 @@ def env_section(bare_step, repeats: int, seconds: float = 2.0) -> None:
 
             episode()  # warm-up
             wall = best_time(episode, repeats)
-            bare = bare_step()  # again, next to the run: other processes change both alike
+            bare = bare_step()  # again, next to the run, and the fastest so far: load only slows a measurement
             substeps = int(round(0.01 / PlantConfig().sim.physics_dt))
             ratio = wall / (steps * num_envs * substeps * bare)
             label = (f"{'one env' if num_envs == 1 else f'sync vector of {num_envs}'}, "

@@ -323,7 +323,9 @@ class HydroArmEnv(gym.Env, EzPickle):
         self._done = False
         self._u_prev = np.zeros(3)
         self._measure()
-        return self._observation(), self._info(np.zeros(3), None)
+        info = self._info(np.zeros(3), None)
+        info["draw"] = self.draw.as_dict()  # what this episode's randomisation drew (empty without one)
+        return self._observation(), info
 
     def step(self, action):
         if self._done:

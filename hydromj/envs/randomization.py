@@ -73,14 +73,21 @@ def check_ranges(ranges: Mapping[str, tuple[float, float]] | None) -> dict[str, 
 
 
 def check_configs(base: PlantConfig, ranges: Mapping[str, tuple[float, float]]) -> None:
-    """ValueError naming the key unless the configurations a reset builds at every range's ends, the plant's
+    """ValueError naming the key unless the payload at a range's ends is one the plant takes and the
+    configurations a reset builds at every range's ends, the plant's
     (:func:`plant_config`) and the nominal model's (:func:`nominal_config`), are ones the config takes (a leakage
     scale of 600 had built, and then refused the first reset as a value in another unit). Each is monotone in each
     scale, so the ends are enough."""
     from ..controllers.nominal import NominalModel
-    from ..params import ConfigError, ImplausibleValue
+    from ..params import ConfigError, ImplausibleValue, check_payload
     from ..units import implausible_scale
 
+    if "payload" in ranges:  # the plant's rule for a payload, at the range's ends (it had failed at a reset)
+        for end in ranges["payload"]:
+            try:
+                check_payload(end)
+            except ValueError as exc:
+                raise ValueError(f"randomisation 'payload' {tuple(ranges['payload'])!r}: at {end:g}, {exc}") from None
     for key in ("leakage_scale", "bulk_modulus_scale", "link_mass_scale"):
         if key not in ranges:
             continue
