@@ -1,5 +1,6 @@
 """scripts/run.py: validation (one line, exit 2, nothing written), outputs, user controllers."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -270,3 +271,17 @@ def test_the_table_names_each_form_once_and_says_what_its_columns_are(tmp_path, 
     key = " ".join(lines[lines.index(next(line for line in lines if line.startswith("key: "))):-1])
     for heading in ("RMS>1s", "dU rms", "dU rev", "dTq 1e-4", "at limit"):
         assert heading in key
+
+
+def test_payload_changes_after_a_shortened_runs_end_are_not_reported_as_acting(tmp_path, capsys):
+    """A new user's try: a 5 s run of a scenario whose payload changes at 6.8 s printed and reported the whole
+    schedule, as if the later changes had acted."""
+    code, out, err = run_main(["--ctrl", "pid", "--duration", "0.3", "--out", str(tmp_path / "run"), "--quiet",
+                               "--report"], capsys)
+    assert code == 0, err
+    assert out.splitlines()[0].startswith("scenario sim, payload 20 N (4 later changes after the run's end), 0.3 s")
+    run = RunResult.load(tmp_path / "run")
+    assert run.payload_changes() == ([(0.0, 20.0)], 4) and len(run.meta["payload_schedule"]) == 5
+    assert "20 N (4 later changes of the schedule after the run's end)" in (tmp_path / "run" / "report.md").read_text()
+    whole = dataclasses.replace(run, time=run.time + 19.0)  # a run that reaches every change
+    assert whole.payload_changes() == ([tuple(map(float, p)) for p in run.meta["payload_schedule"]], 0)

@@ -190,7 +190,7 @@ def test_a_run_shorter_than_a_second_among_longer_ones(tmp_path):
 
 def test_runs_not_run_alike_say_what_differs(tmp_path):
     """Issue 20 item 16: a 5 s / 0.1 ms / scheduled run overlaid with a 20 s / 10 ms / 20 N run, one legend."""
-    a = synthetic("pid", 0.3, False)
+    a = synthetic("pid", 0.3, False, duration=5.0)
     b = synthetic("bsmc", 0.1, True)
     a.meta.update(ctrl_dt=1e-4, duration=5.0, payload_schedule=[[0.0, 20.0], [4.0, 40.0]])
     b.meta.update(ctrl_dt=0.01, duration=20.0, payload_schedule=[[0.0, 20.0]])

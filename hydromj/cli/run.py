@@ -327,8 +327,9 @@ def execute(plan: RunPlan, quiet: bool = False, folder: Path | None = None,
 
 def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
     first = next(iter(results.values()))
-    sched = first.meta["payload_schedule"]
+    sched, later = first.payload_changes()  # what acted: a shortened run's later changes did not
     load = f"{sched[0][1]:g} N" if len(sched) == 1 else "schedule " + "/".join(f"{n:g}" for _, n in sched) + " N"
+    load += f" ({later} later change{'s' if later > 1 else ''} after the run's end)" if later else ""
     presets = ", ".join(f"{n}={r.meta['preset']}" for n, r in results.items())
     sim = plan.config.sim
     rate = (f"continuous mode (controller and physics every {sim.physics_dt:g} s, logged every {sim.ctrl_dt:g} s)"

@@ -76,7 +76,7 @@ def find_runs(paths: Iterable[str | Path]) -> list[Path]:
 def _setup(r: RunResult) -> dict[str, str]:
     """What a run was run under, in words: scenario, duration, control period, payload."""
     meta = r.meta or {}
-    sched = meta.get("payload_schedule") or []
+    sched, _ = r.payload_changes()  # what acted: a shortened run's later changes did not
     dt = meta.get("ctrl_dt")
     load = ("?" if not sched else f"{sched[0][1]:g} N" if len(sched) == 1
             else "schedule " + "/".join(f"{n:g}" for _, n in sched) + " N")
@@ -129,12 +129,13 @@ def metrics_table(labels: Sequence[str], runs: Sequence[RunResult]) -> str:
 
 
 def _payload_text(r: RunResult) -> str:
-    sched = r.meta.get("payload_schedule") if r.meta else None
+    sched, later = r.payload_changes() if r.meta else ([], 0)
+    after = f" ({later} later change{'s' if later > 1 else ''} of the schedule after the run's end)" if later else ""
     if not sched:
         return f"{float(r.payload[0]):g} N" if len(r.payload) else "?"
     if len(sched) == 1:
-        return f"{sched[0][1]:g} N"
-    return ", ".join(f"{n:g} N from {t:g} s" for t, n in sched)
+        return f"{sched[0][1]:g} N{after}"
+    return ", ".join(f"{n:g} N from {t:g} s" for t, n in sched) + after
 
 
 def _per_joint(values: Sequence[float], unit: str) -> str:

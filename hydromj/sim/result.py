@@ -98,6 +98,14 @@ class RunResult:
 
     # ------------------------------------------------------------------ persistence
 
+    def payload_changes(self) -> tuple[list[tuple[float, float]], int]:
+        """(the payload schedule's entries that act within the run, how many lie after its last instant): a
+        scenario's later changes never act in a run shortened below them, and were reported as if they had."""
+        sched = [(float(t), float(n)) for t, n in (self.meta.get("payload_schedule") or [])]
+        end = float(self.time[-1]) if len(self.time) else 0.0
+        acting = [p for i, p in enumerate(sched) if i == 0 or p[0] <= end + 1e-9]
+        return acting, len(sched) - len(acting)
+
     @property
     def label(self) -> str:
         """The controller's name with the form that ran (``meta["label"]``), e.g. "BSMC (paper form, continuous)"."""
