@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from hydromj.studies import RESULTS_PARQUET, load_study
+
 DEFAULT = Path(__file__).resolve().parent.parent / "renders" / "studies" / "robustness-fidelity-seeds"
 COLUMNS = [f"rms_error_after_1s_deg_j{j}" for j in (1, 2, 3)]
 RESAMPLES = 2000
@@ -46,15 +48,17 @@ def draw_ratios(rows: pd.DataFrame, grid: list[str]) -> list[dict]:
 
 def main(argv: list[str]) -> int:
     folder = Path(argv[0]) if argv else DEFAULT
-    path = folder / "results.parquet"
+    path = folder / RESULTS_PARQUET
     if not path.is_file():
         print(f"noise_draws.py: no {path}; run python scripts/sweep.py examples/robustness-fidelity-seeds.toml first",
               file=sys.stderr)
         return 2
     rows = pd.read_parquet(path)
     rows = rows[rows.status == "ok"]
-    grid = ["hydraulics.spool_bandwidth", "mismatch.link_mass_scale", "hydraulics.valve_null_offset"]
-    print(f"{'spool Hz / mass x / offset V':30s} {'ABSMC/BSMC of the means j1/j2/j3':34s} "
+    # the cells are the study's own grid points (the copy sweep.py keeps), by the keys that take several values
+    study = load_study(folder / "study.toml")
+    grid = [key for key, values in study.grid.items() if len(values) > 1]
+    print(f"{' / '.join(grid):30s} {'ABSMC/BSMC of the means j1/j2/j3':34s} "
           f"{'j2 95 % interval':18s} {'j2 draw by draw':16s} BSMC's j2 over the draws (deg)")
     for r in draw_ratios(rows, grid):
         print(f"{' / '.join(f'{v:g}' for v in r['cell']):30s} {'/'.join(f'{x:.3f}' for x in r['ratio']):34s} "

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, get_type_hints
 
-from .units import PLAUSIBLE, implausible
+from .units import PLAUSIBLE, format_value, implausible
 
 Vec3 = tuple[float, float, float]
 
@@ -369,8 +369,7 @@ def _validate(obj: Any, prefix: str) -> None:
 
 def _default_of(f: dataclasses.Field) -> str:
     """Field ``f``'s default, as a number or a vector, for a message."""
-    value = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-    return "/".join(f"{v:g}" for v in value) if isinstance(value, tuple) else f"{value:g}"
+    return format_value(f.default if f.default is not dataclasses.MISSING else f.default_factory())
 
 
 def _merge(obj: Any, mapping: dict[str, Any], prefix: str) -> Any:

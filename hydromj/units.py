@@ -39,6 +39,11 @@ PLAUSIBLE: dict[str, tuple[tuple[float, float], str]] = {
 }
 
 
+def format_value(value) -> str:
+    """A field's value for a message: a number, or a vector as its numbers joined by "/" (``2e-10/1.5e-10/1.5e-11``)."""
+    return "/".join(f"{v:g}" for v in value) if isinstance(value, (list, tuple)) else f"{value:g}"
+
+
 def plausible_range(dotted: str) -> tuple[float, float] | None:
     """The range a value of the field ``dotted`` (``"hydraulics.bulk_modulus"``) plausibly lies in, or None."""
     entry = PLAUSIBLE.get(dotted)
@@ -63,12 +68,11 @@ def implausible_scale(given: str, dotted: str, value) -> str:
     ``value``, outside its plausible range: said as the factor the user gave, not as a value in another unit."""
     (low, high), unit = PLAUSIBLE[dotted]
     values = list(value) if isinstance(value, (list, tuple)) else [value]
-    shown = "/".join(f"{v:g}" for v in values)
     which = "a smaller" if any(v > high for v in values) else "a larger"
-    return (f"{given} makes {dotted} {shown}, outside {low:g} to {high:g}, the plausible range in {unit}: "
-            f"use {which} scale")
+    return (f"{given} makes {dotted} {format_value(value)}, outside {low:g} to {high:g}, the plausible range in "
+            f"{unit}: use {which} scale")
 
 
 __all__ = ["PLAUSIBLE", "PLAUSIBLE_AREA", "PLAUSIBLE_BULK_MODULUS", "PLAUSIBLE_FLOW_GAIN", "PLAUSIBLE_LEAKAGE",
-           "PLAUSIBLE_VOLUME", "PLAUSIBLE_SUPPLY", "PLAUSIBLE_TANK", "PLAUSIBLE_CAVITATION", "implausible",
-           "implausible_scale", "plausible_range"]
+           "PLAUSIBLE_VOLUME", "PLAUSIBLE_SUPPLY", "PLAUSIBLE_TANK", "PLAUSIBLE_CAVITATION", "format_value",
+           "implausible", "implausible_scale", "plausible_range"]

@@ -41,3 +41,18 @@ def test_a_cell_missing_a_controllers_draw_is_refused_and_a_missing_study_is_exi
     assert example.main([str(tmp_path)]) == 2
     assert "run python scripts/sweep.py examples/robustness-fidelity-seeds.toml first" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_cells_are_the_studys_own_grid_points(tmp_path, capsys):
+    """The script had its own copy of the study's grid keys; it reads them from the study sweep.py kept, by the keys
+    that take several values."""
+    example = load_example("noise_draws")
+    (tmp_path / "study.toml").write_text('controllers = ["bsmc", "absmc"]\nscenario = "exp"\nduration = 2.0\n'
+                                         '[grid]\n"payload.newtons" = [20]\n"hydraulics.spool_bandwidth" = [0.0, 100.0]\n')
+    rows = pd.concat([_rows([2.0, 2.0, 3.0, 3.0]),
+                      _rows([1.0, 2.0, 3.0, 4.0]).assign(**{"hydraulics.spool_bandwidth": 100.0})])
+    rows.assign(status="ok", **{"payload.newtons": 20.0}).to_parquet(tmp_path / "results.parquet")
+    assert example.main([str(tmp_path)]) == 0
+    header, *cells = capsys.readouterr().out.splitlines()
+    assert header.startswith("hydraulics.spool_bandwidth ") and "payload" not in header
+    assert [line.split()[:2] for line in cells] == [["0", "1.000/1.000/1.000"], ["100", "1.000/1.000/1.000"]]

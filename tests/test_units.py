@@ -43,3 +43,10 @@ def test_the_default_in_a_mistaken_unit_is_not(dotted, factor):
 def test_zero_is_always_plausible_and_unknown_fields_have_no_range():
     assert implausible("hydraulics.leakage_coeff", 0.0, "d") is None
     assert plausible_range("friction.coulomb") is None and implausible("friction.coulomb", 1e30, "d") is None
+
+
+def test_a_value_for_a_message_is_a_number_or_its_numbers_joined():
+    from hydromj.units import format_value
+
+    assert format_value(1.25e9) == "1.25e+09" and format_value((2e-10, 1.5e-10, 1.5e-11)) == "2e-10/1.5e-10/1.5e-11"
+    assert format_value([1.0, 2.0]) == "1/2"

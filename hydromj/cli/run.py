@@ -36,7 +36,8 @@ from ..sim import simulator
 from ..sim.run_folder import (STAGING_MARKER, FolderBusy, Staging, adopt, out_folder_problem, snapshot,  # noqa: F401
                               stops_held)
 from .common import (stop_on_signals, stop_words)
-from .run_table import TABLE_KEY, format_forms, format_table, write_summary  # noqa: F401 (the table is this command's output)
+from .run_table import TABLE_KEY, format_forms, format_table, write_summary  # noqa: F401 (this command's output)
+from ..outputs.report import load_text
 from .run_outputs import MAX_FPS, check_output_args, publish
 from .common import (CompileTicker, EXIT_INTERRUPTED, MAX_DURATION_S, MIN_CONTROL_PERIODS, OneLineParser, UsageError,  # noqa: F401
                      check_duration, check_out_folder, nonneg_int, payload_newtons, positive_float, positive_int,
@@ -328,7 +329,7 @@ def execute(plan: RunPlan, quiet: bool = False, folder: Path | None = None,
 def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
     first = next(iter(results.values()))
     sched, later = first.payload_changes()  # what acted: a shortened run's later changes did not
-    load = f"{sched[0][1]:g} N" if len(sched) == 1 else "schedule " + "/".join(f"{n:g}" for _, n in sched) + " N"
+    load = load_text(sched)
     load += f" ({later} later change{'s' if later > 1 else ''} after the run's end)" if later else ""
     presets = ", ".join(f"{n}={r.meta['preset']}" for n, r in results.items())
     sim = plan.config.sim
@@ -336,8 +337,8 @@ def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
             if sim.continuous else f"control every {sim.ctrl_dt * 1e3:g} ms")
     given = f", config {plan.config_file}" if plan.config_file else ""
     model = f", model {plan.model}" if Path(plan.model).resolve() != DEFAULT_MODEL.resolve() else ""
-    return (f"scenario {plan.scenario_name}, payload {load}, {plan.duration:g} s, {rate}, engine {first.meta['engine']}, "
-            f"presets {presets}{given}{model}")
+    return (f"scenario {plan.scenario_name}, payload {load}, {plan.duration:g} s, {rate}, "
+            f"engine {first.meta['engine']}, presets {presets}{given}{model}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -54,8 +54,8 @@ from ..sim.simulator import RunResult, named_runs
 from .style import color_of, display_name, order_key, rgb255
 from .render import ARM_MODEL, DEFAULT_CAMERA, GHOST_RGBA, Replay, camera_forward, run_config, swept_points
 
-__all__ = ["viewer_problem", "arm_model", "save_rrd", "stream", "log_runs", "log_run", "blueprint", "signal_components", "TIMELINE",
-           "JOINT_SERIES", "viewer_url", "scene_eye", "legend_corner", "series_name", "REFERENCE_NAME"]
+__all__ = ["viewer_problem", "arm_model", "save_rrd", "stream", "log_runs", "log_run", "blueprint", "signal_components",
+           "TIMELINE", "JOINT_SERIES", "viewer_url", "scene_eye", "legend_corner", "series_name", "REFERENCE_NAME"]
 
 TIMELINE = "sim_time"
 APP_ID = "hydromj"
@@ -248,9 +248,9 @@ def scene_eye(results, camera: str = DEFAULT_CAMERA, fov_deg: float = 40.0, mode
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     centre = (lo + hi) / 2
     radius = float(np.linalg.norm(pts - centre, axis=1).max())
-    try:  # the drawn model's camera; the stock arm's cameras are its scene's, as are a model's without it
-        forward = camera_forward(load_model(DEFAULT_MODEL if drawn == ARM_MODEL else drawn), camera)
-    except ValueError:
+    try:  # the drawn model's camera (the replay's model); the stock arm's cameras are its scene's
+        forward = camera_forward(load_model(DEFAULT_MODEL) if drawn == ARM_MODEL else replay.model, camera)
+    except ValueError:  # a user's model without that camera: the stock scene's
         forward = camera_forward(load_model(DEFAULT_MODEL), camera)
     distance = radius / math.sin(math.radians(fov_deg) / 2)
     return centre - distance * forward / np.linalg.norm(forward), centre

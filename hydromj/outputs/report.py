@@ -28,8 +28,8 @@ from ..sim.metrics import JOINT_METRICS, TRANSIENT_S
 from ..sim.simulator import METRICS_FILE, RAD2DEG, RunResult
 from .style import colors_for, display_name, order_key
 
-__all__ = ["run_differences", "build_report", "find_runs", "label_runs", "metrics_table", "headline_table", "FIGURES",
-           "METRIC_LABELS", "REPORT_METRICS", "REPORT_FILE", "REPORT_HEADING", "DEFAULT_DPI"]
+__all__ = ["run_differences", "build_report", "find_runs", "label_runs", "load_text", "metrics_table", "headline_table",
+           "FIGURES", "METRIC_LABELS", "REPORT_METRICS", "REPORT_FILE", "REPORT_HEADING", "DEFAULT_DPI"]
 
 DESIRED_TORQUE = "torque_desired"
 #: Figure file stem -> what it shows.
@@ -73,13 +73,18 @@ def find_runs(paths: Iterable[str | Path]) -> list[Path]:
     return found
 
 
+def load_text(sched) -> str:
+    """A payload schedule's loads in short: ``20 N``, or ``schedule 20/40 N`` (``?`` for none)."""
+    return ("?" if not sched else f"{sched[0][1]:g} N" if len(sched) == 1
+            else "schedule " + "/".join(f"{n:g}" for _, n in sched) + " N")
+
+
 def _setup(r: RunResult) -> dict[str, str]:
     """What a run was run under, in words: scenario, duration, control period, payload."""
     meta = r.meta or {}
     sched, _ = r.payload_changes()  # what acted: a shortened run's later changes did not
     dt = meta.get("ctrl_dt")
-    load = ("?" if not sched else f"{sched[0][1]:g} N" if len(sched) == 1
-            else "schedule " + "/".join(f"{n:g}" for _, n in sched) + " N")
+    load = load_text(sched)
     duration = meta.get("duration")
     return {"scenario": r.scenario, "duration": f"{duration:g} s" if isinstance(duration, (int, float)) else "?",
             "control period": (f"{dt * 1e3:g} ms" if isinstance(dt, (int, float)) else "?"), "payload": load}

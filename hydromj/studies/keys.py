@@ -11,7 +11,7 @@ import math
 from typing import Any, Iterable, get_type_hints
 
 from ..params import ConfigError, ImplausibleValue, PlantConfig, apply_overrides
-from ..units import implausible_scale
+from ..units import format_value, implausible_scale
 
 __all__ = ["resolve_point", "table_name", "key_kind", "preset_for", "finite_number"]
 
@@ -160,9 +160,7 @@ def _scaled_error(exc: ConfigError, plant: dict[str, Any], scaled_by: dict[str, 
         if isinstance(exc, ImplausibleValue) and exc.key == dotted:
             return ConfigError(implausible_scale(given, dotted, exc.value))
         if str(exc).startswith(f"{dotted}:"):  # the config's messages start with the key they refuse
-            value = plant[dotted]
-            shown = "/".join(f"{v:g}" for v in value) if isinstance(value, list) else f"{value:g}"
-            return ConfigError(f"{given} makes {dotted} {shown}: {str(exc)[len(dotted) + 2:]}")
+            return ConfigError(f"{given} makes {dotted} {format_value(plant[dotted])}: {str(exc)[len(dotted) + 2:]}")
     return exc
 
 
