@@ -273,6 +273,24 @@ def test_the_table_names_each_form_once_and_says_what_its_columns_are(tmp_path, 
         assert heading in key
 
 
+def test_a_tool_force_is_said_in_the_banner_and_the_report_and_one_after_the_end_is_counted(tmp_path, capsys):
+    """A new user's try: a tool force was in neither the banner nor report.md, and one starting after the run's
+    end was accepted silently."""
+    code, out, err = run_main(["--scenario", "tool_force", "--ctrl", "pid", "--duration", "2.5", "--out",
+                               str(tmp_path / "run"), "--quiet", "--report"], capsys)
+    assert code == 0, err
+    assert out.splitlines()[0].startswith("scenario tool_force, payload 0 N, tool force (30, 30, -100) N from 2 s, "
+                                          "2.5 s")
+    report = (tmp_path / "run" / "report.md").read_text()
+    assert "- PID (retuned baseline: flow feed-forward, every 10 ms): tool force (30, 30, -100) N from 2 s" in report
+    code, out, err = run_main(["--scenario", "tool_force", "--ctrl", "pid", "--duration", "1", "--out",
+                               str(tmp_path / "short"), "--quiet"], capsys)
+    assert code == 0, err
+    assert out.splitlines()[0].startswith("scenario tool_force, payload 0 N, 1 tool wrench after the run's end, "
+                                          "not applied, 1 s")
+    assert RunResult.load(tmp_path / "short").tool_wrenches() == ([], 1)
+
+
 def test_payload_changes_after_a_shortened_runs_end_are_not_reported_as_acting(tmp_path, capsys):
     """A new user's try: a 5 s run of a scenario whose payload changes at 6.8 s printed and reported the whole
     schedule, as if the later changes had acted."""

@@ -264,3 +264,37 @@ def test_a_legend_label_too_long_for_the_figure_is_wrapped():
     texts = [t.get_text() for t in fig.legends[0].get_texts()]
     assert all(max(map(len, t.splitlines())) <= 100 for t in texts) and any("\n" in t for t in texts)
     assert " ".join(max(texts, key=len).split()) == long
+
+
+def _event_lines(ax):
+    """The x of every dotted event line on ``ax``."""
+    return sorted(float(line.get_xdata()[0]) for line in ax.get_lines()
+                  if line.get_linestyle() != "-" and line.get_color() == figures.EVENT_STYLE["color"])
+
+
+def test_events_are_marked_on_every_panel_and_named_in_the_legend():
+    """A new user's try: a tool force's instant and a payload change were nowhere in the figures. Each is a dotted
+    line on every panel, the legend names it with its time, and the after-1 s figure leaves off what came before."""
+    events = {"payload_schedule": [[0.0, 20.0], [0.5, 0.0], [1.5, 40.0]],
+              "events": [{"start": 1.2, "force": [0.0, 0.0, -100.0], "torque": [0.0, 0.0, 0.0], "duration": 0.4},
+                         {"start": 9.0, "force": [1.0, 0.0, 0.0], "torque": [0.0, 0.0, 0.0], "duration": float("inf")}]}
+    runs = [synthetic(c, 0.01) for c in ("pid", "bsmc")]
+    for r in runs:
+        r.meta.update(events)
+    assert runs[0].event_times() == [(0.5, "payload 0 N"), (1.2, "tool force (0, 0, -100) N on"),
+                                     (1.5, "payload 40 N"), (1.6, "tool force (0, 0, -100) N off")]
+    colors = style.colors_for(["pid", "bsmc"])
+    for key, plot in figures.PLOTS.items():
+        fig = plot(runs, ["pid", "bsmc"], colors)
+        want = [1.2, 1.5, 1.6] if key == "joint_errors_after_1s" else [0.5, 1.2, 1.5, 1.6]
+        for ax in fig.axes:
+            assert _event_lines(ax) == pytest.approx(want), key
+        legend = " ".join(t.get_text() for leg in fig.legends for t in leg.get_texts()).replace("\n", " ")
+        assert "tool force (0, 0, -100) N on at 1.2 s" in legend, key
+        assert ("payload 0 N at 0.5 s" in legend) == (key != "joint_errors_after_1s"), key
+        assert "9 s" not in legend  # after the run's end: never acted
+        figures._pyplot().close(fig)
+    plain = synthetic("pid", 0.01)  # no events: nothing drawn, no legend entry
+    fig = figures.plot_control_signals([plain], ["pid"], colors[:1])
+    assert not any(_event_lines(ax) for ax in fig.axes) and not fig.legends
+    figures._pyplot().close(fig)

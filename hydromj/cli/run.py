@@ -30,6 +30,7 @@ from ..physics.plant import DEFAULT_MODEL, ENGINES, ModelError, Plant, joint_ran
 from ..scenarios import SCENARIOS, get_scenario, parse_payload_schedule
 from ..sim.metrics import VALVE_LIMIT_NOTICE
 from ..sim.simulator import RAD2DEG, ControllerError, RunResult, RunTooLarge, reference_range_problem, simulate
+from ..sim.result import wrenches_text
 from ..outputs.style import ordered_names
 from ..controllers.nominal import NominalModel
 from ..sim import simulator
@@ -331,6 +332,8 @@ def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
     sched, later = first.payload_changes()  # what acted: a shortened run's later changes did not
     load = load_text(sched)
     load += f" ({later} later change{'s' if later > 1 else ''} after the run's end)" if later else ""
+    wrenches = wrenches_text(first)
+    load += f", {wrenches}" if wrenches else ""
     presets = ", ".join(f"{n}={r.meta['preset']}" for n, r in results.items())
     sim = plan.config.sim
     rate = (f"continuous mode (controller and physics every {sim.physics_dt:g} s, logged every {sim.ctrl_dt:g} s)"

@@ -38,7 +38,7 @@ from .style import REFERENCE_COLOR, display_name
 __all__ = ["FIGURE_KEYS", "FORMATS", "paper_figure", "figure_title", "dwarfing_runs", "plot_joint_responses",
            "plot_joint_errors", "plot_joint_errors_after_1s", "plot_torque_responses", "plot_torque_errors",
            "plot_control_signals", "save_figure", "PLOTS", "DESIRED_TORQUE", "error_unit", "joint_error_units",
-           "after_1s_runs", "distinct_references"]
+           "after_1s_runs", "distinct_references", "run_events", "mark_events"]
 
 DESIRED_TORQUE = "torque_desired"
 FORMATS = ("png", "pdf", "svg")
@@ -174,6 +174,38 @@ def save_figure(fig, path: str | Path, dpi: float = 150) -> Path:
     return path
 
 
+#: How an event's instant (a payload change, a tool wrench's start or end) is drawn across every panel.
+EVENT_STYLE = {"color": "0.45", "lw": 0.7, "ls": (0, (1, 2)), "zorder": 0.5}
+
+
+def run_events(runs) -> list[tuple[float, str]]:
+    """The distinct (time, what) of the runs' events (``RunResult.event_times``), in time order."""
+    seen: dict[tuple[float, str], None] = {}
+    for r in runs:
+        for t, what in (r.event_times() if r.meta else []):
+            seen.setdefault((round(t, 9), what), None)
+    return sorted(seen, key=lambda p: p[0])
+
+
+def mark_events(fig, runs) -> int:
+    """Draw the runs' events as dotted vertical lines on every panel of ``fig``, the first line labelled with
+    them all (time and what) for the legend below; an event outside a panel's time span (the after-1 s
+    figure's first second) is left off it. Returns how many were drawn on the first panel."""
+    events = run_events(runs)
+    drawn = [(t, what) for t, what in events if fig.axes and
+             fig.axes[0].get_xlim()[0] <= t <= fig.axes[0].get_xlim()[1]]
+    label = "events (dotted): " + "; ".join(f"{what} at {t:g} s" for t, what in drawn)
+    for k, ax in enumerate(fig.axes):
+        lo, hi = ax.get_xlim()
+        first = k == 0
+        for t, _ in events:
+            if lo <= t <= hi:
+                ax.axvline(t, **EVENT_STYLE, label=label if first else None)
+                first = False
+        ax.set_xlim(lo, hi)  # a line at the edge does not widen the span
+    return len(drawn)
+
+
 # ---------------------------------------------------------------------------- overlaid figures
 
 def _plot_overlaid(name, runs, labels, colors, ylabel, series, reference=False):
@@ -188,6 +220,7 @@ def _plot_overlaid(name, runs, labels, colors, ylabel, series, reference=False):
             for (i, name), ls in zip(drawn, REFERENCE_STYLES):
                 ax.plot(runs[i].time, runs[i].reference[:, j] * RAD2DEG, color=REFERENCE_COLOR, ls=ls, lw=0.9,
                         label="reference" if len(drawn) == 1 else f"reference ({name})")
+    mark_events(fig, runs)
     _legend_below(fig)
     return fig
 
@@ -277,6 +310,7 @@ def plot_joint_errors_after_1s(runs, labels, colors):
             ax.plot(r.time[m], r.error[m, j] * RAD2DEG * factor, color=colors[i], lw=w,
                     label=display_name(labels[i]))
         ax.ticklabel_format(axis="y", useOffset=False, style="plain")
+    mark_events(fig, [runs[i] for i in keep])
     _legend_below(fig)
     return fig
 
@@ -304,11 +338,14 @@ def plot_torque_responses(runs, labels, colors):
                 (hd,) = ax.plot(r.time, d[:, j], color=REFERENCE_COLOR, ls="--", lw=0.8)
                 handles.setdefault("desired (virtual control)", hd)
     handles["desired (virtual control)"] = handles.pop("desired (virtual control)", None)  # last
-    handles = {k: h for k, h in handles.items() if h is not None}
-    _legend_below(fig, list(handles.values()), list(handles))
     open_loop = any("force loop open" in (r.label or "") for r in runs)  # the form that ran says so
     _steady_scale(fig, axes, runs, lambda r: [r.torque] + ([desired_torque(r)] if desired_torque(r) is not None else []),
                   "force loop open at 10 ms: actual follows the valve flow, not the desired" if open_loop else "")
+    if mark_events(fig, runs):
+        h, lab = axes[0, 0].get_legend_handles_labels()
+        handles[lab[-1]] = h[-1]
+    handles = {k: h for k, h in handles.items() if h is not None}
+    _legend_below(fig, list(handles.values()), list(handles))
     return fig
 
 
@@ -346,6 +383,8 @@ def plot_torque_errors(runs, labels, colors):
         for j in range(3):
             axes[j, c].plot(r.time, err[:, j], color=colors[i], lw=1.0)
     _steady_scale(fig, axes, [runs[i] for i in have], lambda r: [desired_torque(r) - r.torque])
+    if mark_events(fig, [runs[i] for i in have]):
+        _legend_below(fig)
     return fig
 
 
@@ -356,6 +395,8 @@ def plot_control_signals(runs, labels, colors):
     for c, (r, col) in enumerate(zip(runs, colors)):
         for j in range(3):
             axes[j, c].plot(r.time, r.command[:, j], color=col, lw=0.9)
+    if mark_events(fig, runs):
+        _legend_below(fig)
     return fig
 
 

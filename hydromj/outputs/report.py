@@ -25,6 +25,7 @@ import numpy as np
 from .figures import (FIGURE_KEYS, FORMATS, PLOTS, after_1s_runs, desired_torque, joint_error_units,
                       figure_title, save_figure)
 from ..sim.metrics import JOINT_METRICS, TRANSIENT_S
+from ..sim.result import wrenches_text
 from ..sim.simulator import METRICS_FILE, RAD2DEG, RunResult
 from .style import colors_for, display_name, order_key
 
@@ -241,6 +242,15 @@ def build_report(paths: Iterable[str | Path], out: str | Path | None = None, *, 
         rel = _relative(f, out)
         doc.append(f"| {display_name(lab)} | {r.controller} | {r.scenario} | {r.metrics()['duration_s']:g} "
                    f"| {dt * 1e3 if dt else float('nan'):g} | {_payload_text(r)} | `{rel}` |")
+    wrenches = [(lab, wrenches_text(r)) for lab, r in zip(labels, runs) if r.meta]
+    wrenches = [(lab, w) for lab, w in wrenches if w]
+    if wrenches:  # a disturbance the runs were under: the figures mark its instants (dotted lines)
+        doc += ["", "Tool wrenches (world frame, at the tool; the figures mark them, and the payload's changes, with "
+                "dotted lines):", ""]
+        if len(wrenches) == len(runs) > 1 and len({w for _, w in wrenches}) == 1:
+            doc.append(f"- every run: {wrenches[0][1]}")
+        else:
+            doc += [f"- {display_name(lab)}: {w}" for lab, w in wrenches]
     differ = run_differences(runs)
     if differ:
         doc += ["", f"**The runs were not run alike**: they differ in {', '.join(differ)}; each run's label says "

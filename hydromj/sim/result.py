@@ -7,6 +7,7 @@ the Rerun recording and the studies read; ``series.npz`` and ``metrics.json`` ar
 from __future__ import annotations
 
 import json
+import math
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,7 +17,7 @@ import numpy as np
 
 from .metrics import run_metrics, valve_limit_fraction
 
-__all__ = ["RunResult", "named_runs", "SERIES_FILE", "METRICS_FILE"]
+__all__ = ["RunResult", "named_runs", "wrench_text", "wrenches_text", "SERIES_FILE", "METRICS_FILE"]
 
 SERIES_FILE = "series.npz"
 METRICS_FILE = "metrics.json"
@@ -106,6 +107,28 @@ class RunResult:
         acting = [p for i, p in enumerate(sched) if i == 0 or p[0] <= end + 1e-9]
         return acting, len(sched) - len(acting)
 
+    def tool_wrenches(self) -> tuple[list[dict], int]:
+        """(the scenario's tool wrenches that start within the run, how many start after its last instant):
+        each as ``meta["events"]`` holds it (start, force, torque, duration; s, N, N m, world frame)."""
+        wrenches = [dict(e) for e in (self.meta.get("events") or []) if "force" in e]
+        end = float(self.time[-1]) if len(self.time) else 0.0
+        acting = [e for e in wrenches if float(e["start"]) <= end + 1e-9]
+        return acting, len(wrenches) - len(acting)
+
+    def event_times(self) -> list[tuple[float, str]]:
+        """(time, what happens) of every change within the run after its start, in time order: a payload
+        change ("payload 20 N") and a tool wrench's start and end ("tool force (0, 0, -100) N on" / "off")."""
+        sched, _ = self.payload_changes()
+        out = [(t, f"payload {n:g} N") for t, n in sched if t > 0.0]
+        end = float(self.time[-1]) if len(self.time) else 0.0
+        for e in self.tool_wrenches()[0]:
+            what = wrench_text(e)
+            out.append((float(e["start"]), f"{what} on"))
+            stop = float(e["start"]) + float(e.get("duration", math.inf))
+            if stop <= end + 1e-9:
+                out.append((stop, f"{what} off"))
+        return sorted(out, key=lambda p: p[0])
+
     @property
     def label(self) -> str:
         """The controller's name with the form that ran (``meta["label"]``), e.g. "BSMC (paper form, continuous)"."""
@@ -161,3 +184,27 @@ def named_runs(results) -> list[tuple[str, RunResult]]:
     if isinstance(results, Mapping):
         return list(results.items())
     return [(r.controller, r) for r in results]
+
+
+def wrench_text(event: Mapping) -> str:
+    """A tool wrench in short: "tool force (30, 30, -100) N", with its torque where it has one."""
+    force, torque = (tuple(float(x) for x in event.get(k, (0.0, 0.0, 0.0))) for k in ("force", "torque"))
+    parts = [f"({', '.join(f'{x:g}' for x in force)}) N"] if any(force) or not any(torque) else []
+    parts += [f"({', '.join(f'{x:g}' for x in torque)}) N m"] if any(torque) else []
+    return "tool force " + " + ".join(parts)
+
+
+def wrenches_text(result: "RunResult") -> str:
+    """The run's tool wrenches in words ("" for none): "tool force (30, 30, -100) N from 2 s", a pulse's end
+    too, and a count of those starting after the run's end (a shortened run never met them)."""
+    acting, later = result.tool_wrenches()
+    parts = []
+    for e in acting:
+        start, duration = float(e["start"]), float(e.get("duration", math.inf))
+        span = f"from {start:g} s" + (f" to {start + duration:g} s" if math.isfinite(duration) else "")
+        parts.append(f"{wrench_text(e)} {span}")
+    text = "; ".join(parts)
+    if later:
+        tail = f"{later} tool wrench{'es' if later > 1 else ''} after the run's end, not applied"
+        text = f"{text} ({tail})" if text else tail
+    return text
