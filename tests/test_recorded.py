@@ -59,6 +59,24 @@ def test_derived_derivatives_are_consistent_and_near_the_true_ones(tmp_path):
     assert np.abs(mid.velocity[:, 0] - true_v).max() < 0.01 * np.radians(10) * w  # 0.5 Hz passes the 5 Hz filter
 
 
+def test_a_recording_that_ends_in_motion_is_followed_to_its_end(tmp_path):
+    """A new user's try: the shipped recording ends with joint 2 at 9.5 deg/s, and the spline, clamped to rest at
+    its last sample, braked it inside the last 0.05 s (a tracking error of 0.083 deg there). The end now follows the
+    samples; the start stays at rest, where a run starts."""
+    t, q = _samples(dt=0.05, seconds=3.9)  # 0.5 Hz sine: joint 1 ends at 10 sin(3.9 pi) deg, moving
+    for filter_hz in (0, 5):
+        ref = load_csv_reference(_write(tmp_path, _csv(t, q)), filter_hz=filter_hz)
+        w = 2 * np.pi * 0.5
+        end = ref(np.array([[t[-1] - 0.01]]))
+        true_v = np.radians(10) * w * np.cos(w * (t[-1] - 0.01))
+        assert end.velocity[0, 0] == pytest.approx(true_v, rel=0.05), filter_hz
+        assert ref(np.array([[0.0]])).velocity[0] == pytest.approx(np.zeros(3), abs=1e-12)  # at rest at the start
+    shipped = get_scenario(str(ROOT / "examples" / "scenarios" / "recorded.csv")).reference
+    last = np.array([[6.0 - 0.02], [6.0 - 0.01]])
+    speeds = np.degrees(shipped(last).velocity[:, 1])
+    assert np.all(speeds > 9.0), speeds  # joint 2 still moving at its last samples' 9.5 deg/s
+
+
 def test_given_velocities_are_matched(tmp_path):
     t, q = _samples(dt=0.1)
     w = 2 * np.pi * 0.5

@@ -7,7 +7,9 @@ angles. Lines starting with ``#`` are comments.
 Where velocities are absent they are derived: the positions pass through a zero-phase (forward-backward)
 second-order Butterworth low-pass at ``filter_hz`` (default 5 Hz; 0 = unfiltered; needs at least 10
 samples and a cutoff below the samples' Nyquist rate), and a C2 cubic spline through the filtered samples
-(zero velocity at both ends) gives position, velocity and acceleration, consistent with one another.
+(zero velocity at the first sample, where a run starts at rest; the last interval follows the samples,
+not-a-knot, so a log that ends in motion is not braked to rest inside it) gives position, velocity and
+acceleration, consistent with one another.
 Given velocities (and accelerations), a piecewise polynomial through the samples matches them all
 (``BPoly.from_derivatives``: cubic Hermite, or quintic with accelerations). Before the first sample and
 after the last the position is held.
@@ -58,7 +60,7 @@ class RecordedReference(Trajectory):
             if self.accelerations is not None:
                 raise ValueError("accelerations need velocities")
             q = _zero_phase_lowpass(t, q, self.filter_hz)
-            poly = CubicSpline(t, q, axis=0, bc_type="clamped")
+            poly = CubicSpline(t, q, axis=0, bc_type=((1, np.zeros(q.shape[1])), "not-a-knot"))
         else:
             cols = [q, np.asarray(self.velocities, dtype=float)]
             if self.accelerations is not None:
