@@ -66,3 +66,28 @@ def test_the_table_keeps_small_errors_readable_and_says_what_its_cells_are():
              "rms_error_after_1s_deg_j3": 0.0123 * k} for n in (0, 20) for k in (1, 10)]
     md = summary_markdown(two_keys, rows)
     assert "worst joint" in md.splitlines()[0] and "| 0.0123 | 0.123 |" in md
+
+
+def test_a_monte_carlo_table_names_each_draw_and_gives_each_points_mean_and_worst():
+    """A new user's try: the per-case table of a Monte Carlo study had no draw index (a row could not be found
+    again) and no mean over a point's draws (the comparison a reader wants)."""
+    study = study_from_dict({"controllers": ["bsmc"], "scenario": "exp", "duration": 2.0,
+                             "grid": {"payload.newtons": [0, 20]},
+                             "montecarlo": {"n": 3, "hydraulics.leakage_coeff": {"uniform": [1e-12, 2e-12]}}})
+    rows = []
+    for n in (0, 20):
+        for k in range(3):
+            rows.append({"controller": "bsmc", "payload.newtons": n, "sample": k, "hydraulics.leakage_coeff": 1e-12,
+                         "status": "diverged" if (n, k) == (20, 2) else "ok",
+                         "rms_error_after_1s_deg_j1": 0.001 * (k + 1), "rms_error_after_1s_deg_j2": 0.002,
+                         "rms_error_after_1s_deg_j3": 0.01 * (1 + n / 20)})
+    md = summary_markdown(study, rows)
+    lines = md.splitlines()
+    assert lines[2].startswith("| controller | draw | payload.newtons |")
+    assert "| bsmc | 2 | 20 | 1e-12 | diverged |" in md
+    assert "| bsmc | 0 | 3/3 | 0.002 | 0.002 | 0.01 | 0.003 | 0.002 | 0.01 |" in md
+    assert "| bsmc | 20 | 2/3 | 0.0015 | 0.002 | 0.02 | 0.002 | 0.002 | 0.02 |" in md  # the diverged draw left out
+    grid_only = study_from_dict({"controllers": ["bsmc"], "scenario": "exp", "duration": 2.0,
+                                 "grid": {"payload.newtons": [0, 20]}})
+    plain = summary_markdown(grid_only, [dict(r, sample=None) for r in rows if r["sample"] == 0])
+    assert "draw" not in plain and "Over the" not in plain

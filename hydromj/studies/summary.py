@@ -17,7 +17,7 @@ import numpy as np
 from .spec import Study
 from ..outputs.style import colors_for, display_name, order_key, ordered_names
 
-__all__ = ["summary_markdown", "plot_summary", "summary_figure", "worst_joint_rms", "spans_decades", "SUMMARY_PNG", "SUMMARY_MD"]
+__all__ = ["summary_markdown", "plot_summary", "summary_figure", "worst_joint_rms", "spans_decades", "draw_means_markdown", "SUMMARY_PNG", "SUMMARY_MD"]
 
 SUMMARY_PNG = "summary.png"
 SUMMARY_MD = "summary.md"
@@ -67,15 +67,40 @@ def summary_markdown(study: Study, rows: list[dict[str, Any]]) -> str:
             lines.append("")
         return "\n".join(lines)
     varied = study.varied_keys
+    draws = bool(study.montecarlo)
     rows = sorted(rows, key=lambda r: order_key(r["controller"]))  # stable: plan order within a controller
-    head = ["controller"] + varied + ["status", "RMS err >1s j1", "j2", "j3"]
+    head = ["controller"] + (["draw"] if draws else []) + varied + ["status", "RMS err >1s j1", "j2", "j3"]
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "---|" * len(head))
     for r in rows:
         rms = [f"{r[f'rms_error_after_1s_deg_j{j}']:.3g}" for j in (1, 2, 3)]
-        lines.append("| " + " | ".join([r.get("label") or r["controller"]] + [_fmt(r.get(k, "")) for k in varied]
+        draw = [_fmt(r.get("sample", ""))] if draws else []  # which draw: a row is found again by it
+        lines.append("| " + " | ".join([r.get("label") or r["controller"]] + draw + [_fmt(r.get(k, "")) for k in varied]
                                        + [r["status"]] + rms) + " |")
+    if draws and study.mc_n > 1:
+        lines += ["", *draw_means_markdown(study, rows)]
     return "\n".join(lines) + "\n"
+
+
+def draw_means_markdown(study: Study, rows: list[dict[str, Any]]) -> list[str]:
+    """Lines of a markdown table over a Monte Carlo study's draws: per controller and grid point, how many draws
+    ran ok, and the mean and the worst over them of each joint's RMS error after 1 s [deg]."""
+    keys = list(study.grid)
+    groups: dict[tuple, list[dict[str, Any]]] = {}
+    for r in rows:  # rows come in plan order: controller, grid point, draw
+        groups.setdefault((r["controller"],) + tuple(_fmt(_as_col(r.get(k))) for k in keys), []).append(r)
+    head = ["controller"] + keys + ["draws ok", "mean j1", "j2", "j3", "worst j1", "j2", "j3"]
+    lines = [f"Over the {study.mc_n} draws of each point: the mean and the worst RMS tracking error after the first "
+             "second per joint [deg], of the draws that ran ok.", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for (ctrl, *point), sub in groups.items():
+        ok = [r for r in sub if r["status"] == "ok"]
+        vals = np.array([[r[f"rms_error_after_1s_deg_j{j}"] for j in (1, 2, 3)] for r in ok]).reshape(-1, 3)
+        stats = ([f"{v:.3g}" for v in vals.mean(axis=0)] + [f"{v:.3g}" for v in vals.max(axis=0)] if len(ok)
+                 else ["n/a"] * 6)
+        named = next((r["label"] for r in sub if r.get("label")), ctrl)
+        lines.append("| " + " | ".join([named, *point, f"{len(ok)}/{len(sub)}", *stats]) + " |")
+    return lines
 
 
 def _as_col(value: Any) -> Any:
