@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 
 import numpy as np
@@ -292,6 +293,32 @@ def test_series_names_units_colours_and_legends(three, tmp_path):
     rows = _blueprint_rows(path)
     corners = [r["PlotLegend:corner"] for r in rows.values() if "PlotLegend:corner" in r]
     assert len(corners) >= 18  # every per-joint plot places its legend
+
+
+def test_controller_signals_are_named_with_their_units(three, tmp_path):
+    """A review: the controllers' signals had no units in the recording (d2_hat is volts in the 10 ms form, a force
+    rate in the paper's; joint 3's actuator force is in N where joints 1-2's is in N m)."""
+    runs = dict(three)
+    runs["user"] = dataclasses.replace(three["pid"], controller="user",
+                                       meta={**three["pid"].meta, "signal_units": {}, "label": "user"})
+    path = recording.save_rrd(runs, tmp_path / "units.rrd", arm=False)
+    _, static = read_rrd(path)
+
+    def name(entity):
+        batch = static[entity][0]
+        return {f.name: batch.column(i).to_pylist()[0] for i, f in enumerate(batch.schema)}["SeriesLines:names"][0]
+
+    absmc, pid = three["absmc"].label, three["pid"].label
+    assert name("/absmc/signals/force_error/joint1") == f"{absmc} force_error/joint1 [N m]"
+    assert name("/absmc/signals/force_error/joint3") == f"{absmc} force_error/joint3 [N]"
+    assert name("/absmc/signals/d2_hat/joint2") == f"{absmc} d2_hat/joint2 [V]"
+    assert name("/absmc/signals/s1/joint3") == f"{absmc} s1/joint3 [rad/s]"
+    assert name("/pid/signals/integral/joint1") == f"{pid} integral/joint1 [rad s]"
+    assert name("/user/signals/integral/joint1") == "user integral/joint1"  # none declared: none shown
+    for r in three.values():  # every signal of the shipped controllers has its unit
+        assert set(r.meta["signal_units"]) == set(r.signals), r.controller
+    paper = make_controller("absmc", NominalModel.from_config(PlantConfig()), 0.01, preset="paper")
+    assert paper.signal_units()["d2_hat"] == ("N m/s", "N m/s", "N/s")
 
 
 def test_legend_goes_to_the_corner_the_curves_leave_free():

@@ -428,6 +428,12 @@ class ABSMC(BSMC):
     SIGNALS = SIGNALS
     GAINS, STATE, WORK = GAINS, STATE, WORK
 
+    def signal_units(self):
+        # D2hat (and so its network's weights) is a valve offset in the 10 ms form, a force rate in the paper's
+        rate = "V" if self.params["state_inputs"] else tuple(f"{u}/s" for u in _b.ACTUATOR_FORCE_UNITS)
+        return {**super().signal_units(), "eta1": "N m", "eta2": tuple(f"{u}/s" for u in _b.ACTUATOR_FORCE_UNITS),
+                "w1_norm": "N m", "w2_norm": rate, "d1_hat": "N m", "d2_hat": rate, "direction_offset": "V"}
+
     def _gain_values(self) -> dict:
         values = super()._gain_values()
         p = self.params

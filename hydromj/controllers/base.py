@@ -192,6 +192,14 @@ class Controller:
         """Internal signals worth logging at this step (e.g. ``torque_desired``); empty by default."""
         return {}
 
+    #: Each signal's SI unit: one string for every component, or one per joint (joint 3's actuator is a
+    #: cylinder: its force is in N where the rotary actuators' is in N m). A signal left out has none.
+    SIGNAL_UNITS: dict[str, str | tuple[str, str, str]] = {}
+
+    def signal_units(self) -> dict[str, str | tuple[str, str, str]]:
+        """:attr:`SIGNAL_UNITS`, or what this controller's form makes them (the recording labels its signals so)."""
+        return dict(self.SIGNAL_UNITS)
+
 
 class FunctionController(Controller):
     """A controller made from a plain function ``command(t, reference, measurements) -> 3 volts``.

@@ -110,6 +110,10 @@ WORK = Layout("BsmcWork", [("terms", N_TERMS), ("e", 3), ("de", 3), ("x2s", 3), 
 SIGNALS = (("torque_desired", 3), ("force_desired", 3), ("force_error", 3), ("s1", 3), ("s2", 3),
            ("leak_scale", 3))  # the leak-size estimator's theta_L (1 where it is off)
 SIG = Layout("BsmcSignals", SIGNALS)
+#: x3's unit per joint: the rotary actuators' A P is a torque, the cylinder's a force.
+ACTUATOR_FORCE_UNITS = ("N m", "N m", "N")
+SIGNAL_UNITS = {"torque_desired": "N m", "force_desired": ACTUATOR_FORCE_UNITS, "force_error": ACTUATOR_FORCE_UNITS,
+                "s1": "rad/s", "s2": ACTUATOR_FORCE_UNITS, "leak_scale": "1"}
 G, S, W, Y = GAINS.at, STATE.at, WORK.at, SIG.at
 
 
@@ -444,6 +448,7 @@ class BSMC(KernelController):
     KERNEL_ID = KERNEL_BSMC
     KERNEL = bsmc_step
     SIGNALS = SIGNALS
+    SIGNAL_UNITS = SIGNAL_UNITS
     GAINS, STATE, WORK = GAINS, STATE, WORK
 
     @classmethod

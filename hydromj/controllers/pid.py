@@ -107,6 +107,7 @@ class PID(KernelController):
     KERNEL_ID = KERNEL_PID
     KERNEL = pid_step
     SIGNALS = SIGNALS
+    SIGNAL_UNITS = {"integral": "rad s", "feedforward": "V"}  # the integral of the position error
 
     @classmethod
     def default_preset(cls, dt: float) -> str:

@@ -24,8 +24,9 @@ Entity layout, per controller ``c`` (``pid``, ``bsmc``, ``absmc``, ...) and join
     /c/joint<j>/head_pressure, rod_pressure     bar
     /c/joint<j>/command                         V     (valve command)
     /c/payload                                  N
-    /c/signals/<name>[/<component>]             the controller's signals, as logged (SI);
-                                                3-vectors as joint1..3, other shapes as 1..k
+    /c/signals/<name>[/<component>]             the controller's signals, as logged (SI), each series named
+                                                with its unit where the controller declares it
+                                                (``signal_units``); 3-vectors as joint1..3, other shapes as 1..k
     /c/scene/arm/...                            the arm (geometry once, body transforms every logged instant, <= 100 Hz)
     /c/scene/reference/...                      the ghost arm at the reference pose
 
@@ -54,7 +55,7 @@ from ..sim.simulator import RunResult, named_runs
 from .style import color_of, display_name, order_key, rgb255
 from .render import ARM_MODEL, DEFAULT_CAMERA, GHOST_RGBA, Replay, camera_forward, run_config, swept_points
 
-__all__ = ["viewer_problem", "arm_model", "save_rrd", "stream", "log_runs", "log_run", "blueprint", "signal_components",
+__all__ = ["viewer_problem", "arm_model", "save_rrd", "stream", "log_runs", "log_run", "blueprint", "signal_components", "signal_unit",
            "TIMELINE", "JOINT_SERIES", "viewer_url", "scene_eye", "legend_corner", "series_name", "REFERENCE_NAME"]
 
 TIMELINE = "sim_time"
@@ -124,6 +125,15 @@ def series_name(prefix: str, leaf: str, joint: int, who: str | None = None) -> s
     return f"{who} {label}{joint} [{unit}]"
 
 
+def signal_unit(units: dict, name: str, index: int, count: int) -> str:
+    """The unit of component ``index`` of ``count`` of signal ``name`` (``meta["signal_units"]``: one unit for
+    all, or one per joint), "" where the controller declared none."""
+    unit = units.get(name, "")
+    if isinstance(unit, str):
+        return unit
+    return str(unit[index]) if len(unit) == count else ""
+
+
 def signal_components(name: str, values: np.ndarray) -> list[tuple[str, np.ndarray]]:
     """Entity path (under ``signals/``) and (n,) column of every scalar in a signal."""
     values = np.asarray(values, dtype=float)
@@ -182,9 +192,13 @@ def log_run(rec: rr.RecordingStream, result: RunResult, prefix: str, color=(31, 
             _scalars(rec, f"/{prefix}/joint{j + 1}/torque_error", times, desired[:, j] - result.torque[:, j],
                      f"{who} tau_d{j + 1} - tau{j + 1} [N m]", color)
     _scalars(rec, f"/{prefix}/payload", times, result.payload, f"{who} payload [N]", color)
+    units = result.meta.get("signal_units") or {}
     for name, values in result.signals.items():
-        for sub, column in signal_components(name, values):
-            _scalars(rec, f"/{prefix}/signals/{sub}", times, column, f"{who} {sub}", color)
+        parts = signal_components(name, values)
+        for i, (sub, column) in enumerate(parts):
+            unit = signal_unit(units, name, i, len(parts))
+            _scalars(rec, f"/{prefix}/signals/{sub}", times, column, f"{who} {sub}" + (f" [{unit}]" if unit else ""),
+                     color)
     if arm:
         log_arm(rec, result, f"/{prefix}/scene", model_path)
 

@@ -19,7 +19,7 @@ import dataclasses
 import math
 import os
 import traceback
-from typing import Callable
+from typing import Any, Callable
 
 import mujoco
 import numpy as np
@@ -218,6 +218,13 @@ def _plain(params) -> dict:
             return [plain(x) for x in v]
         return repr(v)
     return {str(k): plain(v) for k, v in params.items()} if isinstance(params, dict) else {}
+
+
+def _signal_units(controller) -> dict[str, Any]:
+    """The controller's signal units as JSON (a user's controller without ``signal_units`` has none)."""
+    get = getattr(controller, "signal_units", None)
+    units = get() if callable(get) else {}
+    return {k: (v if isinstance(v, str) else list(v)) for k, v in units.items()}
 
 
 def _command_ramp(controller, config) -> np.ndarray:
@@ -449,6 +456,7 @@ def simulate(controller: Controller | type | str, scenario: Scenario | str, conf
             "preset": getattr(controller, "preset", None), "engine": plant.engine,
             "model": str(plant.model_path),  # which MJCF ran (a --model of the user's is otherwise untraceable)
             "form": controller.form(config.sim.continuous), "label": controller.label(config.sim.continuous),
+            "signal_units": _signal_units(controller),
             "loop": "python" if why_python else "compiled",
             "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config),
             # what ran: every gain (the preset's with the overrides), so a run can be repeated from its folder
