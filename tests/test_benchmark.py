@@ -148,3 +148,15 @@ def test_every_scorecard_row_has_its_headers_cells(cases):
             continue
         assert line.count("|") == header.count("|"), (header, line)
         assert line.startswith("| exp |") or line.startswith("| sim |") or not header.startswith("| case |")
+
+
+def test_an_overshoot_below_the_tables_resolution_is_said_as_such():
+    """A new user's try: the scorecard printed a filtered step's asymptotic overshoot as 2.01e-11 %."""
+    from hydromj.studies.scorecard import scorecard_markdown
+
+    row = {"controller": "bsmc", "case": "step", "status": "ok", "label": "BSMC",
+           "overshoot_pct_j1": 2.01e-11, "overshoot_pct_j2": 0.0, "overshoot_pct_j3": 1.8,
+           **{f"{m}_j{j}": 0.2 for m in ("rise_time_s", "settling_time_s", "command_increment_rms_V",
+                                          "command_reversal_fraction", "peak_command_after_1s_V") for j in (1, 2, 3)}}
+    card = scorecard_markdown([row], 0.01, 10.0)
+    assert "| BSMC | 0.2/0.2/0.2 | <0.01/0/1.8 | 0.2/0.2/0.2 |" in card

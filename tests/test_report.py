@@ -204,6 +204,14 @@ def test_runs_not_run_alike_say_what_differs(tmp_path):
     alike = synthetic("absmc", 0.1, True)
     alike.meta.update(b.meta)
     assert report.run_differences([b, alike]) == []
+    # a label that says its rate does not say it twice (a new user's try: "..., every 10 ms) (10 ms)")
+    a.meta["label"], b.meta["label"] = "PID (retuned, every 0.1 ms)", "BSMC (sampled-data, every 10 ms)"
+    assert report.label_runs([tmp_path / "a", tmp_path / "b"], [a, b]) == [
+        "PID (retuned, every 0.1 ms) (5 s, schedule 20/40 N)", "BSMC (sampled-data, every 10 ms) (20 s, 20 N)"]
+    b.meta["duration"], b.meta["payload_schedule"] = 5.0, a.meta["payload_schedule"]
+    b.time = a.time
+    assert report.label_runs([tmp_path / "a", tmp_path / "b"], [a, b]) == [
+        "PID (retuned, every 0.1 ms)", "BSMC (sampled-data, every 10 ms)"]
 
 
 def test_the_torque_error_sentence_explains_an_open_force_loop():

@@ -105,7 +105,13 @@ def label_runs(folders: Sequence[Path], runs: Sequence[RunResult]) -> list[str]:
     names = [r.label for r in runs]
     differ = run_differences(runs)
     if differ:
-        return [f"{n} ({', '.join(_setup(r)[k] for k in differ)})" for n, r in zip(names, runs)]
+        out = []
+        for n, r in zip(names, runs):
+            setup = _setup(r)
+            # a label that says its rate ("every 10 ms") does not say it again
+            said = [setup[k] for k in differ if not (k == "control period" and f"every {setup[k]}" in n)]
+            out.append(f"{n} ({', '.join(said)})" if said else n)
+        return out
     return [n if names.count(n) == 1 else f"{n} ({f.name})" for n, f in zip(names, folders)]
 
 

@@ -25,9 +25,20 @@ def _fmt(v) -> str:
     return f"{v:.3g}"
 
 
+#: Below these a metric is shown as "<" them: a filtered step's asymptotic overshoot of 2e-11 % is no overshoot a
+#: reader can use, and printed as a number it reads as one.
+RESOLUTION = {"overshoot_pct": 0.01}
+
+
 def _joints(row: dict, name: str, nan_text: str = "n/a") -> str:
     vals = [row.get(f"{name}_j{j}") for j in (1, 2, 3)]
-    return "/".join(nan_text if (v is None or (isinstance(v, float) and math.isnan(v))) else _fmt(v) for v in vals)
+    floor = RESOLUTION.get(name)
+
+    def one(v):
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            return nan_text
+        return f"<{floor:g}" if floor is not None and 0 < abs(v) < floor else _fmt(v)
+    return "/".join(one(v) for v in vals)
 
 
 def _label(row: dict) -> str:
