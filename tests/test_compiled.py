@@ -133,10 +133,14 @@ def test_a_fresh_process_runs_the_compiled_loop_from_the_cache():
               "stats = compiled_loop._run_instants.stats\n"
               "print(r.meta['loop'], sum(stats.cache_misses.values()), sum(stats.cache_hits.values()))\n")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    for _ in range(2):  # the first may fill the cache
+    # the first may fill the cache; under pytest-xdist another worker's first run may write it at the same
+    # time (a review), so up to three: a cache that never serves a fresh process still fails
+    for attempt in range(3):
         done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
                               timeout=600, cwd=ROOT)
         assert done.returncode == 0, done.stderr
-    loop, misses, hits = done.stdout.split()
+        loop, misses, hits = done.stdout.split()
+        if attempt > 0 and int(misses) == 0:
+            break
     assert loop == "compiled"
     assert int(misses) == 0 and int(hits) >= 1  # loaded, not compiled

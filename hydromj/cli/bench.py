@@ -1,7 +1,7 @@
 """Cost of the testbed as ratios to bare ``mj_step`` of models/hydro3dof.xml, measured in one process.
 
-    python scripts/bench.py            # ~1-2 min on an idle machine: 20 s runs at 10 ms and at the paper's rate
-    python scripts/bench.py --quick    # ~30 s: 2 s runs at the paper's rate, fewer repeats, 1 s of video
+    python scripts/bench.py            # ~7 min on 2 idle cores: 20 s runs at 10 ms and at the paper's rate
+    python scripts/bench.py --quick    # ~90 s: 2 s runs at the paper's rate, fewer repeats, 1 s of video
 
 Sections:
 1. the plant alone, each engine (python reference callback, native numba cfunc), stepped in
@@ -14,15 +14,16 @@ Sections:
    physics steps; the line says which loop and engine ran;
 2b. the continuous-time mode (``--continuous --preset paper``), the same ratio to bare ``mj_step`` at
    its own step (1.25e-5 s);
+2c. a fresh process's cold start to the end of a short run (numba's cache warm);
 3. the logging (rerun .rrd) and video overheads of one 20 s run, where hydromj.outputs.recording and
    hydromj.outputs.video exist, as ratios to bare stepping of that run;
 4. the Gymnasium environment (hydromj.envs) at 10 ms: env steps per second of one env and of a
    sync vector of 8 (direct valve actions, and a zero residual on BSMC), as the ratio of the wall
    time to bare stepping of the same physics steps;
-5. the three-panel video of ``--ctrl all`` (640x480 per panel, 30 fps): today's renderer against
-   the method before it (one process, every panel rendered whole in every frame), wall and CPU
+5. the three-panel video of ``--ctrl all`` (640x480 per panel, 30 fps): the renderer (worker processes,
+   an unchanged panel not rendered again) against one process rendering every panel in every frame, wall and CPU
    time of the whole 20 s video (``--panels-seconds``; quick: a 3 s clip, whose worker start-up weighs
-   more), including the worker processes' CPU time. This section alone takes ~2-4 min.
+   more), including the worker processes' CPU time. This section alone takes ~3 min.
 
 Timings take the best of a few repeats (the least disturbed by other processes).
 """
@@ -152,7 +153,7 @@ def machine() -> str:
 
 def main(argv=None) -> int:
     ap = OneLineParser(prog="bench.py", description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="short paper-rate runs and fewer repeats (about 30 s on 2 idle cores)")
+    ap.add_argument("--quick", action="store_true", help="short paper-rate runs and fewer repeats (about 90 s on 2 idle cores, against about 7 min)")
     ap.add_argument("--paper-duration", type=positive_float, help="seconds simulated at the paper's rate (default 20, quick 2)")
     ap.add_argument("--video-seconds", type=positive_float, default=None,
                     help="seconds of the run rendered for the video overhead (default 2, quick 1)")
@@ -253,8 +254,10 @@ def main(argv=None) -> int:
     # ---------------------------------------------------------------- continuous mode
     continuous_section(repeats, batch, min(paper_duration, 5.0))
 
-    # ---------------------------------------------------------------- outputs
+    # ---------------------------------------------------------------- a fresh process
     cold_start_section()
+
+    # ---------------------------------------------------------------- outputs
 
     print("\n3. outputs of one 20 s run at 10 ms (ratio to bare stepping of its 200000 physics steps)")
     bare = bare_step()
@@ -316,7 +319,7 @@ def main(argv=None) -> int:
             video.render_video(clips, Path(tmp) / "current.mp4")
 
         timings, cpus = {}, {}
-        for name, fn in (("before (serial, whole panels)", legacy), ("now (defaults)", current)):
+        for name, fn in (("one process, every panel each frame", legacy), ("worker processes (defaults)", current)):
             wall, cpu = best_wall_cpu(fn, 1)
             timings[name], cpus[name] = wall, cpu
             print(f"   {name:<34}{wall:8.2f} s   (CPU {cpu:.1f} s; "
@@ -344,7 +347,9 @@ def cold_start_section() -> None:
         done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT,
                               env=dict(os.environ, PYTHONPATH=str(ROOT)))
         seconds = float(done.stdout.split()[-1]) if done.returncode == 0 else None
-    print(f"   {'cold start in a fresh process':<34}" + (f"{seconds:8.2f} s" if seconds is not None else "failed"))
+    print("\n2c. cold start: a fresh process to the end of a 0.01 s paper-rate ABSMC run (imports, plant, kernels "
+          "from numba's cache), the second of two")
+    print(f"   {'fresh process, first run':<34}" + (f"{seconds:8.2f} s" if seconds is not None else "failed"))
 
 
 def env_section(bare_step, repeats: int, seconds: float = 2.0) -> None:
