@@ -537,3 +537,28 @@ def test_the_direction_offset_leaves_a_chirps_reversals_alone():
     assert np.all(out["absmc"][1] <= out["bsmc"][1] + 1e-3), out
     assert out["ungated"][3] > 1.0 and np.all(out["ungated"][0] > 1.5 * out["bsmc"][0]), out
     assert np.all(out["ungated"][2] > 1.33 * out["bsmc"][2]), out
+
+
+def test_the_constant_node_learns_a_valve_null_offset_through_the_plant():
+    """The 10 ms form's torque-loop networks have a constant node (joints 1-2): driven by a plant whose valves
+    open 0.1 V at zero command, it moves towards cancelling that offset (D2hat enters the command with -) and
+    takes joints 1-2's error below the Gaussians' alone; on a plant without the offset it stays small and changes
+    little. Joint 3 has none."""
+    def run(offset, constant):
+        cfg = PlantConfig().replace(**{"hydraulics.valve_null_offset": offset})
+        ctrl = make_controller("absmc", NominalModel.from_config(cfg), cfg.sim.ctrl_dt, gamma_constant2=constant)
+        return simulate(ctrl, get_scenario("exp"), cfg, payload_schedule=[(0.0, 20.0)])
+
+    with_node, without = run(0.1, (0.5, 0.5, 0.0)), run(0.1, (0.0, 0.0, 0.0))
+    assert with_node.meta["gains"]["gamma_constant2"] == [0.5, 0.5, 0.0]
+    node = with_node.signals["d2_constant"]
+    mid, end = node[len(node) // 2], node[-1]
+    assert np.all(end[:2] > 0.03) and np.all(end[:2] < 0.1) and np.all(end[:2] > mid[:2]), (mid, end)
+    assert end[2] == 0.0 and np.all(without.signals["d2_constant"] == 0.0)
+    rms = np.array(with_node.metrics()["rms_error_after_1s_deg"])
+    rms_without = np.array(without.metrics()["rms_error_after_1s_deg"])
+    assert np.all(rms[:2] < 0.95 * rms_without[:2]), (rms, rms_without)
+    clean = run(0.0, (0.5, 0.5, 0.0))
+    assert np.all(np.abs(clean.signals["d2_constant"][-1]) < 0.03)
+    assert clean.meta["preset"] == "tuned-10ms" and with_node.meta["gains"]["gamma_constant2"] == \
+        list(ABSMC.PRESETS["tuned-10ms"]["gamma_constant2"])  # the preset's own value

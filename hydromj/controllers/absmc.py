@@ -114,12 +114,15 @@ GAINS = Layout("AbsmcGains", [
     ("direction_window", 3), # rad/s: it learns only while |qd_d| is below this (at a velocity reversal) ...
     ("direction_swing_min", 3),  # s: ... of a swing, before or after the reversal, that lasted at least this long
     ("direction_max", 3),    # V: projection bound on |b| (inf: none)
+    ("gamma_constant", 3),       # the torque-loop networks' constant node (output c, mu = 1): its learning rate per
+                             # joint, the weights' law with mu = 1 (0: no constant node)
     ("eps_loop", 1),         # eq 42's regions: 1 per loop (||s_i|| against the box eps_i, the proof's cases), 0 per joint
 ], base=_b.GAINS)
 #: State after BSMC's: weights (6, n), centres (6, n, 3), widths (6, n, 3), robust gains (6), D1hat, D2hat.
 STATE = Layout("AbsmcState", [("weights", _R * N_NODES), ("centres", _R * N_NODES * 3),
                               ("widths", _R * N_NODES * 3), ("eta", _R), ("d1_hat", 3), ("d2_hat", 3),
                               ("elapsed", 1),  # s since the first step
+                              ("constant", 3),  # the torque-loop networks' constant node c (D2hat's unit)
                               ("direction_offset", 3),  # V: b of the direction offset b tanh(qd_d / band)
                               # s the reference has moved one way, s the swing before lasted, and which way (+-1; 0
                               # before the first step)
@@ -132,7 +135,7 @@ STATE = Layout("AbsmcState", [("weights", _R * N_NODES), ("centres", _R * N_NODE
 #: Scratch after BSMC's: mu (6, n) and r = (E - m)/sigma (6, n, 3) of this step.
 WORK = Layout("AbsmcWork", [("mu", _R * N_NODES), ("r", _R * N_NODES * 3)], base=_b.WORK)
 SIGNALS = _b.SIGNALS + (("eta1", 3), ("eta2", 3), ("w1_norm", 3), ("w2_norm", 3), ("d1_hat", 3), ("d2_hat", 3),
-                        ("direction_offset", 3))
+                        ("direction_offset", 3), ("d2_constant", 3))
 SIG = Layout("AbsmcSignals", SIGNALS)
 G, S, W, Y = GAINS.at, STATE.at, WORK.at, SIG.at
 
@@ -348,6 +351,10 @@ def adapt(g, s, w, x, sig):
                 s[S.centres + i] = _clip(centre + dt * d_m, -cmax, cmax)
                 s[S.widths + i] = _clip(width + dt * d_s, smin, smax)
             s[S.weights + n] = _clip(weight + dt * (gw * (smu - lw * weight)), -wmax, wmax)
+        if row >= 3 and g[G.gamma_constant + row - 3] > 0.0:  # the constant node: the weights' law with mu = 1
+            gb = g[G.gamma_constant + row - 3] * (1.0 - w[_b.W.leak_regime + row - 3]) ** 2
+            c0 = s[S.constant + row - 3]
+            s[S.constant + row - 3] = _clip(c0 + dt * gb * (ss - lw * c0), -wmax, wmax)
         a = abs(sv)
         eta = s[S.eta + row]
         eps, eps0, rate = g[G.eps + row], g[G.eps0 + row], g[G.eta_rate + row]
@@ -377,6 +384,7 @@ def absmc_step(g, s, w, x, u, sig):
                 s[S.d2_hat + j] += s[S.direction_offset + j] * math.tanh(x[X.qd_ref + j] / g[G.direction_band + j])
         else:
             s[S.d2_hat + j] = rbf_row(g, s, w, 3 + j, sig[Y.force_error + j], sig[Y.s2 + j], 0.0)
+        s[S.d2_hat + j] += s[S.constant + j]  # the network's constant node
     zero = w[_b.W.zero:_b.W.zero + 3]
     if g[G.state_inputs] != 0.0:  # the 10 ms form: D2hat is a valve offset in volts
         _b.valve_command(g, s, w, x, u, sig, zero, s[S.eta + 3:S.eta + 6], s[S.d2_hat:S.d2_hat + 3])
@@ -391,6 +399,7 @@ def absmc_step(g, s, w, x, u, sig):
         sig[Y.d1_hat + j] = s[S.d1_hat + j]
         sig[Y.d2_hat + j] = s[S.d2_hat + j]
         sig[Y.direction_offset + j] = s[S.direction_offset + j]
+        sig[Y.d2_constant + j] = s[S.constant + j]
         n1 = 0.0
         n2 = 0.0
         for k in range(N_NODES):
@@ -432,7 +441,8 @@ class ABSMC(BSMC):
         # D2hat (and so its network's weights) is a valve offset in the 10 ms form, a force rate in the paper's
         rate = "V" if self.params["state_inputs"] else tuple(f"{u}/s" for u in _b.ACTUATOR_FORCE_UNITS)
         return {**super().signal_units(), "eta1": "N m", "eta2": tuple(f"{u}/s" for u in _b.ACTUATOR_FORCE_UNITS),
-                "w1_norm": "N m", "w2_norm": rate, "d1_hat": "N m", "d2_hat": rate, "direction_offset": "V"}
+                "w1_norm": "N m", "w2_norm": rate, "d1_hat": "N m", "d2_hat": rate, "direction_offset": "V",
+                "d2_constant": rate}
 
     def _gain_values(self) -> dict:
         values = super()._gain_values()
@@ -470,7 +480,7 @@ class ABSMC(BSMC):
             learn_leak_rate_max=p["learn_leak_rate_max"], eps_loop=float(p["eps_loop"]),
             direction_band=p["direction_band"], gamma_direction=p["gamma_direction"],
             direction_window=p["direction_window"], direction_swing_min=p["direction_swing_min"],
-            direction_max=p["direction_max"])
+            direction_max=p["direction_max"], gamma_constant=p["gamma_constant2"])
         if p["state_inputs"]:  # scale2 is (q_d - q0, qd_d, unused) for every joint's torque-loop network
             values["inv_scale"][9:] = np.tile(1.0 / np.broadcast_to(np.asarray(p["scale2"], float), (3,)), 3)
         if self.estimator is not None:

@@ -44,6 +44,7 @@ PAPER_ADAPT = {
     # any joint's |s_ij| > eps_ij, inside [eps_i0, eps_i] when every joint is inside eps_i and one is at or above
     # eps_i0; the proof's cases (44)-(46) ("exists ||s_i|| >= eps_i", "for all ||s_i|| < eps_i") need exactly that.
     "eps_loop": 1,
+    "gamma_constant2": 0.0,        # the torque-loop networks' constant node (not in the paper: none)
 }
 
 #: The sampled-data form (docs/paper-notes.md): on BSMC's sampled-data loops the paper's position
@@ -77,6 +78,13 @@ SAMPLED_ADAPT = dict(
     learn_on_integral=(1.0, 1.0, 0.0),
     gamma_w2=(5.0, 5.0, 5.0), lambda_w2=(0.05, 0.01, 0.05), gamma_m2=0.0, gamma_s2=0.0,
     weight_max2=5.0,                       # V: a node never asks for more than 5 V of offset
+    # joints 1-2: a constant node beside the Gaussians (an RBF network's bias, mu = 1), learnt by the weights' law: a
+    # constant offset (a valve's null offset, the mean of a flow-gain error's) the Gaussians hold only as a sum with
+    # ripple along the path, which the integral then chased. exp 20 N, null offset 0.1 V, ideal spool, pressure
+    # noise: ABSMC's joint 1 0.726 -> 0.695x BSMC (three seeds 0.685-0.695); flow gain x0.8 0.39/0.64 -> 0.33/0.54x;
+    # Coulomb x3 0.64/0.64 -> 0.65/0.65x. At 1 (and 5) it took over the Gaussians' share: Coulomb x3 0.67x (5: joint 1
+    # 0.80x everywhere). Joint 3 (learning on s1) gained nothing from one (null offset 0.93 -> 0.92x)
+    gamma_constant2=(0.5, 0.5, 0.0),
     # rad: learn from tracking, not from transients far off it: 0.5 deg on joint 3, 0.1 deg on joints 1-2 (which
     # hold <= 0.03 deg in every study cell; coming off the valve limit their integral's share is the lag, not an
     # offset: at 10 V on sim it had taught 1.06 V in a few samples)
