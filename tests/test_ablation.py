@@ -39,8 +39,12 @@ def small(tmp_path_factory):
 
 def test_the_shipped_study_loads():
     study = load_ablation(ROOT / "examples" / "ablation.toml")
-    assert len(study.variants) == 9 and study.rates == (0.01, 1e-4)
+    assert len(study.variants) == 10 and study.rates == (0.01, 1e-4)
     assert ("sim", -1.0) in study.cases and ("exp", 40.0) in study.cases
+    # a variant that turns the torque-loop network off turns its constant node off with it
+    for v in study.variants:
+        if v.gains.get("gamma_w2") == 0.0:
+            assert v.gains.get("gamma_constant2") == 0.0, v.name
 
 
 @pytest.mark.parametrize("text, match", [

@@ -160,3 +160,6 @@ def test_an_overshoot_below_the_tables_resolution_is_said_as_such():
                                           "command_reversal_fraction", "peak_command_after_1s_V") for j in (1, 2, 3)}}
     card = scorecard_markdown([row], 0.01, 10.0)
     assert "| BSMC | 0.2/0.2/0.2 | <0.01/0/1.8 | 0.2/0.2/0.2 |" in card
+    place = {**row, "case": "pick_place", "final_error_deg_j1": 8.08e-16, "final_error_deg_j2": 5.1e-10,
+             "final_error_deg_j3": 2.42e-05, **{f"settling_after_arrival_s_j{j}": 0.0 for j in (1, 2, 3)}}
+    assert "| BSMC | <1e-06/<1e-06/2.42e-05 | 0/0/0 |" in scorecard_markdown([place], 0.01, 10.0)

@@ -25,9 +25,9 @@ def _fmt(v) -> str:
     return f"{v:.3g}"
 
 
-#: Below these a metric is shown as "<" them: a filtered step's asymptotic overshoot of 2e-11 % is no overshoot a
-#: reader can use, and printed as a number it reads as one.
-RESOLUTION = {"overshoot_pct": 0.01}
+#: Below these a metric is shown as "<" them: a filtered step's asymptotic overshoot of 2e-11 % (or a final error of
+#: 8e-16 deg) is no number a reader can use, and printed as one it reads as one.
+RESOLUTION = {"overshoot_pct": 0.01, "final_error_deg": 1e-6}
 
 
 def _joints(row: dict, name: str, nan_text: str = "n/a") -> str:
