@@ -190,6 +190,8 @@ def test_no_learning_on_joints_held_inside_an_encoder_count():
     r = simulate(c, get_scenario("exp"), cfg, duration=3.0, payload_schedule=((0.0, 20.0),))
     assert r.status == "ok", r.message
     assert np.all(c.w2[:2] == 0.0) and np.any(c.w2[2] != 0.0)     # joint 3 (first-order correction) learns
+    assert np.all(c.adaptive_state()["constant"][:2] == 0.0)     # nor does their constant node
+    assert np.all(r.signals["d2_constant"][:, :2] == 0.0)
 
 
 def test_signals_and_adaptive_state():
@@ -239,6 +241,8 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
     drawn = dict(W=rng.normal(size=(6, N_NODES)), m1=rng.uniform(-1, 1, size=(3, N_NODES, 3)),
                  m2=rng.uniform(-1, 1, size=(3, N_NODES, 2)), s=rng.uniform(0.5, 2.0, size=(6, N_NODES, 3)),
                  eta=rng.uniform(0, 5, 6), z1=rng.normal(scale=1e-6, size=3))
+    # the torque-loop networks' constant node: a drawn start and rate (drawn last: the draws above are unchanged)
+    drawn["c"], gains["gamma_constant2"] = rng.normal(scale=0.1, size=3), tuple(rng.uniform(0.5, 2.0, 3))
 
     def built(z1):
         c = make_controller("absmc", NOM, dt, preset=preset, **gains)
@@ -247,6 +251,7 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
         c.centres[3:, :, :2] = drawn["m2"]
         c.widths[:] = drawn["s"]
         c.eta1_hat[:], c.eta2_hat[:] = drawn["eta"][:3], drawn["eta"][3:]
+        c.constant[:] = drawn["c"]
         STATE.view(c._s, "z1")[:] = z1  # the integral surface's state (its share of the command is learned)
         return c
 
@@ -274,7 +279,7 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
     inputs *= inv
     mu, r, out = rbf_forward(inputs, before["m"], before["s"], before["W"])
     np.testing.assert_allclose(out[:3], sig["d1_hat"], rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(out[3:], sig["d2_hat"], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(out[3:] + drawn["c"], sig["d2_hat"], rtol=1e-10, atol=1e-12)
     slide = np.concatenate([sig["s1"], sig["s1"] if p["learn_on_s1"] else sig["s2"]])
     signs = GAINS.view(g, "sign")
     on_integral = np.concatenate([np.zeros(3, bool), np.broadcast_to(np.asarray(p["learn_on_integral"]) != 0, (3,))])
@@ -304,6 +309,12 @@ def test_kernel_updates_equal_the_readable_laws(preset, seed):
     widths = np.where(keep[..., None], before["s"], np.clip(before["s"] + dt * d_s, smin, smax))
     widths[3:, :, 2] = before["s"][3:, :, 2]  # a torque row's padded third input (r = 0) is not stepped
     np.testing.assert_allclose(c.widths, widths, rtol=1e-12, atol=1e-14)
+    # the constant node: the weights' law with mu = 1, on the torque rows, under the same gates and bound
+    rate_c = GAINS.view(g, "gamma_constant") * (signed[3:] - GAINS.view(g, "lambda_w")[3:] * drawn["c"])
+    np.testing.assert_allclose(c.constant, np.where(frozen[3:], drawn["c"],
+                                                    np.clip(drawn["c"] + dt * rate_c, -wmax[3:, 0], wmax[3:, 0])),
+                               rtol=1e-12, atol=1e-14)
+    assert not np.all(frozen[3:]) or np.all(c.constant == drawn["c"])
     eps, eps0, rate = (GAINS.view(g, k) for k in ("eps", "eps0", "eta_rate"))
     d_eta = np.where(frozen, 0.0, switching_gain_rate(before["eta"], np.abs(slide), eps, eps0, rate,
                                                       loops=bool(p["eps_loop"])))

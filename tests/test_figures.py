@@ -298,3 +298,15 @@ def test_events_are_marked_on_every_panel_and_named_in_the_legend():
     fig = figures.plot_control_signals([plain], ["pid"], colors[:1])
     assert not any(_event_lines(ax) for ax in fig.axes) and not fig.legends
     figures._pyplot().close(fig)
+    # one panel per run: a run's column shows its own events only (a review: another run's lines had shown there)
+    for plot in (figures.plot_control_signals, figures.plot_torque_responses):
+        fig = plot([plain, runs[1]], ["pid", "bsmc"], colors)
+        columns = [[_event_lines(ax) for k, ax in enumerate(fig.axes) if k % 2 == c] for c in (0, 1)]
+        assert all(lines == [] for lines in columns[0]) and all(lines == [0.5, 1.2, 1.5, 1.6] for lines in columns[1])
+        assert any("tool force (0, 0, -100) N on at 1.2 s" in t.get_text().replace("\n", " ")
+                   for leg in fig.legends for t in leg.get_texts())
+        figures._pyplot().close(fig)
+    # a wrench from the start is the run's setting, not an event; its end is one
+    start = synthetic("pid", 0.01)
+    start.meta["events"] = [{"start": 0.0, "force": [0.0, 0.0, -10.0], "torque": [0.0, 0.0, 0.0], "duration": 1.0}]
+    assert start.event_times() == [(1.0, "tool force (0, 0, -10) N off")]

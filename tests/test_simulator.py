@@ -7,7 +7,7 @@ from hydromj.controllers import Controller, make_controller
 from hydromj.params import PlantConfig
 from hydromj.physics.plant import Plant
 from hydromj.scenarios import get_scenario
-from hydromj.sim.simulator import RunResult, simulate
+from hydromj.sim.simulator import ControllerError, RunResult, simulate
 from hydromj.controllers.nominal import NominalModel
 
 
@@ -380,3 +380,27 @@ def test_a_run_records_the_model_it_ran_on(tmp_path):
     assert simulate("pid", "exp", cfg, duration=0.2).meta["model"] == str(DEFAULT_MODEL.resolve())
     mine = simulate("pid", "exp", cfg, duration=0.2, plant=Plant(cfg, model_path=tmp_path / "scene.xml"))
     assert mine.meta["model"] == str((tmp_path / "scene.xml").resolve())
+
+
+@pytest.mark.parametrize("units, needle", [
+    ([("x", "V")], "must return a dict"),
+    ({"x": None}, "'x' must map to a unit string or three"),
+    ({"x": ("V", "V")}, "'x' must map to a unit string or three"),
+    ({"x": 3.0}, "'x' must map to a unit string or three"),
+])
+def test_a_controllers_signal_units_are_checked_before_the_run(units, needle):
+    """A review: a user's bad signal_units() had raised after the run was simulated (throwing it away), and a
+    tuple of the wrong length had been dropped silently. Both are one line before anything runs."""
+    from hydromj.controllers import FunctionController
+
+    calls = []
+
+    class Units(FunctionController):
+        def signal_units(self):
+            return units
+
+    cfg = PlantConfig()
+    ctrl = Units(NominalModel.from_config(cfg), cfg.sim.ctrl_dt, command=lambda t, r, m: calls.append(t) or np.zeros(3))
+    with pytest.raises(ControllerError, match=needle):
+        simulate(ctrl, get_scenario("exp"), cfg, duration=0.1)
+    assert calls == []  # nothing ran

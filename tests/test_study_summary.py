@@ -87,6 +87,8 @@ def test_a_monte_carlo_table_names_each_draw_and_gives_each_points_mean_and_wors
     assert "| bsmc | 2 | 20 | 1e-12 | diverged |" in md
     assert "| bsmc | 0 | 3/3 | 0.002 | 0.002 | 0.01 | 0.003 | 0.002 | 0.01 |" in md
     assert "| bsmc | 20 | 2/3 | 0.0015 | 0.002 | 0.02 | 0.002 | 0.002 | 0.02 |" in md  # the diverged draw left out
+    rows[1]["rms_error_after_1s_deg_j3"] = float("nan")  # a draw without the metric does not blank the point
+    assert "| bsmc | 0 | 3/3 | 0.002 | 0.002 | 0.01 | 0.003 | 0.002 | 0.01 |" in summary_markdown(study, rows)
     grid_only = study_from_dict({"controllers": ["bsmc"], "scenario": "exp", "duration": 2.0,
                                  "grid": {"payload.newtons": [0, 20]}})
     plain = summary_markdown(grid_only, [dict(r, sample=None) for r in rows if r["sample"] == 0])

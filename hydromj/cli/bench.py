@@ -347,9 +347,9 @@ def cold_start_section() -> None:
         done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT,
                               env=dict(os.environ, PYTHONPATH=str(ROOT)))
         seconds = float(done.stdout.split()[-1]) if done.returncode == 0 else None
-    print("\n2c. cold start: a fresh process to the end of a 0.01 s paper-rate ABSMC run (imports, plant, kernels "
-          "from numba's cache), the second of two")
-    print(f"   {'fresh process, first run':<34}" + (f"{seconds:8.2f} s" if seconds is not None else "failed"))
+    print("\n2c. cold start: a fresh process from its script's first line (after the interpreter's own start-up) to the "
+          "end of a 0.01 s paper-rate ABSMC run (imports, plant, kernels from numba's cache)")
+    print(f"   {'fresh process (second of two)':<34}" + (f"{seconds:8.2f} s" if seconds is not None else "failed"))
 
 
 def env_section(bare_step, repeats: int, seconds: float = 2.0) -> None:

@@ -447,6 +447,7 @@ class ABSMC(BSMC):
         self.eta1_hat, self.eta2_hat = eta[:3], eta[3:]
         self.d1_hat, self.d2_hat = STATE.view(s, "d1_hat"), STATE.view(s, "d2_hat")
         self.direction_offset = STATE.view(s, "direction_offset")
+        self.constant = STATE.view(s, "constant")  # the torque-loop networks' constant node
         span = np.linspace(-p["centre_span"], p["centre_span"], N_NODES)
         self.centres[:] = span[None, :, None]
         on_grid = np.broadcast_to(np.asarray(p["centre_grid2"], dtype=float), (3,)) != 0.0
@@ -465,8 +466,9 @@ class ABSMC(BSMC):
     sigma2 = property(lambda self: self.widths[3:, :, :2])
 
     def adaptive_state(self) -> dict[str, np.ndarray]:
-        """Copies of every adaptive parameter: weights, centres, widths, robust gains and the direction offset."""
+        """Copies of every adaptive parameter: weights, centres, widths, robust gains, the direction offset and the
+        torque-loop networks' constant node."""
         return {"w1": self.w1.copy(), "m1": self.m1.copy(), "sigma1": self.sigma1.copy(),
                 "w2": self.w2.copy(), "m2": self.m2.copy(), "sigma2": self.sigma2.copy(),
                 "eta1": self.eta1_hat.copy(), "eta2": self.eta2_hat.copy(),
-                "direction_offset": self.direction_offset.copy()}
+                "direction_offset": self.direction_offset.copy(), "constant": self.constant.copy()}

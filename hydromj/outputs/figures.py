@@ -187,23 +187,25 @@ def run_events(runs) -> list[tuple[float, str]]:
     return sorted(seen, key=lambda p: p[0])
 
 
-def mark_events(fig, runs) -> int:
+def mark_events(fig, runs, per_column: bool = False) -> int:
     """Draw the runs' events as dotted vertical lines on every panel of ``fig``, the first line labelled with
     them all (time and what) for the legend below; an event outside a panel's time span (the after-1 s
-    figure's first second) is left off it. Returns how many were drawn on the first panel."""
+    figure's first second) is left off it. ``per_column``: the panels are one column per run (row-major in
+    ``fig.axes``), and each column shows its own run's events only. Returns how many were named."""
     events = run_events(runs)
-    drawn = [(t, what) for t, what in events if fig.axes and
-             fig.axes[0].get_xlim()[0] <= t <= fig.axes[0].get_xlim()[1]]
-    label = "events (dotted): " + "; ".join(f"{what} at {t:g} s" for t, what in drawn)
+    lo0, hi0 = fig.axes[0].get_xlim() if fig.axes else (0.0, 0.0)
+    named = [(t, what) for t, what in events if lo0 <= t <= hi0]
+    label = "events (dotted): " + "; ".join(f"{what} at {t:g} s" for t, what in named)
+    labelled = False
     for k, ax in enumerate(fig.axes):
         lo, hi = ax.get_xlim()
-        first = k == 0
-        for t, _ in events:
+        own = run_events([runs[k % len(runs)]]) if per_column and runs else events
+        for t, _ in own:
             if lo <= t <= hi:
-                ax.axvline(t, **EVENT_STYLE, label=label if first else None)
-                first = False
+                ax.axvline(t, **EVENT_STYLE, label=None if labelled else label)
+                labelled = True
         ax.set_xlim(lo, hi)  # a line at the edge does not widen the span
-    return len(drawn)
+    return len(named) if labelled else 0
 
 
 # ---------------------------------------------------------------------------- overlaid figures
@@ -341,9 +343,11 @@ def plot_torque_responses(runs, labels, colors):
     open_loop = any("force loop open" in (r.label or "") for r in runs)  # the form that ran says so
     _steady_scale(fig, axes, runs, lambda r: [r.torque] + ([desired_torque(r)] if desired_torque(r) is not None else []),
                   "force loop open at 10 ms: actual follows the valve flow, not the desired" if open_loop else "")
-    if mark_events(fig, runs):
-        h, lab = axes[0, 0].get_legend_handles_labels()
-        handles[lab[-1]] = h[-1]
+    if mark_events(fig, runs, per_column=True):
+        for ax in fig.axes:  # the labelled line sits in the first column that has an event
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                if lab.startswith("events (dotted)"):
+                    handles.setdefault(lab, h)
     handles = {k: h for k, h in handles.items() if h is not None}
     _legend_below(fig, list(handles.values()), list(handles))
     return fig
@@ -383,7 +387,7 @@ def plot_torque_errors(runs, labels, colors):
         for j in range(3):
             axes[j, c].plot(r.time, err[:, j], color=colors[i], lw=1.0)
     _steady_scale(fig, axes, [runs[i] for i in have], lambda r: [desired_torque(r) - r.torque])
-    if mark_events(fig, [runs[i] for i in have]):
+    if mark_events(fig, [runs[i] for i in have], per_column=True):
         _legend_below(fig)
     return fig
 
@@ -395,7 +399,7 @@ def plot_control_signals(runs, labels, colors):
     for c, (r, col) in enumerate(zip(runs, colors)):
         for j in range(3):
             axes[j, c].plot(r.time, r.command[:, j], color=col, lw=0.9)
-    if mark_events(fig, runs):
+    if mark_events(fig, runs, per_column=True):
         _legend_below(fig)
     return fig
 

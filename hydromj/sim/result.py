@@ -112,7 +112,9 @@ class RunResult:
         each as ``meta["events"]`` holds it (start, force, torque, duration; s, N, N m, world frame)."""
         wrenches = [dict(e) for e in (self.meta.get("events") or []) if "force" in e]
         end = float(self.time[-1]) if len(self.time) else 0.0
-        acting = [e for e in wrenches if float(e["start"]) <= end + 1e-9]
+        # a wrench acts from the first control instant at or after its start, on the step that follows: one
+        # starting at the last logged instant meets no step of the run
+        acting = [e for e in wrenches if float(e["start"]) < end - 1e-9]
         return acting, len(wrenches) - len(acting)
 
     def event_times(self) -> list[tuple[float, str]]:
@@ -123,7 +125,8 @@ class RunResult:
         end = float(self.time[-1]) if len(self.time) else 0.0
         for e in self.tool_wrenches()[0]:
             what = wrench_text(e)
-            out.append((float(e["start"]), f"{what} on"))
+            if float(e["start"]) > 0.0:  # one on from the start is the run's setting (its text says so), no event
+                out.append((float(e["start"]), f"{what} on"))
             stop = float(e["start"]) + float(e.get("duration", math.inf))
             if stop <= end + 1e-9:
                 out.append((stop, f"{what} off"))
@@ -187,21 +190,28 @@ def named_runs(results) -> list[tuple[str, RunResult]]:
 
 
 def wrench_text(event: Mapping) -> str:
-    """A tool wrench in short: "tool force (30, 30, -100) N", with its torque where it has one."""
+    """A tool wrench in short: "tool force (30, 30, -100) N", "tool torque (0, 0, 5) N m", or both as
+    "tool wrench (1, 0, 0) N + (0, 0, 5) N m"."""
     force, torque = (tuple(float(x) for x in event.get(k, (0.0, 0.0, 0.0))) for k in ("force", "torque"))
-    parts = [f"({', '.join(f'{x:g}' for x in force)}) N"] if any(force) or not any(torque) else []
-    parts += [f"({', '.join(f'{x:g}' for x in torque)}) N m"] if any(torque) else []
-    return "tool force " + " + ".join(parts)
+    has_force, has_torque = any(force) or not any(torque), any(torque)
+    parts = [f"({', '.join(f'{x:g}' for x in force)}) N"] if has_force else []
+    parts += [f"({', '.join(f'{x:g}' for x in torque)}) N m"] if has_torque else []
+    kind = "wrench" if has_force and has_torque else ("torque" if has_torque else "force")
+    return f"tool {kind} " + " + ".join(parts)
 
 
 def wrenches_text(result: "RunResult") -> str:
     """The run's tool wrenches in words ("" for none): "tool force (30, 30, -100) N from 2 s", a pulse's end
     too, and a count of those starting after the run's end (a shortened run never met them)."""
     acting, later = result.tool_wrenches()
+    end = float(result.time[-1]) if len(result.time) else 0.0
     parts = []
     for e in acting:
         start, duration = float(e["start"]), float(e.get("duration", math.inf))
-        span = f"from {start:g} s" + (f" to {start + duration:g} s" if math.isfinite(duration) else "")
+        span = f"from {start:g} s"
+        if math.isfinite(duration):  # a pulse: its end, or that the run ended first
+            stop = start + duration
+            span += f" to {stop:g} s" if stop <= end + 1e-9 else f", still on at the run's end (to {stop:g} s)"
         parts.append(f"{wrench_text(e)} {span}")
     text = "; ".join(parts)
     if later:

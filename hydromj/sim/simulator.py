@@ -221,10 +221,21 @@ def _plain(params) -> dict:
 
 
 def _signal_units(controller) -> dict[str, Any]:
-    """The controller's signal units as JSON (a user's controller without ``signal_units`` has none)."""
+    """The controller's signal units as JSON (a user's controller without ``signal_units`` has none), checked
+    before the run: a name maps to one unit string, or to three (one per joint). ControllerError otherwise."""
     get = getattr(controller, "signal_units", None)
     units = get() if callable(get) else {}
-    return {k: (v if isinstance(v, str) else list(v)) for k, v in units.items()}
+    where = f"{type(controller).__name__}.signal_units()"
+    if not isinstance(units, dict):
+        raise ControllerError(f"{where} must return a dict of signal name -> unit, got {type(units).__name__}")
+    out: dict[str, Any] = {}
+    for name, unit in units.items():
+        ok = isinstance(unit, str) or (isinstance(unit, (tuple, list)) and len(unit) == 3
+                                       and all(isinstance(u, str) for u in unit))
+        if not (isinstance(name, str) and ok):
+            raise ControllerError(f"{where}: {name!r} must map to a unit string or three (one per joint), got {unit!r}")
+        out[name] = unit if isinstance(unit, str) else list(unit)
+    return out
 
 
 def _command_ramp(controller, config) -> np.ndarray:
@@ -412,6 +423,7 @@ def simulate(controller: Controller | type | str, scenario: Scenario | str, conf
     substeps = int(round(ctrl_dt / config.sim.physics_dt))
     n = instants(duration, ctrl_dt)
     check_run_size(duration, ctrl_dt, sum(k for _, k in getattr(controller, "SIGNALS", ())))
+    signal_units = _signal_units(controller)  # checked before the run, not after it
 
     if plant is None:
         plant = Plant(config)
@@ -456,7 +468,7 @@ def simulate(controller: Controller | type | str, scenario: Scenario | str, conf
             "preset": getattr(controller, "preset", None), "engine": plant.engine,
             "model": str(plant.model_path),  # which MJCF ran (a --model of the user's is otherwise untraceable)
             "form": controller.form(config.sim.continuous), "label": controller.label(config.sim.continuous),
-            "signal_units": _signal_units(controller),
+            "signal_units": signal_units,
             "loop": "python" if why_python else "compiled",
             "payload_schedule": [list(p) for p in payload_schedule], "config": to_dict(config),
             # what ran: every gain (the preset's with the overrides), so a run can be repeated from its folder

@@ -88,16 +88,20 @@ def draw_means_markdown(study: Study, rows: list[dict[str, Any]]) -> list[str]:
     keys = list(study.grid)
     groups: dict[tuple, list[dict[str, Any]]] = {}
     for r in rows:  # rows come in plan order: controller, grid point, draw
-        groups.setdefault((r["controller"],) + tuple(_fmt(_as_col(r.get(k))) for k in keys), []).append(r)
+        point = tuple("" if r.get(k) is None else _fmt(_as_col(r.get(k))) for k in keys)  # "" as the main table
+        groups.setdefault((r["controller"],) + point, []).append(r)
     head = ["controller"] + keys + ["draws ok", "mean j1", "j2", "j3", "worst j1", "j2", "j3"]
     lines = [f"Over the {study.mc_n} draws of each point: the mean and the worst RMS tracking error after the first "
-             "second per joint [deg], of the draws that ran ok.", "",
+             "second per joint [deg], of the draws that ran ok (a metric that is not a number, e.g. of a run too "
+             "short to have one, is left out of its joint's).", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for (ctrl, *point), sub in groups.items():
         ok = [r for r in sub if r["status"] == "ok"]
-        vals = np.array([[r[f"rms_error_after_1s_deg_j{j}"] for j in (1, 2, 3)] for r in ok]).reshape(-1, 3)
-        stats = ([f"{v:.3g}" for v in vals.mean(axis=0)] + [f"{v:.3g}" for v in vals.max(axis=0)] if len(ok)
-                 else ["n/a"] * 6)
+        vals = np.array([[r[f"rms_error_after_1s_deg_j{j}"] for j in (1, 2, 3)] for r in ok], float).reshape(-1, 3)
+        finite = np.isfinite(vals)
+        stats = []
+        for agg in (np.mean, np.max):
+            stats += [f"{agg(vals[finite[:, j], j]):.3g}" if finite[:, j].any() else "n/a" for j in range(3)]
         named = next((r["label"] for r in sub if r.get("label")), ctrl)
         lines.append("| " + " | ".join([named, *point, f"{len(ok)}/{len(sub)}", *stats]) + " |")
     return lines
