@@ -280,15 +280,17 @@ def test_a_tool_force_is_said_in_the_banner_and_the_report_and_one_after_the_end
                                str(tmp_path / "run"), "--quiet", "--report"], capsys)
     assert code == 0, err
     assert out.splitlines()[0].startswith("scenario tool_force, payload 0 N, tool force (30, 30, -100) N from 2 s, "
-                                          "2.5 s")
+                                          "duration 2.5 s")
+    assert "notice: the run ends" not in err
     report = (tmp_path / "run" / "report.md").read_text()
     assert "- PID (retuned baseline: flow feed-forward, every 10 ms): tool force (30, 30, -100) N from 2 s" in report
     code, out, err = run_main(["--scenario", "tool_force", "--ctrl", "pid", "--duration", "1", "--out",
                                str(tmp_path / "short"), "--quiet"], capsys)
     assert code == 0, err
     assert out.splitlines()[0].startswith("scenario tool_force, payload 0 N, 1 tool wrench after the run's end, "
-                                          "not applied, 1 s")
+                                          "not applied, duration 1 s")
     assert RunResult.load(tmp_path / "short").tool_wrenches() == ([], 1)
+    assert "notice: the run ends at 1 s, before 1 of the scenario's events (the first at 2 s)" in err
 
 
 def test_payload_changes_after_a_shortened_runs_end_are_not_reported_as_acting(tmp_path, capsys):
@@ -297,7 +299,8 @@ def test_payload_changes_after_a_shortened_runs_end_are_not_reported_as_acting(t
     code, out, err = run_main(["--ctrl", "pid", "--duration", "0.3", "--out", str(tmp_path / "run"), "--quiet",
                                "--report"], capsys)
     assert code == 0, err
-    assert out.splitlines()[0].startswith("scenario sim, payload 20 N (4 later changes after the run's end), 0.3 s")
+    assert out.splitlines()[0].startswith("scenario sim, payload 20 N (4 later changes after the run's end), "
+                                          "duration 0.3 s")
     run = RunResult.load(tmp_path / "run")
     assert run.payload_changes() == ([(0.0, 20.0)], 4) and len(run.meta["payload_schedule"]) == 5
     assert "20 N (4 later changes of the schedule after the run's end)" in (tmp_path / "run" / "report.md").read_text()

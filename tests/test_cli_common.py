@@ -21,8 +21,24 @@ class _Stream(io.StringIO):
         return super().write(text)
 
 
-def test_the_compile_ticker_says_it_is_alive_until_stopped():
+class _Terminal(_Stream):
+    def isatty(self):
+        return True
+
+
+def test_on_a_log_file_the_compile_ticker_writes_one_line():
+    """A new user's try: piped to a log, the ticker's carriage returns ran into the progress bar's line."""
     stream = _Stream()
+    ticker = CompileTicker(stream, interval=0.01)
+    threading.Event().wait(0.1)
+    ticker.stop()
+    assert ticker.ticks > 0
+    text = stream.getvalue()
+    assert "\r" not in text and text.startswith("compiled in ") and text.endswith(" s\n") and text.count("\n") == 1
+
+
+def test_the_compile_ticker_says_it_is_alive_until_stopped():
+    stream = _Terminal()
     ticker = CompileTicker(stream, interval=0.01)
     assert stream.written.wait(30.0)  # an event, not a timing: it ticks at all
     ticker.stop()

@@ -85,6 +85,7 @@ def test_a_monte_carlo_table_names_each_draw_and_gives_each_points_mean_and_wors
     lines = md.splitlines()
     assert lines[2].startswith("| controller | draw | payload.newtons |")
     assert "| bsmc | 2 | 20 | 1e-12 | diverged |" in md
+    assert "(`hydraulics.leakage_coeff` uniform [1e-12, 2e-12], in the key's SI unit" in md  # what was drawn
     assert "| bsmc | 0 | 3/3 | 0.002 | 0.002 | 0.01 | 0.003 | 0.002 | 0.01 |" in md
     assert "| bsmc | 20 | 2/3 | 0.0015 | 0.002 | 0.02 | 0.002 | 0.002 | 0.02 |" in md  # the diverged draw left out
     rows[1]["rms_error_after_1s_deg_j3"] = float("nan")  # a draw without the metric does not blank the point

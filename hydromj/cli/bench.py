@@ -30,10 +30,12 @@ Timings take the best of a few repeats (the least disturbed by other processes).
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import sys
 import tempfile
+import textwrap
 import time
 from pathlib import Path
 
@@ -152,7 +154,13 @@ def machine() -> str:
 
 
 def main(argv=None) -> int:
-    ap = OneLineParser(prog="bench.py", description=__doc__.splitlines()[0])
+    # the module docstring's sections, as the help's epilog (plain text: no ``markup``); nothing is written to disk
+    doc = __doc__.replace("``", "")
+    sections = doc[doc.index("Sections:"):].strip()
+    about = textwrap.fill(doc.splitlines()[0] + " Prints its tables; writes no file (the video sections render in a "
+                          "temporary folder, off-screen through EGL).", 78)
+    ap = OneLineParser(prog="bench.py", description=about, epilog=sections,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="short paper-rate runs and fewer repeats (about 90 s on 2 idle cores, against about 7 min)")
     ap.add_argument("--paper-duration", type=positive_float, help="seconds simulated at the paper's rate (default 20, quick 2)")
     ap.add_argument("--video-seconds", type=positive_float, default=None,

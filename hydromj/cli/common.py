@@ -195,6 +195,8 @@ class CompileTicker:
 
     Compilation shows no progress of its own (it can take a minute on a busy machine), so a ticker says
     that the program is alive; :meth:`stop` (at the run's first progress update, or when it ends) ends it.
+    On a stream that is not a terminal (a log file, a pipe) carriage returns would run the ticks and the
+    progress bar together on one line: there it writes one line when it stops, how long compiling took.
     """
 
     def __init__(self, stream=None, interval: float = 1.0):
@@ -202,7 +204,10 @@ class CompileTicker:
         import time
 
         self._stream = stream if stream is not None else sys.stderr
+        isatty = getattr(self._stream, "isatty", None)
+        self._terminal = bool(isatty()) if callable(isatty) else False
         self._done = threading.Event()
+        self.ticks = 0  # seconds ticked (set before the thread starts: stop() may come first)
         self._start = time.monotonic()
         self._interval = interval
         self._thread = threading.Thread(target=self._run, name="compile-ticker", daemon=True)
@@ -212,12 +217,19 @@ class CompileTicker:
         import time
 
         while not self._done.wait(self._interval):
-            self._stream.write(f"\rcompiling... {time.monotonic() - self._start:.0f} s")
-            self._stream.flush()
+            self.ticks += 1
+            if self._terminal:
+                self._stream.write(f"\rcompiling... {time.monotonic() - self._start:.0f} s")
+                self._stream.flush()
 
     def stop(self) -> None:
+        import time
+
         if not self._done.is_set():
             self._done.set()
             self._thread.join()
-            self._stream.write("\r\033[K")  # clear the ticker's line for the progress bar
+            if self._terminal:
+                self._stream.write("\r\033[K")  # clear the ticker's line for the progress bar
+            elif self.ticks:
+                self._stream.write(f"compiled in {time.monotonic() - self._start:.0f} s\n")
             self._stream.flush()

@@ -340,7 +340,7 @@ def describe(plan: RunPlan, results: dict[str, RunResult]) -> str:
             if sim.continuous else f"control every {sim.ctrl_dt * 1e3:g} ms")
     given = f", config {plan.config_file}" if plan.config_file else ""
     model = f", model {plan.model}" if Path(plan.model).resolve() != DEFAULT_MODEL.resolve() else ""
-    return (f"scenario {plan.scenario_name}, payload {load}, {plan.duration:g} s, {rate}, "
+    return (f"scenario {plan.scenario_name}, payload {load}, duration {plan.duration:g} s, {rate}, "
             f"engine {first.meta['engine']}, presets {presets}{given}{model}")
 
 
@@ -460,6 +460,14 @@ def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing
         if at_limit[worst] > VALVE_LIMIT_NOTICE:
             print(f"{name}: notice: the command sat at the {r.valve_limit:g} V valve limit {at_limit[worst]:.0%} "
                   f"of the run on joint {worst + 1}: the valves, not the controller, set the tracking", file=sys.stderr)
+    first = next(iter(results.values()))
+    later = first.payload_changes()[1] + first.tool_wrenches()[1]
+    if later:  # a shortened run that never meets the scenario's events (a tool force, a payload change)
+        events = [t for t, _ in (first.meta.get("payload_schedule") or [])[1:]]
+        events += [float(e["start"]) for e in (first.meta.get("events") or []) if "force" in e]
+        after = min(t for t in events if t >= float(first.time[-1]) - 1e-9) if events else float("nan")
+        print(f"run.py: notice: the run ends at {float(first.time[-1]):g} s, before {later} of the scenario's events "
+              f"(the first at {after:g} s): a longer --duration runs them", file=sys.stderr)
     print(f"saved to {plan.out}")
     before = snapshot(plan.out)
     try:

@@ -91,9 +91,12 @@ def draw_means_markdown(study: Study, rows: list[dict[str, Any]]) -> list[str]:
         point = tuple("" if r.get(k) is None else _fmt(_as_col(r.get(k))) for k in keys)  # "" as the main table
         groups.setdefault((r["controller"],) + point, []).append(r)
     head = ["controller"] + keys + ["draws ok", "mean j1", "j2", "j3", "worst j1", "j2", "j3"]
-    lines = [f"Over the {study.mc_n} draws of each point: the mean and the worst RMS tracking error after the first "
-             "second per joint [deg], of the draws that ran ok (a metric that is not a number, e.g. of a run too "
-             "short to have one, is left out of its joint's).", "",
+    drawn = "; ".join(f"`{k}` " + ", ".join(f"{kind} {_fmt(v) if not isinstance(v, list) else v}"
+                                            for kind, v in spec.items()) for k, spec in study.montecarlo.items())
+    lines = [f"Over the {study.mc_n} draws of each point ({drawn}, in the key's SI unit; a drawn value applies to "
+             "every joint the key has): the mean and the worst RMS tracking error after the first second per joint "
+             "[deg], of the draws that ran ok (a metric that is not a number, e.g. of a run too short to have one, "
+             "is left out of its joint's).", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for (ctrl, *point), sub in groups.items():
         ok = [r for r in sub if r["status"] == "ok"]
