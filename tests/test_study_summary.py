@@ -32,7 +32,10 @@ def test_log_axis_where_the_errors_span_decades(tmp_path):
         lo, hi = ax.get_ylim()
         smallest = min(np.min(ln.get_ydata()) for ln in lines)
         assert lo < smallest  # ABSMC's line is on the axis, not flattened at zero
-    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == ["PID", "BSMC", "ABSMC"]
+    # the legend sits below the panels, not over the first (a new user's try: it had covered a panel)
+    assert fig.axes[0].get_legend() is None and len(fig.legends) == 1
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["PID", "BSMC", "ABSMC"]
+    assert "(lines: the mean over the other keys' values)" in fig._suptitle.get_text()  # no dashed line here
     import matplotlib.pyplot as plt
 
     plt.close(fig)

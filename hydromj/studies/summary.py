@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -151,9 +152,12 @@ def summary_figure(study: Study, rows: list[dict[str, Any]]):
     numeric = [k for k in study.varied_keys
                if all(isinstance(r.get(k), (int, float)) and not isinstance(r.get(k), bool)
                       for r in rows if k in r and r.get(k) is not None)
-               and any(r.get(k) is not None for r in rows)]
+               and any(r.get(k) is not None for r in rows)
+               and len({r.get(k) for r in rows if r.get(k) is not None}) > 1]  # a key held at one value has no axis
     ncol = max(1, len(numeric))
-    fig, axes = plt.subplots(3, ncol, figsize=(4.2 * ncol, 8), squeeze=False, sharey="row")
+    fig, axes = plt.subplots(3, ncol, figsize=(4.2 * ncol + 1.0, 8.5), squeeze=False, sharey="row",
+                             layout="constrained")
+    drawn: set[str] = set()  # what the caption must explain
     controllers = ordered_names(study.controllers)
     colors = colors_for(controllers)
     for ci, ctrl in enumerate(controllers):
@@ -178,11 +182,14 @@ def summary_figure(study: Study, rows: list[dict[str, Any]]):
                     mean = [np.mean([y for x, y in pts if x == v]) for v in xs]
                     worst = [np.max([y for x, y in pts if x == v]) for v in xs]
                     ax.plot(xs, mean, "o-", color=color, label=label if (j == 0 and col == 0) else None)
+                    drawn.add("mean")
                     if any(len([1 for x, _ in pts if x == v]) > 1 for v in xs):
                         ax.plot(xs, worst, "--", color=color, alpha=0.6)
+                        drawn.add("worst")
                 else:
                     ax.scatter([x for x, _ in pts], [y for _, y in pts], s=12, color=color,
                                label=label if (j == 0 and col == 0) else None)
+                    drawn.add("draws")
                 if j == 2:
                     ax.set_xlabel(key)
     for j in range(3):
@@ -192,8 +199,14 @@ def summary_figure(study: Study, rows: list[dict[str, Any]]):
             axes[j, 0].set_yscale("log")  # the row shares its y axis
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
-    axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"{study.name}: {study.scenario}, {study.duration:g} s, ctrl_dt {study.base.sim.ctrl_dt:g} s "
-                 "(solid: mean over the other keys, dashed: worst)", fontsize=9)
-    fig.tight_layout()
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    if handles:  # below the panels, never over them (a controller named with its form runs to 95 characters)
+        width = int((4.2 * ncol + 1.0) * 11)  # characters of 8 pt text across the figure, less the line's key
+        fig.legend(handles, ["\n".join(textwrap.wrap(lab, width)) for lab in labels], loc="outside lower center",
+                   fontsize=8, frameon=False)
+    said = {"mean": "lines: the mean over the other keys' values", "worst": "dashed: the worst",
+            "draws": "dots: each draw"}
+    caption = ", ".join(said[k] for k in ("mean", "worst", "draws") if k in drawn)
+    fig.suptitle(f"{study.name}: {study.scenario}, {study.duration:g} s, ctrl_dt {study.base.sim.ctrl_dt:g} s"
+                 + (f"\n({caption})" if caption else ""), fontsize=9)
     return fig
