@@ -284,6 +284,9 @@ def test_a_tool_force_is_said_in_the_banner_and_the_report_and_one_after_the_end
     assert "notice: the run ends" not in err
     report = (tmp_path / "run" / "report.md").read_text()
     assert "- PID (retuned baseline: flow feed-forward, every 10 ms): tool force (30, 30, -100) N from 2 s" in report
+    # the reference holds still: no start-up transient to speak of (a new user's try: the stock sentence had said
+    # the reference already moves)
+    assert "the reference holds still then" in report and "already moves" not in report
     code, out, err = run_main(["--scenario", "tool_force", "--ctrl", "pid", "--duration", "1", "--out",
                                str(tmp_path / "short"), "--quiet"], capsys)
     assert code == 0, err

@@ -264,10 +264,14 @@ def build_report(paths: Iterable[str | Path], out: str | Path | None = None, *, 
     failed = [(lab, r) for lab, r in zip(labels, runs) if r.status != "ok"]
     if failed:
         doc += [""] + [f"- **{display_name(lab)}: {r.status}**: {r.message}" for lab, r in failed]
+    why = ("The first second is left out because a run starts at rest while the reference already moves: that "
+           "start-up transient dominates any whole-run figure (the whole-run RMS is in the next table)."
+           if any(reference_moves_early(r) for r in runs) else
+           "The first second is left out as in every headline here; in these runs the reference holds still then, "
+           "so there is no start-up transient, and what the table measures is the response to the scenario's "
+           "events (the whole-run RMS is in the next table).")
     doc += ["", f"## Tracking after the first {TRANSIENT_S:g} s", "",
-            f"RMS error q - q_d after the first {TRANSIENT_S:g} s [deg]. The first second is left out because a "
-            "run starts at rest while the reference already moves: that start-up transient dominates any "
-            "whole-run figure (the whole-run RMS is in the next table).", "", headline_table(labels, runs),
+            f"RMS error q - q_d after the first {TRANSIENT_S:g} s [deg]. {why}", "", headline_table(labels, runs),
             "", "## All metrics", "",
             "Per joint, in the order of the command line's table; \"after 1 s\" figures leave out the start-up "
             "transient, n/a where a run is shorter.", "", metrics_table(labels, runs), "", "## Figures", ""]
@@ -280,6 +284,12 @@ def build_report(paths: Iterable[str | Path], out: str | Path | None = None, *, 
     report = out / REPORT_FILE
     report.write_text("\n".join(doc).rstrip() + "\n")
     return report
+
+
+def reference_moves_early(r: RunResult) -> bool:
+    """Whether the run's reference moves within the first second (the start-up transient's cause)."""
+    early = np.asarray(r.time) < TRANSIENT_S
+    return bool(np.any(np.abs(np.asarray(r.reference_velocity)[early]) > 1e-9))
 
 
 def _relative(path: Path, base: Path) -> str:
