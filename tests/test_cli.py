@@ -292,7 +292,10 @@ def test_a_tool_force_is_said_in_the_banner_and_the_report_and_one_after_the_end
     assert code == 0, err
     assert out.splitlines()[0].startswith("scenario tool_force, payload 0 N, 1 tool wrench after the run's end, "
                                           "not applied, duration 1 s")
-    assert RunResult.load(tmp_path / "short").tool_wrenches() == ([], 1)
+    short = RunResult.load(tmp_path / "short")
+    assert short.tool_wrenches() == ([], 1) and short.events_after_end() == [2.0]
+    at_end = dataclasses.replace(short, time=short.time + 1.0)  # the wrench at the last instant meets no step
+    assert at_end.tool_wrenches() == ([], 1) and at_end.events_after_end() == [2.0]
     assert "notice: the run ends at 1 s, before 1 of the scenario's events (the first at 2 s)" in err
 
 

@@ -30,7 +30,10 @@ def test_on_a_log_file_the_compile_ticker_writes_one_line():
     """A new user's try: piped to a log, the ticker's carriage returns ran into the progress bar's line."""
     stream = _Stream()
     ticker = CompileTicker(stream, interval=0.01)
-    threading.Event().wait(0.1)
+    for _ in range(3000):  # until it has ticked (an event, not a timing: a loaded machine only makes it later)
+        if ticker.ticks:
+            break
+        threading.Event().wait(0.01)
     ticker.stop()
     assert ticker.ticks > 0
     text = stream.getvalue()

@@ -460,14 +460,11 @@ def _staged(args: argparse.Namespace, plan: RunPlan, staging: Staging, replacing
         if at_limit[worst] > VALVE_LIMIT_NOTICE:
             print(f"{name}: notice: the command sat at the {r.valve_limit:g} V valve limit {at_limit[worst]:.0%} "
                   f"of the run on joint {worst + 1}: the valves, not the controller, set the tracking", file=sys.stderr)
-    first = next(iter(results.values()))
-    later = first.payload_changes()[1] + first.tool_wrenches()[1]
+    later = next(iter(results.values())).events_after_end()
     if later:  # a shortened run that never meets the scenario's events (a tool force, a payload change)
-        events = [t for t, _ in (first.meta.get("payload_schedule") or [])[1:]]
-        events += [float(e["start"]) for e in (first.meta.get("events") or []) if "force" in e]
-        after = min(t for t in events if t >= float(first.time[-1]) - 1e-9) if events else float("nan")
-        print(f"run.py: notice: the run ends at {float(first.time[-1]):g} s, before {later} of the scenario's events "
-              f"(the first at {after:g} s): a longer --duration runs them", file=sys.stderr)
+        end = float(next(iter(results.values())).time[-1])
+        print(f"run.py: notice: the run ends at {end:g} s, before {len(later)} of the scenario's events "
+              f"(the first at {later[0]:g} s): a longer --duration runs them", file=sys.stderr)
     print(f"saved to {plan.out}")
     before = snapshot(plan.out)
     try:

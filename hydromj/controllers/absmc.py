@@ -385,8 +385,9 @@ class ABSMC(BSMC):
 
     def signal_units(self):
         # D2hat (and so its network's weights) is a valve offset in the 10 ms form, a force rate in the paper's
-        rate = "V" if self.params["state_inputs"] else tuple(f"{u}/s" for u in _b.ACTUATOR_FORCE_UNITS)
-        return {**super().signal_units(), "eta1": "N m", "eta2": tuple(f"{u}/s" for u in _b.ACTUATOR_FORCE_UNITS),
+        force_rate = tuple(f"{u}/s" for u in _b.ACTUATOR_FORCE_UNITS)
+        rate = "V" if self.params["state_inputs"] else force_rate
+        return {**super().signal_units(), "eta1": "N m", "eta2": force_rate,
                 "w1_norm": "N m", "w2_norm": rate, "d1_hat": "N m", "d2_hat": rate, "direction_offset": "V",
                 "d2_constant": rate}
 

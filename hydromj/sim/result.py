@@ -99,23 +99,32 @@ class RunResult:
 
     # ------------------------------------------------------------------ persistence
 
+    def _acts(self, t: float) -> bool:
+        """Whether a scenario event at ``t`` acts within the run: from the first control instant at or after it,
+        on the step that follows, so one at (or after) the last logged instant meets no step of the run."""
+        end = float(self.time[-1]) if len(self.time) else 0.0
+        return t < end - 1e-9
+
     def payload_changes(self) -> tuple[list[tuple[float, float]], int]:
         """(the payload schedule's entries that act within the run, how many lie after its last instant): a
         scenario's later changes never act in a run shortened below them, and were reported as if they had."""
         sched = [(float(t), float(n)) for t, n in (self.meta.get("payload_schedule") or [])]
-        end = float(self.time[-1]) if len(self.time) else 0.0
-        acting = [p for i, p in enumerate(sched) if i == 0 or p[0] <= end + 1e-9]
+        acting = [p for i, p in enumerate(sched) if i == 0 or self._acts(p[0])]
         return acting, len(sched) - len(acting)
 
     def tool_wrenches(self) -> tuple[list[dict], int]:
         """(the scenario's tool wrenches that start within the run, how many start after its last instant):
         each as ``meta["events"]`` holds it (start, force, torque, duration; s, N, N m, world frame)."""
         wrenches = [dict(e) for e in (self.meta.get("events") or []) if "force" in e]
-        end = float(self.time[-1]) if len(self.time) else 0.0
-        # a wrench acts from the first control instant at or after its start, on the step that follows: one
-        # starting at the last logged instant meets no step of the run
-        acting = [e for e in wrenches if float(e["start"]) < end - 1e-9]
+        acting = [e for e in wrenches if self._acts(float(e["start"]))]
         return acting, len(wrenches) - len(acting)
+
+    def events_after_end(self) -> list[float]:
+        """The start times, in order, of the scenario's payload changes and tool wrenches that the run ended
+        before (the ones :meth:`payload_changes` and :meth:`tool_wrenches` count as later)."""
+        changes = [float(t) for t, _ in (self.meta.get("payload_schedule") or [])[1:]]
+        starts = [float(e["start"]) for e in (self.meta.get("events") or []) if "force" in e]
+        return sorted(t for t in changes + starts if not self._acts(t))
 
     def event_times(self) -> list[tuple[float, str]]:
         """(time, what happens) of every change within the run after its start, in time order: a payload
